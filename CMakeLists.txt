@@ -1,0 +1,43 @@
+cmake_minimum_required(VERSION 3.22)
+project(microgrid VERSION 0.1.0 LANGUAGES C CXX)
+
+# Release by default: the simulator is useless at -O0 and CI measures nothing at -O0 either.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(MICROGRID_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(MICROGRID_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
+option(MICROGRID_NATIVE "Tune for the build machine (-march=native); off keeps binaries portable" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# -O2, never fast-math: NaN checks and bit-reproducibility across thread counts depend on it.
+set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG")
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -fno-fast-math)
+if(MICROGRID_NATIVE)
+  add_compile_options(-march=native)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(KLU REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+
+add_subdirectory(core)
+add_subdirectory(network)
+add_subdirectory(app)
+
+if(MICROGRID_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()
+if(MICROGRID_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,64 @@
+// Two kinds of failure (STYLE.md, "Errors"):
+//  - an internal invariant broken (a bug): MG_ASSERT aborts with file and line;
+//  - bad user input: throw InputError naming the file:line:column or the element and field,
+//    and saying what would be valid. Validation collects many problems into one InputError.
+#pragma once
+
+#include <cstdio>
+#include <cstdlib>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace mg {
+
+class InputError : public std::runtime_error {
+ public:
+  explicit InputError(const std::string& message)
+      : std::runtime_error(message), problems_{message} {}
+  explicit InputError(std::vector<std::string> problems)
+      : std::runtime_error(join(problems)), problems_(std::move(problems)) {}
+  const std::vector<std::string>& problems() const { return problems_; }
+
+ private:
+  static std::string join(const std::vector<std::string>& problems) {
+    std::string out;
+    for (const auto& p : problems) {
+      if (!out.empty()) out += '\n';
+      out += p;
+    }
+    return out;
+  }
+  std::vector<std::string> problems_;
+};
+
+// A numerical failure during a run (singular matrix, residual too large, divergence).
+class NumericalError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Collects every problem found before reporting, so a user fixes a file once.
+class ProblemList {
+ public:
+  void add(std::string problem) { problems_.push_back(std::move(problem)); }
+  bool empty() const { return problems_.empty(); }
+  const std::vector<std::string>& items() const { return problems_; }
+  void throwIfAny() const {
+    if (!problems_.empty()) throw InputError(problems_);
+  }
+
+ private:
+  std::vector<std::string> problems_;
+};
+
+[[noreturn]] inline void assertionFailed(const char* expr, const char* file, int line) {
+  std::fprintf(stderr, "internal error: %s:%d: assertion failed: %s\n", file, line, expr);
+  std::abort();
+}
+
+}  // namespace mg
+
+// Checked in every build type: these guard invariants whose failure would give wrong numbers.
+#define MG_ASSERT(expr) \
+  ((expr) ? static_cast<void>(0) : ::mg::assertionFailed(#expr, __FILE__, __LINE__))
