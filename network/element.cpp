@@ -1,0 +1,114 @@
+#include "network/element.h"
+
+#include <Eigen/LU>
+
+#include "core/error.h"
+
+namespace mg::net {
+
+template <int N>
+RlBranch<N>::RlBranch(std::string name, std::array<NodeId, N> from, std::array<NodeId, N> to,
+                      const Mat& r_ohm, const Mat& l_H, double dt_s)
+    : Element(std::move(name)), from_(from), to_(to), r_(r_ohm), l_(l_H), algebraic_(l_H.isZero(0.0)) {
+  const Mat z = r_ + (2.0 / dt_s) * l_;
+  Eigen::FullPivLU<Mat> lu(z);
+  MG_ASSERT(lu.isInvertible());
+  y_ = lu.inverse();
+  k_trap_ = y_ * ((2.0 / dt_s) * l_ - r_);
+  k_be_ = y_ * ((2.0 / dt_s) * l_);
+}
+
+template <int N>
+void RlBranch<N>::stampMatrix(MatrixStamper& g) const {
+  g.admittance<N>(from_.data(), to_.data(), y_);
+}
+
+template <int N>
+void RlBranch<N>::stampRhs(const StepContext& step, double* rhs) {
+  Vec e0, e1;
+  emf(step, e0, e1);
+  if (algebraic_) {
+    j_hist_ = y_ * e1;
+  } else if (step.method == Integration::kTrapezoidal) {
+    j_hist_ = y_ * (v_ + e0 + e1) + k_trap_ * current_;
+  } else {
+    j_hist_ = y_ * e1 + k_be_ * current_;
+  }
+  for (int k = 0; k < N; ++k) {
+    inject(rhs, from_[k], -j_hist_[k]);
+    inject(rhs, to_[k], j_hist_[k]);
+  }
+}
+
+template <int N>
+void RlBranch<N>::update(const StepContext&, const double* v) {
+  for (int k = 0; k < N; ++k) v_[k] = nodeValue(v, from_[k]) - nodeValue(v, to_[k]);
+  current_ = y_ * v_ + j_hist_;
+}
+
+template <int N>
+Capacitor<N>::Capacitor(std::string name, std::array<NodeId, N> from, std::array<NodeId, N> to,
+                        const Mat& c_F, double dt_s)
+    : Element(std::move(name)), from_(from), to_(to), c_(c_F), gc_((2.0 / dt_s) * c_F) {}
+
+template <int N>
+void Capacitor<N>::stampMatrix(MatrixStamper& g) const {
+  g.admittance<N>(from_.data(), to_.data(), gc_);
+}
+
+template <int N>
+void Capacitor<N>::stampRhs(const StepContext& step, double* rhs) {
+  if (step.method == Integration::kTrapezoidal) {
+    j_hist_ = -(gc_ * v_) - current_;
+  } else {
+    j_hist_ = -(gc_ * v_);
+  }
+  for (int k = 0; k < N; ++k) {
+    inject(rhs, from_[k], -j_hist_[k]);
+    inject(rhs, to_[k], j_hist_[k]);
+  }
+}
+
+template <int N>
+void Capacitor<N>::update(const StepContext&, const double* v) {
+  for (int k = 0; k < N; ++k) v_[k] = nodeValue(v, from_[k]) - nodeValue(v, to_[k]);
+  current_ = gc_ * v_ + j_hist_;
+}
+
+template class RlBranch<1>;
+template class RlBranch<3>;
+template class Capacitor<1>;
+template class Capacitor<3>;
+
+Switch::Switch(std::string name, NodeId from, NodeId to, const SwitchParams& params)
+    : Element(std::move(name)), from_(from), to_(to), params_(params), closed_(params.closed) {}
+
+void Switch::stampMatrix(MatrixStamper& g) const {
+  g.conductance(from_, to_, 1.0 / (closed_ ? params_.r_closed_ohm : params_.r_open_ohm));
+}
+
+void Switch::update(const StepContext&, const double* v) {
+  previous_current_ = current_;
+  current_ = (nodeValue(v, from_) - nodeValue(v, to_)) /
+             (closed_ ? params_.r_closed_ohm : params_.r_open_ohm);
+}
+
+void Switch::command(bool close) {
+  pending_ = close != closed_;
+  target_ = close;
+}
+
+bool Switch::advance() {
+  if (!pending_) return false;
+  if (!target_ && closed_ && params_.interrupt_at_zero) {
+    // Open at the first step boundary after the current has crossed (or reached) zero.
+    const bool crossed = previous_current_ * current_ <= 0.0;
+    if (!crossed) return false;
+  }
+  closed_ = target_;
+  pending_ = false;
+  ++operations_;
+  return true;
+}
+
+}  // namespace mg::net

@@ -1,0 +1,194 @@
+// Network elements and their companion models (Dommel).
+//
+// Every element is replaced, for one step of length h, by a conductance matrix (stamped once,
+// stampMatrix) and a history current source (stamped every step, stampRhs):
+//     i_branch(t+h) = Y v_branch(t+h) + J_hist
+// Trapezoidal rule at the network step dt, or backward Euler at h = dt/2 for the two half steps
+// of the critical damping adjustment after a discontinuity. Both give the same Y for L and C
+// (2L/dt and 2C/dt), so the adjustment never refactors.
+//
+// Sign convention: a branch from node f to node t carries i from f to t; its voltage is
+// v_f - v_t. A stamp adds Y to the f/t blocks and the history current as an injection.
+#pragma once
+
+#include <array>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "network/sparse.h"
+
+namespace mg::net {
+
+enum class Integration { kTrapezoidal, kBackwardEuler };
+
+// One integration interval [t0, t1]; h = t1 - t0 is dt, or dt/2 in a damping half step.
+struct StepContext {
+  double t0_s = 0.0;
+  double t1_s = 0.0;
+  double h_s = 0.0;
+  Integration method = Integration::kTrapezoidal;
+};
+
+class Element {
+ public:
+  explicit Element(std::string name) : name_(std::move(name)) {}
+  virtual ~Element() = default;
+  const std::string& name() const { return name_; }
+
+  // Conductances; called at build and after every topology change, always the same pattern.
+  virtual void stampMatrix(MatrixStamper& g) const = 0;
+  // Once per full network step, before any rhs: controllers due now read the last solution
+  // (the state at t0) and set what they drive over [t0, t0 + dt].
+  virtual void beginStep(const StepContext& step, const double* v) {}
+  // History current sources for the interval; adds to rhs (indexed by node).
+  virtual void stampRhs(const StepContext& step, double* rhs) = 0;
+  // After the solve: branch currents and stored voltages at t1.
+  virtual void update(const StepContext& step, const double* v) = 0;
+  // Stored energy [J] in the element's L and C, for energy-balance checks.
+  virtual double storedEnergy() const { return 0.0; }
+
+ private:
+  std::string name_;
+};
+
+inline double nodeValue(const double* v, NodeId n) { return n < 0 ? 0.0 : v[n]; }
+inline void inject(double* rhs, NodeId n, double i) {
+  if (n >= 0) rhs[n] += i;
+}
+
+// N-phase series R-L branch with an optional series emf E (E raises the potential from f to t):
+//     v_f - v_t + E = R i + L di/dt          R, L: N x N [ohm], [H] (coupled allowed)
+// Companion (Y = (R + 2L/dt)^-1):
+//     trapezoidal:  i1 = Y (v1 + v0 + E0 + E1) + Y (2L/dt - R) i0
+//     BE (h=dt/2):  i1 = Y (v1 + E1) + Y (2L/dt) i0
+// With L = 0 the branch is algebraic, i1 = Y (v1 + E1): averaging it would leave an undamped
+// (-1)^n mode after any discontinuity.
+// E is given for the start and the end of each interval, so a source held over the step
+// (a bridge leg, E0 = E1) is integrated exactly as a zero-order hold.
+template <int N>
+class RlBranch : public Element {
+ public:
+  using Vec = Eigen::Matrix<double, N, 1>;
+  using Mat = Eigen::Matrix<double, N, N>;
+
+  RlBranch(std::string name, std::array<NodeId, N> from, std::array<NodeId, N> to, const Mat& r_ohm,
+           const Mat& l_H, double dt_s);
+
+  void stampMatrix(MatrixStamper& g) const override;
+  void stampRhs(const StepContext& step, double* rhs) override;
+  void update(const StepContext& step, const double* v) override;
+  double storedEnergy() const override { return 0.5 * current_.dot(l_ * current_); }
+
+  const Vec& current() const { return current_; }       // [A] from f to t, at the last solve
+  const double* currentPtr(int k) const { return &current_[k]; }
+  const Vec& branchVoltage() const { return v_; }       // [V] v_f - v_t
+  const std::array<NodeId, N>& from() const { return from_; }
+  const std::array<NodeId, N>& to() const { return to_; }
+  const Mat& resistance() const { return r_; }
+  const Mat& inductance() const { return l_; }
+
+ protected:
+  // Series emf at the start and end of the interval; none by default.
+  virtual void emf(const StepContext& step, Vec& e0, Vec& e1) const {
+    e0.setZero();
+    e1.setZero();
+  }
+
+ private:
+  std::array<NodeId, N> from_, to_;
+  Mat r_, l_, y_, k_trap_, k_be_;
+  bool algebraic_;  // L = 0: a resistor, i1 = Y (v1 + E1) with no history of its own
+  Vec current_ = Vec::Zero();
+  Vec v_ = Vec::Zero();
+  Vec j_hist_ = Vec::Zero();
+};
+
+// Series R-L with a series emf the owner holds constant over each step (a bridge leg behind
+// its filter inductor, T v_dc, or d v_dc when averaged). Changing it never touches the matrix.
+template <int N>
+class ControlledSource : public RlBranch<N> {
+ public:
+  using typename RlBranch<N>::Vec;
+  using typename RlBranch<N>::Mat;
+  using RlBranch<N>::RlBranch;
+  void setEmf(const Vec& e) { e_ = e; }
+  const Vec& emfValue() const { return e_; }
+
+ protected:
+  void emf(const StepContext&, Vec& e0, Vec& e1) const override {
+    e0 = e_;
+    e1 = e_;
+  }
+
+ private:
+  Vec e_ = Vec::Zero();
+};
+
+// N-port shunt or series capacitance: i = C d(v_f - v_t)/dt, C N x N [F] (Maxwell matrix).
+//     trapezoidal:  i1 = Gc (v1 - v0) - i0,   Gc = 2C/dt
+//     BE (h=dt/2):  i1 = Gc (v1 - v0)
+template <int N>
+class Capacitor : public Element {
+ public:
+  using Vec = Eigen::Matrix<double, N, 1>;
+  using Mat = Eigen::Matrix<double, N, N>;
+
+  Capacitor(std::string name, std::array<NodeId, N> from, std::array<NodeId, N> to, const Mat& c_F,
+            double dt_s);
+
+  void stampMatrix(MatrixStamper& g) const override;
+  void stampRhs(const StepContext& step, double* rhs) override;
+  void update(const StepContext& step, const double* v) override;
+  double storedEnergy() const override { return 0.5 * v_.dot(c_ * v_); }
+
+  const Vec& current() const { return current_; }
+  const Vec& voltage() const { return v_; }
+  const double* currentPtr(int k) const { return &current_[k]; }
+
+ private:
+  std::array<NodeId, N> from_, to_;
+  Mat c_, gc_;
+  Vec current_ = Vec::Zero();
+  Vec v_ = Vec::Zero();
+  Vec j_hist_ = Vec::Zero();
+};
+
+// A switch pole: a resistance r_closed or r_open between two nodes. Opening waits for the
+// current's zero crossing when interrupt_at_zero is set (as a real breaker does, and as PSCAD's
+// breaker model does), so the trapezoidal rule never has to chop an inductive current.
+struct SwitchParams {
+  double r_closed_ohm = 1e-4;  // [ohm]
+  double r_open_ohm = 1e8;     // [ohm]
+  bool interrupt_at_zero = true;
+  bool closed = false;         // initial state
+};
+
+class Switch : public Element {
+ public:
+  Switch(std::string name, NodeId from, NodeId to, const SwitchParams& params);
+
+  void stampMatrix(MatrixStamper& g) const override;
+  void stampRhs(const StepContext&, double*) override {}
+  void update(const StepContext& step, const double* v) override;
+
+  void command(bool close);  // takes effect at the next step (an open may wait for a zero)
+  // Applies a pending command at the start of a step; true if the conductance changed.
+  bool advance();
+  bool closed() const { return closed_; }
+  double current() const { return current_; }
+  const double* currentPtr() const { return &current_; }
+  int operations() const { return operations_; }
+
+ private:
+  NodeId from_, to_;
+  SwitchParams params_;
+  bool closed_;
+  bool pending_ = false;
+  bool target_ = false;
+  double current_ = 0.0;
+  double previous_current_ = 0.0;
+  int operations_ = 0;
+};
+
+}  // namespace mg::net

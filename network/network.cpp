@@ -1,0 +1,243 @@
+#include "network/network.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <set>
+
+#include "core/error.h"
+
+namespace mg::net {
+
+namespace {
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+
+int phaseIndex(char c) {
+  switch (c) {
+    case 'a': return 0;
+    case 'b': return 1;
+    case 'c': return 2;
+    default: return -1;
+  }
+}
+
+Eigen::Matrix<double, 1, 1> scalar(double x) { return Eigen::Matrix<double, 1, 1>::Constant(x); }
+}  // namespace
+
+Mat3 sequenceToPhase(double positive, double zero) {
+  const double self = (2.0 * positive + zero) / 3.0;
+  const double mutual = (zero - positive) / 3.0;
+  Mat3 m;
+  m.setConstant(mutual);
+  m.diagonal().setConstant(self);
+  return m;
+}
+
+NodeId Network::addNode(const std::string& name) {
+  if (node_index_.count(name)) throw InputError("node '" + name + "' is declared twice");
+  const NodeId id = static_cast<NodeId>(node_names_.size());
+  node_names_.push_back(name);
+  node_index_.emplace(name, id);
+  return id;
+}
+
+const Bus& Network::addBus(const std::string& name) {
+  if (bus_index_.count(name)) throw InputError("bus '" + name + "' is declared twice");
+  Bus b{name, {addNode(name + ".a"), addNode(name + ".b"), addNode(name + ".c")}};
+  bus_index_.emplace(name, buses_.size());
+  buses_.push_back(b);
+  return buses_.back();
+}
+
+const Bus& Network::bus(const std::string& name) const {
+  auto it = bus_index_.find(name);
+  if (it == bus_index_.end()) throw InputError("unknown bus '" + name + "'");
+  return buses_[it->second];
+}
+
+NodeId Network::node(const std::string& name) const {
+  auto it = node_index_.find(name);
+  if (it == node_index_.end()) throw InputError("unknown node '" + name + "'");
+  return it->second;
+}
+
+RlBranch<3>* Network::addLine(const std::string& name, const std::string& from_bus,
+                              const std::string& to_bus, const LineParams& p) {
+  ProblemList problems;
+  if (p.r1_ohm < 0) problems.add("line '" + name + "': r1_ohm must be >= 0");
+  if (p.l1_H < 0) problems.add("line '" + name + "': l1_H must be >= 0");
+  if (p.r1_ohm <= 0 && p.l1_H <= 0) problems.add("line '" + name + "': needs r1_ohm > 0 or l1_H > 0");
+  if (p.r0_ohm < 0 || p.l0_H < 0) problems.add("line '" + name + "': r0_ohm and l0_H must be >= 0");
+  if (p.c1_F < 0 || p.c0_F < 0) problems.add("line '" + name + "': c1_F and c0_F must be >= 0");
+  problems.throwIfAny();
+  const Nodes3 f = bus(from_bus).nodes, t = bus(to_bus).nodes;
+  // Zero-sequence data left at 0 means uncoupled phases (Z0 = Z1).
+  const bool no_zero = p.r0_ohm == 0.0 && p.l0_H == 0.0;
+  const Mat3 r = sequenceToPhase(p.r1_ohm, no_zero ? p.r1_ohm : p.r0_ohm);
+  const Mat3 l = sequenceToPhase(p.l1_H, no_zero ? p.l1_H : p.l0_H);
+  auto* series = add(std::make_unique<RlBranch<3>>(name, f, t, r, l, dt_s_));
+  if (p.c1_F > 0.0) {
+    const Mat3 c = 0.5 * sequenceToPhase(p.c1_F, p.c0_F > 0.0 ? p.c0_F : p.c1_F);
+    add(std::make_unique<Capacitor<3>>(name + ".c_from", f, kGround3, c, dt_s_));
+    add(std::make_unique<Capacitor<3>>(name + ".c_to", t, kGround3, c, dt_s_));
+  }
+  return series;
+}
+
+void Network::addLoad(const std::string& name, const std::string& bus_name, const LoadParams& p) {
+  ProblemList problems;
+  if (p.p_W < 0) problems.add("load '" + name + "': p_W must be >= 0 (a load absorbs power)");
+  if (p.p_W == 0 && p.q_var == 0) problems.add("load '" + name + "': p_W and q_var are both 0");
+  if (p.v_ll_rms_V <= 0) problems.add("load '" + name + "': v_ll_rms_V must be > 0");
+  if (p.f_Hz <= 0) problems.add("load '" + name + "': f_Hz must be > 0");
+  if (p.neutral_r_ohm < 0) problems.add("load '" + name + "': neutral_r_ohm must be >= 0");
+  problems.throwIfAny();
+
+  const Nodes3 ph = bus(bus_name).nodes;
+  const double w = kTwoPi * p.f_Hz;
+  const bool delta = p.connection == LoadConnection::kDelta;
+  const double v = delta ? p.v_ll_rms_V : p.v_ll_rms_V / std::sqrt(3.0);
+  const double pp = p.p_W / 3.0, qp = p.q_var / 3.0;
+
+  Nodes3 to = kGround3;
+  if (delta) {
+    to = {ph[1], ph[2], ph[0]};
+  } else if (p.connection == LoadConnection::kStarFloating ||
+             (p.connection == LoadConnection::kStarGrounded && p.neutral_r_ohm > 0)) {
+    const NodeId star = addNode(name + ".n");
+    to = {star, star, star};
+    if (p.connection == LoadConnection::kStarGrounded)
+      add(std::make_unique<RlBranch<1>>(name + ".rn", std::array{star}, std::array{kGround},
+                                        scalar(p.neutral_r_ohm), scalar(0.0), dt_s_));
+  }
+  static const char* kLeg[3] = {"a", "b", "c"};
+  static const char* kDeltaLeg[3] = {"ab", "bc", "ca"};
+  for (int k = 0; k < 3; ++k) {
+    const std::string leg = name + "." + (delta ? kDeltaLeg[k] : kLeg[k]);
+    const std::array<NodeId, 1> f{ph[k]}, t{to[k]};
+    if (p.arrangement == LoadArrangement::kParallel) {
+      if (pp > 0)
+        add(std::make_unique<RlBranch<1>>(leg + ".r", f, t, scalar(v * v / pp), scalar(0.0), dt_s_));
+      if (qp > 0)
+        add(std::make_unique<RlBranch<1>>(leg + ".l", f, t, scalar(0.0), scalar(v * v / qp / w), dt_s_));
+      if (qp < 0)
+        add(std::make_unique<Capacitor<1>>(leg + ".c", f, t, scalar(-qp / (w * v * v)), dt_s_));
+    } else {
+      const double s2 = pp * pp + qp * qp;
+      const double r = v * v * pp / s2, x = v * v * qp / s2;
+      if (x >= 0) {
+        add(std::make_unique<RlBranch<1>>(leg + ".rl", f, t, scalar(r), scalar(x / w), dt_s_));
+      } else if (r > 0) {
+        const NodeId mid = addNode(leg + ".m");
+        add(std::make_unique<RlBranch<1>>(leg + ".r", f, std::array{mid}, scalar(r), scalar(0.0), dt_s_));
+        add(std::make_unique<Capacitor<1>>(leg + ".c", std::array{mid}, t, scalar(-1.0 / (w * x)), dt_s_));
+      } else {
+        add(std::make_unique<Capacitor<1>>(leg + ".c", f, t, scalar(-1.0 / (w * x)), dt_s_));
+      }
+    }
+  }
+}
+
+ThreePhaseSource::ThreePhaseSource(std::string name, const Nodes3& bus, const SourceParams& p,
+                                   double dt_s)
+    : RlBranch<3>(std::move(name), kGround3, bus, Mat3::Identity() * p.r_ohm,
+                  Mat3::Identity() * p.l_H, dt_s),
+      amplitude_(std::sqrt(2.0 / 3.0) * p.v_ll_rms_V),
+      omega_(kTwoPi * p.f_Hz),
+      phase_(p.phase_rad) {}
+
+void ThreePhaseSource::setFrequency(double f_Hz, double t_s) {
+  theta_ref_ += omega_ * (t_s - t_ref_);
+  t_ref_ = t_s;
+  omega_ = kTwoPi * f_Hz;
+}
+
+Vec3 ThreePhaseSource::emfAt(double t_s) const {
+  const double th = angle(t_s);
+  return amplitude_ * Vec3(std::sin(th), std::sin(th - kTwoPi / 3.0), std::sin(th + kTwoPi / 3.0));
+}
+
+void ThreePhaseSource::emf(const StepContext& step, Vec& e0, Vec& e1) const {
+  e0 = emfAt(step.t0_s);
+  e1 = emfAt(step.t1_s);
+}
+
+ThreePhaseSource* Network::addSource(const std::string& name, const std::string& bus_name,
+                                     const SourceParams& p) {
+  ProblemList problems;
+  if (p.v_ll_rms_V < 0) problems.add("source '" + name + "': v_ll_rms_V must be >= 0");
+  if (p.f_Hz <= 0) problems.add("source '" + name + "': f_Hz must be > 0");
+  if (p.r_ohm < 0 || p.l_H < 0) problems.add("source '" + name + "': r_ohm and l_H must be >= 0");
+  if (p.r_ohm <= 0 && p.l_H <= 0)
+    problems.add("source '" + name + "': needs r_ohm > 0 or l_H > 0 (an ideal source has no Norton form)");
+  problems.throwIfAny();
+  return add(std::make_unique<ThreePhaseSource>(name, bus(bus_name).nodes, p, dt_s_));
+}
+
+SwitchGroup* Network::addBreaker(const std::string& name, const std::string& from_bus,
+                                 const std::string& to_bus, const SwitchParams& p) {
+  if (p.r_closed_ohm <= 0 || p.r_open_ohm <= p.r_closed_ohm)
+    throw InputError("breaker '" + name + "': needs 0 < r_closed_ohm < r_open_ohm");
+  const Nodes3 f = bus(from_bus).nodes, t = bus(to_bus).nodes;
+  auto g = std::make_unique<SwitchGroup>();
+  g->name = name;
+  for (int k = 0; k < 3; ++k)
+    g->poles.push_back(add(std::make_unique<Switch>(name + "." + "abc"[k], f[k], t[k], p)));
+  groups_.push_back(std::move(g));
+  return groups_.back().get();
+}
+
+SwitchGroup* Network::addFault(const std::string& name, const std::string& bus_name,
+                               const FaultParams& p) {
+  using Kind = FaultParams::Kind;
+  std::vector<int> ph;
+  for (char c : p.phases) ph.push_back(phaseIndex(c));
+  const std::size_t want = p.kind == Kind::kSlg ? 1 : (p.kind == Kind::kLl || p.kind == Kind::kLlg) ? 2 : 3;
+  const bool distinct = std::count(ph.begin(), ph.end(), -1) == 0 &&
+                        std::set<int>(ph.begin(), ph.end()).size() == ph.size();
+  if (ph.size() != want || !distinct)
+    throw InputError("fault '" + name + "': phases '" + p.phases + "' do not fit the fault kind (needs " +
+                     std::to_string(want) + " distinct phases of a, b, c)");
+  if (p.r_fault_ohm <= 0) throw InputError("fault '" + name + "': r_fault_ohm must be > 0");
+  const Nodes3 n = bus(bus_name).nodes;
+  SwitchParams sp;
+  sp.r_closed_ohm = p.r_fault_ohm;
+  sp.interrupt_at_zero = p.interrupt_at_zero;
+  sp.closed = false;
+  auto g = std::make_unique<SwitchGroup>();
+  g->name = name;
+  auto pole = [&](const std::string& suffix, NodeId a, NodeId b) {
+    g->poles.push_back(add(std::make_unique<Switch>(name + "." + suffix, a, b, sp)));
+  };
+  auto letter = [](int k) { return std::string(1, "abc"[k]); };
+  switch (p.kind) {
+    case Kind::kSlg:
+    case Kind::kLlg:
+    case Kind::kThreePhaseGround:
+      for (int k : ph) pole(letter(k) + "g", n[k], kGround);
+      break;
+    case Kind::kLl:
+      pole(letter(ph[0]) + letter(ph[1]), n[ph[0]], n[ph[1]]);
+      break;
+    case Kind::kThreePhase: {
+      const NodeId star = addNode(name + ".star");
+      for (int k : ph) pole(letter(k), n[k], star);
+      break;
+    }
+  }
+  groups_.push_back(std::move(g));
+  return groups_.back().get();
+}
+
+SwitchGroup* Network::switchGroup(const std::string& name) {
+  for (auto& g : groups_)
+    if (g->name == name) return g.get();
+  throw InputError("unknown breaker or fault '" + name + "'");
+}
+
+void Network::schedule(double t_s, std::string label, std::function<void(double)> action) {
+  if (!(t_s >= 0.0)) throw InputError("event '" + label + "': time must be >= 0");
+  events_.push_back({std::llround(t_s / dt_s_), std::move(label), std::move(action)});
+}
+
+}  // namespace mg::net

@@ -1,0 +1,163 @@
+// Three-phase four-wire nodal network: buses with phases a, b, c over a grounded reference,
+// internal nodes, elements, switches and timed events.
+//
+// Builders turn three-phase data into primitive elements (element.h):
+//   line:   coupled series R-L from sequence data, Zs = (2 Z1 + Z0)/3, Zm = (Z0 - Z1)/3, and
+//           half the shunt capacitance matrix (Cs = (2 C1 + C0)/3, Cm = (C0 - C1)/3) at each end;
+//   load:   constant impedance from P, Q at a nominal line-to-line voltage, series or parallel,
+//           star (grounded, through a neutral resistance, or floating) or delta;
+//   source: three-phase Thevenin source e_k = sqrt(2/3) V_ll sin(theta(t) + phi - k 2 pi/3)
+//           behind R-L, amplitude, frequency and phase changed by events (theta continuous);
+//   breaker, switch and fault poles: resistive switches that refactor the matrix when they
+//           change state.
+#pragma once
+
+#include <array>
+#include <functional>
+#include <memory>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "network/element.h"
+
+namespace mg::net {
+
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+using Nodes3 = std::array<NodeId, 3>;
+constexpr Nodes3 kGround3{kGround, kGround, kGround};
+
+// Phase-domain matrix of a transposed three-phase element from its sequence values.
+Mat3 sequenceToPhase(double positive, double zero);
+
+struct Bus {
+  std::string name;
+  Nodes3 nodes;
+};
+
+struct LineParams {
+  double r1_ohm = 0.0;  // [ohm] positive-sequence series resistance, whole line
+  double l1_H = 0.0;    // [H]
+  double r0_ohm = 0.0;  // [ohm] zero sequence
+  double l0_H = 0.0;    // [H]
+  double c1_F = 0.0;    // [F] positive-sequence shunt capacitance, whole line (0: no shunt)
+  double c0_F = 0.0;    // [F] zero sequence
+};
+
+enum class LoadConnection { kStarGrounded, kStarFloating, kDelta };
+enum class LoadArrangement { kParallel, kSeries };
+
+struct LoadParams {
+  double p_W = 0.0;         // [W] three-phase active power at nominal voltage
+  double q_var = 0.0;       // [var] three-phase reactive power (> 0 inductive, < 0 capacitive)
+  double v_ll_rms_V = 400;  // [V] nominal line-to-line rms voltage
+  double f_Hz = 50.0;       // [Hz] frequency at which Q is given
+  LoadConnection connection = LoadConnection::kStarGrounded;
+  LoadArrangement arrangement = LoadArrangement::kParallel;
+  double neutral_r_ohm = 0.0;  // [ohm] star point to ground (grounded star only)
+};
+
+struct SourceParams {
+  double v_ll_rms_V = 400.0;  // [V] line-to-line rms emf
+  double f_Hz = 50.0;         // [Hz]
+  double phase_rad = 0.0;     // [rad] phase of phase a at t = 0
+  double r_ohm = 1e-3;        // [ohm] series resistance per phase
+  double l_H = 0.0;           // [H] series inductance per phase
+};
+
+struct FaultParams {
+  enum class Kind { kSlg, kLl, kLlg, kThreePhase, kThreePhaseGround };
+  Kind kind = Kind::kSlg;
+  std::string phases = "a";  // SLG: one phase; LL and LLG: two; three-phase: "abc"
+  double r_fault_ohm = 1e-3;  // [ohm] per faulted phase
+  bool interrupt_at_zero = true;
+};
+
+// Three-phase Thevenin source: a coupled R-L branch from ground to the bus with its emf.
+class ThreePhaseSource : public RlBranch<3> {
+ public:
+  ThreePhaseSource(std::string name, const Nodes3& bus, const SourceParams& p, double dt_s);
+  // Changes at time t keep the angle continuous; a phase step is a jump of phi.
+  void setAmplitude(double v_ll_rms_V) { amplitude_ = std::sqrt(2.0 / 3.0) * v_ll_rms_V; }
+  void setFrequency(double f_Hz, double t_s);
+  void setPhase(double phase_rad) { phase_ = phase_rad; }
+  double angle(double t_s) const { return theta_ref_ + omega_ * (t_s - t_ref_) + phase_; }
+  Vec3 emfAt(double t_s) const;
+
+ protected:
+  void emf(const StepContext& step, Vec& e0, Vec& e1) const override;
+
+ private:
+  double amplitude_, omega_, phase_;
+  double theta_ref_ = 0.0, t_ref_ = 0.0;
+};
+
+// A three-pole switching device between two buses (breaker), or the poles of a fault.
+struct SwitchGroup {
+  std::string name;
+  std::vector<Switch*> poles;
+  void command(bool close) {
+    for (Switch* s : poles) s->command(close);
+  }
+};
+
+class Network {
+ public:
+  explicit Network(double dt_s) : dt_s_(dt_s) {}
+  double dt_s() const { return dt_s_; }
+
+  // Nodes and buses. Names are unique; a bus's phase nodes are "<bus>.a" etc.
+  NodeId addNode(const std::string& name);
+  const Bus& addBus(const std::string& name);
+  const Bus& bus(const std::string& name) const;  // throws InputError if unknown
+  bool hasBus(const std::string& name) const { return bus_index_.count(name) > 0; }
+  int nodeCount() const { return static_cast<int>(node_names_.size()); }
+  const std::string& nodeName(NodeId n) const { return node_names_[n]; }
+  NodeId node(const std::string& name) const;  // throws InputError if unknown
+  const std::vector<Bus>& buses() const { return buses_; }
+
+  // Takes ownership; returns the element for probing and control.
+  template <class E>
+  E* add(std::unique_ptr<E> e) {
+    E* raw = e.get();
+    elements_.push_back(std::move(e));
+    if constexpr (std::is_base_of_v<Switch, E>) switches_.push_back(raw);
+    return raw;
+  }
+  const std::vector<std::unique_ptr<Element>>& elements() const { return elements_; }
+  const std::vector<Switch*>& switches() const { return switches_; }
+
+  // Three-phase builders.
+  RlBranch<3>* addLine(const std::string& name, const std::string& from_bus,
+                       const std::string& to_bus, const LineParams& p);
+  void addLoad(const std::string& name, const std::string& bus, const LoadParams& p);
+  ThreePhaseSource* addSource(const std::string& name, const std::string& bus,
+                              const SourceParams& p);
+  SwitchGroup* addBreaker(const std::string& name, const std::string& from_bus,
+                          const std::string& to_bus, const SwitchParams& p);
+  SwitchGroup* addFault(const std::string& name, const std::string& bus, const FaultParams& p);
+  SwitchGroup* switchGroup(const std::string& name);  // throws InputError if unknown
+
+  // Timed events: run at the start of the first step whose time is >= t (to half a step).
+  void schedule(double t_s, std::string label, std::function<void(double t_s)> action);
+  struct Event {
+    std::int64_t step;
+    std::string label;
+    std::function<void(double)> action;
+  };
+  std::vector<Event>& events() { return events_; }
+
+ private:
+  double dt_s_;
+  std::vector<std::string> node_names_;
+  std::unordered_map<std::string, NodeId> node_index_;
+  std::vector<Bus> buses_;
+  std::unordered_map<std::string, std::size_t> bus_index_;
+  std::vector<std::unique_ptr<Element>> elements_;
+  std::vector<Switch*> switches_;
+  std::vector<std::unique_ptr<SwitchGroup>> groups_;
+  std::vector<Event> events_;
+};
+
+}  // namespace mg::net

@@ -1,0 +1,72 @@
+#include "network/solver.h"
+
+#include <algorithm>
+
+#include "core/error.h"
+
+namespace mg::net {
+
+Solver::Solver(Network& network, const SolverOptions& options)
+    : network_(network), options_(options) {
+  clock_.dt_s = network.dt_s();
+  auto& events = network_.events();
+  std::stable_sort(events.begin(), events.end(),
+                   [](const auto& a, const auto& b) { return a.step < b.step; });
+  x_.assign(network_.nodeCount(), 0.0);
+  assemble(true);
+}
+
+void Solver::assemble(bool first) {
+  SparseMatrix& a = system_.matrix();
+  MatrixStamper& g = first ? a.beginRecord() : a.beginRestamp();
+  for (const auto& e : network_.elements()) e->stampMatrix(g);
+  if (first) {
+    a.build(network_.nodeCount());
+    if (network_.nodeCount() > 0) system_.initialise(options_.residual_tol);
+  } else {
+    a.endRestamp();
+    system_.refactor();
+  }
+}
+
+void Solver::solveInterval(const StepContext& ctx) {
+  std::fill(x_.begin(), x_.end(), 0.0);
+  for (const auto& e : network_.elements()) e->stampRhs(ctx, x_.data());
+  if (!x_.empty()) system_.solve(x_.data());
+  for (const auto& e : network_.elements()) e->update(ctx, x_.data());
+}
+
+void Solver::step() {
+  const std::int64_t n = clock_.step;
+  const double t0 = clock_.timeAt(n), t1 = clock_.timeAt(n + 1), dt = clock_.dt_s;
+  auto& events = network_.events();
+  while (next_event_ < events.size() && events[next_event_].step <= n) {
+    events[next_event_].action(t0);
+    ++next_event_;
+  }
+  bool changed = false;
+  for (Switch* s : network_.switches()) changed |= s->advance();
+  if (changed) {
+    assemble(false);
+    ++topology_changes_;
+  }
+  // beginStep reads the state at t0, which the solution vector still holds.
+  const StepContext full{t0, t1, dt, Integration::kTrapezoidal};
+  for (const auto& e : network_.elements()) e->beginStep(full, x_.data());
+  // Energising from the zero state at t = 0 is a discontinuity too.
+  if ((changed || n == 0) && options_.damp_discontinuities) {
+    const double tm = t0 + 0.5 * dt;
+    solveInterval({t0, tm, 0.5 * dt, Integration::kBackwardEuler});
+    solveInterval({tm, t1, 0.5 * dt, Integration::kBackwardEuler});
+  } else {
+    solveInterval(full);
+  }
+  ++clock_.step;
+}
+
+void Solver::runUntil(double t_end_s) {
+  const std::int64_t last = clock_.stepsIn(t_end_s);
+  while (clock_.step < last) step();
+}
+
+}  // namespace mg::net

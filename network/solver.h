@@ -1,0 +1,53 @@
+// The fixed-step EMT loop. Per step, always in this order:
+//   events due -> switches (topology change: restamp + klu_refactor) -> elements' beginStep
+//   (controllers due now) -> rhs -> solve -> element updates
+// After a topology change (and on the first step, energisation from zero) the step is taken as two backward-Euler half steps (critical damping
+// adjustment), which removes the trapezoidal rule's undamped oscillation on discontinuities;
+// L and C conductances are the same for both rules, so no extra factorisation is needed.
+#pragma once
+
+#include <vector>
+
+#include "core/clock.h"
+#include "network/network.h"
+
+namespace mg::net {
+
+struct SolverOptions {
+  bool damp_discontinuities = true;  // critical damping adjustment after topology changes
+  double residual_tol = 1e-9;        // relative residual bound checked after each factorisation
+};
+
+class Solver {
+ public:
+  Solver(Network& network, const SolverOptions& options = {});
+
+  void step();                       // advances the state by one dt
+  void runUntil(double t_end_s);     // steps until t >= t_end (to half a step)
+
+  const Clock& clock() const { return clock_; }
+  double t_s() const { return clock_.t_s(); }
+  const double* voltages() const { return x_.data(); }      // node voltages at t
+  const double* voltagePtr(NodeId n) const { return &x_[n]; }
+  double voltage(NodeId n) const { return n < 0 ? 0.0 : x_[n]; }
+
+  int factorizations() const { return system_.factorizations(); }
+  int refactorizations() const { return system_.refactorizations(); }
+  int topologyChanges() const { return topology_changes_; }
+  int residualFallbacks() const { return system_.residualFallbacks(); }
+  const LinearSystem& system() const { return system_; }
+
+ private:
+  void assemble(bool first);
+  void solveInterval(const StepContext& ctx);
+
+  Network& network_;
+  SolverOptions options_;
+  Clock clock_;
+  LinearSystem system_;
+  std::vector<double> x_;
+  std::size_t next_event_ = 0;
+  int topology_changes_ = 0;
+};
+
+}  // namespace mg::net

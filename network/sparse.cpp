@@ -1,0 +1,202 @@
+#include "network/sparse.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "core/error.h"
+
+namespace mg::net {
+
+void MatrixStamper::add(NodeId row, NodeId col, double g) {
+  if (row < 0 || col < 0) return;
+  if (recording_) {
+    rows_.push_back(row);
+    cols_.push_back(col);
+    values_.push_back(g);
+    return;
+  }
+  // A stamp sequence that differs from the recorded one is a bug in an element.
+  MG_ASSERT(cursor_ < slot_.size() && rows_[cursor_] == row && cols_[cursor_] == col);
+  ax_[slot_[cursor_++]] += g;
+}
+
+MatrixStamper& SparseMatrix::beginRecord() {
+  stamper_ = MatrixStamper{};
+  return stamper_;
+}
+
+void SparseMatrix::build(int n) {
+  MG_ASSERT(stamper_.recording_);
+  n_ = n;
+  const std::size_t m = stamper_.rows_.size();
+  // Sort stamps by (col, row) to build CSC; duplicates share one slot and are summed.
+  std::vector<std::size_t> order(m);
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    if (stamper_.cols_[a] != stamper_.cols_[b]) return stamper_.cols_[a] < stamper_.cols_[b];
+    return stamper_.rows_[a] < stamper_.rows_[b];
+  });
+  ap_.assign(n + 1, 0);
+  ai_.clear();
+  ax_.clear();
+  stamper_.slot_.assign(m, -1);
+  int last_row = -1, last_col = -1;
+  for (std::size_t k : order) {
+    const int r = stamper_.rows_[k], c = stamper_.cols_[k];
+    MG_ASSERT(r < n && c < n);
+    if (r != last_row || c != last_col) {
+      ai_.push_back(r);
+      ax_.push_back(0.0);
+      ++ap_[c + 1];
+      last_row = r;
+      last_col = c;
+    }
+    stamper_.slot_[k] = static_cast<int>(ax_.size()) - 1;
+    ax_.back() += stamper_.values_[k];
+  }
+  for (int c = 0; c < n; ++c) ap_[c + 1] += ap_[c];
+  row_sums_.assign(n, 0.0);
+  stamper_.values_.clear();
+  stamper_.values_.shrink_to_fit();
+  stamper_.recording_ = false;
+}
+
+MatrixStamper& SparseMatrix::beginRestamp() {
+  MG_ASSERT(!stamper_.recording_);
+  std::fill(ax_.begin(), ax_.end(), 0.0);
+  stamper_.cursor_ = 0;
+  stamper_.ax_ = ax_.data();
+  return stamper_;
+}
+
+void SparseMatrix::endRestamp() { MG_ASSERT(stamper_.cursor_ == stamper_.slot_.size()); }
+
+void SparseMatrix::multiply(const double* x, double* y) const {
+  std::fill(y, y + n_, 0.0);
+  for (int c = 0; c < n_; ++c) {
+    const double xc = x[c];
+    for (int k = ap_[c]; k < ap_[c + 1]; ++k) y[ai_[k]] += ax_[k] * xc;
+  }
+}
+
+double SparseMatrix::normInf() const {
+  row_sums_.resize(n_);  // sized once at build
+  std::fill(row_sums_.begin(), row_sums_.end(), 0.0);
+  for (int c = 0; c < n_; ++c)
+    for (int k = ap_[c]; k < ap_[c + 1]; ++k) row_sums_[ai_[k]] += std::abs(ax_[k]);
+  return row_sums_.empty() ? 0.0 : *std::max_element(row_sums_.begin(), row_sums_.end());
+}
+
+KluSolver::KluSolver() {
+  klu_defaults(&common_);
+  common_.halt_if_singular = 1;
+}
+
+KluSolver::~KluSolver() {
+  if (numeric_) klu_free_numeric(&numeric_, &common_);
+  if (symbolic_) klu_free_symbolic(&symbolic_, &common_);
+}
+
+void KluSolver::analyze(const SparseMatrix& a) {
+  if (symbolic_) klu_free_symbolic(&symbolic_, &common_);
+  n_ = a.size();
+  symbolic_ = klu_analyze(n_, const_cast<int*>(a.colPtr().data()),
+                          const_cast<int*>(a.rowIdx().data()), &common_);
+  if (!symbolic_) throw NumericalError("KLU analysis failed (status " + std::to_string(common_.status) + ")");
+}
+
+void KluSolver::factor(const SparseMatrix& a) {
+  MG_ASSERT(symbolic_ != nullptr);
+  if (numeric_) klu_free_numeric(&numeric_, &common_);
+  numeric_ = klu_factor(const_cast<int*>(a.colPtr().data()), const_cast<int*>(a.rowIdx().data()),
+                        const_cast<double*>(a.values().data()), symbolic_, &common_);
+  if (!numeric_ || common_.status != KLU_OK) {
+    throw NumericalError(
+        "the network matrix is singular (a node without a path to ground through a conductance, "
+        "or a loop of ideal sources); KLU status " + std::to_string(common_.status) +
+        ", numerical rank " + std::to_string(common_.numerical_rank) + " of " + std::to_string(n_));
+  }
+  ++factorizations_;
+}
+
+void KluSolver::refactor(const SparseMatrix& a) {
+  MG_ASSERT(numeric_ != nullptr);
+  const int ok = klu_refactor(const_cast<int*>(a.colPtr().data()),
+                              const_cast<int*>(a.rowIdx().data()),
+                              const_cast<double*>(a.values().data()), symbolic_, numeric_, &common_);
+  ++refactorizations_;
+  if (!ok || common_.status != KLU_OK) {
+    throw NumericalError("KLU refactorisation failed (status " + std::to_string(common_.status) +
+                         "): the network matrix became singular after a topology change");
+  }
+}
+
+void KluSolver::solve(double* b) const {
+  klu_solve(symbolic_, numeric_, n_, 1, b, &common_);
+}
+
+double KluSolver::rcond() const {
+  klu_rcond(symbolic_, numeric_, &common_);
+  return common_.rcond;
+}
+
+void LinearSystem::initialise(double residual_tol) {
+  tol_ = residual_tol;
+  b_copy_.assign(a_.size(), 0.0);
+  work_.assign(a_.size(), 0.0);
+  klu_.analyze(a_);
+  klu_.factor(a_);
+  norm_a_ = a_.normInf();
+  check_next_ = true;
+  fresh_factor_ = true;
+}
+
+void LinearSystem::refactor() {
+  klu_.refactor(a_);
+  norm_a_ = a_.normInf();
+  check_next_ = true;
+  fresh_factor_ = false;
+}
+
+double LinearSystem::relativeResidual(const double* x) const {
+  const int n = a_.size();
+  double* ax = const_cast<double*>(work_.data());
+  a_.multiply(x, ax);
+  double r = 0.0, nx = 0.0, nb = 0.0;
+  for (int i = 0; i < n; ++i) {
+    r = std::max(r, std::abs(b_copy_[i] - ax[i]));
+    nx = std::max(nx, std::abs(x[i]));
+    nb = std::max(nb, std::abs(b_copy_[i]));
+  }
+  const double scale = norm_a_ * nx + nb;
+  return scale > 0.0 ? r / scale : r;
+}
+
+void LinearSystem::solve(double* b) {
+  if (!check_next_) {
+    klu_.solve(b);
+    return;
+  }
+  check_next_ = false;
+  const int n = a_.size();
+  std::copy(b, b + n, b_copy_.begin());
+  klu_.solve(b);
+  last_residual_ = relativeResidual(b);
+  if (last_residual_ <= tol_ && std::isfinite(last_residual_)) return;
+  if (!fresh_factor_) {
+    // The refactor's pivot order no longer suits the values: factor afresh.
+    ++fallbacks_;
+    klu_.factor(a_);
+    fresh_factor_ = true;
+    std::copy(b_copy_.begin(), b_copy_.end(), b);
+    klu_.solve(b);
+    last_residual_ = relativeResidual(b);
+    if (last_residual_ <= tol_ && std::isfinite(last_residual_)) return;
+  }
+  throw NumericalError("network solve inaccurate: relative residual " +
+                       std::to_string(last_residual_) + " exceeds " + std::to_string(tol_) +
+                       " after a fresh factorisation (ill-conditioned network matrix)");
+}
+
+}  // namespace mg::net

@@ -1,0 +1,3 @@
+include(GoogleTest)
+add_subdirectory(core)
+add_subdirectory(network)

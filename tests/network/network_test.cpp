@@ -1,0 +1,430 @@
+// Three-phase builders, breakers and faults against hand-solved phasor networks.
+#include "network/network.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <atomic>
+#include <complex>
+#include <map>
+#include <numbers>
+#include <random>
+
+#include <Eigen/LU>
+
+#include "core/error.h"
+#include "network/solver.h"
+#include "tests/network/test_util.h"
+
+// Counts heap allocations while a test asks for it (the step loop must not allocate).
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocations{0};
+}  // namespace
+void* operator new(std::size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace mg::net {
+namespace {
+
+using cd = std::complex<double>;
+using CMat = Eigen::Matrix<cd, Eigen::Dynamic, Eigen::Dynamic>;
+using CVec = Eigen::Matrix<cd, Eigen::Dynamic, 1>;
+constexpr double kF = 50.0, kW = 2 * std::numbers::pi * kF, kVll = 400.0;
+
+// The test feeder: grid source at b1, breaker b1-b1x, line b1x-b2 (with shunt C), load at b2.
+struct Feeder {
+  SourceParams src{kVll, kF, 0.3, 0.05, 0.5e-3};
+  LineParams line{0.1, 0.5e-3, 0.3, 1.5e-3, 1e-6, 0.6e-6};
+  LoadParams load{30e3, 10e3, kVll, kF, LoadConnection::kStarGrounded, LoadArrangement::kParallel, 0.0};
+  SwitchParams brk{1e-4, 1e8, true, true};
+};
+
+std::unique_ptr<Network> buildFeeder(const Feeder& f, double dt) {
+  auto net = std::make_unique<Network>(dt);
+  net->addBus("b1");
+  net->addBus("b1x");
+  net->addBus("b2");
+  net->addSource("grid", "b1", f.src);
+  net->addBreaker("brk", "b1", "b1x", f.brk);
+  net->addLine("line", "b1x", "b2", f.line);
+  net->addLoad("load", "b2", f.load);
+  return net;
+}
+
+// Hand-built phasor model of the same feeder (complex amplitudes, x(t) = Re(X e^{jwt})).
+// Nodes: b1 abc (0-2), b1x abc (3-5), b2 abc (6-8), optional fault star (9).
+struct Phasor {
+  CMat y;
+  CVec i;
+  explicit Phasor(int n) : y(CMat::Zero(n, n)), i(CVec::Zero(n)) {}
+  void branch(int f, int t, cd g) {  // t < 0: ground
+    y(f, f) += g;
+    if (t >= 0) {
+      y(t, t) += g;
+      y(f, t) -= g;
+      y(t, f) -= g;
+    }
+  }
+  CVec solve() const { return y.fullPivLu().solve(i); }
+};
+
+Phasor feederPhasor(const Feeder& f, bool breaker_closed, int extra_nodes = 0) {
+  Phasor p(9 + extra_nodes);
+  const double amp = std::sqrt(2.0 / 3.0) * f.src.v_ll_rms_V;
+  const cd ys = 1.0 / cd(f.src.r_ohm, kW * f.src.l_H);
+  for (int k = 0; k < 3; ++k) {
+    const double phi = f.src.phase_rad - k * 2 * std::numbers::pi / 3 - std::numbers::pi / 2;
+    p.branch(k, -1, ys);
+    p.i(k) += ys * std::polar(amp, phi);
+    p.branch(k, 3 + k, breaker_closed ? 1.0 / f.brk.r_closed_ohm : 1.0 / f.brk.r_open_ohm);
+  }
+  // Line: Zabc from sequence values, shunt jwC/2 at each end.
+  Eigen::Matrix3cd z, c;
+  const cd z1(f.line.r1_ohm, kW * f.line.l1_H), z0(f.line.r0_ohm, kW * f.line.l0_H);
+  const double c1 = f.line.c1_F, c0 = f.line.c0_F;
+  for (int r = 0; r < 3; ++r)
+    for (int q = 0; q < 3; ++q) {
+      z(r, q) = r == q ? (2.0 * z1 + z0) / 3.0 : (z0 - z1) / 3.0;
+      c(r, q) = r == q ? (2.0 * c1 + c0) / 3.0 : (c0 - c1) / 3.0;
+    }
+  const Eigen::Matrix3cd yl = z.inverse();
+  const Eigen::Matrix3cd yc = cd(0, kW / 2) * c;
+  for (int r = 0; r < 3; ++r)
+    for (int q = 0; q < 3; ++q) {
+      p.y(3 + r, 3 + q) += yl(r, q) + yc(r, q);
+      p.y(6 + r, 6 + q) += yl(r, q) + yc(r, q);
+      p.y(3 + r, 6 + q) -= yl(r, q);
+      p.y(6 + r, 3 + q) -= yl(r, q);
+    }
+  // Load: per phase P/3 and Q/3 at V_ll/sqrt(3), parallel R and L.
+  const double v2 = f.load.v_ll_rms_V * f.load.v_ll_rms_V / 3.0;
+  for (int k = 0; k < 3; ++k) p.branch(6 + k, -1, cd(f.load.p_W / 3 / v2, -f.load.q_var / 3 / v2));
+  return p;
+}
+
+// Fundamental phasors of each node voltage over the last two cycles of a run to t_end.
+std::vector<cd> simulateTo(Network& net, Solver& solver, double t_end) {
+  const double dt = net.dt_s();
+  const int window = static_cast<int>(std::llround(2.0 / kF / dt));
+  const std::int64_t last = solver.clock().stepsIn(t_end);
+  std::vector<std::vector<double>> v(net.nodeCount());
+  while (solver.clock().step < last) {
+    solver.step();
+    if (last - solver.clock().step < window)
+      for (int n = 0; n < net.nodeCount(); ++n) v[n].push_back(solver.voltage(n));
+  }
+  std::vector<cd> out;
+  const double t_start = solver.t_s() - (window - 1) * dt;
+  for (auto& x : v) out.push_back(test::fundamental(x, dt, t_start, kF));
+  return out;
+}
+
+double amplitude(const Feeder& f) { return std::sqrt(2.0 / 3.0) * f.src.v_ll_rms_V; }
+
+TEST(Feeder, SteadyStateMatchesPhasorSolution) {
+  Feeder f;
+  auto net = buildFeeder(f, 10e-6);
+  Solver solver(*net);
+  const auto sim = simulateTo(*net, solver, 0.2);
+  const CVec ph = feederPhasor(f, true).solve();
+  for (int n = 0; n < 9; ++n) EXPECT_LT(std::abs(sim[n] - ph(n)), 1e-4 * amplitude(f)) << net->nodeName(n);
+  EXPECT_EQ(solver.factorizations(), 1);
+  EXPECT_EQ(solver.refactorizations(), 0);
+}
+
+// Every fault kind: post-fault steady state against the phasor network with the fault
+// admittances added; then the fault clears (at current zeros) and the pre-fault state returns.
+struct FaultCase {
+  FaultParams::Kind kind;
+  std::string phases;
+};
+
+class FaultKinds : public ::testing::TestWithParam<FaultCase> {};
+
+TEST_P(FaultKinds, PostFaultSteadyStateMatchesPhasorAndClears) {
+  Feeder f;
+  const double rf = 0.5;
+  auto net = buildFeeder(f, 10e-6);
+  FaultParams fp;
+  fp.kind = GetParam().kind;
+  fp.phases = GetParam().phases;
+  fp.r_fault_ohm = rf;
+  SwitchGroup* fault = net->addFault("flt", "b2", fp);
+  net->schedule(0.1, "apply", [fault](double) { fault->command(true); });
+  net->schedule(0.35, "clear", [fault](double) { fault->command(false); });
+  Solver solver(*net);
+
+  // Count the steps in which some pole changed state, independently of the solver.
+  int observed_changes = 0;
+  std::vector<bool> state;
+  auto poll = [&] {
+    std::vector<bool> now;
+    for (Switch* s : net->switches()) now.push_back(s->closed());
+    if (!state.empty() && now != state) ++observed_changes;
+    state = now;
+  };
+  poll();
+
+  const int n_extra = fp.kind == FaultParams::Kind::kThreePhase ? 1 : 0;
+  Phasor p = feederPhasor(f, true, n_extra);
+  auto idx = [&](char ph) { return 6 + (ph - 'a'); };
+  const std::string& phs = fp.phases;
+  switch (fp.kind) {
+    case FaultParams::Kind::kSlg:
+    case FaultParams::Kind::kLlg:
+    case FaultParams::Kind::kThreePhaseGround:
+      for (char c : phs) p.branch(idx(c), -1, 1.0 / rf);
+      break;
+    case FaultParams::Kind::kLl:
+      p.branch(idx(phs[0]), idx(phs[1]), 1.0 / rf);
+      break;
+    case FaultParams::Kind::kThreePhase:
+      for (char c : phs) p.branch(idx(c), 9, 1.0 / rf);
+      break;
+  }
+  const CVec faulted = p.solve();
+
+  std::vector<cd> sim;
+  const std::int64_t fault_end = solver.clock().stepsIn(0.3);
+  const int window = static_cast<int>(std::llround(2.0 / kF / 10e-6));
+  std::vector<std::vector<double>> v(9);
+  while (solver.clock().step < fault_end) {
+    solver.step();
+    poll();
+    if (fault_end - solver.clock().step < window)
+      for (int n = 0; n < 9; ++n) v[n].push_back(solver.voltage(n));
+  }
+  const double t_start = solver.t_s() - (window - 1) * 10e-6;
+  for (int n = 0; n < 9; ++n) {
+    const cd got = test::fundamental(v[n], 10e-6, t_start, kF);
+    EXPECT_LT(std::abs(got - faulted(n)), 2e-4 * amplitude(f)) << net->nodeName(n);
+  }
+  // The fault visibly depresses the faulted phase.
+  EXPECT_LT(std::abs(faulted(idx(phs[0]))), 0.8 * amplitude(f));
+
+  // Clearing: every pole opens at its current zero, then the pre-fault state returns.
+  while (solver.t_s() < 0.6 - 1e-9) {
+    solver.step();
+    poll();
+  }
+  for (Switch* s : fault->poles) EXPECT_FALSE(s->closed());
+  const auto after = simulateTo(*net, solver, 0.64);
+  const CVec healthy = feederPhasor(f, true, n_extra).solve();
+  for (int n = 0; n < 9; ++n) EXPECT_LT(std::abs(after[n] - healthy(n)), 2e-4 * amplitude(f));
+
+  EXPECT_EQ(solver.refactorizations(), observed_changes);
+  EXPECT_EQ(solver.topologyChanges(), observed_changes);
+  EXPECT_GE(observed_changes, 2);                       // applied, and at least one clearing step
+  EXPECT_LE(observed_changes, 1 + static_cast<int>(phs.size()));
+  EXPECT_EQ(solver.factorizations(), 1);               // no residual fallback was needed
+}
+
+const FaultCase kFaultCases[] = {
+    {FaultParams::Kind::kSlg, "a"},  {FaultParams::Kind::kSlg, "c"},
+    {FaultParams::Kind::kLl, "ab"},  {FaultParams::Kind::kLlg, "bc"},
+    {FaultParams::Kind::kThreePhase, "abc"}, {FaultParams::Kind::kThreePhaseGround, "abc"}};
+
+std::string faultCaseName(const ::testing::TestParamInfo<FaultCase>& info) {
+  static const char* names[] = {"Slg", "Ll", "Llg", "ThreePhase", "ThreePhaseGround"};
+  return std::string(names[static_cast<int>(info.param.kind)]) + "_" + info.param.phases;
+}
+
+INSTANTIATE_TEST_SUITE_P(AllKinds, FaultKinds, ::testing::ValuesIn(kFaultCases), faultCaseName);
+
+TEST(Breaker, OpensAtCurrentZerosAndRecloses) {
+  Feeder f;
+  auto net = buildFeeder(f, 10e-6);
+  SwitchGroup* brk = net->switchGroup("brk");
+  net->schedule(0.1, "open", [brk](double) { brk->command(false); });
+  net->schedule(0.3, "close", [brk](double) { brk->command(true); });
+  Solver solver(*net);
+  std::vector<double> open_times(3, -1.0);
+  std::vector<double> i_at_open(3, 0.0);
+  std::vector<double> last_i(3, 0.0);
+  while (solver.t_s() < 0.2 - 1e-9) {
+    solver.step();
+    for (int k = 0; k < 3; ++k) {
+      Switch* s = brk->poles[k];
+      if (!s->closed() && open_times[k] < 0) {
+        open_times[k] = solver.t_s();
+        i_at_open[k] = last_i[k];
+      }
+      last_i[k] = s->current();
+    }
+  }
+  // Each pole opened within a cycle of the command (the first opening shifts the other
+  // poles' zeros), at a current no larger than one step's change near a zero, w I dt.
+  const CVec pre = feederPhasor(f, true).solve();
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_GE(open_times[k], 0.1);
+    EXPECT_LE(open_times[k], 0.1 + 1.0 / kF);
+    const double i_peak = std::abs((pre(k) - pre(3 + k)) / f.brk.r_closed_ohm);
+    EXPECT_LT(std::abs(i_at_open[k]), 2.0 * kW * i_peak * 10e-6) << "pole " << k;
+  }
+  // Open state: b1 at the source's open-circuit voltage, b2 dead.
+  const auto open = simulateTo(*net, solver, 0.28);
+  const CVec ph_open = feederPhasor(f, false).solve();
+  for (int n = 0; n < 9; ++n) EXPECT_LT(std::abs(open[n] - ph_open(n)), 1e-4 * amplitude(f));
+  EXPECT_LT(std::abs(open[6]), 1e-3 * amplitude(f));
+  const auto closed = simulateTo(*net, solver, 0.6);
+  const CVec ph_closed = feederPhasor(f, true).solve();
+  for (int n = 0; n < 9; ++n) EXPECT_LT(std::abs(closed[n] - ph_closed(n)), 1e-4 * amplitude(f));
+  EXPECT_EQ(solver.refactorizations(), solver.topologyChanges());
+  EXPECT_GE(solver.topologyChanges(), 2);
+  EXPECT_LE(solver.topologyChanges(), 4);  // up to three pole openings and one closing
+}
+
+// Loads draw their rated P and Q at nominal voltage (measured from the waveforms).
+struct LoadCase {
+  LoadConnection connection;
+  LoadArrangement arrangement;
+  double q_var;
+};
+class LoadKinds : public ::testing::TestWithParam<LoadCase> {};
+
+TEST_P(LoadKinds, DrawRatedPowerAtNominalVoltage) {
+  const double dt = 10e-6;
+  Network net(dt);
+  net.addBus("b");
+  SourceParams sp{kVll, kF, 0.0, 1e-6, 0.0};
+  auto* src = net.addSource("stiff", "b", sp);
+  LoadParams lp{20e3, GetParam().q_var, kVll, kF, GetParam().connection, GetParam().arrangement, 0.0};
+  net.addLoad("ld", "b", lp);
+  Solver solver(net);
+  solver.runUntil(0.3);
+  const int n = static_cast<int>(std::llround(1.0 / kF / dt));
+  double p = 0, q = 0;
+  const Nodes3 b = net.bus("b").nodes;
+  for (int k = 0; k < n; ++k) {
+    solver.step();
+    const Vec3 v(solver.voltage(b[0]), solver.voltage(b[1]), solver.voltage(b[2]));
+    const Vec3 i = src->current();  // into the bus = load current
+    p += v.dot(i);
+    // q = (v_bc i_a + v_ca i_b + v_ab i_c) / sqrt(3)
+    q += ((v[1] - v[2]) * i[0] + (v[2] - v[0]) * i[1] + (v[0] - v[1]) * i[2]) / std::sqrt(3.0);
+  }
+  p /= n;
+  q /= n;
+  EXPECT_NEAR(p, lp.p_W, 2e-4 * 20e3);
+  EXPECT_NEAR(q, lp.q_var, 2e-4 * 20e3);
+}
+
+const LoadCase kLoadCases[] = {
+    {LoadConnection::kStarGrounded, LoadArrangement::kParallel, 8e3},
+    {LoadConnection::kStarGrounded, LoadArrangement::kSeries, 8e3},
+    {LoadConnection::kStarGrounded, LoadArrangement::kParallel, -6e3},
+    {LoadConnection::kStarGrounded, LoadArrangement::kSeries, -6e3},
+    {LoadConnection::kStarFloating, LoadArrangement::kParallel, 8e3},
+    {LoadConnection::kDelta, LoadArrangement::kParallel, 8e3},
+    {LoadConnection::kDelta, LoadArrangement::kSeries, -6e3}};
+
+INSTANTIATE_TEST_SUITE_P(AllKinds, LoadKinds, ::testing::ValuesIn(kLoadCases));
+
+// Building the same feeder in another declaration order changes node numbers and the KLU
+// ordering, but not the answer (to rounding).
+TEST(Network, ResultsIndependentOfDeclarationOrder) {
+  const double dt = 10e-6;
+  auto build = [&](bool reversed) {
+    auto net = std::make_unique<Network>(dt);
+    std::vector<std::string> buses{"s", "m1", "m2", "m3"};
+    if (reversed) std::reverse(buses.begin(), buses.end());
+    for (auto& b : buses) net->addBus(b);
+    std::vector<std::function<void()>> adds = {
+        [&] { net->addSource("grid", "s", SourceParams{kVll, kF, 0.1, 0.02, 0.3e-3}); },
+        [&] { net->addLine("l1", "s", "m1", LineParams{0.05, 0.2e-3, 0.15, 0.6e-3, 0.5e-6, 0.3e-6}); },
+        [&] { net->addLine("l2", "m1", "m2", LineParams{0.08, 0.3e-3, 0.2, 0.9e-3, 0, 0}); },
+        [&] { net->addLine("l3", "m1", "m3", LineParams{0.04, 0.1e-3, 0.1, 0.3e-3, 0, 0}); },
+        [&] { net->addLoad("ld2", "m2", LoadParams{15e3, 5e3, kVll, kF, LoadConnection::kStarGrounded, LoadArrangement::kParallel, 0}); },
+        [&] { net->addLoad("ld3", "m3", LoadParams{8e3, -2e3, kVll, kF, LoadConnection::kDelta, LoadArrangement::kSeries, 0}); },
+        [&] {
+          SwitchGroup* g = net->addFault("f", "m2", FaultParams{FaultParams::Kind::kLlg, "ab", 0.3, true});
+          net->schedule(0.02, "on", [g](double) { g->command(true); });
+          net->schedule(0.04, "off", [g](double) { g->command(false); });
+        }};
+    if (reversed) std::reverse(adds.begin(), adds.end());
+    for (auto& a : adds) a();
+    return net;
+  };
+  auto a = build(false), b = build(true);
+  Solver sa(*a), sb(*b);
+  double worst = 0;
+  for (int k = 0; k < 6000; ++k) {
+    sa.step();
+    sb.step();
+    for (const Bus& bus : a->buses())
+      for (int p = 0; p < 3; ++p)
+        worst = std::max(worst, std::abs(sa.voltage(bus.nodes[p]) - sb.voltage(b->bus(bus.name).nodes[p])));
+  }
+  EXPECT_LE(worst, 1e-9 * kVll);
+  EXPECT_EQ(sa.topologyChanges(), sb.topologyChanges());
+}
+
+// Without damping, closing a fault onto a node with shunt capacitance leaves the trapezoidal
+// rule ringing in the capacitor current (its factor (1 - a/2)/(1 + a/2) -> -1 for the stiff
+// r_f C mode, a = dt/(r_f C) = 500 here). The two backward-Euler half steps shrink the
+// disturbance handed back to the trapezoidal rule by (1 + h/(r_f C))^-1 per half step; the
+// remainder of so stiff a mode still rings, 1/250 of the undamped amplitude.
+TEST(Solver, CriticalDampingRemovesTrapezoidalRinging) {
+  auto ringing = [](bool damp) {
+    const double dt = 10e-6;
+    Network net(dt);
+    net.addBus("b");
+    net.addSource("grid", "b", SourceParams{kVll, kF, 1.0, 0.05, 1e-3});
+    auto* cap = net.add(std::make_unique<Capacitor<3>>("c", net.bus("b").nodes, kGround3, Mat3::Identity() * 20e-6, dt));
+    SwitchGroup* g = net.addFault("f", "b", FaultParams{FaultParams::Kind::kThreePhaseGround, "abc", 1e-3, true});
+    net.schedule(0.0203, "on", [g](double) { g->command(true); });
+    SolverOptions opt;
+    opt.damp_discontinuities = damp;
+    Solver solver(net, opt);
+    solver.runUntil(0.0203);
+    double worst = 0;
+    for (int k = 0; k < 50; ++k) {
+      solver.step();
+      if (k >= 5) worst = std::max(worst, cap->current().cwiseAbs().maxCoeff());
+    }
+    return worst;
+  };
+  const double undamped = ringing(false), damped = ringing(true);
+  EXPECT_GT(undamped, 500.0);  // hundreds of amperes of spurious capacitor current
+  EXPECT_LT(damped, 0.01 * undamped);
+}
+
+TEST(Solver, StepLoopDoesNotAllocate) {
+  Feeder f;
+  auto net = buildFeeder(f, 10e-6);
+  SwitchGroup* fault = net->addFault("flt", "b2", FaultParams{FaultParams::Kind::kLl, "ab", 0.5, true});
+  net->schedule(0.01, "apply", [fault](double) { fault->command(true); });
+  net->schedule(0.02, "clear", [fault](double) { fault->command(false); });
+  Solver solver(*net);
+  g_allocations = 0;
+  g_counting = true;
+  solver.runUntil(0.04);
+  g_counting = false;
+  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_GE(solver.refactorizations(), 2);
+}
+
+TEST(Network, BadBuilderInputNamesElementAndField) {
+  Network net(1e-6);
+  net.addBus("b");
+  try {
+    net.addLoad("ld", "b", LoadParams{-5, 0, 0, kF, LoadConnection::kDelta, LoadArrangement::kSeries, 0});
+    FAIL();
+  } catch (const InputError& e) {
+    ASSERT_EQ(e.problems().size(), 2u);
+    EXPECT_EQ(e.problems()[0], "load 'ld': p_W must be >= 0 (a load absorbs power)");
+    EXPECT_EQ(e.problems()[1], "load 'ld': v_ll_rms_V must be > 0");
+  }
+  EXPECT_THROW(net.addLine("l", "b", "nowhere", LineParams{1, 0, 0, 0, 0, 0}), InputError);
+  EXPECT_THROW(net.addFault("f", "b", FaultParams{FaultParams::Kind::kLl, "aa", 1, true}), InputError);
+  EXPECT_THROW(net.addBus("b"), InputError);
+}
+
+}  // namespace
+}  // namespace mg::net
