@@ -30,6 +30,12 @@ find_package(OpenMP REQUIRED COMPONENTS CXX)
 
 add_subdirectory(core)
 add_subdirectory(network)
+# Layers still being written join the build as soon as their CMakeLists.txt exists.
+foreach(layer inverters sync cases)
+  if(EXISTS ${CMAKE_SOURCE_DIR}/${layer}/CMakeLists.txt)
+    add_subdirectory(${layer})
+  endif()
+endforeach()
 add_subdirectory(app)
 
 if(MICROGRID_BUILD_TESTS)

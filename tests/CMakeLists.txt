@@ -1,3 +1,8 @@
 include(GoogleTest)
 add_subdirectory(core)
 add_subdirectory(network)
+foreach(layer inverters sync cases app)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt)
+    add_subdirectory(${layer})
+  endif()
+endforeach()

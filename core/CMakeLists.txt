@@ -1,0 +1,11 @@
+# core: time base, multi-rate tasks, discrete filters, recorder, errors. No power-system words.
+add_library(mg_core STATIC
+  filters.cpp
+  recorder.cpp
+  tasks.cpp
+  # comtrade.cpp  <- add here when core/comtrade.cpp exists (COMTRADE writer/reader, other helper)
+)
+# Includes read "core/filters.h"; relative to this folder so it also works from another top level.
+target_include_directories(mg_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
+target_compile_features(mg_core PUBLIC cxx_std_20)
+target_link_libraries(mg_core PUBLIC Eigen3::Eigen)

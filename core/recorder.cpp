@@ -1,0 +1,226 @@
+#include "core/recorder.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cstring>
+#include <utility>
+
+#include "core/error.h"
+
+namespace mg {
+namespace {
+
+// std::to_chars writes at most 24 characters for a double in its shortest round-trip form
+// ("-2.2250738585072014e-308"); a comma or newline follows each number.
+constexpr std::size_t kMaxNumberBytes = 25;
+
+bool validName(const std::string& name) {
+  if (name.empty()) return false;
+  return std::all_of(name.begin(), name.end(), [](char ch) {
+    return (ch >= 'A' && ch <= 'Z') || (ch >= 'a' && ch <= 'z') || (ch >= '0' && ch <= '9') ||
+           ch == '_';
+  });
+}
+
+std::size_t editDistance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diag = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diag = up;
+    }
+  }
+  return row[b.size()];
+}
+
+char* writeNumber(char* p, char* end, double v) {
+  const auto r = std::to_chars(p, end, v);
+  MG_ASSERT(r.ec == std::errc());
+  return r.ptr;
+}
+
+}  // namespace
+
+Recorder::~Recorder() {
+  try {
+    close();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "recorder: %s\n", e.what());
+  }
+}
+
+void Recorder::addChannel(std::string name, const double* source, double scale) {
+  MG_ASSERT(source != nullptr);
+  MG_ASSERT(!file_ && samples_taken_ == 0);  // channels are fixed before recording starts
+  if (!validName(name)) {
+    throw InputError("recorder channel '" + name +
+                     "': invalid name: use one or more of A-Z a-z 0-9 _ and end with the SI unit, "
+                     "e.g. bus1_v_a_V");
+  }
+  if (name == "t_s") {
+    throw InputError("recorder channel 't_s': the name is taken by the time column");
+  }
+  if (index_.count(name) != 0) {
+    throw InputError("recorder channel '" + name + "' is defined twice");
+  }
+  index_.emplace(name, names_.size());
+  names_.push_back(std::move(name));
+  sources_.push_back(source);
+  scales_.push_back(scale);
+  if (in_memory_) {
+    values_.emplace_back();
+    values_.back().reserve(static_cast<std::size_t>(expected_samples_));
+  }
+}
+
+void Recorder::setDecimation(int every_n_steps) {
+  if (every_n_steps < 1) {
+    throw InputError("recorder decimation " + std::to_string(every_n_steps) +
+                     " is invalid: must be >= 1 (record every n-th network step)");
+  }
+  decimation_ = every_n_steps;
+}
+
+void Recorder::openCsv(const std::string& path) {
+  close();
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (f == nullptr) {
+    throw InputError("cannot open '" + path + "' for writing: " + std::strerror(errno));
+  }
+  file_.reset(f);
+  path_ = path;
+  // Our buffer is the only one: no second copy in stdio, and no allocation by stdio later.
+  std::setvbuf(f, nullptr, _IONBF, 0);
+
+  max_row_bytes_ = (names_.size() + 1) * kMaxNumberBytes;
+  std::size_t header_bytes = 4;
+  for (const auto& n : names_) header_bytes += n.size() + 1;
+  buffer_.assign(std::max({kBufferBytes, 4 * max_row_bytes_, header_bytes}), '\0');
+  used_ = 0;
+
+  char* p = buffer_.data();
+  std::memcpy(p, "t_s", 3);
+  p += 3;
+  for (const auto& n : names_) {
+    *p++ = ',';
+    std::memcpy(p, n.data(), n.size());
+    p += n.size();
+  }
+  *p++ = '\n';
+  used_ = static_cast<std::size_t>(p - buffer_.data());
+  flush();
+}
+
+void Recorder::keepInMemory(std::int64_t expected_samples) {
+  MG_ASSERT(expected_samples >= 0);
+  in_memory_ = true;
+  expected_samples_ = expected_samples;
+  const auto n = static_cast<std::size_t>(expected_samples);
+  times_.reserve(n);
+  values_.resize(names_.size());
+  for (auto& v : values_) v.reserve(n);
+}
+
+void Recorder::sample(std::int64_t step, double t_s) {
+  if (step % decimation_ != 0) return;
+  ++samples_taken_;
+  const std::size_t n = sources_.size();
+  const bool csv = file_ != nullptr;
+  if (csv && buffer_.size() - used_ < max_row_bytes_) writeBuffer();
+  char* p = buffer_.data() + used_;
+  char* const end = buffer_.data() + buffer_.size();
+  if (csv) p = writeNumber(p, end, t_s);
+  if (in_memory_) times_.push_back(t_s);
+  for (std::size_t i = 0; i < n; ++i) {
+    const double v = *sources_[i] * scales_[i];
+    if (csv) {
+      *p++ = ',';
+      p = writeNumber(p, end, v);
+    }
+    if (in_memory_) values_[i].push_back(v);
+  }
+  if (csv) {
+    *p++ = '\n';
+    used_ = static_cast<std::size_t>(p - buffer_.data());
+  }
+}
+
+void Recorder::writeBuffer() {
+  if (used_ == 0) return;
+  const std::size_t written = std::fwrite(buffer_.data(), 1, used_, file_.get());
+  if (written != used_) {
+    const int err = errno;
+    // Keep what did not go out, so a retry (or the destructor) does not lose or repeat rows.
+    std::memmove(buffer_.data(), buffer_.data() + written, used_ - written);
+    used_ -= written;
+    throw InputError("writing '" + path_ + "' failed: " + std::strerror(err));
+  }
+  used_ = 0;
+}
+
+void Recorder::flush() {
+  if (!file_) return;
+  writeBuffer();
+  if (std::fflush(file_.get()) != 0) {
+    throw InputError("writing '" + path_ + "' failed: " + std::strerror(errno));
+  }
+}
+
+void Recorder::close() {
+  if (!file_) return;
+  // Release the file even if the last write fails, and report the first failure.
+  std::string error;
+  try {
+    flush();
+  } catch (const InputError& e) {
+    error = e.what();
+  }
+  used_ = 0;
+  if (std::fclose(file_.release()) != 0 && error.empty()) {
+    error = "closing '" + path_ + "' failed: " + std::strerror(errno);
+  }
+  if (!error.empty()) throw InputError(error);
+}
+
+const std::vector<double>& Recorder::samples(std::size_t channel) const {
+  MG_ASSERT(in_memory_ && channel < values_.size());
+  return values_[channel];
+}
+
+std::size_t Recorder::channelIndex(const std::string& name) const {
+  const auto it = index_.find(name);
+  if (it != index_.end()) return it->second;
+
+  std::vector<std::pair<std::size_t, const std::string*>> close_names;
+  const std::size_t limit = std::max<std::size_t>(3, name.size() / 3);
+  for (const auto& n : names_) {
+    const bool contains =
+        !name.empty() && (n.find(name) != std::string::npos || name.find(n) != std::string::npos);
+    const std::size_t d = editDistance(name, n);
+    if (d <= limit || contains) close_names.emplace_back(contains ? std::min(d, limit) : d, &n);
+  }
+  std::stable_sort(close_names.begin(), close_names.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::string msg = "unknown recorder channel '" + name + "'";
+  if (names_.empty()) {
+    msg += ": no channels are defined";
+  } else if (close_names.empty()) {
+    msg += "; no close names among the " + std::to_string(names_.size()) + " channels, e.g. ";
+    for (std::size_t i = 0; i < std::min<std::size_t>(5, names_.size()); ++i) {
+      msg += (i ? ", " : "") + names_[i];
+    }
+  } else {
+    msg += "; close names: ";
+    for (std::size_t i = 0; i < std::min<std::size_t>(5, close_names.size()); ++i) {
+      msg += (i ? ", " : "") + *close_names[i].second;
+    }
+  }
+  throw InputError(msg);
+}
+
+}  // namespace mg

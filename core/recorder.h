@@ -1,0 +1,83 @@
+// Recorder of probed signals: every `decimation` network steps it reads each channel's source,
+//   value = *source * scale   [unit named by the channel's suffix, e.g. _V, _A, _W]
+// and appends (t_s, values...) to a CSV file and/or to in-memory vectors.
+// CSV: header "t_s,<names...>", one row per sample, each number in the shortest text that
+// reads back to the identical double (std::to_chars), so the file is exact. Text is formatted
+// into one large buffer and written with fwrite when the buffer fills, on flush() and on close;
+// the destructor flushes, so a run that fails (throws) keeps every row sampled so far.
+// sample() does not allocate (the in-memory vectors are reserved by keepInMemory; they only grow
+// if more samples come than were announced).
+#pragma once
+
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+namespace mg {
+
+class Recorder {
+ public:
+  Recorder() = default;
+  Recorder(const Recorder&) = delete;
+  Recorder& operator=(const Recorder&) = delete;
+  Recorder(Recorder&& other) noexcept = default;
+  Recorder& operator=(Recorder&&) = delete;  // would have to flush and close this one first
+  ~Recorder();
+
+  // `name` must carry its SI unit suffix, e.g. "bus1_v_a_V"; `source` must stay valid for the run.
+  // Throws InputError on a duplicate name or one that is not [A-Za-z0-9_]+ ("t_s" is taken by the
+  // time column). All channels are added before openCsv and before the first sample.
+  void addChannel(std::string name, const double* source, double scale = 1.0);
+  // Record at the steps that are multiples of `every_n_steps` (>= 1, else InputError).
+  void setDecimation(int every_n_steps);
+  // Writes the header "t_s,<names...>"; throws InputError naming the path if it cannot be opened.
+  void openCsv(const std::string& path);
+  // Also keep samples in memory, reserved up front for `expected_samples` samples.
+  void keepInMemory(std::int64_t expected_samples);
+  // Records when step % decimation == 0; no allocation. Throws InputError if a write fails.
+  void sample(std::int64_t step, double t_s);
+  // Pushes buffered CSV text to the file. Throws InputError naming the path if a write fails.
+  void flush();
+  // Flushes and closes the CSV file; idempotent. In-memory samples stay available.
+  void close();
+
+  std::size_t channelCount() const { return names_.size(); }
+  int decimation() const { return decimation_; }
+  const std::vector<std::string>& names() const { return names_; }
+  const std::vector<double>& times() const { return times_; }     // [s] in memory
+  const std::vector<double>& samples(std::size_t channel) const;  // in memory
+  // Throws InputError listing close names if `name` is not a channel.
+  std::size_t channelIndex(const std::string& name) const;
+
+  static constexpr std::size_t kBufferBytes = std::size_t{1} << 20;  // CSV text buffer, at least
+
+ private:
+  struct FileCloser {
+    void operator()(std::FILE* f) const { std::fclose(f); }
+  };
+
+  void writeBuffer();  // fwrite the pending text, throws on failure
+
+  std::vector<std::string> names_;
+  std::unordered_map<std::string, std::size_t> index_;
+  std::vector<const double*> sources_;
+  std::vector<double> scales_;
+  int decimation_ = 1;
+  std::int64_t samples_taken_ = 0;
+
+  std::string path_;
+  std::unique_ptr<std::FILE, FileCloser> file_;
+  std::vector<char> buffer_;
+  std::size_t used_ = 0;           // bytes of buffer_ holding pending text
+  std::size_t max_row_bytes_ = 0;  // bound on one row's text
+
+  bool in_memory_ = false;
+  std::int64_t expected_samples_ = 0;
+  std::vector<double> times_;
+  std::vector<std::vector<double>> values_;  // [channel][sample]
+};
+
+}  // namespace mg
