@@ -1,4 +1,7 @@
 include(GoogleTest)
+# Shared by every test executable: a global operator new that counts allocations.
+add_library(mg_test_support STATIC support/alloc_counter.cpp)
+target_include_directories(mg_test_support PUBLIC ${CMAKE_SOURCE_DIR})
 add_subdirectory(core)
 add_subdirectory(network)
 foreach(layer inverters sync cases app)

@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "alloc_counter.h"
+#include "tests/support/alloc_counter.h"
 #include "core/error.h"
 
 namespace mg {

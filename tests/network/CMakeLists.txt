@@ -3,6 +3,6 @@ add_executable(network_tests
   element_test.cpp
   network_test.cpp
 )
-target_link_libraries(network_tests PRIVATE mg_network GTest::gtest_main)
+target_link_libraries(network_tests PRIVATE mg_network mg_test_support GTest::gtest_main)
 target_include_directories(network_tests PRIVATE ${CMAKE_SOURCE_DIR})
 gtest_discover_tests(network_tests DISCOVERY_TIMEOUT 60)

@@ -78,7 +78,7 @@ TEST(Companion, SeriesRlcRingDownFrequencyAndDamping) {
     const double exact = E * (1 - std::exp(-a * t) * (std::cos(wd * t) + a / wd * std::sin(wd * t)));
     const double y = cap->voltage()[0] - E;
     worst = std::max(worst, std::abs(y + E - exact) / E);
-    if (prev < 0 && y >= 0 || prev > 0 && y <= 0)
+    if ((prev < 0 && y >= 0) || (prev > 0 && y <= 0))
       crossings.push_back(t_prev + (t - t_prev) * (-prev) / (y - prev));  // linear interpolation
     if (k > 2 && std::abs(prev) > std::abs(prev2) && std::abs(prev) >= std::abs(y))
       peaks.push_back(std::abs(prev));

@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <atomic>
 #include <complex>
 #include <map>
 #include <numbers>
@@ -15,19 +14,7 @@
 #include "core/error.h"
 #include "network/solver.h"
 #include "tests/network/test_util.h"
-
-// Counts heap allocations while a test asks for it (the step loop must not allocate).
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-}  // namespace
-void* operator new(std::size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#include "tests/support/alloc_counter.h"
 
 namespace mg::net {
 namespace {
@@ -402,11 +389,9 @@ TEST(Solver, StepLoopDoesNotAllocate) {
   net->schedule(0.01, "apply", [fault](double) { fault->command(true); });
   net->schedule(0.02, "clear", [fault](double) { fault->command(false); });
   Solver solver(*net);
-  g_allocations = 0;
-  g_counting = true;
+  const std::int64_t before = test::allocationCount();
   solver.runUntil(0.04);
-  g_counting = false;
-  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_EQ(test::allocationCount(), before);
   EXPECT_GE(solver.refactorizations(), 2);
 }
 
