@@ -3,7 +3,7 @@ add_library(mg_core STATIC
   filters.cpp
   recorder.cpp
   tasks.cpp
-  # comtrade.cpp  <- add here when core/comtrade.cpp exists (COMTRADE writer/reader, other helper)
+  comtrade.cpp
 )
 # Includes read "core/filters.h"; relative to this folder so it also works from another top level.
 target_include_directories(mg_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)

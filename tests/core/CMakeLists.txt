@@ -2,8 +2,10 @@ add_executable(core_tests
   filters_test.cpp
   recorder_test.cpp
   tasks_test.cpp
-  # comtrade_test.cpp  <- add here together with core/comtrade.cpp (other helper)
+  comtrade_test.cpp
 )
 target_link_libraries(core_tests PRIVATE mg_core mg_test_support GTest::gtest_main)
 include(GoogleTest)
 gtest_discover_tests(core_tests)
+# The reference COMTRADE samples live in the shared folder beside the repository.
+target_compile_definitions(core_tests PRIVATE MG_SHARED_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data")
