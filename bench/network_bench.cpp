@@ -32,14 +32,33 @@ void BM_RadialFeederStep(benchmark::State& state) {
   for (auto _ : state) solver.step();
   const double nodes = net->nodeCount();
   state.counters["nodes"] = nodes;
-  state.counters["ns_per_step"] =
-      benchmark::Counter(static_cast<double>(state.iterations()) * 1e-9, benchmark::Counter::kIsRate |
-                                                                          benchmark::Counter::kInvert);
   state.counters["ns_per_node"] = benchmark::Counter(
       static_cast<double>(state.iterations()) * nodes * 1e-9,
       benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_RadialFeederStep)->Arg(10)->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMicrosecond);
+
+// The KLU solve alone on the same matrix, to split a step into solve and element work.
+void BM_RadialFeederSolveOnly(benchmark::State& state) {
+  const int buses = static_cast<int>(state.range(0));
+  auto net = radialFeeder(buses, 2e-6);
+  LinearSystem sys;
+  MatrixStamper& g = sys.matrix().beginRecord();
+  for (const auto& e : net->elements()) e->stampMatrix(g);
+  sys.matrix().build(net->nodeCount());
+  sys.initialise();
+  std::vector<double> b(net->nodeCount(), 1.0);
+  sys.solve(b.data());
+  for (auto _ : state) {
+    sys.solve(b.data());
+    benchmark::DoNotOptimize(b.data());
+  }
+  state.counters["nodes"] = net->nodeCount();
+  state.counters["ns_per_node"] = benchmark::Counter(
+      static_cast<double>(state.iterations()) * net->nodeCount() * 1e-9,
+      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_RadialFeederSolveOnly)->Arg(10)->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMicrosecond);
 
 void BM_RadialFeederRefactor(benchmark::State& state) {
   const int buses = static_cast<int>(state.range(0));
