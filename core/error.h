@@ -38,6 +38,25 @@ class NumericalError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The run left the physically plausible range (NaN, Inf, or a state beyond its limit).
+// Carries where and when, for the diagnosis in summary.json.
+class DivergenceError : public NumericalError {
+ public:
+  DivergenceError(double t_s, std::string where, std::string quantity, double value)
+      : NumericalError("diverged at t = " + std::to_string(t_s) + " s: " + where + " " + quantity +
+                       " = " + std::to_string(value)),
+        t_s_(t_s), where_(std::move(where)), quantity_(std::move(quantity)), value_(value) {}
+  double t_s() const { return t_s_; }
+  const std::string& where() const { return where_; }
+  const std::string& quantity() const { return quantity_; }
+  double value() const { return value_; }
+
+ private:
+  double t_s_;
+  std::string where_, quantity_;
+  double value_;
+};
+
 // Collects every problem found before reporting, so a user fixes a file once.
 class ProblemList {
  public:

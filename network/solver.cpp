@@ -1,6 +1,7 @@
 #include "network/solver.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "core/error.h"
 
@@ -13,6 +14,7 @@ Solver::Solver(Network& network, const SolverOptions& options)
   std::stable_sort(events.begin(), events.end(),
                    [](const auto& a, const auto& b) { return a.step < b.step; });
   x_.assign(network_.nodeCount(), 0.0);
+  limit_.assign(network_.nodeCount(), options_.default_voltage_limit_V);
   assemble(true);
 }
 
@@ -33,6 +35,11 @@ void Solver::solveInterval(const StepContext& ctx) {
   std::fill(x_.begin(), x_.end(), 0.0);
   for (const auto& e : network_.elements()) e->stampRhs(ctx, x_.data());
   if (!x_.empty()) system_.solve(x_.data());
+  for (std::size_t n = 0; n < x_.size(); ++n) {
+    // Written so that NaN fails the test too.
+    if (!(std::abs(x_[n]) <= limit_[n]))
+      throw DivergenceError(ctx.t1_s, "node " + network_.nodeName(static_cast<NodeId>(n)), "voltage [V]", x_[n]);
+  }
   for (const auto& e : network_.elements()) e->update(ctx, x_.data());
 }
 

@@ -16,6 +16,7 @@ namespace mg::net {
 struct SolverOptions {
   bool damp_discontinuities = true;  // critical damping adjustment after topology changes
   double residual_tol = 1e-9;        // relative residual bound checked after each factorisation
+  double default_voltage_limit_V = 1e6;  // [V] divergence guard for nodes without their own limit
 };
 
 class Solver {
@@ -30,6 +31,10 @@ class Solver {
   const double* voltages() const { return x_.data(); }      // node voltages at t
   const double* voltagePtr(NodeId n) const { return &x_[n]; }
   double voltage(NodeId n) const { return n < 0 ? 0.0 : x_[n]; }
+
+  // Divergence guard: after every solve each node voltage must be finite and within its limit,
+  // else the step throws DivergenceError naming the node, the time and the value.
+  void setVoltageLimit(NodeId n, double limit_V) { limit_[n] = limit_V; }
 
   int factorizations() const { return system_.factorizations(); }
   int refactorizations() const { return system_.refactorizations(); }
@@ -46,6 +51,7 @@ class Solver {
   Clock clock_;
   LinearSystem system_;
   std::vector<double> x_;
+  std::vector<double> limit_;
   std::size_t next_event_ = 0;
   int topology_changes_ = 0;
 };

@@ -395,6 +395,28 @@ TEST(Solver, StepLoopDoesNotAllocate) {
   EXPECT_GE(solver.refactorizations(), 2);
 }
 
+// A negative resistance pumps energy in: the guard stops the run, naming node and time.
+TEST(Solver, DivergenceGuardNamesNodeTimeAndValue) {
+  const double dt = 10e-6;
+  Network net(dt);
+  net.addBus("b");
+  net.addSource("grid", "b", SourceParams{kVll, kF, 0.0, 0.1, 1e-3});
+  net.add(std::make_unique<RlBranch<1>>("neg", std::array{net.bus("b").nodes[0]}, std::array{kGround},
+                                        Eigen::Matrix<double, 1, 1>::Constant(-0.5),
+                                        Eigen::Matrix<double, 1, 1>::Constant(1e-3), dt));
+  Solver solver(net);
+  solver.setVoltageLimit(net.node("b.a"), 2000.0);
+  try {
+    solver.runUntil(1.0);
+    FAIL() << "no divergence detected";
+  } catch (const DivergenceError& e) {
+    EXPECT_EQ(e.where(), "node b.a");
+    EXPECT_GT(std::abs(e.value()), 2000.0);
+    EXPECT_GT(e.t_s(), 0.0);
+    EXPECT_LT(e.t_s(), 1.0);
+  }
+}
+
 TEST(Network, BadBuilderInputNamesElementAndField) {
   Network net(1e-6);
   net.addBus("b");
