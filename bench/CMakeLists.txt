@@ -1,2 +1,6 @@
 add_executable(network_bench network_bench.cpp)
 target_link_libraries(network_bench PRIVATE mg_network benchmark::benchmark)
+if(TARGET mg_inverters)
+  add_executable(inverter_bench inverter_bench.cpp)
+  target_link_libraries(inverter_bench PRIVATE mg_inverters benchmark::benchmark)
+endif()

@@ -1,0 +1,8 @@
+# inverters: the three-phase GFM inverter bank (bridge, filter, dc link, sampling, inner
+# controllers SMC/SSMC/DM/CM/PI, current limit, precision-region monitor).
+add_library(mg_inverters STATIC
+  inverter.cpp
+  inverter_bank.cpp
+)
+target_include_directories(mg_inverters PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
+target_link_libraries(mg_inverters PUBLIC mg_network mg_core Eigen3::Eigen OpenMP::OpenMP_CXX)

@@ -1,0 +1,34 @@
+// Filter-current limiting, one phase, every network step (a hardware comparator, not the
+// sampled controller): the current at the end of the step is predicted with the emf about to be
+// applied,
+//     i_pred = i_f + (E - u_o) dt / L_f
+// and if it would leave [-i_peak, i_peak]:
+//   switching: the leg is forced to -sign(i_f) (E = -sign(i_f) v_dc), which drives |i_f| down as
+//              long as |u_o| < v_dc; over one step i_f is monotonic, so its peak is at a step end
+//              and stays within the limit up to the prediction error (u_o moving, ESR);
+//   averaged:  E is clamped so that i_pred lands on the limit.
+// The controller keeps its own state; its command is used again as soon as it stays inside.
+#pragma once
+
+#include <algorithm>
+
+namespace mg::inv {
+
+struct CurrentLimitCoeffs {
+  double i_peak_A = 0.0;         // 0: off
+  double dt_over_l_per_H = 0.0;  // dt / L_f [s/H]
+};
+
+// Returns the bridge state b (E = b v_dc) to apply; `b` is the controller's.
+inline double limitBridge(const CurrentLimitCoeffs& c, double b, double i_f_A, double u_o_V,
+                          double v_dc_V, bool switching) {
+  if (c.i_peak_A <= 0.0 || v_dc_V <= 0.0) return b;
+  const double i_pred = i_f_A + (b * v_dc_V - u_o_V) * c.dt_over_l_per_H;
+  if (i_pred <= c.i_peak_A && i_pred >= -c.i_peak_A) return b;
+  if (switching) return i_f_A > 0.0 ? -1.0 : (i_f_A < 0.0 ? 1.0 : b);
+  const double target = i_pred > c.i_peak_A ? c.i_peak_A : -c.i_peak_A;
+  const double e = u_o_V + (target - i_f_A) / c.dt_over_l_per_H;
+  return std::clamp(e / v_dc_V, -1.0, 1.0);
+}
+
+}  // namespace mg::inv

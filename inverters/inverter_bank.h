@@ -1,0 +1,217 @@
+// All inverters of a network as ONE network element, with their per-phase state in contiguous
+// per-inverter records (fixed-size Eigen::Vector3d fields), so the per-step work is a loop over
+// inverters that runs in parallel (OpenMP, `if` the bank is large) with results bit-identical for
+// any thread count: each iteration writes only its own inverter's record, and the scatter into
+// the shared right-hand side runs serially in inverter order.
+//
+// Per phase, the companion models (Dommel, element.h conventions) at the network step dt:
+//   bridge leg + L_f, R_lf: branch ground -> filter node f, series emf E (held over the step):
+//     trapezoidal  i_f1 = Y (E0 + E1 - u_0 - u_1) + Y (2L/dt - R) i_f0,   Y = 1/(R + 2L/dt)
+//     BE (dt/2)    i_f1 = Y (E1 - u_1) + Y (2L/dt) i_f0
+//     ideal        i_f1 = (u_d(t1) - u_1) / kIdealSourceR_ohm             (algebraic)
+//   C_f with damping R_cf, node f -> ground (u_c the capacitor voltage), G = 1/(R_cf + dt/(2C)):
+//     trapezoidal  i_c1 = G (u_1 - u_c0 - dt/(2C) i_c0),  u_c1 = u_c0 + dt/(2C) (i_c0 + i_c1)
+//     BE (dt/2)    i_c1 = G (u_1 - u_c0),                 u_c1 = u_c0 + dt/(2C) i_c1
+//   coupling R-L, node f -> bus node (as RlBranch<1>), when present.
+// Step order (network/solver.h): beginStep runs the controllers due at t0 = n dt (every
+// t_di / dt steps), sets the bridge emf held over [t0, t0 + dt] and precomputes the trapezoidal
+// history terms (parallel); stampRhs scatters them (serial); update reads the solution at t1 and
+// advances the branch states and the dc link (parallel).
+//
+// The bridge emf over a step: switching hysteresis (SMC, SSMC): T v_dc with T decided at the
+// last sample; switching PWM (DM, CM, PI): v_dc times the exact average of sign(m - carrier(t))
+// over the step (volt-seconds exact, so edges need not fall on the step grid; a step that holds
+// an edge has |E| < v_dc); averaged: d v_dc; v_dc is the dc-link voltage at t0.
+//
+// Fidelity `ideal`: no controller, no current limit, no dc link effect; s, s_err and the margin
+// stay 0 (the bridge is not modelled), u_d and e are recorded as for the others.
+// Current limiting (CurrentLimitParams.i_peak_A > 0), every step, like a hardware comparator:
+// if the filter current predicted at the end of the step, i_f + (E - u_o) dt / L_f, would leave
+// [-i_peak, i_peak], the leg is forced to -sign(i_f) (switching) or the emf is clamped so that
+// the prediction lands on the limit (averaged). The controller keeps running; it takes over again
+// as soon as its own command stays inside the limit. The PI baseline also clamps its current
+// reference to i_peak (the textbook limit) with anti-windup.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/filters.h"
+#include "inverters/current_limit.h"
+#include "inverters/dc_link.h"
+#include "inverters/inverter.h"
+#include "inverters/pi_dq.h"
+#include "inverters/precision.h"
+#include "inverters/reference.h"
+#include "inverters/smc.h"
+#include "inverters/ssmc.h"
+#include "network/element.h"
+#include "network/network.h"
+
+namespace mg::inv {
+
+class InverterBank : public net::Element {
+ public:
+  using Vec3 = Eigen::Vector3d;
+
+  // Loops run in parallel from this many inverters on: a parallel region costs about 1 us (an
+  // OpenMP barrier, DESIGN.md section 5), an inverter's step about 30 ns, so below a few hundred
+  // inverters one thread is faster. setParallelThreshold changes it (tests force small banks
+  // parallel to check bit-identity).
+  static constexpr int kDefaultParallelThreshold = 256;
+  // Steps between exact evaluations of the reference angle's sin and cos (rotation between).
+  static constexpr int kExactAngleEvery = 4096;
+  void setParallelThreshold(int min_inverters) { parallel_threshold_ = min_inverters; }
+
+  // `net` must outlive the bank; dt_s must be the network's step.
+  InverterBank(net::Network& net, double dt_s, std::string name = "inverters");
+
+  // Validates (every problem, InputError), creates the filter nodes "<name>.f.a" ... when a
+  // coupling impedance is given (else the filter node is the bus node) and returns the index.
+  // All inverters are added before the bank is handed to the network (Network::add) and before
+  // the Solver is built.
+  int add(const InverterParams& p);
+  int size() const { return static_cast<int>(units_.size()); }
+  int index(const std::string& name) const;  // throws InputError if unknown
+  const InverterParams& params(int inv) const { return params_[inv]; }
+  double dt_s() const { return dt_s_; }
+
+  // Events and outer loops; call between steps (from Network::schedule actions or the sync
+  // layer). Changes act from the next sample on; the angle stays continuous across a frequency
+  // change at time t_s; a phase change is a jump.
+  void setReference(int inv, double v_rms_V, double phase_rad, double f_Hz, double t_s);
+  void setMagnitude(int inv, double v_rms_V);
+  void setPhase(int inv, double phase_rad);
+  void setFrequency(int inv, double f_Hz, double t_s);
+  double referenceAngle(int inv, double t_s) const;  // [rad] theta + phase of phase a
+  // DC source voltage: a step now, or a ramp from its value at t_start_s to v_dc_end_V over
+  // duration_s (a sweep is a sequence of ramps and steps). Ideal link: the dc-link voltage itself;
+  // capacitor link: the emf behind r_source_ohm.
+  void setDcVoltage(int inv, double v_dc_V);
+  void rampDcVoltage(int inv, double v_dc_end_V, double t_start_s, double duration_s);
+
+  // Probes for the recorder and metrics. Pointers stay valid for the life of the bank once all
+  // inverters are added. `phase` is 0, 1, 2 for a, b, c (ignored for per-inverter signals).
+  const double* signal(int inv, Signal s, int phase = 0) const;
+  static const char* signalName(Signal s) { return inv::signalName(s); }
+  static const char* signalUnit(Signal s) { return inv::signalUnit(s); }
+  // Bridge leg transitions so far (f_sw = transitions / (2 t)).
+  std::int64_t transitions(int inv, int phase) const { return states_[inv].transitions[phase]; }
+  // Samples at which the precision margin was negative, per phase.
+  std::int64_t samplesOutsideRegion(int inv, int phase) const {
+    return states_[inv].outside_samples[phase];
+  }
+  double predictedMinVdc(int inv) const { return inv::predictedMinVdc(params_[inv]); }
+  const net::Nodes3& filterNodes(int inv) const { return units_[inv].node_f; }
+  const net::Nodes3& busNodes(int inv) const { return units_[inv].node_bus; }
+
+  // net::Element
+  void stampMatrix(net::MatrixStamper& g) const override;
+  void beginStep(const net::StepContext& step, const double* v) override;
+  void stampRhs(const net::StepContext& step, double* rhs) override;
+  void update(const net::StepContext& step, const double* v) override;
+  double storedEnergy() const override;
+
+ private:
+  // Constants of one inverter used while stepping, computed at add() (the full parameters are
+  // kept apart, in params_, so the per-step loops touch only these).
+  struct Unit {
+    Fidelity fidelity = Fidelity::kSwitching;
+    ControllerKind controller = ControllerKind::kSsmc;
+    bool dc_capacitor = false, regular_sampled = false;
+    int delay_samples = 0;
+    double f_carrier_Hz = 0, dead_time_s = 0, v_nominal_V = 0;
+    double t_control_s = 0;  // controller period: t_di, or 1/(2 f_carrier) for regular-sampled PWM
+    net::Nodes3 node_f{}, node_bus{};
+    bool has_coupling = false, coupling_algebraic = true, ideal = false, pwm = false;
+    double y_f = 0, k_f_trap = 0, k_f_be = 0;  // bridge branch companion
+    double g_c = 0, a_c = 0;                   // C_f (+ R_cf) companion, a_c = dt/(2 C_f)
+    double y_cpl = 0, k_cpl_trap = 0, k_cpl_be = 0;
+    int steps_per_sample = 1;        // t_di / dt
+    int steps_per_half_carrier = 1;  // 1 / (2 f_carrier dt), regular-sampled PWM
+    int dead_steps = 0;
+    CurrentLimitCoeffs limit;
+    DcLinkCoeffs dc;
+    SmcCoeffs smc;
+    SsmcCoeffs ssmc;
+    PiDqCoeffs pi;
+    PrecisionCoeffs precision;
+  };
+
+  // State of one inverter: the only thing that changes while stepping.
+  struct State {
+    // steps to the next sample and to the next carrier extremum (counted down, 0: now)
+    int to_sample = 0, to_latch = 0;
+    // plant, at the last solution
+    Vec3 i_f = Vec3::Zero(), u_o = Vec3::Zero(), i_c = Vec3::Zero(), u_c = Vec3::Zero();
+    Vec3 i_cpl = Vec3::Zero(), u_bus = Vec3::Zero();
+    Vec3 i_o = Vec3::Zero();
+    // bridge over the current step and the history terms of the current interval
+    Vec3 emf = Vec3::Zero(), bridge = Vec3::Zero();
+    Vec3 j_f = Vec3::Zero(), q_c = Vec3::Zero(), j_cpl = Vec3::Zero();
+    // controller command (T, d or m) from the last sample, and the one waiting for the delay
+    Vec3 command = Vec3::Zero(), command_delayed = Vec3::Zero();
+    Vec3 last_sign = Vec3::Zero();  // sign of the applied bridge, for transitions
+    Eigen::Array3i dead_left = Eigen::Array3i::Zero();  // steps of blanking left
+    Vec3 dead_from = Vec3::Zero();                      // command before the blanking
+    std::array<SmcState, 3> smc{};
+    std::array<SsmcState, 3> ssmc{};
+    PiDqState pi{};
+    std::array<PrecisionState, 3> precision{};
+    Vec3 io_prev = Vec3::Zero();  // [A] i_o at the previous sample, for di_o/dt
+    bool have_prev_sample = false;
+    // reference and dc program; (ref_sn, ref_cs) = sin, cos of the reference angle at the end of
+    // the current step, advanced by the rotation (rot_c, rot_s) = cos, sin(w dt) between samples
+    ReferenceState ref{};
+    double ref_sn = 0, ref_cs = 1, rot_c = 1, rot_s = 0;
+    bool ref_changed = true;  // a setter ran: take sin, cos afresh
+    int steps_since_exact = 0;
+    Vec3 ud_end = Vec3::Zero();  // u_d at the end of the current step
+    double vdc_src_from = 0, vdc_src_to = 0, vdc_ramp_t0 = 0, vdc_ramp_len = 0;
+    DcLinkState dc{};
+    // recorded
+    Vec3 ud = Vec3::Zero(), e = Vec3::Zero(), s = Vec3::Zero(), serr = Vec3::Zero();
+    Vec3 margin = Vec3::Zero();
+    double p = 0, q = 0;
+    std::array<std::int64_t, 3> transitions{};
+    std::array<std::int64_t, 3> outside_samples{};
+  };
+
+  // Runs f(k) for every inverter: in an OpenMP loop (static schedule) from the parallel
+  // threshold on, else a plain loop (even `parallel if(false)` costs a libgomp call with a futex
+  // per region, more than a small bank's whole step).
+  template <class F>
+  void forEachInverter(F&& f) {
+    const int count = size();
+    if (count >= parallel_threshold_) {
+#pragma omp parallel for schedule(static)
+      for (int k = 0; k < count; ++k) f(k);
+    } else {
+      for (int k = 0; k < count; ++k) f(k);
+    }
+  }
+
+  double dcSourceAt(const State& st, double t_s) const;
+  void beginStepOne(int k, const net::StepContext& step);
+  void sampleAndControl(int k, double t_s);
+  static void advanceReference(State& st);
+  void historyTerms(int k, const net::StepContext& step);
+  void updateOne(int k, const net::StepContext& step, const double* v);
+
+  net::Network& net_;
+  double dt_s_;
+  int parallel_threshold_ = kDefaultParallelThreshold;
+  mutable bool built_ = false;  // the matrix has been stamped: no more inverters
+  std::vector<InverterParams> params_;
+  std::vector<Unit> units_;
+  std::vector<State> states_;
+  std::unordered_map<std::string, int> index_;
+};
+
+}  // namespace mg::inv

@@ -1,0 +1,366 @@
+// The bank as a network element: one phase against an exact zero-order-hold simulation, the
+// fidelities against each other, the dc link, current limiting, thread-count independence and
+// the absence of allocation in the step loop.
+#include "inverters/inverter_bank.h"
+
+#include <cmath>
+#include <complex>
+#include <numbers>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <omp.h>
+#include <unsupported/Eigen/MatrixFunctions>
+
+#include "tests/inverters/rig.h"
+#include "tests/support/alloc_counter.h"
+
+namespace mg::inv {
+namespace {
+
+using test::Rig;
+using test::RigOptions;
+using test::Trace;
+
+constexpr double kPi = std::numbers::pi;
+
+// Exact ZOH of one phase: L_f di_f/dt = E - R_lf i_f - u, C_f du/dt = i_f - u/R - i_L,
+// L di_L/dt = u (the parallel R-L load of the rig), x = (i_f, u, i_L), E held over each step.
+struct ZohPhase {
+  Eigen::Matrix3d phi;
+  Eigen::Vector3d gamma;
+  ZohPhase(double l_f, double r_lf, double c_f, double r_load, double l_load, double dt) {
+    Eigen::Matrix4d aug = Eigen::Matrix4d::Zero();
+    aug(0, 0) = -r_lf / l_f;
+    aug(0, 1) = -1.0 / l_f;
+    aug(0, 3) = 1.0 / l_f;  // input E
+    aug(1, 0) = 1.0 / c_f;
+    aug(1, 1) = -1.0 / (r_load * c_f);
+    aug(1, 2) = -1.0 / c_f;
+    aug(2, 1) = 1.0 / l_load;
+    const Eigen::Matrix4d e = (aug * dt).exp();
+    phi = e.topLeftCorner<3, 3>();
+    gamma = e.topRightCorner<3, 1>();
+  }
+};
+
+struct ZohRun {
+  std::vector<double> emf, u_engine, i_engine;
+};
+
+// Runs the engine with one switching SMC inverter for t_end and records phase a.
+ZohRun runEngine(double t_end_s, double dt_s) {
+  InverterParams p;
+  p.controller = ControllerKind::kSmc;
+  p.filter.r_lf_ohm = 0.02;
+  RigOptions o;
+  o.dt_s = dt_s;
+  Rig rig({p}, o);
+  ZohRun r;
+  rig.runUntil(t_end_s, [&](double) {
+    r.emf.push_back(*rig.sig(Signal::kEmf, 0));
+    r.u_engine.push_back(*rig.sig(Signal::kUo, 0));
+    r.i_engine.push_back(*rig.sig(Signal::kIf, 0));
+  });
+  return r;
+}
+
+double zohWorstVoltageError(const ZohRun& r, double dt_s, int shift_steps, std::size_t from) {
+  const double v = 110.0, w = 2 * kPi * 50.0;
+  const ZohPhase z(0.3e-3, 0.02, 330e-6, v * v / 1600.0, v * v / (800.0 * w), dt_s);
+  Eigen::Vector3d x = Eigen::Vector3d::Zero();
+  double worst = 0.0;
+  for (std::size_t n = 0; n < r.emf.size(); ++n) {
+    const std::size_t m = n >= static_cast<std::size_t>(shift_steps) ? n - shift_steps : 0;
+    const double e = n >= static_cast<std::size_t>(shift_steps) ? r.emf[m] : 0.0;
+    x = z.phi * x + z.gamma * e;
+    if (n >= from) worst = std::max(worst, std::abs(x[1] - r.u_engine[n]));
+  }
+  return worst;
+}
+
+// The engine's trapezoidal companions under the recorded switching sequence against the exact
+// ZOH solution of the same plant: the difference is the trapezoidal rule's (w dt)^2/12 phase
+// error on the switching ripple, far below what a bridge emf shifted by one step gives. An
+// off-by-half-step source (E applied over the wrong interval) would show up as the latter.
+TEST(InverterBank, OnePhaseMatchesExactZeroOrderHold) {
+  const double dt = 1e-6;
+  const ZohRun r = runEngine(0.02, dt);
+  const std::size_t from = 1000;  // after the first ms (the start is two BE half steps)
+  const double err = zohWorstVoltageError(r, dt, 0, from);
+  const double err_shifted = zohWorstVoltageError(r, dt, 1, from);
+  // Ripple at the ~20 kHz switching rate: trapezoidal phase error (w dt)^2/12 ~ 1.3e-3 relative
+  // on a few volts of ripple, accumulated over the LC's memory: a few mV.
+  EXPECT_LT(err, 5e-3) << "engine vs exact ZOH, max |du_o| [V]";
+  EXPECT_GT(err_shifted, 10.0 * err) << "a one-step shifted source must be detectable";
+  RecordProperty("zoh_max_error_V", std::to_string(err));
+  RecordProperty("zoh_shifted_max_error_V", std::to_string(err_shifted));
+  std::printf("ZOH: max |u_engine - u_exact| = %.3g V, with the emf shifted one step %.3g V\n", err,
+              err_shifted);
+}
+
+// Fundamental of u_o,a over [t0, t1) for a given fidelity.
+std::complex<double> fundamental(Fidelity f, ControllerKind c, double dt_s, double t_di_s) {
+  InverterParams p;
+  p.fidelity = f;
+  p.controller = c;
+  p.sampling.t_di_s = t_di_s;
+  RigOptions o;
+  o.dt_s = dt_s;
+  Rig rig({p}, o);
+  Trace u(0.06, 0.1);
+  rig.runUntil(0.1, [&](double t) { u.take(t, *rig.sig(Signal::kUo, 0)); });
+  return u.phasor(50.0);
+}
+
+// The averaged model (dt 1 us and 20 us) tracks the switching model's fundamental: amplitude
+// within 0.2 % and phase within 0.1 deg for SSMC, whose switching asymmetry is compensated, and
+// for the PWM baselines. (For plain SMC the switching model's fundamental is short by its
+// line-frequency error, about 2 %, which an averaged model cannot show.)
+TEST(InverterBank, AveragedTracksSwitchingFundamental) {
+  for (ControllerKind c : {ControllerKind::kSsmc, ControllerKind::kCm, ControllerKind::kPi}) {
+    const auto sw = fundamental(Fidelity::kSwitching, c, 1e-6, 10e-6);
+    for (double dt : {1e-6, 20e-6}) {
+      const auto av = fundamental(Fidelity::kAveraged, c, dt, dt == 1e-6 ? 10e-6 : 20e-6);
+      const double amp = std::abs(av) / std::abs(sw) - 1.0;
+      const double ang = std::arg(av / sw) * 180.0 / kPi;
+      EXPECT_LT(std::abs(amp), 2e-3) << toString(c) << " dt " << dt;
+      EXPECT_LT(std::abs(ang), 0.1) << toString(c) << " dt " << dt;
+      std::printf("%s averaged (dt %g) vs switching: amplitude %+.4f %%, phase %+.4f deg\n",
+                  toString(c), dt, 100 * amp, ang);
+    }
+  }
+}
+
+// The ideal fidelity imposes the reference at the terminal (the perfect inner loop): the only
+// difference is the drop across kIdealSourceR_ohm, i R = 21 A * 1e-4 ohm = 2 mV.
+TEST(InverterBank, IdealImposesTheReference) {
+  InverterParams p;
+  p.fidelity = Fidelity::kIdeal;
+  Rig rig({p});
+  double worst = 0.0;
+  rig.runUntil(0.04, [&](double t) {
+    if (t < 0.001) return;
+    const Eigen::Vector3d ud = evaluate(makeReference(110.0, 50.0, 0.0), t).u_V;
+    for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(*rig.sig(Signal::kUo, k) - ud[k]));
+  });
+  EXPECT_LT(worst, 0.01);
+}
+
+// DM: reference / nominal v_dc, so the output amplitude follows v_dc (the dc coupling of the
+// paper's ref. [4]); CM divides by the measured v_dc and removes it. v_dc 290 -> 400 V: DM's
+// fundamental rises by 400/290 (within 1 %), CM's stays within 0.5 %.
+TEST(InverterBank, DirectModulationFollowsVdcCompensatedDoesNot) {
+  for (ControllerKind c : {ControllerKind::kDm, ControllerKind::kCm}) {
+    InverterParams p;
+    p.controller = c;
+    Rig rig({p});
+    rig.net->schedule(0.1, "vdc", [&](double) { rig.bank->setDcVoltage(0, 400.0); });
+    Trace before(0.06, 0.1), after(0.16, 0.2);
+    rig.runUntil(0.2, [&](double t) {
+      before.take(t, *rig.sig(Signal::kUo, 0));
+      after.take(t, *rig.sig(Signal::kUo, 0));
+    });
+    const double ratio = std::abs(after.phasor(50)) / std::abs(before.phasor(50));
+    std::printf("%s: U1 %.2f V at 290 V, %.2f V at 400 V (ratio %.4f)\n", toString(c),
+                std::abs(before.phasor(50)), std::abs(after.phasor(50)), ratio);
+    if (c == ControllerKind::kDm) {
+      EXPECT_NEAR(ratio, 400.0 / 290.0, 0.01 * 400.0 / 290.0);
+    } else {
+      EXPECT_NEAR(ratio, 1.0, 0.005);
+    }
+  }
+}
+
+// The PI baseline removes the steady-state fundamental error (integral action in dq): the 50 Hz
+// component of e is below 0.1 V, and regular sampling keeps the PWM ripple out of the loops
+// (|e| below 1 V; sampled every t_di instead, the current ripple makes it 6 to 11 V).
+TEST(InverterBank, PiBaselineTracksFundamental) {
+  InverterParams p;
+  p.controller = ControllerKind::kPi;
+  Rig rig({p});
+  Trace e(0.1, 0.2);
+  rig.runUntil(0.2, [&](double t) { e.take(t, *rig.sig(Signal::kE, 0)); });
+  EXPECT_LT(std::abs(e.phasor(50)), 0.1);
+  EXPECT_LT(e.maxAbs(), 1.0);
+}
+
+// Bolted three-phase-to-ground fault at the terminal bus for 50 ms: the filter-current peak
+// stays at or below i_peak (to 0.5 %: the one-step prediction ignores u_o moving within a step),
+// and after clearing the voltage loop takes over again (|e| < 8 V within 20 ms of the clearing
+// command; the fault poles open at their current zeros).
+TEST(InverterBank, CurrentLimitHoldsDuringBoltedFault) {
+  for (ControllerKind c :
+       {ControllerKind::kSsmc, ControllerKind::kSmc, ControllerKind::kCm, ControllerKind::kPi}) {
+    for (Fidelity f : {Fidelity::kSwitching, Fidelity::kAveraged}) {
+      InverterParams p;
+      p.controller = c;
+      p.fidelity = f;
+      p.current_limit.i_peak_A = 60.0;
+      Rig rig({p});
+      net::FaultParams fp;
+      fp.kind = net::FaultParams::Kind::kThreePhaseGround;
+      fp.phases = "abc";
+      fp.r_fault_ohm = 1e-3;
+      auto* fault = rig.net->addFault("f1", "bus1", fp);
+      rig.net->schedule(0.06, "fault", [fault](double) { fault->command(true); });
+      rig.net->schedule(0.11, "clear", [fault](double) { fault->command(false); });
+      double i_peak = 0.0, i_fault = 0.0, e_after = 0.0;
+      Trace e_a(0.14, 0.16);
+      rig.runUntil(0.16, [&](double t) {
+        e_a.take(t, *rig.sig(Signal::kE, 0));
+        for (int k = 0; k < 3; ++k) {
+          i_peak = std::max(i_peak, std::abs(*rig.sig(Signal::kIf, k)));
+          if (t > 0.07 && t < 0.11) i_fault = std::max(i_fault, std::abs(*rig.sig(Signal::kIf, k)));
+          if (t > 0.13) e_after = std::max(e_after, std::abs(*rig.sig(Signal::kE, k)));
+        }
+      });
+      SCOPED_TRACE(std::string(toString(c)) + " " + toString(f));
+      EXPECT_LE(i_peak, 60.0 * 1.005);
+      EXPECT_GT(i_fault, 55.0);  // the limit, not the load, sets the fault current
+      EXPECT_LT(e_after, 8.0);
+      // Back to each controller's own steady line-frequency error (SMC 2.9 V, CM 2.5 V).
+      const bool biased = c == ControllerKind::kSmc || c == ControllerKind::kCm;
+      EXPECT_LT(std::abs(e_a.phasor(50.0)), biased ? 3.5 : 0.5);
+    }
+  }
+}
+
+// DC capacitor link: the bridge's dc current sum_k b_k i_f,k carries the ac power, so the source
+// behind r_source delivers, on average over whole cycles, what the load takes (the bridge is
+// lossless, ESR 0; the capacitor's and filter's energies are periodic): 1 % tolerance for the
+// trapezoidal products of the ripple.
+TEST(InverterBank, DcCapacitorCarriesTheBridgePower) {
+  InverterParams p;
+  p.controller = ControllerKind::kSsmc;
+  p.dc.kind = DcLinkKind::kCapacitor;
+  p.dc.v_dc_V = 300.0;
+  p.dc.c_dc_F = 2e-3;
+  p.dc.r_source_ohm = 0.5;
+  Rig rig({p});
+  double p_src = 0, p_ac = 0, vdc = 0;
+  int n = 0;
+  rig.runUntil(0.2, [&](double t) {
+    if (t < 0.1) return;
+    const double v = *rig.sig(Signal::kVdc);
+    p_src += v * (300.0 - v) / 0.5;
+    p_ac += *rig.sig(Signal::kP);
+    vdc += v;
+    ++n;
+  });
+  p_src /= n;
+  p_ac /= n;
+  vdc /= n;
+  std::printf("dc link: mean v_dc %.2f V, source power into the link %.1f W, ac power %.1f W\n",
+              vdc, p_src, p_ac);
+  EXPECT_NEAR(p_src, p_ac, 0.01 * p_ac);
+  EXPECT_LT(vdc, 300.0 - 0.5 * 4000.0 / 300.0);  // the link sags by about r_source P / v_dc
+  EXPECT_GT(vdc, 300.0 - 0.5 * 6000.0 / 300.0);
+}
+
+// Results do not depend on the thread count (each inverter writes only its own record; the rhs
+// scatter is serial): 10 inverters of every kind on one bus with the loops forced parallel, 1 and
+// 2 threads, bit for bit.
+TEST(InverterBank, BitIdenticalForOneAndTwoThreads) {
+  auto run = [](int threads) {
+    omp_set_num_threads(threads);
+    std::vector<InverterParams> ps;
+    for (int k = 0; k < 10; ++k) {
+      InverterParams p;
+      p.name = "inv" + std::to_string(k);
+      p.controller = static_cast<ControllerKind>(k % 5);
+      // Odd ones behind a coupling impedance, even ones straight on the shared bus node.
+      p.filter.l_coupling_H = k % 2 ? 1e-3 + 1e-5 * k : 0.0;
+      p.filter.r_coupling_ohm = k % 2 ? 0.05 : 0.0;
+      p.fidelity = k % 3 == 2 ? Fidelity::kAveraged : Fidelity::kSwitching;
+      p.sampling.t_di_s = k % 4 == 1 ? 2e-6 : 10e-6;
+      p.reference.phase_rad = 1e-3 * k;
+      ps.push_back(p);
+    }
+    RigOptions o;
+    o.load_p_W = 4800.0 * ps.size() / 4;
+    o.load_q_var = 2400.0 * ps.size() / 4;
+    Rig rig(ps, o);
+    rig.bank->setParallelThreshold(1);
+    std::vector<double> out;
+    // 1 ms: 100 decisions; kept short because a parallel region per loop costs up to a
+    // millisecond when the machine's cores are busy with other work.
+    rig.runUntil(0.001);
+    for (int k = 0; k < rig.bank->size(); ++k)
+      for (int j = 0; j < 3; ++j) {
+        out.push_back(*rig.sig(Signal::kUo, j, k));
+        out.push_back(*rig.sig(Signal::kIf, j, k));
+        out.push_back(*rig.sig(Signal::kS, j, k));
+      }
+    return out;
+  };
+  const auto one = run(1);
+  const auto two = run(2);
+  omp_set_num_threads(omp_get_num_procs());
+  ASSERT_EQ(one.size(), two.size());
+  for (std::size_t k = 0; k < one.size(); ++k) ASSERT_EQ(one[k], two[k]) << k;
+}
+
+// No heap allocation in the step loop, for every controller and fidelity.
+TEST(InverterBank, StepLoopDoesNotAllocate) {
+  std::vector<InverterParams> ps;
+  int k = 0;
+  for (Fidelity f : {Fidelity::kSwitching, Fidelity::kAveraged, Fidelity::kIdeal}) {
+    for (int c = 0; c < 5; ++c) {
+      InverterParams p;
+      p.name = "inv" + std::to_string(k++);
+      p.fidelity = f;
+      p.controller = static_cast<ControllerKind>(c);
+      p.filter.l_coupling_H = 0.5e-3;
+      p.current_limit.i_peak_A = 60.0;
+      p.dc.kind = c % 2 ? DcLinkKind::kCapacitor : DcLinkKind::kIdeal;
+      p.sampling.dead_time_s = c < 2 ? 1e-6 : 0.0;
+      ps.push_back(p);
+    }
+  }
+  RigOptions o;
+  o.load_p_W = 4800.0 * 4;
+  o.load_q_var = 2400.0 * 4;
+  Rig rig(ps, o);
+  rig.runUntil(0.002);  // warm-up: first factorisation, damping steps
+  const std::int64_t before = test::allocationCount();
+  for (int n = 0; n < 2000; ++n) rig.solver->step();
+  EXPECT_EQ(test::allocationCount() - before, 0);
+}
+
+// Coupling impedance: an inverter behind 1 mH + 0.1 ohm still regulates its filter node (the
+// controllers regulate u_o, the bus sees the drop), and i_o equals the coupling-branch current.
+TEST(InverterBank, CouplingImpedanceSeparatesFilterNodeAndBus) {
+  InverterParams p;
+  p.filter.l_coupling_H = 1e-3;
+  p.filter.r_coupling_ohm = 0.1;
+  Rig rig({p});
+  EXPECT_NE(rig.bank->filterNodes(0)[0], rig.bank->busNodes(0)[0]);
+  Trace e(0.06, 0.1), ubus(0.06, 0.1);
+  const net::NodeId bus_a = rig.bank->busNodes(0)[0];
+  rig.runUntil(0.1, [&](double t) {
+    e.take(t, *rig.sig(Signal::kE, 0));
+    ubus.take(t, rig.solver->voltage(bus_a));
+  });
+  EXPECT_LT(std::abs(e.phasor(50)), 0.1);
+  // Bus voltage below the filter node's by about |Z_cpl I| (0.32 ohm x 21 A = 7 V).
+  EXPECT_LT(std::abs(ubus.phasor(50)), 155.5);
+  EXPECT_GT(std::abs(ubus.phasor(50)), 140.0);
+}
+
+// Dead time: with a positive load current the lower diode conducts during the blanking, so the
+// leg loses volt-seconds; the closed loop (SSMC) corrects it and keeps |e| within 8 V.
+TEST(InverterBank, DeadTimeIsCompensatedByTheLoop) {
+  InverterParams p;
+  p.sampling.dead_time_s = 2e-6;
+  Rig rig({p});
+  double worst = 0.0;
+  rig.runUntil(0.1, [&](double t) {
+    if (t > 0.05)
+      for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(*rig.sig(Signal::kE, k)));
+  });
+  EXPECT_LT(worst, 8.0);
+}
+
+}  // namespace
+}  // namespace mg::inv

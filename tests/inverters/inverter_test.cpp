@@ -1,0 +1,119 @@
+#include "inverters/inverter.h"
+
+#include <gtest/gtest.h>
+
+namespace mg::inv {
+namespace {
+
+std::vector<std::string> problemsOf(const InverterParams& p, double dt_s) {
+  ProblemList problems;
+  validate(p, dt_s, problems);
+  return problems.items();
+}
+
+TEST(InverterParams, DefaultsAreTableIAndValidate) {
+  const InverterParams p;
+  EXPECT_TRUE(problemsOf(p, 1e-6).empty());
+  EXPECT_EQ(p.filter.l_f_H, 0.3e-3);
+  EXPECT_EQ(p.filter.c_f_F, 330e-6);
+  EXPECT_EQ(p.reference.v_rms_V, 110.0);
+  EXPECT_EQ(p.reference.f_Hz, 50.0);
+  EXPECT_EQ(p.dc.v_nominal_V, 290.0);
+  EXPECT_EQ(p.smc.lambda_per_s, 4480.0);
+  EXPECT_EQ(p.smc.h_V_per_s, 20000.0);
+  EXPECT_EQ(p.ssmc.w0_rad_per_s, 314.16);
+  EXPECT_EQ(p.ssmc.zeta, 2.0);
+  EXPECT_EQ(p.sampling.t_di_s, 10e-6);
+}
+
+// Every problem is listed, each naming the inverter and the field (messages pinned).
+TEST(InverterParams, ValidationListsEveryProblemWithItsField) {
+  InverterParams p;
+  p.name = "inv7";
+  p.filter.l_f_H = -1.0;
+  p.smc.h_V_per_s = 0.0;
+  p.sampling.delay_samples = 2;
+  const auto items = problemsOf(p, 1e-6);
+  ASSERT_EQ(items.size(), 3u);
+  EXPECT_EQ(items[0], "inverter 'inv7': filter.l_f_H = -1 is invalid: must be > 0");
+  EXPECT_EQ(items[1], "inverter 'inv7': smc.h_V_per_s = 0 is invalid: must be > 0");
+  EXPECT_EQ(items[2], "inverter 'inv7': sampling.delay_samples = 2 is invalid: must be 0 or 1");
+}
+
+TEST(InverterParams, DecisionIntervalMustBeAMultipleOfDt) {
+  InverterParams p;
+  p.sampling.t_di_s = 2.4e-6;
+  const auto items = problemsOf(p, 1e-6);
+  ASSERT_EQ(items.size(), 1u);
+  EXPECT_EQ(items[0],
+            "inverter 'inv1': sampling.t_di_s = 2.4e-06 is invalid: must be a whole multiple of "
+            "the network step dt = 1e-06 s (nearest: 2e-06 s)");
+  p.sampling.t_di_s = 0.5e-6;
+  EXPECT_EQ(problemsOf(p, 1e-6).size(), 1u);
+  p.sampling.t_di_s = 4e-6;
+  EXPECT_TRUE(problemsOf(p, 2e-6).empty());
+}
+
+// Checks that involve several structs and dt: each names the field to change and the bound.
+TEST(InverterParams, CrossFieldChecks) {
+  InverterParams p;
+  p.fidelity = Fidelity::kAveraged;
+  p.sampling.t_di_s = 100e-6;  // k_eq t_di = 2
+  auto items = problemsOf(p, 1e-6);
+  ASSERT_EQ(items.size(), 1u);
+  EXPECT_NE(items[0].find("smc.k_eq_per_s = 20000 is invalid: must be <= 1 / t_di = 10000"),
+            std::string::npos)
+      << items[0];
+
+  p = InverterParams{};
+  p.controller = ControllerKind::kCm;
+  p.pwm.regular_sampled = false;
+  p.pwm.f_carrier_Hz = 100000.0;  // above 1 / (2 t_di) = 50 kHz
+  items = problemsOf(p, 1e-6);
+  ASSERT_EQ(items.size(), 1u);
+  EXPECT_NE(
+      items[0].find("pwm.f_carrier_Hz = 100000 is invalid: must be <= 1 / (2 t_di) = 50000 Hz"),
+      std::string::npos)
+      << items[0];
+
+  p.pwm.f_carrier_Hz = 30000.0;  // half period 16.7 us, not a multiple of 10 us
+  p.pwm.regular_sampled = true;
+  items = problemsOf(p, 1e-6);
+  ASSERT_EQ(items.size(), 1u);
+  EXPECT_NE(items[0].find("whole multiple of t_di for regular sampling"), std::string::npos);
+
+  p = InverterParams{};
+  p.sampling.dead_time_s = 1.5e-6;  // SSMC decides on the step grid
+  EXPECT_EQ(problemsOf(p, 1e-6).size(), 1u);
+  p.sampling.dead_time_s = 10e-6;  // not below t_di
+  EXPECT_EQ(problemsOf(p, 1e-6).size(), 1u);
+
+  p = InverterParams{};
+  p.sampling.t_di_s = 0.02;  // w0 t_di = 6.3 > pi
+  items = problemsOf(p, 1e-3);
+  ASSERT_EQ(items.size(), 1u);
+  EXPECT_NE(items[0].find("ssmc.w0_rad_per_s = 314.16 is invalid: must be below Nyquist"),
+            std::string::npos);
+}
+
+TEST(InverterParams, SignalNamesAndColumns) {
+  EXPECT_EQ(signalColumn("inv1", Signal::kUo, 0), "inv1_uo_a_V");
+  EXPECT_EQ(signalColumn("inv1", Signal::kS, 2), "inv1_s_c_V_per_s");
+  EXPECT_EQ(signalColumn("inv1", Signal::kVdc, 1), "inv1_vdc_V");
+  EXPECT_EQ(signalColumn("g", Signal::kQ, 0), "g_q_var");
+  for (int k = 0; k < static_cast<int>(Signal::kCount); ++k) {
+    const Signal s = static_cast<Signal>(k);
+    EXPECT_EQ(signalFromName(signalName(s)), s);
+  }
+  try {
+    signalFromName("vo");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "unknown inverter signal 'vo' (valid: uo, ud, e, if, io, s, serr, bridge, emf, "
+              "margin, vdc, idc, p, q)");
+  }
+}
+
+}  // namespace
+}  // namespace mg::inv
