@@ -1,0 +1,49 @@
+// Parameter checks shared by the sync controllers' makeCoeffs (internal to sync/).
+#pragma once
+
+#include <charconv>
+#include <cmath>
+#include <string>
+#include <string_view>
+
+#include "core/error.h"
+#include "sync/types.h"
+
+namespace mg::sync::detail {
+
+inline std::string shortest(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
+// Adds "<field> = <value> is invalid: must be <valid>" unless ok.
+inline void require(ProblemList& problems, bool ok, std::string_view field, double value,
+                    std::string_view valid) {
+  if (!ok) {
+    problems.add(std::string(field) + " = " + shortest(value) + " is invalid: must be " +
+                 std::string(valid));
+  }
+}
+
+inline void requirePositive(ProblemList& problems, std::string_view field, double value) {
+  require(problems, std::isfinite(value) && value > 0.0, field, value, "finite and > 0");
+}
+
+inline void requireNonNegative(ProblemList& problems, std::string_view field, double value) {
+  require(problems, std::isfinite(value) && value >= 0.0, field, value, "finite and >= 0");
+}
+
+inline void requireSampleTime(ProblemList& problems, std::string_view who, double ts_s) {
+  require(problems, std::isfinite(ts_s) && ts_s > 0.0, std::string(who) + " sample time Ts [s]",
+          ts_s, "finite and > 0");
+}
+
+inline void requireRating(ProblemList& problems, std::string_view owner, const Rating& r) {
+  const std::string o(owner);
+  requirePositive(problems, o + ".s_rated_VA", r.s_rated_VA);
+  requirePositive(problems, o + ".f_nominal_Hz", r.f_nominal_Hz);
+  requirePositive(problems, o + ".e_nominal_V", r.e_nominal_V);
+}
+
+}  // namespace mg::sync::detail

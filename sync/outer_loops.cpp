@@ -1,0 +1,291 @@
+#include "sync/outer_loops.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.h"
+#include "sync/check.h"
+
+namespace mg::sync {
+namespace {
+
+// Runs make() and adds its problems, each prefixed with `who`, to `problems`.
+template <class F>
+auto collect(ProblemList& problems, const std::string& who, F make) -> decltype(make()) {
+  try {
+    return make();
+  } catch (const InputError& e) {
+    for (const std::string& p : e.problems()) problems.add(who + p);
+    return {};
+  }
+}
+
+}  // namespace
+
+const char* toString(OuterMode m) {
+  switch (m) {
+    case OuterMode::kDroop:
+      return "droop";
+    case OuterMode::kVsm:
+      return "vsm";
+    case OuterMode::kIsochronous:
+      return "isochronous";
+  }
+  return "?";
+}
+
+const char* signalName(OuterSignal s) {
+  static const char* kNames[] = {"P", "Q", "p", "q", "U", "E", "f", "theta"};
+  MG_ASSERT(s != OuterSignal::kCount);
+  return kNames[static_cast<int>(s)];
+}
+
+const char* signalUnit(OuterSignal s) {
+  static const char* kUnits[] = {"W", "var", "W", "var", "V", "V", "Hz", "rad"};
+  MG_ASSERT(s != OuterSignal::kCount);
+  return kUnits[static_cast<int>(s)];
+}
+
+OuterLoops::OuterLoops(std::string name, GfmTarget& target, double dt_s, const OuterLoopsParams& p)
+    : net::Element(std::move(name)), target_(target), dt_s_(dt_s), params_(p) {
+  Clock clock;
+  clock.dt_s = dt_s;
+  rate_ = rateFor(this->name(), p.ts_s, clock, p.offset_steps);
+  ProblemList problems;
+  secondary_ = collect(problems, "outer loops '" + this->name() + "': ", [&] {
+    return makeCoeffs(p.secondary, p.ts_s);
+  });
+  problems.throwIfAny();
+  secondary_on_ = p.secondary_enabled;
+}
+
+int OuterLoops::unitOf(int inverter) const {
+  if (inverter < 0 || inverter >= static_cast<int>(unit_of_inverter_.size())) return -1;
+  return unit_of_inverter_[inverter];
+}
+
+int OuterLoops::add(const OuterLoopParams& p) {
+  ProblemList problems;
+  const bool index_ok = p.inverter >= 0 && p.inverter < target_.size();
+  Unit u;
+  u.params = p;
+  u.label = "outer loop of '" + (index_ok ? target_.name(p.inverter) : std::to_string(p.inverter)) +
+            "': ";
+  if (!index_ok) {
+    problems.add(u.label + "inverter = " + std::to_string(p.inverter) +
+                 " is invalid: must be in [0, " + std::to_string(target_.size() - 1) + "]");
+  } else if (unitOf(p.inverter) >= 0) {
+    problems.add(u.label + "the inverter already has an outer loop (unit " +
+                 std::to_string(unitOf(p.inverter)) + ")");
+  }
+  const double ts = params_.ts_s;
+  u.meter = collect(problems, u.label, [&] { return makeCoeffs(p.meter, ts); });
+  u.droop = collect(problems, u.label, [&] { return makeCoeffs(p.droop, ts); });
+  u.vsm = collect(problems, u.label, [&] { return makeCoeffs(p.vsm, ts); });
+  u.iso = collect(problems, u.label, [&] { return makeCoeffs(IsochronousParams{}, ts); });
+  detail::requirePositive(problems, u.label + "setpoints.f_Hz", p.setpoints.f_Hz);
+  detail::requireNonNegative(problems, u.label + "setpoints.e_V", p.setpoints.e_V);
+  problems.throwIfAny();
+
+  for (int k = 0; k < 3; ++k) {
+    u.u[k] = target_.voltage(p.inverter, k);
+    u.i[k] = target_.current(p.inverter, k);
+  }
+  UnitState st;
+  st.mode = p.mode;
+  st.setpoints = p.setpoints;
+  const double w0 = kTwoPi * p.setpoints.f_Hz;
+  st.droop.rotor = st.vsm.rotor = st.iso.rotor = rotorAt(p.theta0_rad, w0);
+  st.cmd = {p.setpoints.e_V, w0, p.theta0_rad};
+  // Until the first sample at t = offset dt, the reference that reaches theta0 there.
+  const double t_first = static_cast<double>(rate_.offset) * dt_s_;
+  target_.setReference(p.inverter, {p.setpoints.e_V, w0, wrapToPi(p.theta0_rad - w0 * t_first)},
+                       0.0);
+  if (static_cast<int>(unit_of_inverter_.size()) < target_.size())
+    unit_of_inverter_.resize(target_.size(), -1);
+  unit_of_inverter_[p.inverter] = size();
+  units_.push_back(std::move(u));
+  states_.push_back(st);
+  return size() - 1;
+}
+
+void OuterLoops::setPcc(const PccParams& p, net::SwitchGroup* breaker) {
+  ProblemList problems;
+  const std::string who = "outer loops '" + name() + "' PCC: ";
+  pll_ = collect(problems, who, [&] { return makeCoeffs(p.pll, params_.ts_s); });
+  sync_ = collect(problems, who, [&] { return makeCoeffs(p.sync, params_.ts_s); });
+  problems.throwIfAny();
+  pcc_ = p;
+  breaker_ = breaker;
+  has_pcc_ = true;
+  grid_pll_ = makePllState(pll_);
+  local_pll_ = makePllState(pll_);
+  sync_state_ = SynchroniserState{};
+  if (!p.matching) release(sync_state_);
+}
+
+void OuterLoops::startSynchronising() {
+  if (has_pcc_) start(sync_, sync_state_);
+}
+
+void OuterLoops::releaseSynchroniser() {
+  if (has_pcc_) release(sync_state_);
+}
+
+Rotor OuterLoops::rotorForMode(int k) const {
+  const UnitState& st = states_[k];
+  if (!st.sampled) return rotorAt(units_[k].params.theta0_rad, kTwoPi * st.setpoints.f_Hz);
+  return rotorContinuing(st.cmd.theta_rad, st.cmd.w_rad_s);
+}
+
+void OuterLoops::setMode(int unit, OuterMode mode) {
+  UnitState& st = states_[unit];
+  if (st.mode == mode) return;
+  const Rotor r = rotorForMode(unit);
+  switch (mode) {
+    case OuterMode::kDroop:
+      st.droop.rotor = r;
+      break;
+    case OuterMode::kVsm:
+      st.vsm.rotor = r;
+      break;
+    case OuterMode::kIsochronous:
+      st.iso.rotor = r;
+      break;
+  }
+  st.mode = mode;
+}
+
+const double* OuterLoops::signal(int unit, OuterSignal s) const {
+  MG_ASSERT(unit >= 0 && unit < size() && s != OuterSignal::kCount);
+  return &states_[unit].out[static_cast<int>(s)];
+}
+
+const double* OuterLoops::pccSignal(PccSignal s) const {
+  MG_ASSERT(s != PccSignal::kCount);
+  return &pcc_signals_[static_cast<int>(s)];
+}
+
+void OuterLoops::checkOrder(const net::Network& net) const {
+  const auto& elements = net.elements();
+  auto index = [&](const net::Element* e) -> long {
+    for (std::size_t k = 0; k < elements.size(); ++k)
+      if (elements[k].get() == e) return static_cast<long>(k);
+    return -1;
+  };
+  const long self = index(this);
+  if (self < 0) throw InputError("outer loops '" + name() + "' are not in the network");
+  const net::Element* reader = target_.readerElement();
+  if (reader == nullptr) return;
+  const long other = index(reader);
+  if (other >= 0 && other < self) {
+    throw InputError("outer loops '" + name() + "' are added to the network after '" +
+                     reader->name() +
+                     "', which samples their reference in the same step: add "
+                     "the outer loops first (sync/outer_loops.h, ordering rule)");
+  }
+}
+
+void OuterLoops::stepUnit(int k, double df_Hz, double de_V, const double* v) {
+  const Unit& u = units_[k];
+  UnitState& st = states_[k];
+  PowerMeterInputs mi;
+  for (int j = 0; j < 3; ++j) {
+    mi.u_V[j] = u.u[j].read(v);
+    mi.i_A[j] = u.i[j].read(v);
+  }
+  const PowerMeterOutputs m = step(u.meter, st.meter, mi);
+  OuterInputs in;
+  in.p_W = m.p_W;
+  in.q_var = m.q_var;
+  in.setpoints = st.setpoints;
+  in.df_Hz = df_Hz;
+  in.de_V = de_V;
+  switch (st.mode) {
+    case OuterMode::kDroop:
+      st.cmd = step(u.droop, st.droop, in);
+      break;
+    case OuterMode::kVsm:
+      st.cmd = step(u.vsm, st.vsm, in);
+      break;
+    case OuterMode::kIsochronous:
+      st.cmd = step(u.iso, st.iso, in);
+      break;
+  }
+  st.sampled = true;
+  double* o = st.out;
+  o[static_cast<int>(OuterSignal::kP)] = m.p_W;
+  o[static_cast<int>(OuterSignal::kQ)] = m.q_var;
+  o[static_cast<int>(OuterSignal::kPinst)] = m.p_inst_W;
+  o[static_cast<int>(OuterSignal::kQinst)] = m.q_inst_var;
+  o[static_cast<int>(OuterSignal::kU)] = m.u_rms_V;
+  o[static_cast<int>(OuterSignal::kE)] = st.cmd.e_V;
+  o[static_cast<int>(OuterSignal::kF)] = st.cmd.w_rad_s / kTwoPi;
+  o[static_cast<int>(OuterSignal::kTheta)] = st.cmd.theta_rad;
+}
+
+void OuterLoops::beginStep(const net::StepContext& step, const double* v) {
+  const std::int64_t n = std::llround(step.t0_s / dt_s_);
+  if (!rate_.due(n)) return;
+  const double t0 = step.t0_s;
+
+  // 1. Supervisory, serial.
+  if (secondary_on_) {
+    double sum = 0.0;
+    int count = 0;
+    for (int k = 0; k < size(); ++k) {
+      if (units_[k].params.secondary && states_[k].sampled) {
+        sum += states_[k].cmd.w_rad_s;
+        ++count;
+      }
+    }
+    if (count > 0)
+      secondary_df_Hz_ = sync::step(secondary_, secondary_state_, sum / count / kTwoPi);
+  }
+  pcc_signals_[static_cast<int>(PccSignal::kSecondaryDf)] = secondary_df_Hz_;
+  double sync_df = 0.0, sync_de = 0.0;
+  if (has_pcc_) {
+    PllInputs gi, li;
+    for (int j = 0; j < 3; ++j) {
+      gi.u_V[j] = net::nodeValue(v, pcc_.grid_nodes[j]);
+      li.u_V[j] = net::nodeValue(v, pcc_.local_nodes[j]);
+    }
+    const PllOutputs go = sync::step(pll_, grid_pll_, gi);
+    const PllOutputs lo = sync::step(pll_, local_pll_, li);
+    pcc_out_ = sync::step(sync_, sync_state_, go, lo);
+    if (pcc_out_.ready && pcc_.auto_close && breaker_ != nullptr) {
+      breaker_->command(true);
+      close_time_s_ = t0;
+      release(sync_state_);
+    }
+    sync_df = pcc_out_.df_Hz;
+    sync_de = pcc_out_.de_V;
+    double* s = pcc_signals_;
+    s[static_cast<int>(PccSignal::kGridF)] = go.f_Hz;
+    s[static_cast<int>(PccSignal::kGridU)] = go.u_rms_V;
+    s[static_cast<int>(PccSignal::kLocalF)] = lo.f_Hz;
+    s[static_cast<int>(PccSignal::kLocalU)] = lo.u_rms_V;
+    s[static_cast<int>(PccSignal::kAngleError)] = pcc_out_.angle_error_rad;
+    s[static_cast<int>(PccSignal::kDf)] = pcc_out_.df_Hz;
+    s[static_cast<int>(PccSignal::kDe)] = pcc_out_.de_V;
+    s[static_cast<int>(PccSignal::kReady)] = pcc_out_.ready ? 1.0 : 0.0;
+    s[static_cast<int>(PccSignal::kGridLocked)] = go.locked ? 1.0 : 0.0;
+  }
+
+  // 2. Units, in parallel: each iteration touches only its own state.
+  const int count = size();
+  const double sec_df = secondary_df_Hz_;  // frozen while disabled
+#pragma omp parallel for schedule(static) if (count >= kParallelMinUnits)
+  for (int k = 0; k < count; ++k) {
+    const OuterLoopParams& p = units_[k].params;
+    const double df = (p.secondary ? sec_df : 0.0) + (p.synchronise ? sync_df : 0.0);
+    const double de = p.synchronise ? sync_de : 0.0;
+    stepUnit(k, df, de, v);
+  }
+
+  // 3. References, serial, in unit order.
+  for (int k = 0; k < count; ++k)
+    target_.setReference(units_[k].params.inverter, states_[k].cmd, t0);
+}
+
+}  // namespace mg::sync
