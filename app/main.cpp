@@ -1,1 +1,301 @@
-int main() { return 0; }
+// The `microgrid` command: run, validate and sweep case files (cases/README.md).
+// Exit codes: 0 success, 1 a run failed, 2 invalid input (arguments, case or sweep files).
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "cases/build.h"
+#include "cases/case_loader.h"
+#include "cases/sweep.h"
+#include "core/error.h"
+
+namespace {
+
+using mg::InputError;
+namespace mc = mg::cases;
+
+constexpr int kOk = 0, kRunFailed = 1, kInvalid = 2;
+
+const char* const kUsage =
+    R"(microgrid: EMT simulation of three-phase microgrids with grid-forming inverters.
+
+Usage:
+  microgrid run [CASE.pbtxt] [--out DIR] [--threads N] [--set PATH=VALUE ...] [--plot] [--quiet]
+  microgrid validate CASE.pbtxt [--set PATH=VALUE ...]
+  microgrid sweep SWEEP.pbtxt [--out DIR] [--shard I/N] [--jobs N] [--quiet]
+  microgrid sweep SWEEP.pbtxt --merge [--out DIR]
+  microgrid --help | help [run|validate|sweep]
+
+Commands:
+  run       Runs a case and writes its outputs into DIR: waveforms.csv, summary.json, case.pbtxt
+            (the case as run), the COMTRADE record if the case asks for one, and with --plot
+            PNG plots in DIR/plots. Without CASE it runs the embedded default case, the paper's
+            single three-phase SSMC inverter (Table I). Progress goes to stderr for runs longer
+            than about 2 s.
+  validate  Checks a case and prints its summary: buses, elements, nodes, matrix nonzeros and
+            each inverter's predicted minimum dc-link voltage for precision. Runs nothing.
+  sweep     Runs the grid of a sweep file, in parallel: one folder DIR/case_NNNN per case and
+            DIR/sweep.csv with the axis values and the chosen metrics of every case.
+
+Options:
+  --out DIR          Output directory (run: default out/<case name>; sweep: out/<sweep name>).
+  --set PATH=VALUE   Overrides one field of the case, e.g. solver.dt_s=2e-6,
+                     loads[ld1].p_W=2000, inverters[0].smc.lambda_per_s=5000,
+                     loads[ld1].connection=DELTA, probes[+]=bus:b2:v. Repeatable; applied in order.
+  --threads N        Worker threads of the simulation (same as --set solver.threads=N).
+  --plot             Also writes PNG plots of the probed signals (gnuplot).
+  --quiet            No progress or summary lines; errors still go to stderr.
+  --shard I/N        Runs only the cases k with k mod N = I (I is 0-based, 0 <= I < N), e.g.
+                     --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT; writes
+                     sweep_shard_I_of_N.csv instead of sweep.csv.
+  --merge            Joins the shards' CSV files in DIR into sweep.csv, checking that they
+                     cover the grid exactly once.
+  --jobs N           Cases run at once by sweep (default: the number of cores).
+  --help, -h         This text.
+
+Exit status: 0 success, 1 a run failed (outputs so far are kept, summary.json says why),
+2 invalid input (bad arguments, case or sweep file; every problem found is listed).
+)";
+
+struct Args {
+  std::string command;
+  std::vector<std::string> positional;
+  std::vector<std::string> sets;
+  std::optional<std::string> out, threads, shard, jobs;
+  bool plot = false, quiet = false, merge = false, help = false;
+};
+
+// Throws InputError for an unknown option or a missing value.
+Args parse(int argc, char** argv) {
+  Args a;
+  std::vector<std::string> v(argv + 1, argv + argc);
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    std::string arg = v[i];
+    std::optional<std::string> inline_value;
+    if (arg.rfind("--", 0) == 0 && arg.find('=') != std::string::npos &&
+        arg.rfind("--set", 0) != 0) {
+      inline_value = arg.substr(arg.find('=') + 1);
+      arg = arg.substr(0, arg.find('='));
+    } else if (arg.rfind("--set=", 0) == 0) {
+      inline_value = arg.substr(6);
+      arg = "--set";
+    }
+    auto value = [&]() -> std::string {
+      if (inline_value) return *inline_value;
+      if (i + 1 >= v.size() || (v[i + 1].rfind("--", 0) == 0 && v[i + 1].size() > 2))
+        throw InputError("option " + arg + " needs a value (see microgrid --help)");
+      return v[++i];
+    };
+    if (arg == "--help" || arg == "-h")
+      a.help = true;
+    else if (arg == "--set")
+      a.sets.push_back(value());
+    else if (arg == "--out")
+      a.out = value();
+    else if (arg == "--threads")
+      a.threads = value();
+    else if (arg == "--shard")
+      a.shard = value();
+    else if (arg == "--jobs")
+      a.jobs = value();
+    else if (arg == "--plot")
+      a.plot = true;
+    else if (arg == "--quiet" || arg == "-q")
+      a.quiet = true;
+    else if (arg == "--merge")
+      a.merge = true;
+    else if (arg.size() > 1 && arg[0] == '-')
+      throw InputError("unknown option '" + arg + "' (see microgrid --help)");
+    else if (a.command.empty())
+      a.command = arg;
+    else
+      a.positional.push_back(arg);
+  }
+  return a;
+}
+
+int positiveInt(const std::string& text, const std::string& option) {
+  char* end = nullptr;
+  const long n = std::strtol(text.c_str(), &end, 10);
+  if (text.empty() || *end != '\0' || n < 1 || n > 1000000)
+    throw InputError("option " + option + " expects a whole number >= 1, got '" + text + "'");
+  return static_cast<int>(n);
+}
+
+void reject(const Args& a, bool shard, bool jobs, bool out, bool threads, bool plot, bool merge,
+            bool sets) {
+  auto no = [&](bool given, bool allowed, const char* name) {
+    if (given && !allowed)
+      throw InputError("option " + std::string(name) + " does not apply to '" + a.command + "'");
+  };
+  no(a.shard.has_value(), shard, "--shard");
+  no(a.jobs.has_value(), jobs, "--jobs");
+  no(a.out.has_value(), out, "--out");
+  no(a.threads.has_value(), threads, "--threads");
+  no(a.plot, plot, "--plot");
+  no(a.merge, merge, "--merge");
+  no(!a.sets.empty(), sets, "--set");
+}
+
+mc::LoadedCase load(const std::optional<std::string>& path, const std::vector<std::string>& sets) {
+  return path ? mc::loadCaseFile(*path, sets) : mc::loadDefaultCase(sets);
+}
+
+int run(const Args& a) {
+  reject(a, false, false, true, true, true, false, true);
+  if (a.positional.size() > 1)
+    throw InputError("run takes at most one case file, got " + std::to_string(a.positional.size()));
+  std::vector<std::string> sets = a.sets;
+  if (a.threads)
+    sets.push_back("solver.threads=" + std::to_string(positiveInt(*a.threads, "--threads")));
+  const std::optional<std::string> path =
+      a.positional.empty() ? std::nullopt : std::optional(a.positional[0]);
+  const mc::LoadedCase c = load(path, sets);
+  mc::RunOptions options;
+  options.out_dir = a.out ? *a.out : "out/" + c.spec.metadata().name();
+  if (options.out_dir.empty()) throw InputError("option --out needs a directory");
+  options.quiet = a.quiet;
+  options.plot = a.plot;
+  mc::Simulation sim(c);
+  const mc::RunResult r = sim.run(options);
+  if (r.exit_code != 0) {
+    std::fprintf(stderr, "microgrid run: %s: failed: %s\n", c.spec.metadata().name().c_str(),
+                 r.error.c_str());
+    std::fprintf(stderr, "microgrid run: outputs so far are in %s\n", options.out_dir.c_str());
+    return kRunFailed;
+  }
+  if (!a.quiet) {
+    const auto* wall = r.summary.find("wall_s");
+    const auto* rtf = r.summary.find("realtime_factor");
+    std::printf("%s: ok, %g s simulated in %.3g s (%.3gx real time); outputs in %s\n",
+                c.spec.metadata().name().c_str(), c.spec.solver().t_end_s(), wall->number(),
+                rtf->number(), options.out_dir.c_str());
+  }
+  return kOk;
+}
+
+int validate(const Args& a) {
+  reject(a, false, false, false, false, false, false, true);
+  if (a.positional.size() != 1)
+    throw InputError("validate takes one case file (see microgrid --help)");
+  const mc::LoadedCase c = mc::loadCaseFile(a.positional[0], a.sets);
+  mc::Simulation sim(c);
+  const mc::NetworkSummary s = sim.summary();
+  const auto& so = c.spec.solver();
+  auto plural = [](int n, const char* one, const char* many) {
+    return std::to_string(n) + " " + (n == 1 ? one : many);
+  };
+  std::printf("%s: valid\n", a.positional[0].c_str());
+  std::printf("  case      %s%s%s\n", c.spec.metadata().name().c_str(),
+              c.spec.metadata().description().empty() ? "" : ": ",
+              c.spec.metadata().description().c_str());
+  std::printf("  network   %s, %s, %s, %s, %s, %s, %s\n", plural(s.buses, "bus", "buses").c_str(),
+              plural(s.lines, "line", "lines").c_str(), plural(s.loads, "load", "loads").c_str(),
+              plural(s.sources, "source", "sources").c_str(),
+              plural(s.breakers, "breaker", "breakers").c_str(),
+              plural(s.faults, "fault", "faults").c_str(),
+              plural(s.inverters, "inverter", "inverters").c_str());
+  std::printf("  matrix    %d elements, %d nodes, %d nonzeros\n", s.elements, s.nodes, s.nonzeros);
+  std::printf("  run       %lld steps of %g s to %g s; %s; %d channels every %d steps; %s\n",
+              static_cast<long long>(s.steps), so.dt_s(), so.t_end_s(),
+              plural(c.spec.events_size(), "event", "events").c_str(), s.channels,
+              so.record_every(), plural(c.spec.windows_size(), "window", "windows").c_str());
+  for (const auto& i : s.inverter_info) {
+    std::printf(
+        "  inverter  %s (%s, %s): predicted minimum dc-link voltage for precision %.1f V; "
+        "v_dc at t = 0 is %g V (%s by %.1f V)\n",
+        i.name.c_str(), i.controller.c_str(), i.fidelity.c_str(), i.vdc_min_precision_V, i.v_dc_V,
+        i.v_dc_V >= i.vdc_min_precision_V ? "above" : "BELOW",
+        std::abs(i.v_dc_V - i.vdc_min_precision_V));
+  }
+  return kOk;
+}
+
+int sweep(const Args& a) {
+  reject(a, true, true, true, false, false, true, false);
+  if (a.positional.size() != 1)
+    throw InputError("sweep takes one sweep file (see microgrid --help)");
+  const mc::LoadedSweep sw = mc::loadSweep(a.positional[0]);
+  const std::string name = sw.spec.name().empty()
+                               ? std::filesystem::path(a.positional[0]).stem().string()
+                               : sw.spec.name();
+  const std::string out = a.out ? *a.out : "out/" + name;
+  if (a.merge) {
+    if (a.shard || a.jobs) throw InputError("--merge takes no --shard or --jobs");
+    const int code = mc::mergeSweep(sw, out);
+    if (code == 0 && !a.quiet)
+      std::printf("%s: merged %zu cases into %s/sweep.csv\n", name.c_str(), sw.grid.size(),
+                  out.c_str());
+    return code;
+  }
+  mc::SweepOptions options;
+  options.out_dir = out;
+  options.quiet = a.quiet;
+  if (a.shard) {
+    const auto slash = a.shard->find('/');
+    auto bad = [&]() {
+      return InputError("option --shard expects I/N with 0 <= I < N (I is 0-based), got '" +
+                        *a.shard + "'");
+    };
+    if (slash == std::string::npos) throw bad();
+    char* end = nullptr;
+    const std::string i_text = a.shard->substr(0, slash), n_text = a.shard->substr(slash + 1);
+    const long i = std::strtol(i_text.c_str(), &end, 10);
+    if (i_text.empty() || *end) throw bad();
+    const long n = std::strtol(n_text.c_str(), &end, 10);
+    if (n_text.empty() || *end || n < 1 || i < 0 || i >= n) throw bad();
+    options.shard = static_cast<int>(i);
+    options.shards = static_cast<int>(n);
+  }
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  options.jobs = a.jobs ? positiveInt(*a.jobs, "--jobs") : static_cast<int>(cores);
+  const int code = mc::runSweep(sw, options);
+  if (!a.quiet) {
+    const auto n = mc::shardCases(sw, options.shard, options.shards).size();
+    std::printf("%s: %zu case%s %s; results in %s/%s\n", name.c_str(), n, n == 1 ? "" : "s",
+                code == 0 ? "ok" : "run, some FAILED", out.c_str(),
+                options.shards == 1 ? "sweep.csv"
+                                    : ("sweep_shard_" + std::to_string(options.shard) + "_of_" +
+                                       std::to_string(options.shards) + ".csv")
+                                          .c_str());
+  }
+  return code;
+}
+
+int help(const Args& a) {
+  std::fputs(kUsage, stdout);
+  return kOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const Args a = parse(argc, argv);
+    if (a.help || a.command == "help") return help(a);
+    if (a.command.empty()) {
+      std::fputs(kUsage, stderr);
+      std::fprintf(stderr, "\nmicrogrid: no command given\n");
+      return kInvalid;
+    }
+    if (a.command == "run") return run(a);
+    if (a.command == "validate") return validate(a);
+    if (a.command == "sweep") return sweep(a);
+    throw InputError("unknown command '" + a.command +
+                     "' (commands: run, validate, sweep; see microgrid --help)");
+  } catch (const InputError& e) {
+    for (const auto& p : e.problems()) std::fprintf(stderr, "%s\n", p.c_str());
+    if (e.problems().size() > 1)
+      std::fprintf(stderr, "microgrid: %zu problems found\n", e.problems().size());
+    return kInvalid;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "microgrid: failed: %s\n", e.what());
+    return kRunFailed;
+  }
+}

@@ -1,0 +1,799 @@
+#include "cases/build.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <numbers>
+#include <set>
+
+#include "cases/inverter_params.h"
+#include "cases/metrics.h"
+#include "cases/outputs.h"
+#include "core/error.h"
+#include "core/recorder.h"
+#include "inverters/inverter_bank.h"
+#include "network/network.h"
+#include "network/solver.h"
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+namespace mg::cases {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double kRadPerDeg = std::numbers::pi / 180.0;
+// Above this the metric windows' in-memory samples would be a risk to the machine.
+constexpr double kMaxMetricBytes = 4.0 * 1024 * 1024 * 1024;
+
+// A recorded signal: waveforms.csv column and where its value lives.
+struct Channel {
+  std::string column;  // <element>_<quantity>_<phase>_<unit>
+  const double* source = nullptr;
+  std::string element, quantity, phase, unit;
+  std::string group;  // plot: one PNG per probe group
+};
+
+// Full-rate samples of some signals inside one window [n0, n1] (steps).
+struct Tap {
+  std::int64_t n0 = 0, n1 = 0;
+  std::vector<const double*> sources;
+  std::vector<std::vector<double>> data;
+  int add(const double* p) {
+    sources.push_back(p);
+    return static_cast<int>(sources.size()) - 1;
+  }
+  void reserve() {
+    data.resize(sources.size());
+    for (auto& d : data) d.reserve(static_cast<std::size_t>(n1 - n0 + 1));
+  }
+  void sample(std::int64_t n) {
+    if (n < n0 || n > n1) return;
+    for (std::size_t i = 0; i < sources.size(); ++i) data[i].push_back(*sources[i]);
+  }
+  std::span<const double> span(int i) const { return data[static_cast<std::size_t>(i)]; }
+};
+
+struct WindowPlan {
+  const Window* spec = nullptr;
+  Tap tap;
+  struct BusTap {
+    int bus = 0;  // index in the case
+    std::array<int, 3> v{};
+  };
+  struct InverterTap {
+    int inv = 0;  // index in the bank and the case
+    std::array<int, 3> uo{}, e{}, i_f{}, margin{};
+    int p = 0, q = 0;
+    std::array<std::int64_t, 3> transitions_at_t0{}, transitions{};
+  };
+  std::vector<BusTap> buses;
+  std::vector<InverterTap> inverters;
+};
+
+// Progress on stderr: simulated time, percent, real-time factor, ETA. Silent for runs that end
+// within about 2 s of wall time.
+class Progress {
+ public:
+  Progress(bool enabled, double t_end_s)
+      : enabled_(enabled),
+        t_end_(t_end_s),
+        tty_(isatty(fileno(stderr)) != 0),
+        start_(std::chrono::steady_clock::now()) {}
+  double elapsed() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+  void update(double t_s) {
+    if (!enabled_) return;
+    const double wall = elapsed();
+    if (wall < 1.0 || t_s <= 0) return;
+    const double eta = wall * (t_end_ - t_s) / t_s;
+    if (!shown_ && wall + eta < 2.0) return;
+    if (shown_ && wall - last_ < (tty_ ? 0.5 : 5.0)) return;
+    last_ = wall;
+    shown_ = true;
+    char eta_text[32];
+    const long e = std::lround(eta);
+    if (e >= 3600)
+      std::snprintf(eta_text, sizeof eta_text, "%ld:%02ld:%02ld", e / 3600, e / 60 % 60, e % 60);
+    else if (e >= 60)
+      std::snprintf(eta_text, sizeof eta_text, "%ld:%02ld", e / 60, e % 60);
+    else
+      std::snprintf(eta_text, sizeof eta_text, "%ld s", e);
+    std::fprintf(stderr, "%st = %.4f s of %g s (%.1f%%), %.3gx real time, ETA %s%s",
+                 tty_ ? "\r" : "", t_s, t_end_, 100.0 * t_s / t_end_, t_s / wall, eta_text,
+                 tty_ ? "   " : "\n");
+    std::fflush(stderr);
+  }
+  void finish() {
+    if (enabled_ && shown_ && tty_) std::fputc('\n', stderr);
+  }
+
+ private:
+  bool enabled_;
+  double t_end_;
+  bool tty_;
+  std::chrono::steady_clock::time_point start_;
+  bool shown_ = false;
+  double last_ = 0.0;
+};
+
+}  // namespace
+
+struct Simulation::Impl {
+  Case spec;
+  std::vector<std::string> overrides;
+  std::string origin;  // the case file, or "<default case>"
+  double dt = 0.0;
+  std::int64_t last_step = 0;
+  bool ran = false;
+
+  std::unique_ptr<net::Network> net;
+  std::unique_ptr<net::Solver> solver;
+  inv::InverterBank* bank = nullptr;
+  std::map<std::string, net::ThreePhaseSource*> sources;
+  std::map<std::string, net::RlBranch<3>*> lines;
+  std::map<std::string, net::SwitchGroup*> breakers, faults, load_switches;
+
+  std::vector<Channel> channels;
+  std::vector<WindowPlan> windows;
+
+  // COMTRADE: channels in memory at their own rate, and the switch states.
+  std::vector<Channel> ct_channels;
+  std::int64_t ct_every = 1;
+  std::vector<double> ct_times;
+  std::vector<std::vector<double>> ct_values;
+  std::vector<std::pair<std::string, net::SwitchGroup*>> ct_switches;
+  std::vector<std::vector<std::uint8_t>> ct_status;
+
+  void buildNetwork();
+  void scheduleEvents();
+  std::vector<Channel> resolve(const std::vector<ProbeSpec>& probes) const;
+  void planWindows();
+  void sample(std::int64_t n);
+  Json metricsJson() const;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Build
+
+void Simulation::Impl::buildNetwork() {
+  net = std::make_unique<net::Network>(dt);
+  for (const auto& b : spec.buses()) net->addBus(b.name());
+  const double w = 2.0 * std::numbers::pi * spec.f_nominal_hz();
+
+  std::map<std::string, const LineType*> types;
+  for (const auto& t : spec.line_types()) types[t.name()] = &t;
+  for (const auto& l : spec.lines()) {
+    const LineType* t = l.line_type().empty() ? nullptr : types.at(l.line_type());
+    auto get = [&](double (LineType::*tf)() const, double (Line::*lf)() const) {
+      return (t ? (t->*tf)() : (l.*lf)()) * l.length_km();
+    };
+    net::LineParams p;
+    p.r1_ohm = get(&LineType::r1_ohm_per_km, &Line::r1_ohm_per_km);
+    p.l1_H = get(&LineType::x1_ohm_per_km, &Line::x1_ohm_per_km) / w;
+    p.r0_ohm = get(&LineType::r0_ohm_per_km, &Line::r0_ohm_per_km);
+    p.l0_H = get(&LineType::x0_ohm_per_km, &Line::x0_ohm_per_km) / w;
+    p.c1_F = get(&LineType::c1_nf_per_km, &Line::c1_nf_per_km) * 1e-9;
+    p.c0_F = get(&LineType::c0_nf_per_km, &Line::c0_nf_per_km) * 1e-9;
+    lines[l.name()] = net->addLine(l.name(), l.from(), l.to(), p);
+  }
+
+  // A load gets a breaker in front when it is switched, starts off, or its current is probed.
+  std::set<std::string> switched;
+  for (const auto& e : spec.events()) {
+    if (e.has_load_on()) switched.insert(e.load_on());
+    if (e.has_load_off()) switched.insert(e.load_off());
+  }
+  for (const auto& p : parseProbes(spec, spec.probes(), "probes", nullptr))
+    if (p.kind == "load") switched.insert(p.element);
+  if (spec.has_comtrade())
+    for (const auto& p :
+         parseProbes(spec, spec.comtrade().channels(), "comtrade.channels", nullptr))
+      if (p.kind == "load") switched.insert(p.element);
+  for (const auto& l : spec.loads()) {
+    net::LoadParams p;
+    p.p_W = l.p_w();
+    p.q_var = l.q_var();
+    p.v_ll_rms_V = l.v_ll_rms_v();
+    p.f_Hz = spec.f_nominal_hz();
+    p.connection = l.connection() == Load::DELTA           ? net::LoadConnection::kDelta
+                   : l.connection() == Load::STAR_FLOATING ? net::LoadConnection::kStarFloating
+                                                           : net::LoadConnection::kStarGrounded;
+    p.arrangement = l.arrangement() == Load::SERIES ? net::LoadArrangement::kSeries
+                                                    : net::LoadArrangement::kParallel;
+    p.neutral_r_ohm = l.neutral_r_ohm();
+    std::string bus = l.bus();
+    if (switched.count(l.name()) || !l.connected()) {
+      // Internal names hold a '.', which element names cannot, so they never collide.
+      const std::string inner = l.name() + ".sw";
+      net->addBus(inner);
+      net::SwitchParams sp;
+      sp.closed = l.connected();
+      load_switches[l.name()] = net->addBreaker(l.name() + ".brk", bus, inner, sp);
+      bus = inner;
+    }
+    net->addLoad(l.name(), bus, p);
+  }
+  for (const auto& s : spec.sources()) {
+    net::SourceParams p;
+    p.v_ll_rms_V = s.v_ll_rms_v();
+    p.f_Hz = s.f_hz();
+    p.phase_rad = s.phase_deg() * kRadPerDeg;
+    p.r_ohm = s.r_ohm();
+    p.l_H = s.l_h();
+    sources[s.name()] = net->addSource(s.name(), s.bus(), p);
+  }
+  for (const auto& b : spec.breakers()) {
+    net::SwitchParams p;
+    p.closed = b.closed();
+    p.r_closed_ohm = b.r_closed_ohm();
+    p.r_open_ohm = b.r_open_ohm();
+    p.interrupt_at_zero = b.interrupt_at_zero();
+    breakers[b.name()] = net->addBreaker(b.name(), b.from(), b.to(), p);
+  }
+  for (const auto& f : spec.faults()) {
+    net::FaultParams p;
+    using K = net::FaultParams::Kind;
+    switch (f.kind()) {
+      case Fault::LL:
+        p.kind = K::kLl;
+        break;
+      case Fault::LLG:
+        p.kind = K::kLlg;
+        break;
+      case Fault::THREE_PHASE:
+        p.kind = K::kThreePhase;
+        break;
+      case Fault::THREE_PHASE_GROUND:
+        p.kind = K::kThreePhaseGround;
+        break;
+      default:
+        p.kind = K::kSlg;
+        break;
+    }
+    p.phases = f.phases();
+    p.r_fault_ohm = f.r_fault_ohm();
+    p.interrupt_at_zero = f.interrupt_at_zero();
+    faults[f.name()] = net->addFault(f.name(), f.bus(), p);
+  }
+  if (spec.inverters_size() > 0) {
+    auto bank_owner = std::make_unique<inv::InverterBank>(*net, dt);
+    for (const auto& m : spec.inverters()) bank_owner->add(toInverterParams(m));
+    bank = net->add(std::move(bank_owner));
+  }
+}
+
+void Simulation::Impl::scheduleEvents() {
+  for (const auto& e : spec.events()) {
+    MG_ASSERT(e.action_case() != Event::ACTION_NOT_SET);
+    const std::string label = e.label().empty()
+                                  ? Event::descriptor()->FindFieldByNumber(e.action_case())->name()
+                                  : e.label();
+    std::function<void(double)> action;
+    switch (e.action_case()) {
+      case Event::kSource: {
+        net::ThreePhaseSource* s = sources.at(e.source().source());
+        action = [s, c = e.source()](double t) {
+          if (c.has_v_ll_rms_v()) s->setAmplitude(c.v_ll_rms_v());
+          if (c.has_f_hz()) s->setFrequency(c.f_hz(), t);
+          if (c.has_phase_deg()) s->setPhase(c.phase_deg() * kRadPerDeg);
+        };
+        break;
+      }
+      case Event::kLoadOn:
+      case Event::kLoadOff: {
+        net::SwitchGroup* g = load_switches.at(e.has_load_on() ? e.load_on() : e.load_off());
+        const bool close = e.has_load_on();
+        action = [g, close](double) { g->command(close); };
+        break;
+      }
+      case Event::kBreakerOpen:
+      case Event::kBreakerClose: {
+        net::SwitchGroup* g =
+            breakers.at(e.has_breaker_open() ? e.breaker_open() : e.breaker_close());
+        const bool close = e.has_breaker_close();
+        action = [g, close](double) { g->command(close); };
+        break;
+      }
+      case Event::kFaultApply:
+      case Event::kFaultClear: {
+        net::SwitchGroup* g = faults.at(e.has_fault_apply() ? e.fault_apply() : e.fault_clear());
+        const bool close = e.has_fault_apply();
+        action = [g, close](double) { g->command(close); };
+        break;
+      }
+      case Event::kDcStep: {
+        inv::InverterBank* b = bank;
+        const int k = b->index(e.dc_step().inverter());
+        const double v = e.dc_step().v_dc_v();
+        action = [b, k, v](double) { b->setDcVoltage(k, v); };
+        break;
+      }
+      case Event::kDcRamp: {
+        inv::InverterBank* b = bank;
+        const int k = b->index(e.dc_ramp().inverter());
+        const double v = e.dc_ramp().v_dc_v(), len = e.dc_ramp().duration_s();
+        action = [b, k, v, len](double t) { b->rampDcVoltage(k, v, t, len); };
+        break;
+      }
+      case Event::kReference: {
+        inv::InverterBank* b = bank;
+        const int k = b->index(e.reference().inverter());
+        action = [b, k, c = e.reference()](double t) {
+          if (c.has_v_rms_v()) b->setMagnitude(k, c.v_rms_v());
+          if (c.has_f_hz()) b->setFrequency(k, c.f_hz(), t);
+          if (c.has_phase_deg()) b->setPhase(k, c.phase_deg() * kRadPerDeg);
+        };
+        break;
+      }
+      case Event::ACTION_NOT_SET:
+        MG_ASSERT(false);  // validation rejects an event without an action
+    }
+    net->schedule(e.t_s(), label, std::move(action));
+  }
+}
+
+std::vector<Channel> Simulation::Impl::resolve(const std::vector<ProbeSpec>& probes) const {
+  std::vector<Channel> out;
+  std::set<std::string> seen;
+  static const char* kPhase[3] = {"a", "b", "c"};
+  auto push = [&](Channel c) {
+    if (seen.insert(c.column).second) out.push_back(std::move(c));
+  };
+  auto three = [&](const ProbeSpec& p, const std::string& unit, auto pointer) {
+    for (int k = 0; k < 3; ++k) {
+      if (p.phase >= 0 && p.phase != k) continue;
+      push({p.element + "_" + p.quantity + "_" + kPhase[k] + "_" + unit, pointer(k), p.element,
+            p.quantity, kPhase[k], unit, p.element + "_" + p.quantity});
+    }
+  };
+  for (const auto& p : probes) {
+    if (p.kind == "bus") {
+      const auto& nodes = net->bus(p.element).nodes;
+      three(p, "V", [&](int k) { return solver->voltagePtr(nodes[k]); });
+    } else if (p.kind == "line") {
+      auto* l = lines.at(p.element);
+      three(p, "A", [&](int k) { return l->currentPtr(k); });
+    } else if (p.kind == "source") {
+      auto* s = sources.at(p.element);
+      three(p, "A", [&](int k) { return s->currentPtr(k); });
+    } else if (p.kind == "breaker" || p.kind == "load") {
+      auto* g = p.kind == "breaker" ? breakers.at(p.element) : load_switches.at(p.element);
+      three(p, "A", [&](int k) { return g->poles[k]->currentPtr(); });
+    } else if (p.kind == "fault") {
+      const auto* g = faults.at(p.element);
+      for (const net::Switch* pole : g->poles) {
+        const std::string& n = pole->name();
+        const std::string label = n.substr(n.rfind('.') + 1);
+        push({p.element + "_i_" + label + "_A", pole->currentPtr(), p.element, "i", label, "A",
+              p.element + "_i"});
+      }
+    } else if (p.kind == "inv") {
+      const int k = bank->index(p.element);
+      const inv::Signal s = inv::signalFromName(p.quantity);
+      const std::string unit = inv::signalUnit(s);
+      if (!inv::perPhase(s)) {
+        push({inv::signalColumn(p.element, s, 0), bank->signal(k, s, 0), p.element, p.quantity, "",
+              unit, p.element + "_" + p.quantity});
+      } else {
+        for (int ph = 0; ph < 3; ++ph) {
+          if (p.phase >= 0 && p.phase != ph) continue;
+          push({inv::signalColumn(p.element, s, ph), bank->signal(k, s, ph), p.element, p.quantity,
+                kPhase[ph], unit, p.element + "_" + p.quantity});
+        }
+      }
+    }
+  }
+  return out;
+}
+
+void Simulation::Impl::planWindows() {
+  double bytes = 0.0;
+  for (const auto& w : spec.windows()) {
+    WindowPlan plan;
+    plan.spec = &w;
+    plan.tap.n0 = std::llround(w.t0_s() / dt);
+    plan.tap.n1 = std::min(std::llround(w.t1_s() / dt), static_cast<long long>(last_step));
+    const std::set<std::string> only(w.elements().begin(), w.elements().end());
+    auto wanted = [&](const std::string& n) { return only.empty() || only.count(n) > 0; };
+    for (int b = 0; b < spec.buses_size(); ++b) {
+      if (!wanted(spec.buses(b).name())) continue;
+      WindowPlan::BusTap t;
+      t.bus = b;
+      const auto& nodes = net->bus(spec.buses(b).name()).nodes;
+      for (int k = 0; k < 3; ++k) t.v[k] = plan.tap.add(solver->voltagePtr(nodes[k]));
+      plan.buses.push_back(t);
+    }
+    for (int i = 0; i < spec.inverters_size(); ++i) {
+      if (!wanted(spec.inverters(i).name())) continue;
+      WindowPlan::InverterTap t;
+      t.inv = i;
+      for (int k = 0; k < 3; ++k) {
+        t.uo[k] = plan.tap.add(bank->signal(i, inv::Signal::kUo, k));
+        t.e[k] = plan.tap.add(bank->signal(i, inv::Signal::kE, k));
+        t.i_f[k] = plan.tap.add(bank->signal(i, inv::Signal::kIf, k));
+        t.margin[k] = plan.tap.add(bank->signal(i, inv::Signal::kMargin, k));
+      }
+      t.p = plan.tap.add(bank->signal(i, inv::Signal::kP));
+      t.q = plan.tap.add(bank->signal(i, inv::Signal::kQ));
+      plan.inverters.push_back(t);
+    }
+    bytes += 8.0 * static_cast<double>(plan.tap.sources.size()) *
+             static_cast<double>(plan.tap.n1 - plan.tap.n0 + 1);
+    windows.push_back(std::move(plan));
+  }
+  if (bytes > kMaxMetricBytes) {
+    throw InputError(
+        "windows: the metric windows would hold " + formatNumber(std::round(bytes / 1e8) / 10) +
+        " GB of full-rate samples (at most 4 GiB): shorten them or list fewer elements in their "
+        "`elements`");
+  }
+  for (auto& w : windows) w.tap.reserve();
+}
+
+void Simulation::Impl::sample(std::int64_t n) {
+  for (auto& w : windows) {
+    w.tap.sample(n);
+    if (n == w.tap.n0 || n == w.tap.n1) {
+      for (auto& t : w.inverters) {
+        for (int k = 0; k < 3; ++k) {
+          const std::int64_t c = bank->transitions(t.inv, k);
+          if (n == w.tap.n0) t.transitions_at_t0[k] = c;
+          if (n == w.tap.n1) t.transitions[k] = c - t.transitions_at_t0[k];
+        }
+      }
+    }
+  }
+  if (!ct_channels.empty() && n % ct_every == 0) {
+    ct_times.push_back(static_cast<double>(n) * dt);
+    for (std::size_t i = 0; i < ct_channels.size(); ++i)
+      ct_values[i].push_back(*ct_channels[i].source);
+    for (std::size_t i = 0; i < ct_switches.size(); ++i)
+      ct_status[i].push_back(ct_switches[i].second->poles.front()->closed() ? 1 : 0);
+  }
+}
+
+Simulation::Simulation(const LoadedCase& loaded) : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.spec = loaded.spec;
+  m.overrides = loaded.overrides;
+  m.origin = loaded.path.empty() ? "<default case>" : loaded.path;
+  m.dt = m.spec.solver().dt_s();
+  m.last_step = std::llround(m.spec.solver().t_end_s() / m.dt);
+  m.buildNetwork();
+  m.scheduleEvents();
+  net::SolverOptions options;
+  options.damp_discontinuities = m.spec.solver().damp_discontinuities();
+  try {
+    m.solver = std::make_unique<net::Solver>(*m.net, options);
+  } catch (const NumericalError& e) {
+    throw InputError(m.origin + ": the network matrix cannot be factored (" + e.what() +
+                     "): is every island tied to ground by something other than a switch?");
+  }
+  for (const auto& b : m.spec.buses()) {
+    const double limit = m.spec.solver().voltage_limit_pu() * std::sqrt(2.0 / 3.0) * b.v_ll_rms_v();
+    for (net::NodeId node : m.net->bus(b.name()).nodes) m.solver->setVoltageLimit(node, limit);
+  }
+  m.channels = m.resolve(parseProbes(m.spec, m.spec.probes(), "probes", nullptr));
+  m.planWindows();
+  if (m.spec.has_comtrade()) {
+    const auto& ct = m.spec.comtrade();
+    m.ct_every = ct.record_every();
+    m.ct_channels =
+        ct.channels_size() > 0
+            ? m.resolve(parseProbes(m.spec, ct.channels(), "comtrade.channels", nullptr))
+            : m.channels;
+    if (ct.switch_status()) {
+      for (const auto& b : m.spec.breakers())
+        m.ct_switches.emplace_back(b.name(), m.breakers.at(b.name()));
+      for (const auto& f : m.spec.faults())
+        m.ct_switches.emplace_back(f.name(), m.faults.at(f.name()));
+      for (const auto& [name, g] : m.load_switches) m.ct_switches.emplace_back(name, g);
+    }
+    const auto samples = static_cast<std::size_t>(m.last_step / m.ct_every + 1);
+    // The record is written at the end (its scaling needs each channel's range), so it is held
+    // in memory until then.
+    const double bytes =
+        static_cast<double>(samples) * (8.0 * static_cast<double>(m.ct_channels.size() + 1) +
+                                        static_cast<double>(m.ct_switches.size()));
+    if (bytes > kMaxMetricBytes) {
+      throw InputError(
+          "comtrade: the record would hold " + formatNumber(std::round(bytes / 1e8) / 10) +
+          " GB in memory (at most 4 GiB): raise comtrade.record_every or record fewer channels");
+    }
+    m.ct_times.reserve(samples);
+    m.ct_values.assign(m.ct_channels.size(), {});
+    for (auto& v : m.ct_values) v.reserve(samples);
+    m.ct_status.assign(m.ct_switches.size(), {});
+    for (auto& v : m.ct_status) v.reserve(samples);
+  }
+}
+
+Simulation::~Simulation() = default;
+
+NetworkSummary Simulation::summary() const {
+  const Impl& m = *impl_;
+  NetworkSummary s;
+  s.buses = m.spec.buses_size();
+  s.lines = m.spec.lines_size();
+  s.loads = m.spec.loads_size();
+  s.sources = m.spec.sources_size();
+  s.breakers = m.spec.breakers_size();
+  s.faults = m.spec.faults_size();
+  s.inverters = m.spec.inverters_size();
+  s.elements = static_cast<int>(m.net->elements().size());
+  s.nodes = m.net->nodeCount();
+  s.nonzeros = m.solver->system().matrix().nonZeros();
+  s.steps = m.last_step;
+  s.channels = static_cast<int>(m.channels.size());
+  for (int i = 0; i < s.inverters; ++i) {
+    const auto& p = m.bank->params(i);
+    s.inverter_info.push_back({p.name, inv::toString(p.controller), inv::toString(p.fidelity),
+                               p.dc.v_dc_V, m.bank->predictedMinVdc(i)});
+  }
+  return s;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Metrics
+
+Json Simulation::Impl::metricsJson() const {
+  // Only windows the run got through; a failed run reports the windows it completed.
+  const std::int64_t reached = solver->clock().step;
+  Json buses = Json::array();
+  for (int b = 0; b < spec.buses_size(); ++b) {
+    Json bus = Json::object();
+    bus.set("name", spec.buses(b).name());
+    Json list = Json::array();
+    for (const auto& w : windows) {
+      if (w.tap.n1 > reached) continue;
+      for (const auto& t : w.buses) {
+        if (t.bus != b) continue;
+        const auto r = metrics::busWindow(
+            {w.tap.span(t.v[0]), w.tap.span(t.v[1]), w.tap.span(t.v[2])}, dt, spec.f_nominal_hz());
+        Json j = Json::object();
+        j.set("name", w.spec->name());
+        Json rms = Json::array(), peak = Json::array();
+        for (int k = 0; k < 3; ++k) {
+          rms.push(Json::numberOrNull(r.v_rms_V[k]));
+          peak.push(Json::numberOrNull(r.v_peak_V[k]));
+        }
+        j.set("v_rms_V", std::move(rms));
+        j.set("v_peak_V", std::move(peak));
+        list.push(std::move(j));
+      }
+    }
+    bus.set("windows", std::move(list));
+    buses.push(std::move(bus));
+  }
+
+  Json inverters = Json::array();
+  for (int i = 0; i < spec.inverters_size(); ++i) {
+    const auto& p = bank->params(i);
+    Json j = Json::object();
+    j.set("name", p.name);
+    j.set("controller", inv::toString(p.controller));
+    j.set("fidelity", inv::toString(p.fidelity));
+    j.set("vdc_min_precision_V", Json::numberOrNull(bank->predictedMinVdc(i)));
+    Json list = Json::array();
+    for (const auto& w : windows) {
+      if (w.tap.n1 > reached) continue;
+      for (const auto& t : w.inverters) {
+        if (t.inv != i) continue;
+        metrics::InverterSamples s;
+        for (int k = 0; k < 3; ++k) {
+          s.uo[k] = w.tap.span(t.uo[k]);
+          s.e[k] = w.tap.span(t.e[k]);
+          s.i_f[k] = w.tap.span(t.i_f[k]);
+          s.margin[k] = w.tap.span(t.margin[k]);
+        }
+        s.p = w.tap.span(t.p);
+        s.q = w.tap.span(t.q);
+        s.transitions = t.transitions;
+        const double len = static_cast<double>(w.tap.n1 - w.tap.n0) * dt;
+        const double band = w.spec->has_band_v() ? w.spec->band_v() : metrics::kNaN;
+        const auto r = metrics::inverterWindow(s, dt, len, p.reference.f_Hz, band);
+        Json wj = Json::object();
+        wj.set("name", w.spec->name());
+        wj.set("t0_s", w.spec->t0_s());
+        wj.set("t1_s", w.spec->t1_s());
+        Json phases = Json::array();
+        for (int k = 0; k < 3; ++k) {
+          const auto& ph = r.phases[k];
+          Json pj = Json::object();
+          pj.set("phase", std::string(1, "abc"[k]));
+          pj.set("e_rms_V", Json::numberOrNull(ph.e_rms_V));
+          pj.set("e_peak_V", Json::numberOrNull(ph.e_peak_V));
+          pj.set("e_line_V", Json::numberOrNull(ph.e_line_V));
+          pj.set("thd_pct", Json::numberOrNull(ph.thd_pct));
+          pj.set("fsw_Hz", Json::numberOrNull(ph.fsw_Hz));
+          pj.set("precision_margin_min_V", Json::numberOrNull(ph.precision_margin_min_V));
+          pj.set("settle_s", Json::numberOrNull(ph.settle_s));
+          phases.push(std::move(pj));
+        }
+        wj.set("phases", std::move(phases));
+        wj.set("p_W", Json::numberOrNull(r.p_W));
+        wj.set("q_var", Json::numberOrNull(r.q_var));
+        wj.set("f_Hz", Json::numberOrNull(r.f_Hz));
+        wj.set("i_peak_A", Json::numberOrNull(r.i_peak_A));
+        list.push(std::move(wj));
+      }
+    }
+    j.set("windows", std::move(list));
+    inverters.push(std::move(j));
+  }
+  Json out = Json::object();
+  out.set("inverters", std::move(inverters));
+  out.set("buses", std::move(buses));
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Run
+
+RunResult Simulation::run(const RunOptions& options) {
+  Impl& m = *impl_;
+  MG_ASSERT(!m.ran);  // a Simulation runs once: build another for another run
+  m.ran = true;
+  const auto& so = m.spec.solver();
+  const bool write = !options.out_dir.empty();
+  const fs::path dir = options.out_dir;
+  const bool plot = options.plot || m.spec.outputs().plot();
+  const bool csv = write && m.spec.outputs().waveforms_csv();
+  if (write) {
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    if (ec || !fs::is_directory(dir))
+      throw InputError("--out '" + options.out_dir + "': cannot create the directory (" +
+                       ec.message() + ")");
+    writeTextFile((dir / "case.pbtxt").string(), printCase(m.spec, m.overrides, m.origin));
+  }
+  if (plot && write && !csv)
+    throw InputError("--plot draws from waveforms.csv: set outputs { waveforms_csv: true }");
+#ifdef _OPENMP
+  omp_set_num_threads(so.threads());
+#endif
+
+  RunResult result;
+  std::string status = "ok";
+  Progress progress(!options.quiet, so.t_end_s());
+  Recorder recorder;
+  std::int64_t rows = 0;
+  Json divergence;
+  try {
+    for (const auto& c : m.channels) recorder.addChannel(c.column, c.source);
+    recorder.setDecimation(so.record_every());
+    if (csv) recorder.openCsv((dir / "waveforms.csv").string());
+    recorder.sample(0, 0.0);
+    m.sample(0);
+    while (m.solver->clock().step < m.last_step) {
+      m.solver->step();
+      const std::int64_t n = m.solver->clock().step;
+      recorder.sample(n, m.solver->t_s());
+      m.sample(n);
+      if ((n & 1023) == 0) progress.update(m.solver->t_s());
+    }
+    recorder.close();
+  } catch (const std::exception& e) {
+    status = "failed";
+    result.exit_code = 1;
+    result.error = e.what();
+    if (const auto* d = dynamic_cast<const DivergenceError*>(&e)) {
+      divergence = Json::object();
+      divergence.set("t_s", d->t_s());
+      divergence.set("where", d->where());
+      divergence.set("quantity", d->quantity());
+      divergence.set("value", Json::numberOrNull(d->value()));
+    }
+    try {
+      recorder.close();
+    } catch (const std::exception& e2) {
+      result.error += std::string("; and waveforms.csv: ") + e2.what();
+    }
+  }
+  progress.finish();
+  const double wall = progress.elapsed();
+  rows = m.solver->clock().step / so.record_every() + 1;
+
+  Json s = Json::object();
+  s.set("case", m.spec.metadata().name());
+  s.set("status", status);
+  if (!result.error.empty()) s.set("error", result.error);
+  if (!divergence.isNull()) s.set("divergence", divergence);
+  s.set("dt_s", so.dt_s());
+  s.set("t_end_s", so.t_end_s());
+  s.set("t_reached_s", m.solver->t_s());
+  s.set("steps", m.solver->clock().step);
+  s.set("wall_s", wall);
+  s.set("realtime_factor", wall > 0 ? m.solver->t_s() / wall : 0.0);
+  s.set("threads", so.threads());
+  s.set("factorizations", m.solver->factorizations());
+  s.set("refactorizations", m.solver->refactorizations());
+  s.set("topology_changes", m.solver->topologyChanges());
+  Json overrides = Json::array();
+  for (const auto& o : m.overrides) overrides.push(o);
+  s.set("overrides", std::move(overrides));
+  try {
+    Json metrics = m.metricsJson();
+    s.set("inverters", *metrics.find("inverters"));
+    s.set("buses", *metrics.find("buses"));
+  } catch (const std::exception& e) {
+    s.set("status", "failed");
+    s.set("error", std::string("metrics: ") + e.what());
+    result.exit_code = 1;
+  }
+
+  auto fail = [&](const std::string& what) {
+    result.exit_code = 1;
+    result.error += (result.error.empty() ? "" : "; ") + what;
+    s.set("status", "failed");
+    s.set("error", result.error);
+  };
+  if (write && m.spec.has_comtrade()) {
+    try {
+      std::vector<ComtradeAnalog> analog;
+      for (std::size_t i = 0; i < m.ct_channels.size(); ++i) {
+        const auto& c = m.ct_channels[i];
+        std::string phase = c.phase;
+        for (char& ch : phase) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
+        analog.push_back({c.column.substr(0, c.column.size() - c.unit.size() - 1), phase, c.element,
+                          c.unit, &m.ct_values[i]});
+      }
+      std::vector<ComtradeStatus> status_channels;
+      for (std::size_t i = 0; i < m.ct_switches.size(); ++i)
+        status_channels.push_back(
+            {m.ct_switches[i].first + "_closed", m.ct_switches[i].first, &m.ct_status[i]});
+      const std::string base = (dir / m.spec.comtrade().path()).string();
+      writeComtrade(m.spec.comtrade(), base, m.spec.f_nominal_hz(),
+                    m.dt * static_cast<double>(m.ct_every), m.ct_times, analog, status_channels);
+      s.set("comtrade", m.spec.comtrade().path() + ".cfg");
+    } catch (const std::exception& e) {
+      fail(std::string("comtrade: ") + e.what());
+    }
+  }
+  if (write && plot && !m.channels.empty()) {
+    try {
+      std::vector<PlotGroup> groups;
+      std::map<std::string, std::size_t> index;
+      for (std::size_t i = 0; i < m.channels.size(); ++i) {
+        const auto& c = m.channels[i];
+        auto [it, fresh] = index.emplace(c.group, groups.size());
+        if (fresh)
+          groups.push_back({c.group + ".png", c.element + ": " + c.quantity, c.unit, {}, {}});
+        groups[it->second].columns.push_back(static_cast<int>(i) + 2);
+        groups[it->second].titles.push_back(c.phase.empty() ? c.quantity : c.phase);
+      }
+      const auto files =
+          makePlots((dir / "waveforms.csv").string(), rows, (dir / "plots").string(), groups);
+      Json list = Json::array();
+      for (const auto& f : files) list.push(fs::relative(f, dir).string());
+      s.set("plots", std::move(list));
+    } catch (const std::exception& e) {
+      fail(e.what());
+    }
+  }
+  if (write) {
+    try {
+      writeTextFile((dir / "summary.json").string(), s.dump());
+    } catch (const std::exception& e) {
+      fail(e.what());
+    }
+  }
+  result.summary = std::move(s);
+  return result;
+}
+
+RunResult runCase(const LoadedCase& loaded, const RunOptions& options) {
+  Simulation sim(loaded);
+  return sim.run(options);
+}
+
+}  // namespace mg::cases

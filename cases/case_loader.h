@@ -1,0 +1,90 @@
+// Loading a case: read the .pbtxt, parse it (errors "file:line:column: message", 1-based),
+// apply --set overrides, fill in the defaults of every optional field left out, and validate.
+// Validation collects every physical and referential problem and throws one InputError listing
+// them all, each naming where it is (file:line:column of the element or field, or the --set
+// that gave the value), the element and the field:
+//   case.pbtxt:14:3: line 'l3': field r1_ohm_per_km must be >= 0 (got -0.2)
+#pragma once
+
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <google/protobuf/text_format.h>
+
+#include "cases/case.pb.h"
+#include "cases/overrides.h"
+
+namespace mg::cases {
+
+// Where each field of a parsed case came from, for messages.
+class SourceMap {
+ public:
+  SourceMap();
+  ~SourceMap();
+  SourceMap(SourceMap&&) noexcept;
+  SourceMap& operator=(SourceMap&&) noexcept;
+
+  std::string file;  // as shown in messages ("case.pbtxt", "<default case>")
+  google::protobuf::TextFormat::ParseInfoTree* tree() { return tree_.get(); }
+  // Marks a field as set by an override, so messages about it name the override.
+  void overridden(FieldPath path, std::string assignment);
+  // "file:line:col" of the field (or of the innermost element around it that is in the file),
+  // "--set 'PATH=VALUE'" if an override set it, or just "file".
+  std::string where(const FieldPath& path) const;
+
+ private:
+  std::unique_ptr<google::protobuf::TextFormat::ParseInfoTree> tree_;
+  std::vector<std::pair<FieldPath, std::string>> overrides_;
+};
+
+struct LoadedCase {
+  Case spec;                           // overrides applied, defaults filled in, valid
+  std::string path;                    // the case file ("" for the embedded default case)
+  std::vector<std::string> overrides;  // the --set assignments applied, in order
+  SourceMap sources;
+};
+
+// Parses text format into `out`; throws InputError "file:line:column: message" (1-based).
+void parseTextProto(std::string_view text, const std::string& file, google::protobuf::Message& out,
+                    google::protobuf::TextFormat::ParseInfoTree* tree = nullptr);
+// Parses case text; throws InputError "file:line:column: message" (1-based) on a syntax error,
+// an unknown field (listing the valid ones) or a bad enum value (listing the valid ones).
+Case parseCase(std::string_view text, SourceMap& sources);
+
+// Reads, parses, overrides, fills defaults and validates. Throws InputError with every problem.
+// `default_name` is the metadata.name used when the case gives none.
+LoadedCase loadCaseText(std::string_view text, const std::string& display_name,
+                        const std::vector<std::string>& overrides, const std::string& default_name);
+LoadedCase loadCaseFile(const std::string& path, const std::vector<std::string>& overrides);
+// The embedded default case (cases/default.pbtxt).
+LoadedCase loadDefaultCase(const std::vector<std::string>& overrides);
+
+// Fills every optional field left out with its default (some depend on other fields: a load's
+// voltage is its bus's). Idempotent.
+void fillDefaults(Case& spec, const std::string& default_name);
+// Every problem of a case whose defaults are filled in; empty if valid.
+std::vector<std::string> validate(const Case& spec, const SourceMap& sources);
+
+// Text format of a case as run (TextFormat::Printer), with a header comment.
+std::string printCase(const Case& spec, const std::vector<std::string>& overrides,
+                      const std::string& origin);
+
+// A probe "<kind>:<element>:<quantity>[:<phase>]" (case.proto, Case.probes).
+struct ProbeSpec {
+  std::string kind;  // bus, line, source, breaker, load, fault, inv
+  std::string element;
+  std::string quantity;  // v, i, or an inverter signal name
+  int phase = -1;        // 0, 1, 2 for a, b, c; -1: all phases
+};
+// Expands the shorthands ("all_buses", ...) and parses each probe; problems name the probe
+// ("probes[2]: 'bus:b9:v': no bus 'b9' (buses: b1, b2)"). `label` prefixes messages.
+std::vector<ProbeSpec> parseProbes(const Case& spec,
+                                   const google::protobuf::RepeatedPtrField<std::string>& probes,
+                                   const std::string& label, std::vector<std::string>* problems);
+
+// True for names of letters, digits and '_' (they prefix output column names).
+bool validElementName(std::string_view name);
+
+}  // namespace mg::cases

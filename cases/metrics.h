@@ -1,0 +1,76 @@
+// Metrics over a window of samples taken every dt (t_k = t_start + k dt), as pure functions so
+// each is tested against a signal with a known answer. A metric that has no value (a window
+// shorter than one cycle, a band never reached) is NaN, written as null in summary.json.
+//
+// Definitions (summary.json):
+//   rms, peak: over the samples given. The window metrics below use, for rms, DFT and THD, the
+//     "line span": the largest whole number of line cycles ending at t1 (the last samples).
+//   harmonicAmplitude(h): |(2/M) sum_k x_k exp(-j 2 pi h f t_k)|, the peak amplitude of
+//     harmonic h over M samples (exact for a whole number of cycles).
+//   thdPercent: 100 sqrt(sum_{h=2..50} A_h^2) / A_1, harmonics above Nyquist left out.
+//   settleTime: time from the first sample until |e| stays within the band for the rest of the
+//     samples (0: always within; NaN: outside at the last sample).
+//   f_Hz of an inverter: fundamentalFrequency of u_o,a, or zeroCrossingFrequency when the
+//     window holds fewer than two cycles.
+//   zeroCrossingFrequency: (upward zero crossings - 1) / (time between the first and the last),
+//     crossings linearly interpolated, re-armed only after the signal falls below -half its
+//     peak, so switching ripple around zero does not count twice.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <span>
+#include <vector>
+
+namespace mg::cases::metrics {
+
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+double rms(std::span<const double> x);
+double peakAbs(std::span<const double> x);
+double minimum(std::span<const double> x);
+double mean(std::span<const double> x);
+
+// Number of samples (at most n) in the largest whole number of cycles of f_Hz; 0 if n samples
+// span less than one cycle. n samples span (n - 1) dt.
+std::size_t lineSpanSamples(std::size_t n, double dt_s, double f_Hz);
+// The last lineSpanSamples of x.
+std::span<const double> lineSpan(std::span<const double> x, double dt_s, double f_Hz);
+
+double harmonicAmplitude(std::span<const double> x, double dt_s, double f_Hz, int harmonic);
+double thdPercent(std::span<const double> x, double dt_s, double f_Hz, int max_harmonic = 50);
+double settleTime(std::span<const double> e, double dt_s, double band);
+double zeroCrossingFrequency(std::span<const double> x, double dt_s);
+// Frequency near f0_Hz from the drift of the fundamental's phase: the phase of the DFT at f0 over
+// each whole cycle of the line span, unwrapped, fitted by a straight line, f = f0 + slope / 2 pi.
+// Switching ripple barely moves it (each cycle's DFT filters it). Needs two cycles (else NaN);
+// valid for |f - f0| < f0 / 2.
+double fundamentalFrequency(std::span<const double> x, double dt_s, double f0_Hz);
+
+// One window of one bus.
+struct BusWindow {
+  std::array<double, 3> v_rms_V{}, v_peak_V{};
+};
+BusWindow busWindow(const std::array<std::span<const double>, 3>& v, double dt_s, double f_Hz);
+
+// One window of one inverter.
+struct InverterPhaseWindow {
+  double e_rms_V = kNaN, e_peak_V = kNaN, e_line_V = kNaN, thd_pct = kNaN, fsw_Hz = kNaN;
+  double precision_margin_min_V = kNaN, settle_s = kNaN;
+};
+struct InverterWindow {
+  std::array<InverterPhaseWindow, 3> phases;
+  double p_W = kNaN, q_var = kNaN, f_Hz = kNaN, i_peak_A = kNaN;
+};
+struct InverterSamples {
+  std::array<std::span<const double>, 3> uo, e, i_f, margin;
+  std::span<const double> p, q;
+  std::array<std::int64_t, 3> transitions{};  // bridge transitions within the window
+};
+// band_V <= 0 or NaN: no band, settle_s is NaN. f_line_Hz: the inverter's nominal frequency.
+InverterWindow inverterWindow(const InverterSamples& s, double dt_s, double window_s,
+                              double f_line_Hz, double band_V);
+
+}  // namespace mg::cases::metrics

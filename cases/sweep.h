@@ -1,0 +1,55 @@
+// `microgrid sweep`: a base case and a grid of --set overrides (cases/sweep.proto), run in
+// parallel threads, one output folder per case, and one row per case in sweep.csv.
+//
+// Sharding: --shard i/n runs the cases k of the grid with k mod n = i (i is 0-based), so a
+// SLURM job array (--array=0-(n-1), --shard $SLURM_ARRAY_TASK_ID/n) spreads a sweep over
+// machines with nothing else to coordinate: shards write disjoint case folders and their own
+// sweep_shard_<i>_of_<n>.csv, which `microgrid sweep SWEEP --merge` joins into sweep.csv.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "cases/sweep.pb.h"
+
+namespace mg::cases {
+
+struct SweepCase {
+  int index = 0;                       // position in the grid, 0-based
+  std::vector<std::string> overrides;  // the sweep's `set`, then one PATH=VALUE per axis
+  std::vector<std::string> values;     // the axis values, as in the overrides
+};
+
+struct LoadedSweep {
+  Sweep spec;
+  std::string path;       // the sweep file
+  std::string base_path;  // the base case file, resolved against the sweep file's directory
+  std::string base_text;  // its content
+  std::vector<SweepCase> grid;
+};
+
+// Reads and checks the sweep file and its base case (every problem: InputError).
+LoadedSweep loadSweep(const std::string& path);
+
+// Every case of shard `shard` of `shards` (0 <= shard < shards), in grid order.
+std::vector<SweepCase> shardCases(const LoadedSweep& sweep, int shard, int shards);
+
+struct SweepOptions {
+  std::string out_dir;  // required
+  int shard = 0, shards = 1;
+  int jobs = 1;        // cases run at once
+  bool quiet = false;  // no per-case lines on stderr
+};
+
+// Validates every case of the shard first (InputError listing the problems), then runs them.
+// Returns 0 if every case ran ok, 1 if any failed.
+int runSweep(const LoadedSweep& sweep, const SweepOptions& options);
+
+// Joins <out_dir>/sweep_shard_*_of_*.csv into <out_dir>/sweep.csv, sorted by case. Returns 0,
+// or 1 (with the missing cases on stderr) if the shards do not cover the grid exactly once.
+int mergeSweep(const LoadedSweep& sweep, const std::string& out_dir);
+
+// The name of case k's folder: "case_0007" (zero-padded to the grid's size, at least 4 digits).
+std::string caseDirName(int index, int grid_size);
+
+}  // namespace mg::cases

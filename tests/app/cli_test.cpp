@@ -1,0 +1,293 @@
+// Every path of the microgrid command, through the built binary.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "tests/app/cli.h"
+
+namespace mg::app::testing {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kDemo = std::string(MG_SOURCE_DIR) + "/cases/network_demo.pbtxt";
+
+TEST(Cli, Help) {
+  TempDir dir;
+  for (const char* flag : {"--help", "-h", "help"}) {
+    const Result r = microgrid({flag}, dir.path());
+    EXPECT_EQ(r.code, 0) << flag;
+    EXPECT_EQ(r.out.rfind("microgrid: EMT simulation", 0), 0u) << flag;
+    for (const char* s : {"microgrid run [CASE.pbtxt]", "microgrid validate CASE.pbtxt",
+                          "microgrid sweep SWEEP.pbtxt", "--shard I/N", "--set PATH=VALUE",
+                          "Exit status: 0 success, 1 a run failed"})
+      EXPECT_NE(r.out.find(s), std::string::npos) << s;
+  }
+  EXPECT_EQ(microgrid({"run", "--help"}, dir.path()).code, 0);
+}
+
+TEST(Cli, BadArguments) {
+  TempDir dir;
+  struct Case {
+    std::vector<std::string> args;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {{}, "microgrid: no command given"},
+      {{"frobnicate"},
+       "unknown command 'frobnicate' (commands: run, validate, sweep; see microgrid --help)"},
+      {{"run", "--fast"}, "unknown option '--fast' (see microgrid --help)"},
+      {{"run", kDemo, "--out"}, "option --out needs a value (see microgrid --help)"},
+      {{"run", kDemo, "--threads", "0"}, "option --threads expects a whole number >= 1, got '0'"},
+      {{"run", kDemo, "--threads=two"}, "option --threads expects a whole number >= 1, got 'two'"},
+      {{"run", kDemo, kDemo}, "run takes at most one case file, got 2"},
+      {{"run", kDemo, "--shard", "0/2"}, "option --shard does not apply to 'run'"},
+      {{"validate"}, "validate takes one case file (see microgrid --help)"},
+      {{"validate", kDemo, "--plot"}, "option --plot does not apply to 'validate'"},
+      {{"validate", "missing.pbtxt"}, "cannot read case file 'missing.pbtxt': no such file"},
+      {{"sweep"}, "sweep takes one sweep file (see microgrid --help)"},
+      {{"sweep", "s.pbtxt", "--set", "a=1"}, "option --set does not apply to 'sweep'"},
+      {{"sweep", "missing.pbtxt"},
+       "cannot read sweep file 'missing.pbtxt': no such file or not readable"},
+  };
+  for (const auto& c : cases) {
+    const Result r = microgrid(c.args, dir.path());
+    EXPECT_EQ(r.code, 2) << c.message;
+    EXPECT_NE(r.err.find(c.message), std::string::npos)
+        << "want: " << c.message << "\ngot: " << r.err;
+  }
+}
+
+TEST(Cli, RunDefaultCase) {
+  TempDir dir;
+  const Result r = microgrid({"run", "--out", "out", "--quiet"}, dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.out, "");
+  EXPECT_EQ(r.err, "");
+  const std::string csv = slurp(dir.file("out/waveforms.csv"));
+  EXPECT_EQ(csv.rfind("t_s,inv1_uo_a_V,inv1_uo_b_V,inv1_uo_c_V,inv1_ud_a_V,", 0), 0u);
+  const std::string summary = slurp(dir.file("out/summary.json"));
+  for (const char* key : {"\"case\": \"ssmc_table1\"",
+                          "\"status\": \"ok\"",
+                          "\"dt_s\": 1e-06",
+                          "\"t_end_s\": 0.4",
+                          "\"steps\": 400000",
+                          "\"wall_s\": ",
+                          "\"realtime_factor\": ",
+                          "\"threads\": 1",
+                          "\"factorizations\": 1",
+                          "\"refactorizations\": 0",
+                          "\"controller\": \"ssmc\"",
+                          "\"fidelity\": \"switching\"",
+                          "\"vdc_min_precision_V\": ",
+                          "\"e_rms_V\": ",
+                          "\"e_peak_V\": ",
+                          "\"e_line_V\": ",
+                          "\"thd_pct\": ",
+                          "\"fsw_Hz\": ",
+                          "\"precision_margin_min_V\": ",
+                          "\"settle_s\": ",
+                          "\"p_W\": ",
+                          "\"q_var\": ",
+                          "\"f_Hz\": ",
+                          "\"i_peak_A\": ",
+                          "\"v_rms_V\": [",
+                          "\"v_peak_V\": ["})
+    EXPECT_NE(summary.find(key), std::string::npos) << key;
+  EXPECT_NE(slurp(dir.file("out/case.pbtxt")).find("# Case as run by microgrid: <default case>"),
+            std::string::npos);
+  // The case as run runs again.
+  EXPECT_EQ(microgrid({"validate", "out/case.pbtxt"}, dir.path()).code, 0);
+}
+
+TEST(Cli, RunWritesToOutCaseNameByDefaultAndSaysSo) {
+  TempDir dir;
+  const Result r = microgrid({"run", kDemo}, dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.out.rfind("network_demo: ok, 0.16 s simulated in ", 0), 0u) << r.out;
+  EXPECT_NE(r.out.find("outputs in out/network_demo"), std::string::npos);
+  EXPECT_TRUE(fs::exists(dir.file("out/network_demo/summary.json")));
+  EXPECT_TRUE(fs::exists(dir.file("out/network_demo/comtrade/f1.cfg")));
+  EXPECT_TRUE(fs::exists(dir.file("out/network_demo/comtrade/f1.dat")));
+}
+
+TEST(Cli, SetOnEveryFieldType) {
+  TempDir dir;
+  const Result r = microgrid(
+      {"run", kDemo, "--quiet", "--threads", "2", "--set", "metadata.name=renamed",  // string
+       "--set", "solver.record_every=20",                                            // int32
+       "--set", "solver.damp_discontinuities=false",                                 // bool
+       "--set=loads[ld1].connection=DELTA",  // enum, --set=...
+       "--set", "sources[src].r_ohm=0.02",   // double
+       "--set", "probes[+]=bus:grid:v:b",    // repeated string, appended
+       "--set", "comtrade.revision=1999"},   // int32 in a nested message
+      dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string as_run = slurp(dir.file("out/renamed/case.pbtxt"));
+  for (const char* s : {"#   --set metadata.name=renamed", "name: \"renamed\"", "record_every: 20",
+                        "damp_discontinuities: false", "connection: DELTA", "r_ohm: 0.02",
+                        "probes: \"bus:grid:v:b\"", "revision: 1999", "threads: 2"})
+    EXPECT_NE(as_run.find(s), std::string::npos) << s;
+  const std::string summary = slurp(dir.file("out/renamed/summary.json"));
+  EXPECT_NE(summary.find("\"case\": \"renamed\""), std::string::npos);
+  EXPECT_NE(summary.find("\"threads\": 2"), std::string::npos);
+  const std::string csv = slurp(dir.file("out/renamed/waveforms.csv"));
+  EXPECT_EQ(csv.substr(0, csv.find('\n')),
+            "t_s,b2_v_a_V,b2_v_b_V,b2_v_c_V,src_i_a_A,src_i_b_A,src_i_c_A,f1_i_ag_A,grid_v_b_V");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 16000 / 20 + 1);
+}
+
+TEST(Cli, Plot) {
+  TempDir dir;
+  const Result r = microgrid({"run", kDemo, "--out", "o", "--plot", "--quiet"}, dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  for (const char* png : {"o/plots/b2_v.png", "o/plots/src_i.png", "o/plots/f1_i.png"}) {
+    ASSERT_TRUE(fs::exists(dir.file(png))) << png;
+    EXPECT_EQ(slurp(dir.file(png)).substr(1, 3), "PNG") << png;
+  }
+  EXPECT_NE(slurp(dir.file("o/summary.json")).find("\"plots\": [\"plots/b2_v.png\""),
+            std::string::npos);
+}
+
+TEST(Cli, FailedRunExitsOneAndKeepsOutputs) {
+  TempDir dir;
+  const Result r =
+      microgrid({"run", kDemo, "--out", "o", "--quiet", "--set", "events[0].source.source=src",
+                 "--set", "events[0].source.v_ll_rms_V=1e6"},
+                dir.path());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("microgrid run: network_demo: failed: diverged at t = 0.06"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("microgrid run: outputs so far are in o"), std::string::npos);
+  EXPECT_NE(slurp(dir.file("o/summary.json")).find("\"status\": \"failed\""), std::string::npos);
+  EXPECT_TRUE(fs::exists(dir.file("o/waveforms.csv")));
+  EXPECT_TRUE(fs::exists(dir.file("o/comtrade/f1.cfg")));  // the record up to the failure
+}
+
+TEST(Cli, Validate) {
+  TempDir dir;
+  const Result r =
+      microgrid({"validate", std::string(MG_SOURCE_DIR) + "/cases/default.pbtxt"}, dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto l = lines(r.out);
+  ASSERT_EQ(l.size(), 6u) << r.out;
+  EXPECT_NE(l[0].find("default.pbtxt: valid"), std::string::npos);
+  EXPECT_EQ(l[2],
+            "  network   1 bus, 0 lines, 1 load, 0 sources, 0 breakers, 0 faults, 1 inverter");
+  EXPECT_EQ(l[3].rfind("  matrix    ", 0), 0u);
+  EXPECT_NE(l[3].find(" nodes, "), std::string::npos);
+  EXPECT_NE(l[3].find(" nonzeros"), std::string::npos);
+  EXPECT_EQ(l[4],
+            "  run       400000 steps of 1e-06 s to 0.4 s; 3 events; 13 channels every 10 steps; 5 "
+            "windows");
+  EXPECT_EQ(
+      l[5].rfind(
+          "  inverter  inv1 (ssmc, switching): predicted minimum dc-link voltage for precision ",
+          0),
+      0u);
+  EXPECT_NE(l[5].find("v_dc at t = 0 is 400 V (above by "), std::string::npos);
+
+  const Result demo = microgrid({"validate", kDemo, "--set", "solver.dt_s=2e-5"}, dir.path());
+  ASSERT_EQ(demo.code, 0) << demo.err;
+  EXPECT_NE(demo.out.find("  matrix    11 elements, 6 nodes, 36 nonzeros"), std::string::npos)
+      << demo.out;
+  EXPECT_NE(demo.out.find("8000 steps of 2e-05 s"), std::string::npos) << demo.out;
+  // Below the precision region the summary says so.
+  const Result low = microgrid({"validate", std::string(MG_SOURCE_DIR) + "/cases/default.pbtxt",
+                                "--set", "inverters[inv1].dc.v_dc_V=150"},
+                               dir.path());
+  EXPECT_NE(low.out.find("v_dc at t = 0 is 150 V (BELOW by "), std::string::npos) << low.out;
+}
+
+std::string sweepFile(const std::string& dir) {
+  const std::string text = "name: \"demo_sweep\"\nbase_case: \"" + kDemo + R"(" 
+set: "solver.t_end_s=0.04"
+set: "windows[prefault].t1_s=0.04"
+set: "windows[fault].t0_s=0.02"
+set: "windows[fault].t1_s=0.04"
+set: "windows[postfault].t0_s=0.02"
+set: "windows[postfault].t1_s=0.04"
+set: "events[0].t_s=0.03"
+set: "events[1].t_s=0.035"
+axes { path: "loads[ld1].p_W" values: "10000" values: "30000" }
+axes { path: "sources[src].v_ll_rms_V" range { from: 380 to: 420 count: 3 } }
+metrics: "buses[b2].windows[prefault].v_rms_V[0]"
+metrics: "refactorizations"
+)";
+  spit(dir + "/sweep.pbtxt", text);
+  return dir + "/sweep.pbtxt";
+}
+
+TEST(Cli, SweepAndShardsCoverTheGridOnce) {
+  TempDir dir;
+  const std::string sweep = sweepFile(dir.path());
+  const Result all =
+      microgrid({"sweep", sweep, "--out", "all", "--jobs", "2", "--quiet"}, dir.path());
+  ASSERT_EQ(all.code, 0) << all.err;
+  const auto rows = lines(slurp(dir.file("all/sweep.csv")));
+  ASSERT_EQ(rows.size(), 7u);
+  EXPECT_EQ(rows[0],
+            "case,dir,loads[ld1].p_W,sources[src].v_ll_rms_V,status,buses[b2].windows[prefault].v_"
+            "rms_V[0],"
+            "refactorizations");
+  EXPECT_EQ(rows[1].rfind("0,case_0000,10000,380,ok,", 0), 0u) << rows[1];
+  EXPECT_EQ(rows[6].rfind("5,case_0005,30000,420,ok,", 0), 0u) << rows[6];
+  for (int k = 0; k < 6; ++k)
+    EXPECT_TRUE(fs::exists(dir.file("all/case_000" + std::to_string(k) + "/summary.json")));
+
+  for (int i = 0; i < 4; ++i) {
+    const Result s = microgrid(
+        {"sweep", sweep, "--out", "sharded", "--shard", std::to_string(i) + "/4"}, dir.path());
+    ASSERT_EQ(s.code, 0) << s.err;
+    const std::size_t n = i < 2 ? 2 : 1;  // cases i, i + 4
+    EXPECT_NE(s.out.find("demo_sweep: " + std::to_string(n) + " case"), std::string::npos) << s.out;
+    EXPECT_NE(s.out.find("sharded/sweep_shard_" + std::to_string(i) + "_of_4.csv"),
+              std::string::npos)
+        << s.out;
+    EXPECT_EQ(
+        lines(slurp(dir.file("sharded/sweep_shard_" + std::to_string(i) + "_of_4.csv"))).size(),
+        n + 1);
+  }
+  const Result merged = microgrid({"sweep", sweep, "--merge", "--out", "sharded"}, dir.path());
+  ASSERT_EQ(merged.code, 0) << merged.err;
+  EXPECT_EQ(slurp(dir.file("sharded/sweep.csv")), slurp(dir.file("all/sweep.csv")));
+
+  // Shards missing one case: the merge says which, and fails.
+  fs::remove(dir.file("sharded/sweep_shard_3_of_4.csv"));
+  const Result partial = microgrid({"sweep", sweep, "--merge", "--out", "sharded"}, dir.path());
+  EXPECT_EQ(partial.code, 1);
+  EXPECT_NE(partial.err.find("1 case(s) missing: 3"), std::string::npos) << partial.err;
+}
+
+TEST(Cli, SweepShardArguments) {
+  TempDir dir;
+  const std::string sweep = sweepFile(dir.path());
+  for (const char* bad : {"4/4", "-1/4", "1/0", "a/b", "1", "1/2/3"}) {
+    const Result r = microgrid({"sweep", sweep, "--shard", bad}, dir.path());
+    EXPECT_EQ(r.code, 2) << bad;
+    EXPECT_NE(r.err.find("option --shard expects I/N with 0 <= I < N (I is 0-based), got '" +
+                         std::string(bad) + "'"),
+              std::string::npos)
+        << r.err;
+  }
+  const Result jobs = microgrid({"sweep", sweep, "--jobs", "0"}, dir.path());
+  EXPECT_EQ(jobs.code, 2);
+  EXPECT_NE(jobs.err.find("option --jobs expects a whole number >= 1, got '0'"), std::string::npos);
+}
+
+TEST(Cli, SweepWithAnInvalidCaseRunsNothing) {
+  TempDir dir;
+  spit(dir.file("s.pbtxt"),
+       "base_case: \"" + kDemo +
+           "\"\naxes { path: \"loads[ld1].p_W\" values: \"1\" values: \"-1\" }\n");
+  const Result r = microgrid({"sweep", "s.pbtxt", "--out", "o"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("s.pbtxt: case_0001 is invalid:"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("  --set 'loads[ld1].p_W=-1': load 'ld1': field p_W must be >= 0 (got -1)"),
+            std::string::npos);
+  EXPECT_FALSE(fs::exists(dir.file("o/case_0000")));
+}
+
+}  // namespace
+}  // namespace mg::app::testing

@@ -1,0 +1,11 @@
+add_executable(cases_tests
+  json_test.cpp
+  metrics_test.cpp
+  overrides_test.cpp
+  case_loader_test.cpp
+  build_test.cpp
+  sweep_test.cpp
+)
+target_link_libraries(cases_tests PRIVATE mg_cases GTest::gtest_main)
+target_compile_definitions(cases_tests PRIVATE MG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+gtest_discover_tests(cases_tests DISCOVERY_TIMEOUT 60)

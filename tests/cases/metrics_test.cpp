@@ -1,0 +1,197 @@
+// Each metric against a synthetic signal with a known answer.
+#include "cases/metrics.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <numbers>
+#include <vector>
+
+namespace mg::cases::metrics {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kDt = 1e-6;  // [s]
+constexpr double kF = 50.0;   // [Hz]
+
+// n samples of f(t) at t = k dt.
+std::vector<double> sampled(std::size_t n, const std::function<double(double)>& f,
+                            double dt = kDt) {
+  std::vector<double> x(n);
+  for (std::size_t k = 0; k < n; ++k) x[k] = f(static_cast<double>(k) * dt);
+  return x;
+}
+
+TEST(Metrics, LineSpanIsTheLargestWholeNumberOfCyclesAtTheEnd) {
+  EXPECT_EQ(lineSpanSamples(100001, kDt, kF), 100000u);  // 0.1 s: 5 cycles
+  EXPECT_EQ(lineSpanSamples(110001, kDt, kF), 100000u);  // 0.11 s: still 5
+  EXPECT_EQ(lineSpanSamples(30001, kDt, kF), 20000u);    // 0.03 s: 1 cycle
+  EXPECT_EQ(lineSpanSamples(19000, kDt, kF), 0u);        // under a cycle
+  const std::vector<double> x = sampled(30001, [](double t) { return t; });
+  const auto span = lineSpan(x, kDt, kF);
+  EXPECT_EQ(span.size(), 20000u);
+  EXPECT_EQ(span.back(), x.back());  // ends at t1
+}
+
+TEST(Metrics, RmsPeakMinMean) {
+  const auto x = sampled(20000, [](double t) { return 10.0 * std::sin(2 * kPi * kF * t); });
+  EXPECT_NEAR(rms(x), 10.0 / std::sqrt(2.0), 1e-9);
+  EXPECT_NEAR(peakAbs(x), 10.0, 1e-6);
+  EXPECT_NEAR(minimum(x), -10.0, 1e-6);
+  EXPECT_NEAR(mean(x), 0.0, 1e-9);
+  EXPECT_TRUE(std::isnan(rms({})));
+}
+
+TEST(Metrics, HarmonicAmplitudesOfAKnownSignal) {
+  const auto x = sampled(100000, [](double t) {
+    const double w = 2 * kPi * kF * t;
+    return 2.0 + 3.0 * std::sin(w + 0.3) + 0.5 * std::sin(3 * w - 1.0) + 0.2 * std::cos(5 * w);
+  });
+  EXPECT_NEAR(harmonicAmplitude(x, kDt, kF, 1), 3.0, 1e-9);
+  EXPECT_NEAR(harmonicAmplitude(x, kDt, kF, 2), 0.0, 1e-9);
+  EXPECT_NEAR(harmonicAmplitude(x, kDt, kF, 3), 0.5, 1e-9);
+  EXPECT_NEAR(harmonicAmplitude(x, kDt, kF, 5), 0.2, 1e-9);
+}
+
+TEST(Metrics, ThdOfASineWithAKnownThirdHarmonic) {
+  const auto x = sampled(60000, [](double t) {
+    const double w = 2 * kPi * kF * t;
+    return 100.0 * std::sin(w) + 5.0 * std::sin(3 * w + 0.7);
+  });
+  EXPECT_NEAR(thdPercent(x, kDt, kF), 5.0, 1e-7);
+  // Harmonics above 50 do not count: a 51st harmonic leaves THD at zero.
+  const auto y = sampled(60000, [](double t) {
+    const double w = 2 * kPi * kF * t;
+    return 100.0 * std::sin(w) + 5.0 * std::sin(51 * w);
+  });
+  EXPECT_NEAR(thdPercent(y, kDt, kF), 0.0, 1e-7);
+}
+
+TEST(Metrics, ThdLeavesOutHarmonicsAboveNyquist) {
+  // dt = 1 ms: Nyquist 500 Hz, so harmonics 2..9 count and the 11th aliases out of the sum.
+  const double dt = 1e-3;
+  const auto x = sampled(
+      1000,
+      [](double t) { return std::sin(2 * kPi * kF * t) + 0.1 * std::sin(2 * kPi * 3 * kF * t); },
+      dt);
+  EXPECT_NEAR(thdPercent(x, dt, kF), 10.0, 1e-6);
+}
+
+TEST(Metrics, LineFrequencyErrorComponentUnderSwitchingRipple) {
+  // e = a 0.8 V 50 Hz component plus 2 V of 20 kHz ripple plus a 0.3 V dc offset.
+  const auto e = sampled(100001, [](double t) {
+    return 0.3 + 0.8 * std::sin(2 * kPi * kF * t + 1.0) + 2.0 * std::sin(2 * kPi * 20000.0 * t);
+  });
+  EXPECT_NEAR(harmonicAmplitude(lineSpan(e, kDt, kF), kDt, kF, 1), 0.8, 1e-9);
+}
+
+TEST(Metrics, SettleTimeOfADecayingExponential) {
+  const double tau = 1e-3, a = 20.0, band = 8.0;
+  const auto e = sampled(
+      20000, [&](double t) { return a * std::exp(-t / tau) * (std::sin(1e5 * t) >= 0 ? 1 : -1); });
+  // |e| = 20 exp(-t/tau) crosses 8 V at tau ln(20/8); settle is the first sample inside for good.
+  EXPECT_NEAR(settleTime(e, kDt, band), tau * std::log(a / band), 1.5 * kDt);
+  EXPECT_EQ(settleTime(sampled(100, [](double) { return 1.0; }), kDt, band), 0.0);
+  EXPECT_TRUE(std::isnan(
+      settleTime(sampled(100, [](double t) { return t > 5e-5 ? 9.0 : 0.0; }), kDt, band)));
+  EXPECT_TRUE(std::isnan(settleTime(e, kDt, 0.0)));  // no band
+}
+
+TEST(Metrics, FrequencyFromZeroCrossingsIgnoresRipple) {
+  const double f = 49.7;
+  const auto x = sampled(200001, [&](double t) {
+    return 155.0 * std::sin(2 * kPi * f * t + 0.4) + 3.0 * std::sin(2 * kPi * 21000.0 * t);
+  });
+  // The ripple moves each crossing by up to 3 V over the slope 2 pi f 155 V (60 us): a fallback.
+  EXPECT_NEAR(zeroCrossingFrequency(x, kDt), f, 2e-2);
+  EXPECT_TRUE(std::isnan(zeroCrossingFrequency(sampled(100, [](double) { return 1.0; }), kDt)));
+}
+
+TEST(Metrics, FrequencyFromTheFundamentalPhaseDrift) {
+  for (double f : {50.0, 50.3, 49.2}) {
+    const auto x = sampled(200001, [&](double t) {
+      return 155.0 * std::sin(2 * kPi * f * t - 2.0) + 3.0 * std::sin(2 * kPi * 21000.0 * t);
+    });
+    EXPECT_NEAR(fundamentalFrequency(x, kDt, kF), f, 2e-4) << f;
+  }
+  EXPECT_TRUE(std::isnan(
+      fundamentalFrequency(sampled(30000, [](double t) { return std::sin(314 * t); }), kDt, kF)));
+}
+
+TEST(Metrics, BusWindowRmsOverWholeCyclesPeakOverAll) {
+  std::vector<std::vector<double>> v(3);
+  for (int k = 0; k < 3; ++k)
+    v[k] = sampled(45001, [&](double t) {
+      return (100.0 + k) * std::sin(2 * kPi * kF * t - k * 2 * kPi / 3);
+    });
+  const BusWindow b = busWindow({v[0], v[1], v[2]}, kDt, kF);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(b.v_rms_V[k], (100.0 + k) / std::sqrt(2.0), 1e-9);
+    EXPECT_NEAR(b.v_peak_V[k], 100.0 + k, 1e-5);
+  }
+}
+
+TEST(Metrics, InverterWindow) {
+  const std::size_t n = 100001;  // 0.1 s
+  const double window_s = 0.1;
+  std::vector<std::vector<double>> uo(3), e(3), i_f(3), margin(3);
+  for (int k = 0; k < 3; ++k) {
+    const double shift = k * 2 * kPi / 3;
+    uo[k] = sampled(n, [&](double t) {
+      return 155.0 * std::sin(2 * kPi * kF * t - shift) +
+             1.55 * std::sin(3 * (2 * kPi * kF * t - shift));
+    });
+    e[k] = sampled(n, [&](double t) {
+      return 10.0 * std::exp(-t / 1e-5) + 0.5 * std::sin(2 * kPi * kF * t) +
+             1.0 * std::sin(2 * kPi * 20e3 * t);
+    });
+    i_f[k] = sampled(n, [&](double t) { return (20.0 + k) * std::sin(2 * kPi * kF * t); });
+    margin[k] = sampled(n, [&](double t) { return 50.0 - k + 10 * std::cos(2 * kPi * kF * t); });
+  }
+  const auto p =
+      sampled(n, [](double t) { return 4800.0 + 100.0 * std::sin(2 * kPi * 100.0 * t); });
+  const auto q = sampled(n, [](double) { return 2400.0; });
+  InverterSamples s;
+  for (int k = 0; k < 3; ++k) {
+    s.uo[k] = uo[k];
+    s.e[k] = e[k];
+    s.i_f[k] = i_f[k];
+    s.margin[k] = margin[k];
+  }
+  s.p = p;
+  s.q = q;
+  s.transitions = {4000, 4200, 4400};
+  const InverterWindow w = inverterWindow(s, kDt, window_s, kF, 2.0);
+  for (int k = 0; k < 3; ++k) {
+    const auto& ph = w.phases[k];
+    // The exponential adds about 2 * 10 V * tau / T = 2e-3 V to the DFT.
+    EXPECT_NEAR(ph.e_line_V, 0.5, 3e-3) << k;
+    EXPECT_NEAR(ph.thd_pct, 1.0, 1e-6) << k;
+    EXPECT_NEAR(ph.fsw_Hz, (4000.0 + 200 * k) / 2 / window_s, 1e-9);
+    EXPECT_NEAR(ph.precision_margin_min_V, 40.0 - k, 1e-6);
+    EXPECT_NEAR(ph.e_peak_V, 10.0, 0.2);
+    // |e| <= 0.5 + 1 + 10 exp(-t/tau) stays within 2 V after at most tau ln(10 / 0.5).
+    EXPECT_GT(ph.settle_s, 0.0);
+    EXPECT_LT(ph.settle_s, 1e-5 * std::log(10.0 / 0.5) + 2e-6);
+  }
+  EXPECT_NEAR(w.p_W, 4800.0, 1e-6);
+  EXPECT_NEAR(w.q_var, 2400.0, 1e-9);
+  EXPECT_NEAR(w.f_Hz, 50.0, 1e-6);
+  EXPECT_NEAR(w.i_peak_A, 22.0, 1e-4);
+}
+
+TEST(Metrics, WindowShorterThanACycleHasNoLineQuantities) {
+  InverterSamples s;
+  std::vector<double> x = sampled(5001, [](double t) { return std::sin(314.159 * t); });
+  for (int k = 0; k < 3; ++k) s.uo[k] = s.e[k] = s.i_f[k] = s.margin[k] = x;
+  s.p = s.q = x;
+  const InverterWindow w = inverterWindow(s, kDt, 0.005, kF, 0.0);
+  EXPECT_TRUE(std::isnan(w.phases[0].e_line_V));
+  EXPECT_TRUE(std::isnan(w.phases[0].thd_pct));
+  EXPECT_TRUE(std::isnan(w.phases[0].settle_s));  // no band
+  EXPECT_FALSE(std::isnan(w.phases[0].e_rms_V));  // over the whole window instead
+}
+
+}  // namespace
+}  // namespace mg::cases::metrics

@@ -1,0 +1,174 @@
+#include "cases/sweep.h"
+
+#include "cases/case_loader.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <set>
+
+#include "core/error.h"
+#include "test_dir.h"
+
+namespace mg::cases {
+namespace {
+
+using testing::slurp;
+using testing::spit;
+using testing::TempDir;
+
+const std::string kDemo = std::string(MG_SOURCE_DIR) + "/cases/network_demo.pbtxt";
+
+std::string sweepText(const std::string& axes) {
+  return "name: \"s\"\nbase_case: \"" + kDemo +
+         "\"\nset: \"solver.t_end_s=0.04\"\nset: \"windows[prefault].t1_s=0.04\"\n" +
+         "set: \"windows[fault].t0_s=0.02\"\nset: \"windows[fault].t1_s=0.04\"\n" +
+         "set: \"windows[postfault].t0_s=0.02\"\nset: \"windows[postfault].t1_s=0.04\"\n" +
+         "set: \"events[0].t_s=0.03\"\nset: \"events[1].t_s=0.035\"\n" + axes +
+         "metrics: \"buses[b2].windows[prefault].v_rms_V[0]\"\nmetrics: \"steps\"\n";
+}
+
+TEST(Sweep, GridIsTheProductWithTheLastAxisFastest) {
+  TempDir dir;
+  spit(dir.file("s.pbtxt"), sweepText(R"pb(
+         axes { path: "loads[ld1].p_W" values: "10000" values: "20000" }
+         axes {
+           path: "faults[f1].r_fault_ohm"
+           range { from: 0.5 to: 1.5 count: 3 }
+         }
+       )pb"));
+  const LoadedSweep s = loadSweep(dir.file("s.pbtxt"));
+  ASSERT_EQ(s.grid.size(), 6u);
+  EXPECT_EQ(s.grid[0].values, (std::vector<std::string>{"10000", "0.5"}));
+  EXPECT_EQ(s.grid[1].values, (std::vector<std::string>{"10000", "1"}));
+  EXPECT_EQ(s.grid[2].values, (std::vector<std::string>{"10000", "1.5"}));
+  EXPECT_EQ(s.grid[3].values, (std::vector<std::string>{"20000", "0.5"}));
+  EXPECT_EQ(s.grid[5].overrides.back(), "faults[f1].r_fault_ohm=1.5");
+  EXPECT_EQ(s.grid[5].overrides.front(), "solver.t_end_s=0.04");  // the sweep's `set` first
+}
+
+TEST(Sweep, ShardsCoverTheGridExactlyOnce) {
+  TempDir dir;
+  spit(dir.file("s.pbtxt"), sweepText(R"pb(
+         axes {
+           path: "loads[ld1].p_W"
+           range { from: 1000 to: 9000 count: 9 }
+         }
+         axes { path: "loads[ld1].q_var" values: "0" values: "100" values: "200" values: "300" }
+       )pb"));
+  const LoadedSweep s = loadSweep(dir.file("s.pbtxt"));
+  ASSERT_EQ(s.grid.size(), 36u);
+  for (int n : {1, 2, 3, 5, 7, 36, 50}) {
+    std::multiset<int> seen;
+    for (int i = 0; i < n; ++i) {
+      for (const auto& c : shardCases(s, i, n)) {
+        EXPECT_EQ(c.index % n, i);
+        seen.insert(c.index);
+      }
+    }
+    ASSERT_EQ(seen.size(), 36u) << n;
+    for (int k = 0; k < 36; ++k) EXPECT_EQ(seen.count(k), 1u) << "n = " << n << ", case " << k;
+  }
+}
+
+TEST(Sweep, ProblemsInTheSweepFile) {
+  TempDir dir;
+  spit(dir.file("s.pbtxt"),
+       "base_case: \"missing.pbtxt\"\naxes { path: \"\" }\naxes { path: \"x\" values: \"1\" range "
+       "{ count: 2 } }\n");
+  try {
+    loadSweep(dir.file("s.pbtxt"));
+    FAIL();
+  } catch (const InputError& e) {
+    const auto& p = e.problems();
+    ASSERT_EQ(p.size(), 4u);
+    const std::string f = dir.file("s.pbtxt");
+    EXPECT_EQ(p[0], f + ": field base_case: cannot read base case '" + dir.file("missing.pbtxt") +
+                        "': no such file or not readable");
+    EXPECT_EQ(p[1], f + ": axes[0]: field path must be set (a --set path)");
+    EXPECT_EQ(p[2], f + ": axes[0]: no values (give values or a range)");
+    EXPECT_EQ(p[3], f + ": axes[1]: give values or range, not both");
+  }
+}
+
+TEST(Sweep, InvalidCasesAreReportedBeforeAnyRuns) {
+  TempDir dir;
+  spit(dir.file("s.pbtxt"),
+       sweepText("axes { path: \"loads[ld1].p_W\" values: \"1000\" values: \"-5\" }\n"));
+  const LoadedSweep s = loadSweep(dir.file("s.pbtxt"));
+  try {
+    runSweep(s, {dir.file("out"), 0, 1, 2, true});
+    FAIL();
+  } catch (const InputError& e) {
+    ASSERT_GE(e.problems().size(), 2u);
+    EXPECT_EQ(e.problems()[0], dir.file("s.pbtxt") + ": case_0001 is invalid:");
+    EXPECT_EQ(e.problems()[1],
+              "  --set 'loads[ld1].p_W=-5': load 'ld1': field p_W must be >= 0 (got -5)");
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir.file("out/case_0000")));
+}
+
+TEST(Sweep, RunsShardsAndMergesThem) {
+  TempDir dir;
+  spit(dir.file("s.pbtxt"), sweepText("axes { path: \"loads[ld1].p_W\" values: \"10000\" values: "
+                                      "\"20000\" values: \"30000\" }\n"));
+  const LoadedSweep s = loadSweep(dir.file("s.pbtxt"));
+  ASSERT_EQ(runSweep(s, {dir.file("all"), 0, 1, 2, true}), 0);
+  const std::string all = slurp(dir.file("all/sweep.csv"));
+  EXPECT_EQ(all.substr(0, all.find('\n')),
+            "case,dir,loads[ld1].p_W,status,buses[b2].windows[prefault].v_rms_V[0],steps");
+  EXPECT_EQ(std::count(all.begin(), all.end(), '\n'), 4);
+  EXPECT_NE(all.find("\n1,case_0001,20000,ok,"), std::string::npos);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_TRUE(std::filesystem::exists(dir.file("all/" + caseDirName(k, 3) + "/summary.json")));
+
+  ASSERT_EQ(runSweep(s, {dir.file("sharded"), 0, 2, 1, true}), 0);
+  ASSERT_EQ(runSweep(s, {dir.file("sharded"), 1, 2, 1, true}), 0);
+  EXPECT_TRUE(std::filesystem::exists(dir.file("sharded/sweep_shard_0_of_2.csv")));
+  EXPECT_TRUE(std::filesystem::exists(dir.file("sharded/case_0002/summary.json")));
+  ASSERT_EQ(mergeSweep(s, dir.file("sharded")), 0);
+  EXPECT_EQ(slurp(dir.file("sharded/sweep.csv")), all);  // same rows, same numbers
+
+  // A missing shard is reported.
+  std::filesystem::remove(dir.file("sharded/sweep_shard_1_of_2.csv"));
+  EXPECT_EQ(mergeSweep(s, dir.file("sharded")), 1);
+}
+
+TEST(Sweep, CaseDirectoryNames) {
+  EXPECT_EQ(caseDirName(7, 10), "case_0007");
+  EXPECT_EQ(caseDirName(7, 123456), "case_000007");
+}
+
+}  // namespace
+}  // namespace mg::cases
+
+namespace mg::cases {
+namespace {
+
+TEST(Sweep, LibrarySweepIsValid) {
+  const LoadedSweep s = loadSweep(std::string(MG_SOURCE_DIR) + "/cases/network_demo_sweep.pbtxt");
+  EXPECT_EQ(s.grid.size(), 6u);
+  for (const auto& c : s.grid)
+    EXPECT_NO_THROW(loadCaseText(s.base_text, s.base_path, c.overrides, "x"));
+}
+
+TEST(Sweep, ReadmeExampleCaseIsValid) {
+  // The case of cases/README.md, "Writing a case from scratch", validates as shown there.
+  const std::string readme = slurp(std::string(MG_SOURCE_DIR) + "/cases/README.md");
+  const auto start = readme.find("```\nmetadata { name: \"feeder\"");
+  ASSERT_NE(start, std::string::npos);
+  const auto end = readme.find("```", start + 4);
+  const std::string text = readme.substr(start + 4, end - start - 4);
+  EXPECT_NO_THROW(loadCaseText(text, "feeder.pbtxt", {}, "feeder"));
+  try {
+    loadCaseText(text, "feeder.pbtxt", {"lines[cable].r1_ohm_per_km=-0.2"}, "feeder");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_STREQ(e.what(),
+                 "--set 'lines[cable].r1_ohm_per_km=-0.2': line 'cable': field r1_ohm_per_km must "
+                 "be >= 0 (got -0.2)");
+  }
+}
+
+}  // namespace
+}  // namespace mg::cases
