@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <exception>
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <string>
 #include <thread>
@@ -12,6 +13,7 @@
 
 #include "cases/build.h"
 #include "cases/case_loader.h"
+#include "cases/generate.h"
 #include "cases/sweep.h"
 #include "core/error.h"
 
@@ -30,6 +32,7 @@ Usage:
   microgrid validate CASE.pbtxt [--set PATH=VALUE ...]
   microgrid sweep SWEEP.pbtxt [--out DIR] [--shard I/N] [--jobs N] [--quiet]
   microgrid sweep SWEEP.pbtxt --merge [--out DIR]
+  microgrid generate radial --inverters N [--seed S] [--per-bus K] [--fidelity F] [--dt S] [--t-end S]
   microgrid --help | help [run|validate|sweep]
 
 Commands:
@@ -42,6 +45,12 @@ Commands:
             each inverter's predicted minimum dc-link voltage for precision. Runs nothing.
   sweep     Runs the grid of a sweep file, in parallel: one folder DIR/case_NNNN per case and
             DIR/sweep.csv with the axis values and the chosen metrics of every case.
+  generate  Prints a synthetic case to stdout. `radial`: a radial LV feeder (110 V per phase)
+            with N SSMC inverters of Table I, --per-bus K of them (default 5) behind service
+            cables at each feeder bus, a load per bus; --seed S (default 1) draws the lengths
+            and loads; --fidelity SWITCHING|AVERAGED|IDEAL (default SWITCHING); --dt (default
+            2e-6 s), --t-end (default 0.1 s). Example:
+              microgrid generate radial --inverters 1000 --seed 7 > radial1000.pbtxt
 
 Options:
   --out DIR          Output directory (run: default out/<case name>; sweep: out/<sweep name>).
@@ -69,6 +78,7 @@ struct Args {
   std::vector<std::string> sets;
   std::optional<std::string> out, threads, shard, jobs;
   bool plot = false, quiet = false, merge = false, help = false;
+  std::map<std::string, std::string> generator;  // --inverters, --seed, ... of `generate`
 };
 
 // Throws InputError for an unknown option or a missing value.
@@ -110,6 +120,9 @@ Args parse(int argc, char** argv) {
       a.quiet = true;
     else if (arg == "--merge")
       a.merge = true;
+    else if (arg == "--inverters" || arg == "--seed" || arg == "--per-bus" ||
+             arg == "--fidelity" || arg == "--dt" || arg == "--t-end")
+      a.generator[arg] = value();
     else if (arg.size() > 1 && arg[0] == '-')
       throw InputError("unknown option '" + arg + "' (see microgrid --help)");
     else if (a.command.empty())
@@ -141,6 +154,8 @@ void reject(const Args& a, bool shard, bool jobs, bool out, bool threads, bool p
   no(a.plot, plot, "--plot");
   no(a.merge, merge, "--merge");
   no(!a.sets.empty(), sets, "--set");
+  if (a.command != "generate" && !a.generator.empty())
+    throw InputError("option " + a.generator.begin()->first + " applies only to 'generate'");
 }
 
 mc::LoadedCase load(const std::optional<std::string>& path, const std::vector<std::string>& sets) {
@@ -268,6 +283,33 @@ int sweep(const Args& a) {
   return code;
 }
 
+double positiveNumber(const std::string& text, const std::string& option) {
+  char* end = nullptr;
+  const double x = std::strtod(text.c_str(), &end);
+  if (text.empty() || *end != '\0' || !(x > 0) || !std::isfinite(x))
+    throw InputError("option " + option + " expects a number > 0, got '" + text + "'");
+  return x;
+}
+
+int generate(const Args& a) {
+  reject(a, false, false, false, false, false, false, false);
+  if (a.positional.size() != 1 || a.positional[0] != "radial")
+    throw InputError("generate takes one generator name: radial (see microgrid --help)");
+  if (!a.generator.count("--inverters"))
+    throw InputError("generate radial needs --inverters N");
+  mc::RadialOptions o;
+  for (const auto& [option, text] : a.generator) {
+    if (option == "--inverters") o.inverters = positiveInt(text, option);
+    if (option == "--per-bus") o.inverters_per_bus = positiveInt(text, option);
+    if (option == "--seed") o.seed = static_cast<std::uint64_t>(positiveInt(text, option));
+    if (option == "--fidelity") o.fidelity = text;
+    if (option == "--dt") o.dt_s = positiveNumber(text, option);
+    if (option == "--t-end") o.t_end_s = positiveNumber(text, option);
+  }
+  std::fputs(mc::printCase(mc::generateRadial(o), {}, "microgrid generate radial").c_str(), stdout);
+  return kOk;
+}
+
 int help(const Args& a) {
   std::fputs(kUsage, stdout);
   return kOk;
@@ -287,8 +329,9 @@ int main(int argc, char** argv) {
     if (a.command == "run") return run(a);
     if (a.command == "validate") return validate(a);
     if (a.command == "sweep") return sweep(a);
+    if (a.command == "generate") return generate(a);
     throw InputError("unknown command '" + a.command +
-                     "' (commands: run, validate, sweep; see microgrid --help)");
+                     "' (commands: run, validate, sweep, generate; see microgrid --help)");
   } catch (const InputError& e) {
     for (const auto& p : e.problems()) std::fprintf(stderr, "%s\n", p.c_str());
     if (e.problems().size() > 1)

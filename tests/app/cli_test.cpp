@@ -35,7 +35,7 @@ TEST(Cli, BadArguments) {
   const std::vector<Case> cases = {
       {{}, "microgrid: no command given"},
       {{"frobnicate"},
-       "unknown command 'frobnicate' (commands: run, validate, sweep; see microgrid --help)"},
+       "unknown command 'frobnicate' (commands: run, validate, sweep, generate; see microgrid --help)"},
       {{"run", "--fast"}, "unknown option '--fast' (see microgrid --help)"},
       {{"run", kDemo, "--out"}, "option --out needs a value (see microgrid --help)"},
       {{"run", kDemo, "--threads", "0"}, "option --threads expects a whole number >= 1, got '0'"},

@@ -5,6 +5,7 @@ add_executable(cases_tests
   case_loader_test.cpp
   build_test.cpp
   sweep_test.cpp
+  generate_test.cpp
 )
 target_link_libraries(cases_tests PRIVATE mg_cases GTest::gtest_main)
 target_compile_definitions(cases_tests PRIVATE MG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
