@@ -54,7 +54,10 @@ int InverterBank::add(const InverterParams& p) {
   u.node_bus = net_.bus(p.bus).nodes;
   const FilterParams& f = p.filter;
   u.has_coupling = f.r_coupling_ohm > 0.0 || f.l_coupling_H > 0.0;
-  if (u.has_coupling) {
+  u.eliminated = u.has_coupling && eliminate_;
+  if (u.eliminated) {
+    u.node_f = net::kGround3;
+  } else if (u.has_coupling) {
     for (int j = 0; j < 3; ++j) u.node_f[j] = net_.addNode(p.name + ".f." + "abc"[j]);
   } else {
     u.node_f = u.node_bus;
@@ -76,6 +79,10 @@ int InverterBank::add(const InverterParams& p) {
     u.y_cpl = 1.0 / (f.r_coupling_ohm + 2.0 * f.l_coupling_H / dt);
     u.k_cpl_trap = u.y_cpl * (2.0 * f.l_coupling_H / dt - f.r_coupling_ohm);
     u.k_cpl_be = u.y_cpl * (2.0 * f.l_coupling_H / dt);
+    const double y_shunt = u.y_f + u.g_c;
+    u.inv_y_ff = 1.0 / (y_shunt + u.y_cpl);
+    u.y_eq = u.y_cpl * y_shunt * u.inv_y_ff;
+    u.c_in = u.y_cpl * u.inv_y_ff;
   }
   u.steps_per_sample =
       static_cast<int>(std::max<long long>(1, std::llround(p.sampling.t_di_s / dt)));
@@ -106,6 +113,16 @@ int InverterBank::add(const InverterParams& p) {
   units_.push_back(std::move(u));
   states_.push_back(s);
   return k;
+}
+
+std::size_t InverterBank::hotBytesPerInverter() { return sizeof(Unit) + sizeof(State); }
+std::size_t InverterBank::bytesPerInverter() {
+  return hotBytesPerInverter() + sizeof(InverterParams);
+}
+
+void InverterBank::setLocalElimination(bool on) {
+  MG_ASSERT(units_.empty());
+  eliminate_ = on;
 }
 
 int InverterBank::index(const std::string& name) const {
@@ -210,6 +227,10 @@ void InverterBank::stampMatrix(net::MatrixStamper& g) const {
   built_ = true;
   for (const Unit& u : units_) {
     for (int j = 0; j < 3; ++j) {
+      if (u.eliminated) {
+        g.add(u.node_bus[j], u.node_bus[j], u.y_eq);
+        continue;
+      }
       g.add(u.node_f[j], u.node_f[j], u.y_f + u.g_c);
       if (u.has_coupling) g.conductance(u.node_f[j], u.node_bus[j], u.y_cpl);
     }
@@ -219,7 +240,7 @@ void InverterBank::stampMatrix(net::MatrixStamper& g) const {
 // ---- per step --------------------------------------------------------------------------------
 
 void InverterBank::beginStep(const net::StepContext& step, const double* v) {
-  forEachInverter([&](int k) { beginStepOne(k, step); });
+  forEachInverter(step, [&](int k) { beginStepOne(k, step); });
 }
 
 void InverterBank::beginStepOne(int k, const net::StepContext& step) {
@@ -402,6 +423,9 @@ void InverterBank::historyTerms(int k, const net::StepContext& step) {
     } else {
       st.j_cpl[j] = 0.0;
     }
+    const double i_node = st.j_f[j] + u.g_c * st.q_c[j] - st.j_cpl[j];
+    st.i_node[j] = i_node;
+    st.j_inject[j] = u.eliminated ? st.j_cpl[j] + u.c_in * i_node : i_node;
   }
 }
 
@@ -409,21 +433,25 @@ void InverterBank::stampRhs(const net::StepContext& step, double* rhs) {
   const int count = size();
   if (step.method != net::Integration::kTrapezoidal) {
     // Damping half steps: the history terms of beginStep were for the trapezoidal rule.
-    forEachInverter([&](int k) { historyTerms(k, step); });
+    forEachInverter(step, [&](int k) { historyTerms(k, step); });
   }
   // Serial, in inverter order: inverters may share a bus node.
   for (int k = 0; k < count; ++k) {
     const Unit& u = units_[k];
     const State& st = states_[k];
+    if (u.eliminated) {
+      for (int j = 0; j < 3; ++j) net::inject(rhs, u.node_bus[j], st.j_inject[j]);
+      continue;
+    }
     for (int j = 0; j < 3; ++j) {
-      net::inject(rhs, u.node_f[j], st.j_f[j] + u.g_c * st.q_c[j] - st.j_cpl[j]);
+      net::inject(rhs, u.node_f[j], st.j_inject[j]);
       if (u.has_coupling) net::inject(rhs, u.node_bus[j], st.j_cpl[j]);
     }
   }
 }
 
 void InverterBank::update(const net::StepContext& step, const double* v) {
-  forEachInverter([&](int k) { updateOne(k, step, v); });
+  forEachInverter(step, [&](int k) { updateOne(k, step, v); });
 }
 
 void InverterBank::updateOne(int k, const net::StepContext& step, const double* v) {
@@ -432,7 +460,9 @@ void InverterBank::updateOne(int k, const net::StepContext& step, const double* 
   const bool trap = step.method == net::Integration::kTrapezoidal;
   double i_dc0 = 0.0, i_dc1 = 0.0;
   for (int j = 0; j < 3; ++j) {
-    const double u1 = net::nodeValue(v, u.node_f[j]);
+    const double u1 = u.eliminated
+                          ? (st.i_node[j] + u.y_cpl * net::nodeValue(v, u.node_bus[j])) * u.inv_y_ff
+                          : net::nodeValue(v, u.node_f[j]);
     const double i_f1 = st.j_f[j] - u.y_f * u1;
     const double i_c1 = u.g_c * (u1 - st.q_c[j]);
     st.u_c[j] += u.a_c * (trap ? st.i_c[j] + i_c1 : i_c1);

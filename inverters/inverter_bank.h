@@ -1,8 +1,9 @@
 // All inverters of a network as ONE network element, with their per-phase state in contiguous
 // per-inverter records (fixed-size Eigen::Vector3d fields), so the per-step work is a loop over
-// inverters that runs in parallel (OpenMP, `if` the bank is large) with results bit-identical for
-// any thread count: each iteration writes only its own inverter's record, and the scatter into
-// the shared right-hand side runs serially in inverter order.
+// inverters that runs in parallel (the solver's Executor, StepContext::executor, from
+// kDefaultParallelThreshold inverters on) with results bit-identical for any thread count: each
+// iteration writes only its own inverter's record, and the scatter into the shared right-hand
+// side runs serially in inverter order.
 //
 // Per phase, the companion models (Dommel, element.h conventions) at the network step dt:
 //   bridge leg + L_f, R_lf: branch ground -> filter node f, series emf E (held over the step):
@@ -13,6 +14,14 @@
 //     trapezoidal  i_c1 = G (u_1 - u_c0 - dt/(2C) i_c0),  u_c1 = u_c0 + dt/(2C) (i_c0 + i_c1)
 //     BE (dt/2)    i_c1 = G (u_1 - u_c0),                 u_c1 = u_c0 + dt/(2C) i_c1
 //   coupling R-L, node f -> bus node (as RlBranch<1>), when present.
+// Local elimination (default, setLocalElimination): with a coupling impedance the filter node f
+// is not a network node. Its nodal equation, per phase,
+//     Y_ff u_f - y_cpl u_bus = I_f,   Y_ff = y_f + G + y_cpl,   I_f = j_f + G q_c - j_cpl
+// is solved for u_f inside the bank (parallel over inverters), and the bus sees the Norton
+// equivalent: conductance y_cpl (y_f + G) / Y_ff to ground and injection j_cpl + y_cpl I_f / Y_ff;
+// after the solve u_f = (I_f + y_cpl u_bus) / Y_ff. The network matrix is then only the buses'
+// (a bordered block-diagonal / Schur-complement solve done by hand), and the results equal the
+// un-eliminated network's to rounding.
 // Step order (network/solver.h): beginStep runs the controllers due at t0 = n dt (every
 // t_di / dt steps), sets the bridge emf held over [t0, t0 + dt] and precomputes the trapezoidal
 // history terms (parallel); stampRhs scatters them (serial); update reads the solution at t1 and
@@ -60,14 +69,19 @@ class InverterBank : public net::Element {
  public:
   using Vec3 = Eigen::Vector3d;
 
-  // Loops run in parallel from this many inverters on: a parallel region costs about 1 us (an
-  // OpenMP barrier, DESIGN.md section 5), an inverter's step about 30 ns, so below a few hundred
-  // inverters one thread is faster. setParallelThreshold changes it (tests force small banks
-  // parallel to check bit-identity).
-  static constexpr int kDefaultParallelThreshold = 256;
+  // Loops run in parallel (when the solver has more than one thread) from this many inverters
+  // on: a fork-join of the solver's spinning pool costs about 0.2-0.5 us on this machine (an
+  // OpenMP region about 1 us, DESIGN.md section 5), an inverter's half step 10-15 ns, so below a
+  // few dozen inverters one thread is faster. setParallelThreshold changes it (tests force small
+  // banks parallel to check bit-identity).
+  static constexpr int kDefaultParallelThreshold = 48;
   // Steps between exact evaluations of the reference angle's sin and cos (rotation between).
   static constexpr int kExactAngleEvery = 4096;
   void setParallelThreshold(int min_inverters) { parallel_threshold_ = min_inverters; }
+  // Local elimination of the filter nodes of inverters with a coupling impedance (on by
+  // default); call before the first add().
+  void setLocalElimination(bool on);
+  bool localElimination() const { return eliminate_; }
 
   // `net` must outlive the bank; dt_s must be the network's step.
   InverterBank(net::Network& net, double dt_s, std::string name = "inverters");
@@ -107,7 +121,13 @@ class InverterBank : public net::Element {
   std::int64_t samplesOutsideRegion(int inv, int phase) const {
     return states_[inv].outside_samples[phase];
   }
+  // Bytes per inverter held by the bank: the stepping constants and state (touched every step)
+  // and the full parameters (kept for queries; never read while stepping).
+  static std::size_t hotBytesPerInverter();
+  static std::size_t bytesPerInverter();
   double predictedMinVdc(int inv) const { return inv::predictedMinVdc(params_[inv]); }
+  // The filter nodes in the network; kGround when the node is eliminated (read u_o with
+  // signal(inv, Signal::kUo) instead).
   const net::Nodes3& filterNodes(int inv) const { return units_[inv].node_f; }
   const net::Nodes3& busNodes(int inv) const { return units_[inv].node_bus; }
 
@@ -133,6 +153,8 @@ class InverterBank : public net::Element {
     double y_f = 0, k_f_trap = 0, k_f_be = 0;  // bridge branch companion
     double g_c = 0, a_c = 0;                   // C_f (+ R_cf) companion, a_c = dt/(2 C_f)
     double y_cpl = 0, k_cpl_trap = 0, k_cpl_be = 0;
+    bool eliminated = false;                // filter node solved locally (coupling present)
+    double inv_y_ff = 0, y_eq = 0, c_in = 0;  // 1/Y_ff, Norton conductance, y_cpl / Y_ff
     int steps_per_sample = 1;        // t_di / dt
     int steps_per_half_carrier = 1;  // 1 / (2 f_carrier dt), regular-sampled PWM
     int dead_steps = 0;
@@ -155,6 +177,9 @@ class InverterBank : public net::Element {
     // bridge over the current step and the history terms of the current interval
     Vec3 emf = Vec3::Zero(), bridge = Vec3::Zero();
     Vec3 j_f = Vec3::Zero(), q_c = Vec3::Zero(), j_cpl = Vec3::Zero();
+    // I_f, the injection into the filter node, and what the bank scatters into the rhs: at the
+    // filter node (no coupling, or not eliminated) or the Norton injection at the bus
+    Vec3 i_node = Vec3::Zero(), j_inject = Vec3::Zero();
     // controller command (T, d or m) from the last sample, and the one waiting for the delay
     Vec3 command = Vec3::Zero(), command_delayed = Vec3::Zero();
     Vec3 last_sign = Vec3::Zero();  // sign of the applied bridge, for transitions
@@ -183,15 +208,15 @@ class InverterBank : public net::Element {
     std::array<std::int64_t, 3> outside_samples{};
   };
 
-  // Runs f(k) for every inverter: in an OpenMP loop (static schedule) from the parallel
-  // threshold on, else a plain loop (even `parallel if(false)` costs a libgomp call with a futex
-  // per region, more than a small bank's whole step).
+  // Runs f(k) for every inverter: split in static chunks over the solver's threads from the
+  // parallel threshold on, else a plain loop.
   template <class F>
-  void forEachInverter(F&& f) {
+  void forEachInverter(const net::StepContext& step, F&& f) {
     const int count = size();
-    if (count >= parallel_threshold_) {
-#pragma omp parallel for schedule(static)
-      for (int k = 0; k < count; ++k) f(k);
+    if (count >= parallel_threshold_ && step.executor && step.executor->threads() > 1) {
+      step.executor->parallelFor(count, [&](int b, int e) {
+        for (int k = b; k < e; ++k) f(k);
+      });
     } else {
       for (int k = 0; k < count; ++k) f(k);
     }
@@ -207,6 +232,7 @@ class InverterBank : public net::Element {
   net::Network& net_;
   double dt_s_;
   int parallel_threshold_ = kDefaultParallelThreshold;
+  bool eliminate_ = true;
   mutable bool built_ = false;  // the matrix has been stamped: no more inverters
   std::vector<InverterParams> params_;
   std::vector<Unit> units_;

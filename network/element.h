@@ -16,6 +16,7 @@
 
 #include <Eigen/Core>
 
+#include "network/executor.h"
 #include "network/sparse.h"
 
 namespace mg::net {
@@ -23,11 +24,14 @@ namespace mg::net {
 enum class Integration { kTrapezoidal, kBackwardEuler };
 
 // One integration interval [t0, t1]; h = t1 - t0 is dt, or dt/2 in a damping half step.
+// `executor` (the solver's, never null inside Solver::step) runs an element's per-item work in
+// parallel (executor.h); elements with little work ignore it.
 struct StepContext {
   double t0_s = 0.0;
   double t1_s = 0.0;
   double h_s = 0.0;
   Integration method = Integration::kTrapezoidal;
+  Executor* executor = nullptr;
 };
 
 class Element {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "core/error.h"
 
@@ -9,6 +10,9 @@ namespace mg::net {
 
 Solver::Solver(Network& network, const SolverOptions& options)
     : network_(network), options_(options) {
+  if (options_.threads < 1)
+    throw InputError("solver: threads must be >= 1 (got " + std::to_string(options_.threads) + ")");
+  executor_ = std::make_unique<Executor>(options_.threads);
   clock_.dt_s = network.dt_s();
   auto& events = network_.events();
   std::stable_sort(events.begin(), events.end(),
@@ -58,13 +62,14 @@ void Solver::step() {
     ++topology_changes_;
   }
   // beginStep reads the state at t0, which the solution vector still holds.
-  const StepContext full{t0, t1, dt, Integration::kTrapezoidal};
+  Executor* ex = executor_.get();
+  const StepContext full{t0, t1, dt, Integration::kTrapezoidal, ex};
   for (const auto& e : network_.elements()) e->beginStep(full, x_.data());
   // Energising from the zero state at t = 0 is a discontinuity too.
   if ((changed || n == 0) && options_.damp_discontinuities) {
     const double tm = t0 + 0.5 * dt;
-    solveInterval({t0, tm, 0.5 * dt, Integration::kBackwardEuler});
-    solveInterval({tm, t1, 0.5 * dt, Integration::kBackwardEuler});
+    solveInterval({t0, tm, 0.5 * dt, Integration::kBackwardEuler, ex});
+    solveInterval({tm, t1, 0.5 * dt, Integration::kBackwardEuler, ex});
   } else {
     solveInterval(full);
   }

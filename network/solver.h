@@ -4,8 +4,14 @@
 // After a topology change (and on the first step, energisation from zero) the step is taken as two backward-Euler half steps (critical damping
 // adjustment), which removes the trapezoidal rule's undamped oscillation on discontinuities;
 // L and C conductances are the same for both rules, so no extra factorisation is needed.
+//
+// Threads: the solver owns an Executor (executor.h) with SolverOptions::threads threads and
+// hands it to the elements in every StepContext; the serial parts (events, switches, rhs
+// scatter, solve, divergence guard) run on the calling thread. Elements split their per-item
+// work in static chunks, so results are bit-identical for any thread count.
 #pragma once
 
+#include <memory>
 #include <vector>
 
 #include "core/clock.h"
@@ -17,6 +23,7 @@ struct SolverOptions {
   bool damp_discontinuities = true;  // critical damping adjustment after topology changes
   double residual_tol = 1e-9;        // relative residual bound checked after each factorisation
   double default_voltage_limit_V = 1e6;  // [V] divergence guard for nodes without their own limit
+  int threads = 1;  // [-] >= 1: threads of the parallel element work (workers start on first use)
 };
 
 class Solver {
@@ -41,6 +48,8 @@ class Solver {
   int topologyChanges() const { return topology_changes_; }
   int residualFallbacks() const { return system_.residualFallbacks(); }
   const LinearSystem& system() const { return system_; }
+  Executor& executor() { return *executor_; }
+  int threads() const { return executor_->threads(); }
 
  private:
   void assemble(bool first);
@@ -48,6 +57,7 @@ class Solver {
 
   Network& network_;
   SolverOptions options_;
+  std::unique_ptr<Executor> executor_;
   Clock clock_;
   LinearSystem system_;
   std::vector<double> x_;

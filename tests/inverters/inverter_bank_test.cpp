@@ -9,7 +9,6 @@
 #include <vector>
 
 #include <gtest/gtest.h>
-#include <omp.h>
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "tests/inverters/rig.h"
@@ -259,46 +258,101 @@ TEST(InverterBank, DcCapacitorCarriesTheBridgePower) {
 }
 
 // Results do not depend on the thread count (each inverter writes only its own record; the rhs
-// scatter is serial): 10 inverters of every kind on one bus with the loops forced parallel, 1 and
-// 2 threads, bit for bit.
-TEST(InverterBank, BitIdenticalForOneAndTwoThreads) {
-  auto run = [](int threads) {
-    omp_set_num_threads(threads);
-    std::vector<InverterParams> ps;
-    for (int k = 0; k < 10; ++k) {
-      InverterParams p;
-      p.name = "inv" + std::to_string(k);
-      p.controller = static_cast<ControllerKind>(k % 5);
-      // Odd ones behind a coupling impedance, even ones straight on the shared bus node.
-      p.filter.l_coupling_H = k % 2 ? 1e-3 + 1e-5 * k : 0.0;
-      p.filter.r_coupling_ohm = k % 2 ? 0.05 : 0.0;
-      p.fidelity = k % 3 == 2 ? Fidelity::kAveraged : Fidelity::kSwitching;
-      p.sampling.t_di_s = k % 4 == 1 ? 2e-6 : 10e-6;
-      p.reference.phase_rad = 1e-3 * k;
-      ps.push_back(p);
+// scatter is serial): 10 inverters of every kind on one bus with the loops forced parallel, 1, 2
+// and 3 solver threads, bit for bit.
+std::vector<InverterParams> mixedInverters(int n) {
+  std::vector<InverterParams> ps;
+  for (int k = 0; k < n; ++k) {
+    InverterParams p;
+    p.name = "inv" + std::to_string(k);
+    p.controller = static_cast<ControllerKind>(k % 5);
+    // Odd ones behind a coupling impedance, even ones straight on the shared bus node.
+    p.filter.l_coupling_H = k % 2 ? 1e-3 + 1e-5 * k : 0.0;
+    p.filter.r_coupling_ohm = k % 2 ? 0.05 : 0.0;
+    p.fidelity = k % 3 == 2 ? Fidelity::kAveraged : Fidelity::kSwitching;
+    p.sampling.t_di_s = k % 4 == 1 ? 2e-6 : 10e-6;
+    p.reference.phase_rad = 1e-3 * k;
+    ps.push_back(p);
+  }
+  return ps;
+}
+
+std::vector<double> runMixed(int n, int threads, bool eliminate, double t_end_s,
+                             std::int64_t* allocations = nullptr) {
+  const auto ps = mixedInverters(n);
+  RigOptions o;
+  o.load_p_W = 4800.0 * ps.size() / 4;
+  o.load_q_var = 2400.0 * ps.size() / 4;
+  o.threads = threads;
+  o.local_elimination = eliminate;
+  Rig rig(ps, o);
+  rig.bank->setParallelThreshold(1);
+  rig.runUntil(0.5 * t_end_s);
+  const std::int64_t before = test::allocationCount();
+  rig.runUntil(t_end_s);
+  if (allocations) *allocations = test::allocationCount() - before;
+  std::vector<double> out;
+  for (int k = 0; k < rig.bank->size(); ++k)
+    for (int j = 0; j < 3; ++j) {
+      out.push_back(*rig.sig(Signal::kUo, j, k));
+      out.push_back(*rig.sig(Signal::kIf, j, k));
+      out.push_back(*rig.sig(Signal::kS, j, k));
+      out.push_back(*rig.sig(Signal::kIo, j, k));
     }
-    RigOptions o;
-    o.load_p_W = 4800.0 * ps.size() / 4;
-    o.load_q_var = 2400.0 * ps.size() / 4;
-    Rig rig(ps, o);
-    rig.bank->setParallelThreshold(1);
-    std::vector<double> out;
-    // 1 ms: 100 decisions; kept short because a parallel region per loop costs up to a
-    // millisecond when the machine's cores are busy with other work.
-    rig.runUntil(0.001);
-    for (int k = 0; k < rig.bank->size(); ++k)
-      for (int j = 0; j < 3; ++j) {
-        out.push_back(*rig.sig(Signal::kUo, j, k));
-        out.push_back(*rig.sig(Signal::kIf, j, k));
-        out.push_back(*rig.sig(Signal::kS, j, k));
-      }
-    return out;
-  };
-  const auto one = run(1);
-  const auto two = run(2);
-  omp_set_num_threads(omp_get_num_procs());
-  ASSERT_EQ(one.size(), two.size());
-  for (std::size_t k = 0; k < one.size(); ++k) ASSERT_EQ(one[k], two[k]) << k;
+  out.push_back(rig.solver->voltage(rig.net->bus("bus1").nodes[0]));
+  return out;
+}
+
+TEST(InverterBank, BitIdenticalForOneTwoAndThreeThreads) {
+  const auto one = runMixed(10, 1, true, 0.002);
+  for (int threads : {2, 3}) {
+    const auto other = runMixed(10, threads, true, 0.002);
+    ASSERT_EQ(one.size(), other.size());
+    for (std::size_t k = 0; k < one.size(); ++k) ASSERT_EQ(one[k], other[k]) << threads << " " << k;
+  }
+}
+
+// The same on 300 inverters (each thread's chunk holds every kind), and the parallel step loop
+// does not allocate either.
+TEST(InverterBank, BitIdenticalOn300InvertersAndNoAllocationInParallel) {
+  std::int64_t allocs = -1;
+  const auto one = runMixed(300, 1, true, 0.0004);
+  for (int threads : {2, 3}) {
+    const auto other = runMixed(300, threads, true, 0.0004, &allocs);
+    EXPECT_EQ(allocs, 0) << threads;
+    ASSERT_EQ(one.size(), other.size());
+    for (std::size_t k = 0; k < one.size(); ++k) ASSERT_EQ(one[k], other[k]) << threads << " " << k;
+  }
+}
+
+// Local elimination of the filter nodes (Norton equivalent at the bus, u_f recovered after the
+// solve) against the filter nodes kept in the network: the same solution to rounding, while the
+// network loses the eliminated inverters' three nodes each.
+TEST(InverterBank, LocalEliminationMatchesTheFullNetwork) {
+  const auto kept = runMixed(10, 1, false, 0.0005);
+  const auto elim = runMixed(10, 1, true, 0.0005);
+  ASSERT_EQ(kept.size(), elim.size());
+  double worst = 0.0;
+  for (std::size_t k = 0; k < kept.size(); ++k) {
+    const double scale = std::max(1.0, std::abs(kept[k]));
+    worst = std::max(worst, std::abs(kept[k] - elim[k]) / scale);
+  }
+  // s carries dt-scaled differences (A / F): 1e-9 relative is still far below any physics.
+  EXPECT_LT(worst, 1e-9);
+
+  InverterParams p;
+  p.filter.l_coupling_H = 1e-3;
+  p.filter.r_coupling_ohm = 0.1;
+  RigOptions o;
+  Rig with_nodes({p}, [&] {
+    RigOptions r;
+    r.local_elimination = false;
+    return r;
+  }());
+  Rig eliminated({p}, o);
+  EXPECT_EQ(with_nodes.net->nodeCount(), 6);
+  EXPECT_EQ(eliminated.net->nodeCount(), 3);
+  EXPECT_EQ(eliminated.bank->filterNodes(0)[0], net::kGround);
 }
 
 // No heap allocation in the step loop, for every controller and fidelity.

@@ -20,6 +20,8 @@ struct RigOptions {
   double load_p_W = 4800.0;    // three-phase (Table I: 1600 W per phase)
   double load_q_var = 2400.0;  // three-phase (Table I: 800 var per phase)
   double v_ll_rms_V = 110.0 * 1.7320508075688772;
+  bool local_elimination = true;  // InverterBank::setLocalElimination
+  int threads = 1;                // SolverOptions::threads
 };
 
 class Rig {
@@ -35,13 +37,18 @@ class Rig {
       net->addLoad("load", "bus1", lp);
     }
     auto b = std::make_unique<inv::InverterBank>(*net, o.dt_s);
+    b->setLocalElimination(o.local_elimination);
     for (const auto& p : inverters) b->add(p);
     bank = b.get();
     net->add(std::move(b));
   }
 
   // Builds the solver; call after adding further elements and events to `net`.
-  void start() { solver = std::make_unique<net::Solver>(*net); }
+  void start() {
+    net::SolverOptions so;
+    so.threads = options.threads;
+    solver = std::make_unique<net::Solver>(*net, so);
+  }
 
   // Steps to t_end_s, calling `each` after every step (with the time at the step end).
   void runUntil(double t_end_s, const std::function<void(double)>& each = {}) {
