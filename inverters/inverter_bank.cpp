@@ -238,6 +238,122 @@ void InverterBank::stampMatrix(net::MatrixStamper& g) const {
 }
 
 // ---- per step --------------------------------------------------------------------------------
+// Kernels: the unit's kind is decided once per inverter (template instance), its constants are
+// held in locals; the arithmetic is the same expression for expression as the general form.
+
+template <InverterBank::BridgeMode kMode>
+void InverterBank::bridgeKernel(const Unit& u, State& st, double t0, double t1, double v_dc) {
+  constexpr bool switching = kMode != BridgeMode::kAveraged;
+  const CurrentLimitCoeffs limit = u.limit;
+  const double f_c = u.f_carrier_Hz, dead_time = u.dead_time_s;
+  const int dead_steps = u.dead_steps;
+  for (int j = 0; j < 3; ++j) {
+    const double cmd = st.command[j], i_f = st.i_f[j];
+    double b;
+    int edges = 0;
+    if constexpr (kMode == BridgeMode::kPwm) {
+      const PwmStep ps = pwmStep(cmd, t0, t1, f_c, dead_time, sign(i_f));
+      b = ps.average;
+      edges = ps.edges;
+    } else if constexpr (kMode == BridgeMode::kHysteresis) {
+      b = cmd;
+      if (dead_steps > 0) {
+        if (b != st.dead_from[j]) {
+          st.dead_left[j] = dead_steps;
+          st.dead_from[j] = b;
+        }
+        if (st.dead_left[j] > 0) {
+          --st.dead_left[j];
+          if (i_f != 0.0) b = -sign(i_f);  // the conducting diode sets the leg
+        }
+      }
+    } else {
+      b = std::clamp(cmd, -1.0, 1.0);
+    }
+    const double limited = limitBridge(limit, b, i_f, st.u_o[j], v_dc, switching);
+    if constexpr (kMode == BridgeMode::kPwm) {
+      if (limited == b) {
+        const double start = pwmStateBefore(cmd, t0, f_c);
+        if (st.last_sign[j] != 0.0 && start != st.last_sign[j]) ++st.transitions[j];
+        st.transitions[j] += edges;
+        st.last_sign[j] = pwmStateBefore(cmd, t1, f_c);
+      } else {
+        const double sg = sign(limited);
+        if (st.last_sign[j] != 0.0 && sg != st.last_sign[j]) ++st.transitions[j];
+        st.last_sign[j] = sg;
+      }
+    } else if constexpr (kMode == BridgeMode::kHysteresis) {
+      const double sg = sign(limited);
+      const double last = st.last_sign[j];
+      if (last != 0.0 && sg != last) ++st.transitions[j];
+      st.last_sign[j] = sg;
+    }
+    st.bridge[j] = limited;
+    st.emf[j] = limited * v_dc;
+  }
+}
+
+template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
+void InverterBank::historyKernel(const Unit& u, State& st) {
+  const double y_f = u.y_f, k_f_trap = u.k_f_trap, k_f_be = u.k_f_be, g_c = u.g_c, a_c = u.a_c;
+  const double y_cpl = u.y_cpl, k_cpl_trap = u.k_cpl_trap, k_cpl_be = u.k_cpl_be, c_in = u.c_in;
+  for (int j = 0; j < 3; ++j) {
+    double j_f;
+    if constexpr (kIdeal) {
+      j_f = y_f * st.emf[j];
+    } else if constexpr (kTrap) {
+      j_f = y_f * (2.0 * st.emf[j] - st.u_o[j]) + k_f_trap * st.i_f[j];
+    } else {
+      j_f = y_f * st.emf[j] + k_f_be * st.i_f[j];
+    }
+    const double q_c = st.u_c[j] + (kTrap ? a_c * st.i_c[j] : 0.0);
+    double j_cpl = 0.0;
+    if constexpr (kDynCpl) {
+      j_cpl = kTrap ? y_cpl * (st.u_o[j] - st.u_bus[j]) + k_cpl_trap * st.i_cpl[j]
+                    : k_cpl_be * st.i_cpl[j];
+    }
+    const double i_node = j_f + g_c * q_c - j_cpl;
+    st.j_f[j] = j_f;
+    st.q_c[j] = q_c;
+    st.j_cpl[j] = j_cpl;
+    st.i_node[j] = i_node;
+    st.j_inject[j] = kElim ? j_cpl + c_in * i_node : i_node;
+  }
+}
+
+template <bool kTrap, bool kElim, bool kCpl>
+void InverterBank::updateKernel(const Unit& u, State& st, const double* v, double& i_dc0_out,
+                                double& i_dc1_out) {
+  const double y_f = u.y_f, g_c = u.g_c, a_c = u.a_c, y_cpl = u.y_cpl, inv_y_ff = u.inv_y_ff;
+  double i_dc0 = 0.0, i_dc1 = 0.0;
+  for (int j = 0; j < 3; ++j) {
+    double u1, vb = 0.0;
+    if constexpr (kCpl) vb = net::nodeValue(v, u.node_bus[j]);
+    if constexpr (kElim) {
+      u1 = (st.i_node[j] + y_cpl * vb) * inv_y_ff;
+    } else {
+      u1 = net::nodeValue(v, u.node_f[j]);
+    }
+    const double i_f0 = st.i_f[j], i_c0 = st.i_c[j], br = st.bridge[j];
+    const double i_f1 = st.j_f[j] - y_f * u1;
+    const double i_c1 = g_c * (u1 - st.q_c[j]);
+    st.u_c[j] += a_c * (kTrap ? i_c0 + i_c1 : i_c1);
+    if constexpr (kCpl) {
+      st.u_bus[j] = vb;
+      st.i_cpl[j] = y_cpl * (u1 - vb) + st.j_cpl[j];
+    } else {
+      st.u_bus[j] = u1;
+    }
+    i_dc0 += br * i_f0;
+    i_dc1 += br * i_f1;
+    st.i_f[j] = i_f1;
+    st.i_c[j] = i_c1;
+    st.u_o[j] = u1;
+    st.i_o[j] = i_f1 - i_c1;
+  }
+  i_dc0_out = i_dc0;
+  i_dc1_out = i_dc1;
+}
 
 void InverterBank::beginStep(const net::StepContext& step, const double* v) {
   forEachInverter(step, [&](int k) { beginStepOne(k, step); });
@@ -279,45 +395,57 @@ void InverterBank::beginStepOne(int k, const net::StepContext& step) {
   advanceReference(st);
 
   const bool switching = u.fidelity == Fidelity::kSwitching;
-  for (int j = 0; j < 3; ++j) {
-    double b;
-    int edges = 0;
-    if (u.pwm && switching) {
-      const PwmStep ps =
-          pwmStep(st.command[j], t0, t1, u.f_carrier_Hz, u.dead_time_s, sign(st.i_f[j]));
-      b = ps.average;
-      edges = ps.edges;
-    } else if (switching) {
-      b = st.command[j];
-      if (u.dead_steps > 0) {
-        if (b != st.dead_from[j]) {
-          st.dead_left[j] = u.dead_steps;
-          st.dead_from[j] = b;
-        }
-        if (st.dead_left[j] > 0) {
-          --st.dead_left[j];
-          if (st.i_f[j] != 0.0) b = -sign(st.i_f[j]);  // the conducting diode sets the leg
-        }
-      }
-    } else {
-      b = std::clamp(st.command[j], -1.0, 1.0);
-    }
-    const double limited = limitBridge(u.limit, b, st.i_f[j], st.u_o[j], v_dc, switching);
-    if (switching && u.pwm && limited == b) {
-      const double start = pwmStateBefore(st.command[j], t0, u.f_carrier_Hz);
-      if (st.last_sign[j] != 0.0 && start != st.last_sign[j]) ++st.transitions[j];
-      st.transitions[j] += edges;
-      st.last_sign[j] = pwmStateBefore(st.command[j], t1, u.f_carrier_Hz);
-    } else if (switching) {
-      const double sg = sign(limited);
-      if (st.last_sign[j] != 0.0 && sg != st.last_sign[j]) ++st.transitions[j];
-      st.last_sign[j] = sg;
-    }
-    b = limited;
-    st.bridge[j] = b;
-    st.emf[j] = b * v_dc;
-  }
+  if (switching && u.pwm)
+    bridgeKernel<BridgeMode::kPwm>(u, st, t0, t1, v_dc);
+  else if (switching)
+    bridgeKernel<BridgeMode::kHysteresis>(u, st, t0, t1, v_dc);
+  else
+    bridgeKernel<BridgeMode::kAveraged>(u, st, t0, t1, v_dc);
   historyTerms(k, step);
+}
+
+// The per-phase part of a sample, one instance per controller kind (and fidelity for the
+// sliding controllers), so the phase loop carries no switch.
+template <ControllerKind kC, bool kSwitching>
+void InverterBank::controlKernel(const Unit& u, State& st, const ReferenceSample& r,
+                                 const Vec3& di_o, double v_dc, Vec3& cmd) {
+  constexpr bool pwm = !(kC == ControllerKind::kSmc || kC == ControllerKind::kSsmc);
+  for (int j = 0; j < 3; ++j) {
+    PhaseSample x;
+    x.u_o_V = st.u_o[j];
+    x.i_f_A = st.i_f[j];
+    x.i_o_A = st.i_o[j];
+    x.v_dc_V = v_dc;
+    x.u_d_V = r.u_V[j];
+    x.du_d_V_per_s = r.du_V_per_s[j];
+    x.d2u_d_V_per_s2 = r.d2u_V_per_s2[j];
+    x.di_o_A_per_s = di_o[j];
+    double s = 0.0, serr = 0.0;
+    if constexpr (kC == ControllerKind::kSmc) {
+      const SmcOutput o = step(u.smc, st.smc[j], x);
+      s = o.s_V_per_s;
+      cmd[j] = kSwitching ? o.t : o.u_eq_V / std::max(v_dc, 1.0);
+    } else if constexpr (kC == ControllerKind::kSsmc) {
+      const SsmcOutput o = step(u.ssmc, st.ssmc[j], x);
+      s = o.smc.s_V_per_s;
+      serr = o.s_err_V_per_s;
+      cmd[j] = kSwitching ? o.smc.t : o.smc.u_eq_V / std::max(v_dc, 1.0);
+    } else if constexpr (kC == ControllerKind::kDm) {
+      cmd[j] = directModulation(x.u_d_V, u.v_nominal_V);
+    } else if constexpr (kC == ControllerKind::kCm) {
+      cmd[j] = compensatedModulation(x.u_d_V, v_dc);
+    }
+    if constexpr (pwm) {  // s as a diagnostic: the sliding variable these controllers do not use
+      s = (x.i_f_A - x.i_o_A) * u.smc.inv_c_f_per_F - x.du_d_V_per_s +
+          u.smc.lambda_per_s * (x.u_o_V - x.u_d_V);
+    }
+    st.s[j] = s;
+    st.serr[j] = serr;
+    const PrecisionInputs pin{v_dc, x.u_o_V, x.di_o_A_per_s, x.d2u_d_V_per_s2, s};
+    const double margin = inv::step(u.precision, st.precision[j], pin);
+    st.margin[j] = margin;
+    if (margin < 0.0) ++st.outside_samples[j];
+  }
 }
 
 void InverterBank::sampleAndControl(int k, double t_s) {
@@ -337,49 +465,24 @@ void InverterBank::sampleAndControl(int k, double t_s) {
         v_dc};
     cmd = step(u.pi, st.pi, in);
   }
-  for (int j = 0; j < 3; ++j) {
-    PhaseSample x;
-    x.u_o_V = st.u_o[j];
-    x.i_f_A = st.i_f[j];
-    x.i_o_A = st.i_o[j];
-    x.v_dc_V = v_dc;
-    x.u_d_V = r.u_V[j];
-    x.du_d_V_per_s = r.du_V_per_s[j];
-    x.d2u_d_V_per_s2 = r.d2u_V_per_s2[j];
-    x.di_o_A_per_s = di_o[j];
-    double s = 0.0, serr = 0.0;
-    switch (u.controller) {
-      case ControllerKind::kSmc: {
-        const SmcOutput o = step(u.smc, st.smc[j], x);
-        s = o.s_V_per_s;
-        cmd[j] = switching ? o.t : o.u_eq_V / std::max(v_dc, 1.0);
-        break;
-      }
-      case ControllerKind::kSsmc: {
-        const SsmcOutput o = step(u.ssmc, st.ssmc[j], x);
-        s = o.smc.s_V_per_s;
-        serr = o.s_err_V_per_s;
-        cmd[j] = switching ? o.smc.t : o.smc.u_eq_V / std::max(v_dc, 1.0);
-        break;
-      }
-      case ControllerKind::kDm:
-        cmd[j] = directModulation(x.u_d_V, u.v_nominal_V);
-        break;
-      case ControllerKind::kCm:
-        cmd[j] = compensatedModulation(x.u_d_V, v_dc);
-        break;
-      case ControllerKind::kPi:
-        break;
-    }
-    if (u.pwm) {  // s as a diagnostic: the sliding variable these controllers do not use
-      s = (x.i_f_A - x.i_o_A) * u.smc.inv_c_f_per_F - x.du_d_V_per_s +
-          u.smc.lambda_per_s * (x.u_o_V - x.u_d_V);
-    }
-    st.s[j] = s;
-    st.serr[j] = serr;
-    const PrecisionInputs pin{v_dc, x.u_o_V, x.di_o_A_per_s, x.d2u_d_V_per_s2, s};
-    st.margin[j] = inv::step(u.precision, st.precision[j], pin);
-    if (st.margin[j] < 0.0) ++st.outside_samples[j];
+  switch (u.controller) {
+    case ControllerKind::kSmc:
+      switching ? controlKernel<ControllerKind::kSmc, true>(u, st, r, di_o, v_dc, cmd)
+                : controlKernel<ControllerKind::kSmc, false>(u, st, r, di_o, v_dc, cmd);
+      break;
+    case ControllerKind::kSsmc:
+      switching ? controlKernel<ControllerKind::kSsmc, true>(u, st, r, di_o, v_dc, cmd)
+                : controlKernel<ControllerKind::kSsmc, false>(u, st, r, di_o, v_dc, cmd);
+      break;
+    case ControllerKind::kDm:
+      controlKernel<ControllerKind::kDm, true>(u, st, r, di_o, v_dc, cmd);
+      break;
+    case ControllerKind::kCm:
+      controlKernel<ControllerKind::kCm, true>(u, st, r, di_o, v_dc, cmd);
+      break;
+    case ControllerKind::kPi:
+      controlKernel<ControllerKind::kPi, true>(u, st, r, di_o, v_dc, cmd);
+      break;
   }
   st.io_prev = st.i_o;
   st.have_prev_sample = true;
@@ -408,24 +511,15 @@ void InverterBank::historyTerms(int k, const net::StepContext& step) {
   const Unit& u = units_[k];
   State& st = states_[k];
   const bool trap = step.method == net::Integration::kTrapezoidal;
-  for (int j = 0; j < 3; ++j) {
-    if (u.ideal) {
-      st.j_f[j] = u.y_f * st.emf[j];
-    } else if (trap) {
-      st.j_f[j] = u.y_f * (2.0 * st.emf[j] - st.u_o[j]) + u.k_f_trap * st.i_f[j];
-    } else {
-      st.j_f[j] = u.y_f * st.emf[j] + u.k_f_be * st.i_f[j];
-    }
-    st.q_c[j] = st.u_c[j] + (trap ? u.a_c * st.i_c[j] : 0.0);
-    if (u.has_coupling && !u.coupling_algebraic) {
-      st.j_cpl[j] = trap ? u.y_cpl * (st.u_o[j] - st.u_bus[j]) + u.k_cpl_trap * st.i_cpl[j]
-                         : u.k_cpl_be * st.i_cpl[j];
-    } else {
-      st.j_cpl[j] = 0.0;
-    }
-    const double i_node = st.j_f[j] + u.g_c * st.q_c[j] - st.j_cpl[j];
-    st.i_node[j] = i_node;
-    st.j_inject[j] = u.eliminated ? st.j_cpl[j] + u.c_in * i_node : i_node;
+  const bool dyn_cpl = u.has_coupling && !u.coupling_algebraic;
+  // (trap, ideal, dynamic coupling, eliminated): one kernel per combination
+  const int kind = (trap ? 8 : 0) | (u.ideal ? 4 : 0) | (dyn_cpl ? 2 : 0) | (u.eliminated ? 1 : 0);
+  switch (kind) {
+#define MG_HIST(K) \
+  case K: historyKernel<(K & 8) != 0, (K & 4) != 0, (K & 2) != 0, (K & 1) != 0>(u, st); break;
+    MG_HIST(0) MG_HIST(1) MG_HIST(2) MG_HIST(3) MG_HIST(4) MG_HIST(5) MG_HIST(6) MG_HIST(7)
+    MG_HIST(8) MG_HIST(9) MG_HIST(10) MG_HIST(11) MG_HIST(12) MG_HIST(13) MG_HIST(14) MG_HIST(15)
+#undef MG_HIST
   }
 }
 
@@ -459,25 +553,12 @@ void InverterBank::updateOne(int k, const net::StepContext& step, const double* 
   State& st = states_[k];
   const bool trap = step.method == net::Integration::kTrapezoidal;
   double i_dc0 = 0.0, i_dc1 = 0.0;
-  for (int j = 0; j < 3; ++j) {
-    const double u1 = u.eliminated
-                          ? (st.i_node[j] + u.y_cpl * net::nodeValue(v, u.node_bus[j])) * u.inv_y_ff
-                          : net::nodeValue(v, u.node_f[j]);
-    const double i_f1 = st.j_f[j] - u.y_f * u1;
-    const double i_c1 = u.g_c * (u1 - st.q_c[j]);
-    st.u_c[j] += u.a_c * (trap ? st.i_c[j] + i_c1 : i_c1);
-    if (u.has_coupling) {
-      st.u_bus[j] = net::nodeValue(v, u.node_bus[j]);
-      st.i_cpl[j] = u.y_cpl * (u1 - st.u_bus[j]) + st.j_cpl[j];
-    } else {
-      st.u_bus[j] = u1;
-    }
-    i_dc0 += st.bridge[j] * st.i_f[j];
-    i_dc1 += st.bridge[j] * i_f1;
-    st.i_f[j] = i_f1;
-    st.i_c[j] = i_c1;
-    st.u_o[j] = u1;
-    st.i_o[j] = i_f1 - i_c1;
+  const int kind = (trap ? 4 : 0) | (u.eliminated ? 2 : 0) | (u.has_coupling ? 1 : 0);
+  switch (kind) {
+#define MG_UPD(K) \
+  case K: updateKernel<(K & 4) != 0, (K & 2) != 0, (K & 1) != 0>(u, st, v, i_dc0, i_dc1); break;
+    MG_UPD(0) MG_UPD(1) MG_UPD(2) MG_UPD(3) MG_UPD(4) MG_UPD(5) MG_UPD(6) MG_UPD(7)
+#undef MG_UPD
   }
   if (u.dc_capacitor) {
     inv::step(u.dc, st.dc, step.h_s, dcSourceAt(st, step.t1_s), i_dc0, i_dc1);

@@ -222,6 +222,17 @@ class InverterBank : public net::Element {
     }
   }
 
+  enum class BridgeMode { kPwm, kHysteresis, kAveraged };
+  template <BridgeMode kMode>
+  static void bridgeKernel(const Unit& u, State& st, double t0, double t1, double v_dc);
+  template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
+  static void historyKernel(const Unit& u, State& st);
+  template <bool kTrap, bool kElim, bool kCpl>
+  static void updateKernel(const Unit& u, State& st, const double* v, double& i_dc0,
+                           double& i_dc1);
+  template <ControllerKind kC, bool kSwitching>
+  static void controlKernel(const Unit& u, State& st, const ReferenceSample& r, const Vec3& di_o,
+                            double v_dc, Vec3& cmd);
   double dcSourceAt(const State& st, double t_s) const;
   void beginStepOne(int k, const net::StepContext& step);
   void sampleAndControl(int k, double t_s);

@@ -1,5 +1,7 @@
 #include "network/element.h"
 
+#include <typeinfo>
+
 #include <Eigen/LU>
 
 #include "core/error.h"
@@ -20,11 +22,29 @@ RlBranch<N>::RlBranch(std::string name, std::array<NodeId, N> from, std::array<N
 
 template <int N>
 void RlBranch<N>::stampMatrix(MatrixStamper& g) const {
+  plain_ = typeid(*this) == typeid(RlBranch<N>);
   g.admittance<N>(from_.data(), to_.data(), y_);
 }
 
 template <int N>
 void RlBranch<N>::stampRhs(const StepContext& step, double* rhs) {
+  if (plain_) {
+    // The same arithmetic as below with E0 = E1 = 0 (the adds of zero kept: they are not
+    // no-ops for -0), without the virtual call.
+    const Vec z = Vec::Zero();
+    if (algebraic_) {
+      j_hist_ = y_ * z;
+    } else if (step.method == Integration::kTrapezoidal) {
+      j_hist_ = y_ * (v_ + z + z) + k_trap_ * current_;
+    } else {
+      j_hist_ = y_ * z + k_be_ * current_;
+    }
+    for (int k = 0; k < N; ++k) {
+      inject(rhs, from_[k], -j_hist_[k]);
+      inject(rhs, to_[k], j_hist_[k]);
+    }
+    return;
+  }
   Vec e0, e1;
   emf(step, e0, e1);
   if (algebraic_) {

@@ -103,6 +103,9 @@ class RlBranch : public Element {
   std::array<NodeId, N> from_, to_;
   Mat r_, l_, y_, k_trap_, k_be_;
   bool algebraic_;  // L = 0: a resistor, i1 = Y (v1 + E1) with no history of its own
+  // Exactly an RlBranch (no subclass, so emf() is the zero default): set at stampMatrix, lets
+  // stampRhs skip the virtual emf() call. False until then (the general path is always right).
+  mutable bool plain_ = false;
   Vec current_ = Vec::Zero();
   Vec v_ = Vec::Zero();
   Vec j_hist_ = Vec::Zero();
