@@ -1,6 +1,9 @@
 // The `microgrid` command: run, validate and sweep case files (cases/README.md).
-// Exit codes: 0 success, 1 a run failed, 2 invalid input (arguments, case or sweep files).
+// Exit codes: 0 success, 1 a run failed, 2 invalid input (arguments, case or sweep files),
+// 130 / 143 interrupted by SIGINT / SIGTERM (128 + the signal, as shells report it).
+#include <atomic>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -13,6 +16,7 @@
 
 #include "cases/build.h"
 #include "cases/case_loader.h"
+#include "cases/decouple.h"
 #include "cases/generate.h"
 #include "cases/sweep.h"
 #include "core/error.h"
@@ -28,11 +32,13 @@ const char* const kUsage =
     R"(microgrid: EMT simulation of three-phase microgrids with grid-forming inverters.
 
 Usage:
-  microgrid run [CASE.pbtxt] [--out DIR] [--threads N] [--set PATH=VALUE ...] [--plot] [--quiet]
+  microgrid run [CASE.pbtxt] [--out DIR] [--force] [--threads N] [--set PATH=VALUE ...] [--plot] [--quiet]
   microgrid validate CASE.pbtxt [--set PATH=VALUE ...]
-  microgrid sweep SWEEP.pbtxt [--out DIR] [--shard I/N] [--jobs N] [--quiet]
+  microgrid sweep SWEEP.pbtxt [--out DIR] [--force] [--shard I/N] [--jobs N] [--quiet]
   microgrid sweep SWEEP.pbtxt --merge [--out DIR]
   microgrid generate radial --inverters N [--seed S] [--per-bus K] [--fidelity F] [--dt S] [--t-end S]
+  microgrid decouple CASE.pbtxt [--out DIR] [--force] [--set PATH=VALUE ...] [--jobs N]
+            [--from T] [--switching-dt S] [--variants a,b,...] [--quiet]
   microgrid --help | help [run|validate|sweep]
 
 Commands:
@@ -52,6 +58,15 @@ Commands:
             2e-6 s), --t-end (default 0.1 s). Example:
               microgrid generate radial --inverters 1000 --seed 7 > radial1000.pbtxt
 
+  decouple  The inner/outer-loop decoupling study (cases/decouple.h): runs the case with every
+            inverter at ideal fidelity (the reference), averaged, and switching with the SSMC,
+            SMC and PI inner loops, and writes per inverter the normalised RMS deviation of the
+            outer loop's P, Q, f and angle from the ideal run to DIR/summary.json
+            ("decoupling"), DIR/decoupling.csv and DIR/plots; each run in DIR/<variant>.
+            --from T compares from t = T s (default 0); --switching-dt S is the switching
+            runs' step (default 1e-6 s); --variants picks some of averaged, switching_ssmc,
+            switching_smc, switching_pi; --jobs N variants at once (default 2).
+
 Options:
   --out DIR          Output directory (run: default out/<case name>; sweep: out/<sweep name>).
   --set PATH=VALUE   Overrides one field of the case, e.g. solver.dt_s=2e-6,
@@ -66,10 +81,15 @@ Options:
   --merge            Joins the shards' CSV files in DIR into sweep.csv, checking that they
                      cover the grid exactly once.
   --jobs N           Cases run at once by sweep (default: the number of cores).
+  --force            Replaces output folders of a previous run (without it a non-empty DIR,
+                     or a sweep's case folder, is refused). Outputs are written to
+                     DIR.tmp-<pid> and renamed to DIR when the run ends, however it ends.
   --help, -h         This text.
 
-Exit status: 0 success, 1 a run failed (outputs so far are kept, summary.json says why),
-2 invalid input (bad arguments, case or sweep file; every problem found is listed).
+Exit status: 0 success, 1 a run failed or diverged (outputs so far are kept, summary.json says
+why), 2 invalid input (bad arguments, case or sweep file, an existing output folder; every
+problem found is listed), 130 / 143 interrupted by SIGINT (Ctrl-C) / SIGTERM: the run stops
+after the current step and keeps its outputs ("status": "interrupted"); a second Ctrl-C kills.
 )";
 
 struct Args {
@@ -77,8 +97,9 @@ struct Args {
   std::vector<std::string> positional;
   std::vector<std::string> sets;
   std::optional<std::string> out, threads, shard, jobs;
-  bool plot = false, quiet = false, merge = false, help = false;
+  bool plot = false, quiet = false, merge = false, help = false, force = false;
   std::map<std::string, std::string> generator;  // --inverters, --seed, ... of `generate`
+  std::map<std::string, std::string> decouple;   // --from, --switching-dt, --variants
 };
 
 // Throws InputError for an unknown option or a missing value.
@@ -120,9 +141,13 @@ Args parse(int argc, char** argv) {
       a.quiet = true;
     else if (arg == "--merge")
       a.merge = true;
+    else if (arg == "--force")
+      a.force = true;
     else if (arg == "--inverters" || arg == "--seed" || arg == "--per-bus" ||
              arg == "--fidelity" || arg == "--dt" || arg == "--t-end")
       a.generator[arg] = value();
+    else if (arg == "--from" || arg == "--switching-dt" || arg == "--variants")
+      a.decouple[arg] = value();
     else if (arg.size() > 1 && arg[0] == '-')
       throw InputError("unknown option '" + arg + "' (see microgrid --help)");
     else if (a.command.empty())
@@ -131,6 +156,23 @@ Args parse(int argc, char** argv) {
       a.positional.push_back(arg);
   }
   return a;
+}
+
+// SIGINT and SIGTERM set this flag, which the run loop polls every step (cases/build.h); the
+// handler resets itself, so a second Ctrl-C kills at once (outputs stay in DIR.tmp-<pid>).
+std::atomic<int> g_interrupt{0};
+static_assert(std::atomic<int>::is_always_lock_free);  // safe to store from a signal handler
+
+extern "C" void onInterrupt(int sig) { g_interrupt.store(sig); }
+
+const std::atomic<int>* catchInterrupts() {
+  struct sigaction action {};
+  action.sa_handler = onInterrupt;
+  sigemptyset(&action.sa_mask);
+  action.sa_flags = SA_RESETHAND;
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+  return &g_interrupt;
 }
 
 int positiveInt(const std::string& text, const std::string& option) {
@@ -154,6 +196,10 @@ void reject(const Args& a, bool shard, bool jobs, bool out, bool threads, bool p
   no(a.plot, plot, "--plot");
   no(a.merge, merge, "--merge");
   no(!a.sets.empty(), sets, "--set");
+  no(a.force, a.command == "run" || a.command == "decouple" || (a.command == "sweep" && !a.merge),
+     "--force");
+  if (a.command != "decouple" && !a.decouple.empty())
+    throw InputError("option " + a.decouple.begin()->first + " applies only to 'decouple'");
   if (a.command != "generate" && !a.generator.empty())
     throw InputError("option " + a.generator.begin()->first + " applies only to 'generate'");
 }
@@ -177,13 +223,17 @@ int run(const Args& a) {
   if (options.out_dir.empty()) throw InputError("option --out needs a directory");
   options.quiet = a.quiet;
   options.plot = a.plot;
+  options.force = a.force;
+  options.interrupt = catchInterrupts();
   mc::Simulation sim(c);
   const mc::RunResult r = sim.run(options);
   if (r.exit_code != 0) {
-    std::fprintf(stderr, "microgrid run: %s: failed: %s\n", c.spec.metadata().name().c_str(),
-                 r.error.c_str());
-    std::fprintf(stderr, "microgrid run: outputs so far are in %s\n", options.out_dir.c_str());
-    return kRunFailed;
+    const bool stopped = r.exit_code > 128;
+    std::fprintf(stderr, "microgrid run: %s: %s: %s\n", c.spec.metadata().name().c_str(),
+                 stopped ? "stopped" : "failed", r.error.c_str());
+    std::fprintf(stderr, "microgrid run: outputs so far are in %s (summary.json says why)\n",
+                 options.out_dir.c_str());
+    return stopped ? r.exit_code : kRunFailed;
   }
   if (!a.quiet) {
     const auto* wall = r.summary.find("wall_s");
@@ -252,6 +302,8 @@ int sweep(const Args& a) {
   mc::SweepOptions options;
   options.out_dir = out;
   options.quiet = a.quiet;
+  options.force = a.force;
+  options.interrupt = catchInterrupts();
   if (a.shard) {
     const auto slash = a.shard->find('/');
     auto bad = [&]() {
@@ -274,7 +326,7 @@ int sweep(const Args& a) {
   if (!a.quiet) {
     const auto n = mc::shardCases(sw, options.shard, options.shards).size();
     std::printf("%s: %zu case%s %s; results in %s/%s\n", name.c_str(), n, n == 1 ? "" : "s",
-                code == 0 ? "ok" : "run, some FAILED", out.c_str(),
+                code == 0 ? "ok" : code > 128 ? "run, INTERRUPTED" : "run, some FAILED", out.c_str(),
                 options.shards == 1 ? "sweep.csv"
                                     : ("sweep_shard_" + std::to_string(options.shard) + "_of_" +
                                        std::to_string(options.shards) + ".csv")
@@ -310,6 +362,53 @@ int generate(const Args& a) {
   return kOk;
 }
 
+int decouple(const Args& a) {
+  reject(a, false, true, true, false, false, false, true);
+  if (a.positional.size() != 1)
+    throw InputError("decouple takes one case file (see microgrid --help)");
+  const mc::LoadedCase c = mc::loadCaseFile(a.positional[0], a.sets);
+  mc::DecoupleOptions o;
+  o.out_dir = a.out ? *a.out : "out/" + c.spec.metadata().name() + "_decouple";
+  o.quiet = a.quiet;
+  o.force = a.force;
+  if (a.jobs) o.jobs = positiveInt(*a.jobs, "--jobs");
+  auto number = [&](const std::string& option) {
+    const std::string& text = a.decouple.at(option);
+    char* end = nullptr;
+    const double x = std::strtod(text.c_str(), &end);
+    if (text.empty() || *end != '\0' || !(x >= 0) || !std::isfinite(x))
+      throw InputError("option " + option + " expects a number >= 0, got '" + text + "'");
+    return x;
+  };
+  if (a.decouple.count("--from")) o.from_s = number("--from");
+  if (a.decouple.count("--switching-dt")) o.switching_dt_s = number("--switching-dt");
+  if (a.decouple.count("--variants")) {
+    std::string list = a.decouple.at("--variants");
+    for (std::size_t p = 0; p <= list.size();) {
+      const std::size_t q = std::min(list.find(',', p), list.size());
+      const std::string name = list.substr(p, q - p);
+      bool known = false;
+      for (const auto& v : mc::decoupleVariants()) known = known || v.name == name;
+      if (!known)
+        throw InputError("option --variants: no variant '" + name +
+                         "' (variants: averaged, switching_ssmc, switching_smc, switching_pi)");
+      o.only.push_back(name);
+      p = q + 1;
+    }
+  }
+  const mc::DecoupleResult r = mc::runDecouple(c, o);
+  if (!a.quiet) {
+    const mc::Json* block = r.summary.find("decoupling");
+    std::printf("%s: decoupling %s; closest switching inner loop %s; results in %s/summary.json\n",
+                c.spec.metadata().name().c_str(), r.exit_code == 0 ? "ok" : "FAILED (see summary)",
+                block && !block->find("closest_switching_inner_loop")->isNull()
+                    ? block->find("closest_switching_inner_loop")->string().c_str()
+                    : "-",
+                o.out_dir.c_str());
+  }
+  return r.exit_code == 0 ? kOk : kRunFailed;
+}
+
 int help(const Args& a) {
   std::fputs(kUsage, stdout);
   return kOk;
@@ -330,6 +429,7 @@ int main(int argc, char** argv) {
     if (a.command == "validate") return validate(a);
     if (a.command == "sweep") return sweep(a);
     if (a.command == "generate") return generate(a);
+    if (a.command == "decouple") return decouple(a);
     throw InputError("unknown command '" + a.command +
                      "' (commands: run, validate, sweep, generate; see microgrid --help)");
   } catch (const InputError& e) {

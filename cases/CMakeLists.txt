@@ -29,6 +29,8 @@ add_library(mg_cases STATIC
   sweep.cpp
   inverter_params.cpp
   generate.cpp
+  outer_loop_params.cpp
+  decouple.cpp
 )
 target_include_directories(mg_cases PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(mg_cases PUBLIC mg_cases_proto mg_sync mg_inverters mg_network)

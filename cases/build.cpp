@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <csignal>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -13,15 +14,15 @@
 
 #include "cases/inverter_params.h"
 #include "cases/metrics.h"
+#include "cases/outer_loop_params.h"
 #include "cases/outputs.h"
 #include "core/error.h"
 #include "core/recorder.h"
 #include "inverters/inverter_bank.h"
 #include "network/network.h"
 #include "network/solver.h"
-#ifdef _OPENMP
-#include <omp.h>
-#endif
+#include "sync/inverter_bank_target.h"
+#include "sync/outer_loops.h"
 
 namespace mg::cases {
 
@@ -32,6 +33,8 @@ namespace {
 constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 // Above this the metric windows' in-memory samples would be a risk to the machine.
 constexpr double kMaxMetricBytes = 4.0 * 1024 * 1024 * 1024;
+// Inverter states are checked against the divergence guard every this many steps (build.h).
+constexpr std::int64_t kStateCheckSteps = 16;
 
 // A recorded signal: waveforms.csv column and where its value lives.
 struct Channel {
@@ -72,6 +75,7 @@ struct WindowPlan {
     int inv = 0;  // index in the bank and the case
     std::array<int, 3> uo{}, e{}, i_f{}, margin{};
     int p = 0, q = 0;
+    int f_outer = -1;  // the outer loop's f, if it has one
     std::array<std::int64_t, 3> transitions_at_t0{}, transitions{};
   };
   std::vector<BusTap> buses;
@@ -135,9 +139,14 @@ struct Simulation::Impl {
   std::int64_t last_step = 0;
   bool ran = false;
 
+  // The outer loops' target refers to the bank; it outlives the network that owns both.
+  std::unique_ptr<sync::InverterBankTarget> outer_target;
   std::unique_ptr<net::Network> net;
   std::unique_ptr<net::Solver> solver;
   inv::InverterBank* bank = nullptr;
+  sync::OuterLoops* outer = nullptr;  // null without outer loops
+  OuterTrace trace;
+  std::int64_t trace_every = 0;  // steps; 0: no trace
   std::map<std::string, net::ThreePhaseSource*> sources;
   std::map<std::string, net::RlBranch<3>*> lines;
   std::map<std::string, net::SwitchGroup*> breakers, faults, load_switches;
@@ -154,10 +163,12 @@ struct Simulation::Impl {
   std::vector<std::vector<std::uint8_t>> ct_status;
 
   void buildNetwork();
+  void buildOuterLoops(std::unique_ptr<inv::InverterBank>& bank_owner);
   void scheduleEvents();
   std::vector<Channel> resolve(const std::vector<ProbeSpec>& probes) const;
   void planWindows();
   void sample(std::int64_t n);
+  void checkStates(double t_s) const;
   Json metricsJson() const;
 };
 
@@ -267,8 +278,37 @@ void Simulation::Impl::buildNetwork() {
   if (spec.inverters_size() > 0) {
     auto bank_owner = std::make_unique<inv::InverterBank>(*net, dt);
     for (const auto& m : spec.inverters()) bank_owner->add(toInverterParams(m));
+    buildOuterLoops(bank_owner);
     bank = net->add(std::move(bank_owner));
+    if (outer) outer->checkOrder(*net);
   }
+}
+
+// The outer loops go into the network before the bank (sync/outer_loops.h ordering rule).
+void Simulation::Impl::buildOuterLoops(std::unique_ptr<inv::InverterBank>& bank_owner) {
+  if (!hasOuterLoops(spec)) return;
+  outer_target = std::make_unique<sync::InverterBankTarget>(*bank_owner);
+  auto loops =
+      std::make_unique<sync::OuterLoops>("outer_loops", *outer_target, dt, toOuterLoopsParams(spec));
+  for (int i = 0; i < spec.inverters_size(); ++i)
+    if (hasOuterLoop(spec.inverters(i)))
+      loops->add(toOuterLoopParams(spec.inverters(i), i, spec.f_nominal_hz()));
+  if (spec.has_pcc()) {
+    const auto& p = spec.pcc();
+    const Breaker* b = nullptr;
+    for (const auto& k : spec.breakers())
+      if (k.name() == p.breaker()) b = &k;
+    MG_ASSERT(b != nullptr);  // validated
+    sync::PccParams pp;
+    pp.grid_nodes = net->bus(p.grid_bus()).nodes;
+    pp.local_nodes = net->bus(b->from() == p.grid_bus() ? b->to() : b->from()).nodes;
+    pp.pll = toPllParams(p.pll(), spec.f_nominal_hz());
+    pp.sync = toSynchroniserParams(p.synchroniser());
+    pp.matching = p.matching();
+    pp.auto_close = p.auto_close();
+    loops->setPcc(pp, breakers.at(p.breaker()));
+  }
+  outer = net->add(std::move(loops));
 }
 
 void Simulation::Impl::scheduleEvents() {
@@ -376,6 +416,16 @@ std::vector<Channel> Simulation::Impl::resolve(const std::vector<ProbeSpec>& pro
         push({p.element + "_i_" + label + "_A", pole->currentPtr(), p.element, "i", label, "A",
               p.element + "_i"});
       }
+    } else if (p.kind == "outer") {
+      const int unit = outer->unitOf(bank->index(p.element));
+      for (int s = 0; s < static_cast<int>(sync::OuterSignal::kCount); ++s) {
+        const auto sig = static_cast<sync::OuterSignal>(s);
+        if (p.quantity != sync::signalName(sig)) continue;
+        const std::string unit_name = sync::signalUnit(sig);
+        push({p.element + "_outer_" + p.quantity + "_" + unit_name, outer->signal(unit, sig),
+              p.element, "outer_" + p.quantity, "", unit_name,
+              p.element + "_outer_" + p.quantity});
+      }
     } else if (p.kind == "inv") {
       const int k = bank->index(p.element);
       const inv::Signal s = inv::signalFromName(p.quantity);
@@ -424,6 +474,8 @@ void Simulation::Impl::planWindows() {
       }
       t.p = plan.tap.add(bank->signal(i, inv::Signal::kP));
       t.q = plan.tap.add(bank->signal(i, inv::Signal::kQ));
+      if (outer && outer->unitOf(i) >= 0)
+        t.f_outer = plan.tap.add(outer->signal(outer->unitOf(i), sync::OuterSignal::kF));
       plan.inverters.push_back(t);
     }
     bytes += 8.0 * static_cast<double>(plan.tap.sources.size()) *
@@ -440,6 +492,17 @@ void Simulation::Impl::planWindows() {
 }
 
 void Simulation::Impl::sample(std::int64_t n) {
+  if (trace_every > 0 && n % trace_every == 0) {
+    trace.t_s.push_back(static_cast<double>(n) * dt);
+    for (std::size_t i = 0; i < trace.values.size(); ++i) {
+      const int unit = outer->unitOf(bank->index(trace.inverters[i]));
+      static constexpr sync::OuterSignal kFrom[] = {sync::OuterSignal::kP, sync::OuterSignal::kQ,
+                                                    sync::OuterSignal::kF,
+                                                    sync::OuterSignal::kTheta};
+      for (int s = 0; s < OuterTrace::kCount; ++s)
+        trace.values[i][s].push_back(*outer->signal(unit, kFrom[s]));
+    }
+  }
   for (auto& w : windows) {
     w.tap.sample(n);
     if (n == w.tap.n0 || n == w.tap.n1) {
@@ -461,6 +524,37 @@ void Simulation::Impl::sample(std::int64_t n) {
   }
 }
 
+// The inverter half of the divergence guard (build.h): NaN, Inf, or beyond voltage_limit_pu
+// times the nominal. Read-only, between steps, so the engine stays free of it.
+void Simulation::Impl::checkStates(double t_s) const {
+  if (!bank) return;
+  const double multiple = spec.solver().voltage_limit_pu();
+  for (int i = 0; i < bank->size(); ++i) {
+    const auto& p = bank->params(i);
+    const double s_VA = std::hypot(p.rating.p_W, p.rating.q_var);
+    double i_nominal_A = p.reference.v_rms_V > 0
+                             ? std::sqrt(2.0) * s_VA / (3.0 * p.reference.v_rms_V)
+                             : 0.0;
+    i_nominal_A = std::max(i_nominal_A, p.current_limit.i_peak_A);
+    const std::string where = "inverter '" + p.name + "'";
+    for (int k = 0; k < 3; ++k) {
+      const double v = *bank->signal(i, inv::Signal::kIf, k);
+      if (!std::isfinite(v) || (i_nominal_A > 0 && std::abs(v) > multiple * i_nominal_A))
+        throw DivergenceError(t_s, where,
+                              std::string("filter current i_f,") + "abc"[k] + " [A] (limit " +
+                                  formatNumber(multiple * i_nominal_A) + ")",
+                              v);
+    }
+    const double vdc_nominal_V = std::max(p.dc.v_nominal_V, p.dc.v_dc_V);
+    const double vdc = *bank->signal(i, inv::Signal::kVdc);
+    if (!std::isfinite(vdc) || (vdc_nominal_V > 0 && std::abs(vdc) > multiple * vdc_nominal_V))
+      throw DivergenceError(t_s, where,
+                            "dc-link voltage v_dc [V] (limit " +
+                                formatNumber(multiple * vdc_nominal_V) + ")",
+                            vdc);
+  }
+}
+
 Simulation::Simulation(const LoadedCase& loaded) : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   m.spec = loaded.spec;
@@ -472,6 +566,7 @@ Simulation::Simulation(const LoadedCase& loaded) : impl_(std::make_unique<Impl>(
   m.scheduleEvents();
   net::SolverOptions options;
   options.damp_discontinuities = m.spec.solver().damp_discontinuities();
+  options.threads = m.spec.solver().threads();
   try {
     m.solver = std::make_unique<net::Solver>(*m.net, options);
   } catch (const NumericalError& e) {
@@ -518,6 +613,26 @@ Simulation::Simulation(const LoadedCase& loaded) : impl_(std::make_unique<Impl>(
 }
 
 Simulation::~Simulation() = default;
+
+void Simulation::traceOuterLoops(double period_s) {
+  Impl& m = *impl_;
+  MG_ASSERT(!m.ran);
+  const double every = period_s / m.dt;
+  if (!(every >= 1) || std::abs(every - std::round(every)) > 1e-9 * every)
+    throw InputError("outer-loop trace period " + formatNumber(period_s) +
+                     " s is not a whole multiple of solver.dt_s (" + formatNumber(m.dt) + " s)");
+  m.trace = OuterTrace{};
+  m.trace.period_s = period_s;
+  m.trace_every = std::llround(every);
+  for (const auto& inv : m.spec.inverters()) {
+    if (!hasOuterLoop(inv)) continue;
+    m.trace.inverters.push_back(inv.name());
+    m.trace.s_rated_VA.push_back(inv.outer_loop().s_rated_va());
+  }
+  m.trace.values.resize(m.trace.inverters.size());
+}
+
+const OuterTrace& Simulation::outerTrace() const { return impl_->trace; }
 
 NetworkSummary Simulation::summary() const {
   const Impl& m = *impl_;
@@ -575,6 +690,12 @@ Json Simulation::Impl::metricsJson() const {
     buses.push(std::move(bus));
   }
 
+  // Per window, the droop and VSM units' P, Q and ratings, for the sharing error.
+  struct Sharing {
+    std::vector<std::string> names;
+    std::vector<double> p, q, s;
+  };
+  std::map<std::string, Sharing> sharing;
   Json inverters = Json::array();
   for (int i = 0; i < spec.inverters_size(); ++i) {
     const auto& p = bank->params(i);
@@ -597,6 +718,8 @@ Json Simulation::Impl::metricsJson() const {
         }
         s.p = w.tap.span(t.p);
         s.q = w.tap.span(t.q);
+        if (t.f_outer >= 0) s.f_outer = w.tap.span(t.f_outer);
+        s.rocof_window_s = w.spec->rocof_window_s();
         s.transitions = t.transitions;
         const double len = static_cast<double>(w.tap.n1 - w.tap.n0) * dt;
         const double band = w.spec->has_band_v() ? w.spec->band_v() : metrics::kNaN;
@@ -624,6 +747,22 @@ Json Simulation::Impl::metricsJson() const {
         wj.set("q_var", Json::numberOrNull(r.q_var));
         wj.set("f_Hz", Json::numberOrNull(r.f_Hz));
         wj.set("i_peak_A", Json::numberOrNull(r.i_peak_A));
+        if (t.f_outer >= 0) {
+          const double s_n = spec.inverters(i).outer_loop().s_rated_va();
+          wj.set("p_pu", Json::numberOrNull(r.p_W / s_n));
+          wj.set("q_pu", Json::numberOrNull(r.q_var / s_n));
+          wj.set("f_nadir_Hz", Json::numberOrNull(r.f_nadir_Hz));
+          wj.set("f_nadir_t_s", Json::numberOrNull(r.f_nadir_t_s));
+          wj.set("rocof_Hz_per_s", Json::numberOrNull(r.rocof_Hz_per_s));
+          wj.set("rocof_window_s", w.spec->rocof_window_s());
+          if (spec.inverters(i).outer_loop().mode() != OuterLoop::ISOCHRONOUS) {
+            auto& sh = sharing[w.spec->name()];
+            sh.names.push_back(p.name);
+            sh.p.push_back(r.p_W);
+            sh.q.push_back(r.q_var);
+            sh.s.push_back(s_n);
+          }
+        }
         list.push(std::move(wj));
       }
     }
@@ -633,6 +772,20 @@ Json Simulation::Impl::metricsJson() const {
   Json out = Json::object();
   out.set("inverters", std::move(inverters));
   out.set("buses", std::move(buses));
+  Json sharing_list = Json::array();
+  for (const auto& w : windows) {
+    auto it = sharing.find(w.spec->name());
+    if (it == sharing.end() || it->second.names.size() < 2) continue;
+    Json j = Json::object();
+    j.set("window", w.spec->name());
+    Json names = Json::array();
+    for (const auto& n : it->second.names) names.push(n);
+    j.set("inverters", std::move(names));
+    j.set("p_error", Json::numberOrNull(metrics::sharingError(it->second.p, it->second.s)));
+    j.set("q_error", Json::numberOrNull(metrics::sharingError(it->second.q, it->second.s)));
+    sharing_list.push(std::move(j));
+  }
+  out.set("sharing", std::move(sharing_list));
   return out;
 }
 
@@ -645,22 +798,30 @@ RunResult Simulation::run(const RunOptions& options) {
   m.ran = true;
   const auto& so = m.spec.solver();
   const bool write = !options.out_dir.empty();
-  const fs::path dir = options.out_dir;
   const bool plot = options.plot || m.spec.outputs().plot();
   const bool csv = write && m.spec.outputs().waveforms_csv();
-  if (write) {
-    std::error_code ec;
-    fs::create_directories(dir, ec);
-    if (ec || !fs::is_directory(dir))
-      throw InputError("--out '" + options.out_dir + "': cannot create the directory (" +
-                       ec.message() + ")");
-    writeTextFile((dir / "case.pbtxt").string(), printCase(m.spec, m.overrides, m.origin));
-  }
   if (plot && write && !csv)
     throw InputError("--plot draws from waveforms.csv: set outputs { waveforms_csv: true }");
-#ifdef _OPENMP
-  omp_set_num_threads(so.threads());
-#endif
+  // Outputs go to DIR.tmp-<pid>, renamed to DIR however the run ends (cases/outputs.h).
+  struct Commit {
+    std::string work, dir;
+    bool force = false, done = false;
+    ~Commit() {
+      if (done || work.empty()) return;
+      try {
+        commitOutputDir(work, dir, force);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "microgrid: %s\n", e.what());
+      }
+    }
+  } commit;
+  if (write) {
+    commit.work = beginOutputDir(options.out_dir, options.force);
+    commit.dir = options.out_dir;
+    commit.force = options.force;
+  }
+  const fs::path dir = commit.work;
+  if (write) writeTextFile((dir / "case.pbtxt").string(), printCase(m.spec, m.overrides, m.origin));
 
   RunResult result;
   std::string status = "ok";
@@ -675,18 +836,29 @@ RunResult Simulation::run(const RunOptions& options) {
     recorder.sample(0, 0.0);
     m.sample(0);
     while (m.solver->clock().step < m.last_step) {
+      if (options.interrupt && options.interrupt->load(std::memory_order_relaxed) != 0) break;
       m.solver->step();
       const std::int64_t n = m.solver->clock().step;
+      if (n % kStateCheckSteps == 0 || n == m.last_step) m.checkStates(m.solver->t_s());
       recorder.sample(n, m.solver->t_s());
       m.sample(n);
       if ((n & 1023) == 0) progress.update(m.solver->t_s());
     }
     recorder.close();
+    if (m.solver->clock().step < m.last_step && options.interrupt) {
+      const int sig = options.interrupt->load();
+      status = "interrupted";
+      result.exit_code = 128 + sig;
+      result.error = std::string("interrupted by ") +
+                     (sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "a signal") +
+                     " at t = " + formatNumber(m.solver->t_s()) + " s";
+    }
   } catch (const std::exception& e) {
     status = "failed";
     result.exit_code = 1;
     result.error = e.what();
     if (const auto* d = dynamic_cast<const DivergenceError*>(&e)) {
+      status = "diverged";
       divergence = Json::object();
       divergence.set("t_s", d->t_s());
       divergence.set("where", d->where());
@@ -725,16 +897,18 @@ RunResult Simulation::run(const RunOptions& options) {
     Json metrics = m.metricsJson();
     s.set("inverters", *metrics.find("inverters"));
     s.set("buses", *metrics.find("buses"));
+    if (!metrics.find("sharing")->items().empty()) s.set("sharing", *metrics.find("sharing"));
   } catch (const std::exception& e) {
     s.set("status", "failed");
     s.set("error", std::string("metrics: ") + e.what());
     result.exit_code = 1;
   }
 
+  // A later failure keeps "diverged" or "interrupted", which say more, and their exit code.
   auto fail = [&](const std::string& what) {
-    result.exit_code = 1;
+    if (result.exit_code == 0) result.exit_code = 1;
     result.error += (result.error.empty() ? "" : "; ") + what;
-    s.set("status", "failed");
+    if (status == "ok") s.set("status", "failed");
     s.set("error", result.error);
   };
   if (write && m.spec.has_comtrade()) {
@@ -785,6 +959,13 @@ RunResult Simulation::run(const RunOptions& options) {
       writeTextFile((dir / "summary.json").string(), s.dump());
     } catch (const std::exception& e) {
       fail(e.what());
+    }
+    commit.done = true;
+    try {
+      commitOutputDir(commit.work, commit.dir, commit.force);
+    } catch (const std::exception& e) {
+      result.exit_code = result.exit_code == 0 ? 1 : result.exit_code;
+      result.error += (result.error.empty() ? "" : "; ") + std::string(e.what());
     }
   }
   result.summary = std::move(s);

@@ -9,9 +9,16 @@
 // Run: steps to t_end, writing waveforms.csv (decimated) as it goes, with progress on stderr
 // for runs longer than about 2 s; then metrics, summary.json, the COMTRADE record and the
 // plots. A run that fails (a numerical error, a write error) keeps every output written so far:
-// the CSV is flushed and summary.json says status "failed" with the error.
+// the CSV is flushed and summary.json says status "failed" with the error, or "diverged" with a
+// diagnosis (time, element, quantity, value) when a state left its plausible range: a node
+// voltage (network/solver.h) or, checked every kStateCheckSteps steps, an inverter's filter
+// current or dc-link voltage, each NaN, Inf or beyond solver.voltage_limit_pu times its nominal
+// (rated peak current; nominal dc-link voltage). An interrupted run (RunOptions::interrupt)
+// stops after the current step and writes everything the same way with "interrupted".
 #pragma once
 
+#include <atomic>
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -41,12 +48,30 @@ struct RunOptions {
   std::string out_dir;  // "" writes nothing (tests, sweeps that only want the summary)
   bool quiet = false;   // no progress on stderr
   bool plot = false;    // PNG plots (also outputs.plot in the case)
+  bool force = false;   // replace a non-empty out_dir of a previous run (cases/outputs.h)
+  // Polled every step: when it holds a signal number (SIGINT, SIGTERM) the run stops after the
+  // step, keeps its outputs, and summary.json says "status": "interrupted". May be null.
+  const std::atomic<int>* interrupt = nullptr;
 };
 
 struct RunResult {
-  int exit_code = 0;  // 0 ok, 1 the run failed (InputError during build is thrown, not returned)
+  // 0 ok, 1 the run failed or diverged, 128 + the signal number if interrupted (130 SIGINT,
+  // 143 SIGTERM). An InputError during build or from the output folder rule is thrown.
+  int exit_code = 0;
   std::string error;  // why it failed
   Json summary;       // what summary.json holds
+};
+
+// The outer-loop signals P, Q, f, theta of every inverter with an outer loop, sampled at
+// t_k = k period_s (k = 0, 1, ...; the value after the step that ends at t_k), for comparing
+// runs at different dt (cases/decouple.h).
+struct OuterTrace {
+  enum Signal { kP, kQ, kF, kTheta, kCount };  // [W], [var], [Hz], [rad]
+  double period_s = 0.0;
+  std::vector<std::string> inverters;  // names, in case order
+  std::vector<double> s_rated_VA;      // each one's outer_loop.s_rated_VA
+  std::vector<double> t_s;
+  std::vector<std::array<std::vector<double>, kCount>> values;  // [inverter][signal][k]
 };
 
 class Simulation {
@@ -61,6 +86,9 @@ class Simulation {
   NetworkSummary summary() const;
   // Runs to t_end once. Writes the outputs into options.out_dir (created if needed).
   RunResult run(const RunOptions& options);
+  // Before run(): record an OuterTrace every period_s (a whole multiple of dt_s).
+  void traceOuterLoops(double period_s);
+  const OuterTrace& outerTrace() const;
 
  private:
   struct Impl;

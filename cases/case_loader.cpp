@@ -14,6 +14,7 @@
 #include "cases/default_case.h"
 #include "cases/inverter_params.h"
 #include "cases/json.h"
+#include "cases/outer_loop_params.h"
 #include "core/error.h"
 #include "inverters/inverter.h"
 #include "network/element.h"
@@ -288,6 +289,9 @@ void fillDefaults(Case& c, const std::string& default_name) {
     defaults.clear_bus();
     for (auto& i : *c.mutable_inverters()) mergeMissing(i, defaults);
   }
+  fillOuterLoopDefaults(c);
+  for (auto& w : *c.mutable_windows())
+    if (!w.has_rocof_window_s()) w.set_rocof_window_s(0.1);
   if (c.has_comtrade()) {
     auto* ct = c.mutable_comtrade();
     if (!ct->has_revision()) ct->set_revision(2013);
@@ -301,6 +305,9 @@ void fillDefaults(Case& c, const std::string& default_name) {
 
 // ---------------------------------------------------------------------------------------------
 // Probes
+
+// Names prefix output columns and COMTRADE channels: long enough for any real name.
+constexpr std::size_t kMaxNameLength = 64;
 
 bool validElementName(std::string_view name) {
   if (name.empty()) return false;
@@ -454,8 +461,35 @@ std::vector<ProbeSpec> parseProbeList(const Case& c,
         bad("no inverter signal '" + p.quantity + "' (signals: " + inverterSignalNames() + ")");
         continue;
       }
+    } else if (p.kind == "outer") {
+      const auto m = std::find_if(c.inverters().begin(), c.inverters().end(),
+                                   [&](const Inverter& i) { return i.name() == p.element; });
+      if (m == c.inverters().end()) {
+        bad("no inverter '" + p.element + "' (inverters: " + nameList(c.inverters()) + ")");
+        continue;
+      }
+      if (!hasOuterLoop(*m)) {
+        bad("inverter '" + p.element + "' has no outer loop (outer_loop.mode is NONE)");
+        continue;
+      }
+      bool known = false;
+      std::string names;
+      for (int k = 0; k < static_cast<int>(sync::OuterSignal::kCount); ++k) {
+        const char* n = sync::signalName(static_cast<sync::OuterSignal>(k));
+        known = known || p.quantity == n;
+        names += (k ? ", " : "") + std::string(n);
+      }
+      if (!known) {
+        bad("no outer-loop signal '" + p.quantity + "' (signals: " + names + ")");
+        continue;
+      }
+      if (p.phase >= 0) {
+        bad("an outer-loop signal is one per inverter; drop the phase");
+        continue;
+      }
     } else {
-      bad("unknown kind '" + p.kind + "' (kinds: bus, line, source, breaker, load, fault, inv)");
+      bad("unknown kind '" + p.kind +
+          "' (kinds: bus, line, source, breaker, load, fault, inv, outer)");
       continue;
     }
     out.push_back(std::move(p));
@@ -526,10 +560,12 @@ class Checker {
   }
   void name(const P& el, const std::string& lbl, const char* kind, const std::string& n);
   void bus(const P& el, const std::string& lbl, const char* field, const std::string& b);
+  void ranges(const pb::Message& m, FieldPath& path);
   void solver();
   void network();
   void connectivity();
   void inverters();
+  void outerLoops();
   void events();
   void windows();
   void comtrade();
@@ -543,6 +579,12 @@ class Checker {
 void Checker::name(const P& el, const std::string& lbl, const char* kind, const std::string& n) {
   if (n.empty()) {
     add(el, lbl + ": field name must be set (every element needs a unique name)");
+    return;
+  }
+  if (n.size() > kMaxNameLength) {
+    add(el("name"), lbl.substr(0, 40) + "...: field name is " + std::to_string(n.size()) +
+                        " characters long (at most " + std::to_string(kMaxNameLength) +
+                        ": it prefixes output columns)");
     return;
   }
   if (!validElementName(n)) {
@@ -838,6 +880,27 @@ void Checker::inverters() {
   }
 }
 
+void Checker::outerLoops() {
+  for (const auto& p : validateOuterLoops(c_)) {
+    P at = p.inverter >= 0 ? P()("inverters", p.inverter)(p.block.c_str()) : P()(p.block.c_str());
+    const pb::Descriptor* d = p.inverter >= 0  ? OuterLoop::descriptor()
+                              : p.block == "pcc" ? Pcc::descriptor()
+                                                 : Secondary::descriptor();
+    P candidate = at;
+    bool found = !p.field.empty();
+    for (const auto& part : split(p.field, '.')) {
+      const auto* f = d ? d->FindFieldByName(part) : nullptr;
+      if (!f) {
+        found = false;
+        break;
+      }
+      candidate = candidate(part.c_str());
+      d = f->message_type();
+    }
+    add(found ? candidate : at, p.message);
+  }
+}
+
 void Checker::events() {
   const double t_end = c_.solver().t_end_s();
   const double half_step = 0.5 * std::max(c_.solver().dt_s(), 0.0);
@@ -989,10 +1052,46 @@ void Checker::comtrade() {
   for (const auto& [k, p] : problems) add(el("channels", k), p);
 }
 
+// Every number of the case: finite, and 0 or within [1e-30, 1e30] in magnitude, so no product
+// or determinant of them over- or underflows into an assertion or a silent Inf in the matrix.
+void Checker::ranges(const pb::Message& m, FieldPath& path) {
+  std::vector<const pb::FieldDescriptor*> fields;
+  const auto* r = m.GetReflection();
+  r->ListFields(m, &fields);
+  for (const auto* f : fields) {
+    const int n = f->is_repeated() ? r->FieldSize(m, f) : 1;
+    for (int i = 0; i < n; ++i) {
+      path.push_back({f, f->is_repeated() ? i : -1});
+      if (f->cpp_type() == pb::FieldDescriptor::CPPTYPE_MESSAGE) {
+        ranges(f->is_repeated() ? r->GetRepeatedMessage(m, f, i) : r->GetMessage(m, f), path);
+      } else if (f->cpp_type() == pb::FieldDescriptor::CPPTYPE_DOUBLE ||
+                 f->cpp_type() == pb::FieldDescriptor::CPPTYPE_FLOAT) {
+        const double v =
+            f->cpp_type() == pb::FieldDescriptor::CPPTYPE_DOUBLE
+                ? (f->is_repeated() ? r->GetRepeatedDouble(m, f, i) : r->GetDouble(m, f))
+                : (f->is_repeated() ? r->GetRepeatedFloat(m, f, i) : r->GetFloat(m, f));
+        if (!std::isfinite(v))
+          problems_.push_back(s_.where(path) + ": " + pathText(path) + " must be finite (got " +
+                              num(v) + ")");
+        else if (v != 0 && (std::abs(v) < 1e-30 || std::abs(v) > 1e30))
+          problems_.push_back(s_.where(path) + ": " + pathText(path) + " = " + num(v) +
+                              " is out of range (a value is 0 or between 1e-30 and 1e30 in "
+                              "magnitude)");
+      }
+      path.pop_back();
+    }
+  }
+}
+
 std::vector<std::string> Checker::run() {
+  {
+    FieldPath path;
+    ranges(c_, path);
+  }
   solver();
   network();
   inverters();
+  outerLoops();
   connectivity();
   events();
   windows();

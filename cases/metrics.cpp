@@ -162,6 +162,39 @@ double fundamentalFrequency(std::span<const double> x, double dt_s, double f0_Hz
   return f;
 }
 
+Nadir frequencyNadir(std::span<const double> f, double dt_s) {
+  Nadir out;
+  if (f.empty()) return out;
+  const auto it = std::min_element(f.begin(), f.end());
+  out.f_Hz = *it;
+  out.t_s = static_cast<double>(it - f.begin()) * dt_s;
+  return out;
+}
+
+double rocof(std::span<const double> f, double dt_s, double rocof_window_s) {
+  if (!(dt_s > 0) || !(rocof_window_s > 0)) return kNaN;
+  const auto m = static_cast<std::size_t>(std::llround(rocof_window_s / dt_s));
+  if (m == 0 || f.size() <= m) return kNaN;
+  const double span = static_cast<double>(m) * dt_s;
+  double best = 0.0;
+  for (std::size_t k = m; k < f.size(); ++k) best = std::max(best, std::abs(f[k] - f[k - m]));
+  return best / span;
+}
+
+double sharingError(std::span<const double> p, std::span<const double> s_rated) {
+  if (p.size() < 2 || p.size() != s_rated.size()) return kNaN;
+  double sp = 0.0, ss = 0.0, lo = 0.0, hi = 0.0;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const double pu = p[k] / s_rated[k];
+    lo = k == 0 ? pu : std::min(lo, pu);
+    hi = k == 0 ? pu : std::max(hi, pu);
+    sp += p[k];
+    ss += s_rated[k];
+  }
+  if (!(std::abs(sp) > 0) || !(ss > 0)) return kNaN;
+  return (hi - lo) / std::abs(sp / ss);
+}
+
 BusWindow busWindow(const std::array<std::span<const double>, 3>& v, double dt_s, double f_Hz) {
   BusWindow out;
   for (int k = 0; k < 3; ++k) {
@@ -196,6 +229,12 @@ InverterWindow inverterWindow(const InverterSamples& s, double dt_s, double wind
   out.f_Hz = fundamentalFrequency(s.uo[0], dt_s, f_line_Hz);
   if (std::isnan(out.f_Hz)) out.f_Hz = zeroCrossingFrequency(s.uo[0], dt_s);
   out.i_peak_A = s.i_f[0].empty() ? kNaN : i_peak;
+  if (!s.f_outer.empty()) {
+    const Nadir n = frequencyNadir(s.f_outer, dt_s);
+    out.f_nadir_Hz = n.f_Hz;
+    out.f_nadir_t_s = n.t_s;
+    out.rocof_Hz_per_s = rocof(s.f_outer, dt_s, s.rocof_window_s);
+  }
   return out;
 }
 

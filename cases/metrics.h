@@ -49,6 +49,23 @@ double zeroCrossingFrequency(std::span<const double> x, double dt_s);
 // valid for |f - f0| < f0 / 2.
 double fundamentalFrequency(std::span<const double> x, double dt_s, double f0_Hz);
 
+// Frequency events of a frequency signal f (an outer loop's f, held between its samples):
+//   nadir: the smallest f in the window and when (from the first sample);
+//   rocof: the largest |f(t) - f(t - T)| / T over the window, T = rocof_window_s (a sliding
+//     difference, the mean df/dt over T: the slope of a T-long moving average); NaN if the window
+//     is shorter than T or T <= 0.
+struct Nadir {
+  double f_Hz = kNaN;
+  double t_s = kNaN;  // after the first sample
+};
+Nadir frequencyNadir(std::span<const double> f, double dt_s);
+double rocof(std::span<const double> f, double dt_s, double rocof_window_s);
+
+// Sharing error of units of ratings S_k delivering P_k: (max_k P_k/S_k - min_k P_k/S_k) /
+// (sum P / sum S); NaN for fewer than two units or no power. For two units it is
+// |P1/S1 - P2/S2| / ((P1 + P2)/(S1 + S2)).
+double sharingError(std::span<const double> p, std::span<const double> s_rated);
+
 // One window of one bus.
 struct BusWindow {
   std::array<double, 3> v_rms_V{}, v_peak_V{};
@@ -63,11 +80,15 @@ struct InverterPhaseWindow {
 struct InverterWindow {
   std::array<InverterPhaseWindow, 3> phases;
   double p_W = kNaN, q_var = kNaN, f_Hz = kNaN, i_peak_A = kNaN;
+  // From the outer loop's f (NaN without an outer loop).
+  double f_nadir_Hz = kNaN, f_nadir_t_s = kNaN, rocof_Hz_per_s = kNaN;
 };
 struct InverterSamples {
   std::array<std::span<const double>, 3> uo, e, i_f, margin;
   std::span<const double> p, q;
   std::array<std::int64_t, 3> transitions{};  // bridge transitions within the window
+  std::span<const double> f_outer;  // the outer loop's f [Hz]; empty: no outer loop
+  double rocof_window_s = 0.1;
 };
 // band_V <= 0 or NaN: no band, settle_s is NaN. f_line_Hz: the inverter's nominal frequency.
 InverterWindow inverterWindow(const InverterSamples& s, double dt_s, double window_s,

@@ -1,5 +1,8 @@
 #include "cases/outputs.h"
 
+#include <unistd.h>
+
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -23,6 +26,88 @@ void writeTextFile(const std::string& path, const std::string& text) {
   std::error_code ec;
   fs::rename(tmp, path, ec);
   if (ec) throw InputError("cannot write '" + path + "': " + ec.message());
+}
+
+namespace {
+
+bool isEmptyDir(const fs::path& dir) {
+  std::error_code ec;
+  return fs::is_directory(dir, ec) && fs::directory_iterator(dir, ec) == fs::directory_iterator();
+}
+
+// A folder microgrid wrote: a run's (case.pbtxt) or a sweep's (case_* folders).
+bool isMicrogridOutput(const fs::path& dir) {
+  std::error_code ec;
+  if (fs::is_regular_file(dir / "case.pbtxt", ec)) return true;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    if (e.is_directory(ec) && e.path().filename().string().rfind("case_", 0) == 0 &&
+        fs::is_regular_file(e.path() / "case.pbtxt", ec))
+      return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+void checkOutputDir(const std::string& dir, bool force) {
+  const fs::path p = dir;
+  std::error_code ec;
+  const auto st = fs::status(p, ec);
+  if (!fs::exists(st)) return;
+  if (!fs::is_directory(st))
+    throw InputError("--out '" + dir + "': exists and is not a folder: choose another --out");
+  if (isEmptyDir(p)) return;
+  if (!force)
+    throw InputError("--out '" + dir +
+                     "': the folder exists and is not empty (a previous run?): choose another "
+                     "--out, or add --force to replace it");
+  const fs::path cwd = fs::current_path(ec);
+  const fs::path canon = fs::weakly_canonical(p, ec);
+  if (!ec && !cwd.empty()) {
+    auto [a, b] = std::mismatch(canon.begin(), canon.end(), cwd.begin(), cwd.end());
+    if (a == canon.end())
+      throw InputError("--out '" + dir +
+                       "': --force would replace the current folder or one above it: choose "
+                       "another --out");
+  }
+  if (!isMicrogridOutput(p))
+    throw InputError("--out '" + dir +
+                     "': --force replaces only a folder microgrid wrote (holding case.pbtxt, or "
+                     "case_* folders of a sweep), and this one is not: choose another --out");
+}
+
+std::string beginOutputDir(const std::string& dir, bool force) {
+  checkOutputDir(dir, force);
+  fs::path p = dir;
+  if (!p.has_filename()) p = p.parent_path();  // "out/" -> "out"
+  const fs::path work = p.string() + ".tmp-" + std::to_string(::getpid());
+  std::error_code ec;
+  fs::remove_all(work, ec);
+  if (!p.parent_path().empty()) fs::create_directories(p.parent_path(), ec);
+  ec.clear();
+  fs::create_directory(work, ec);
+  if (ec || !fs::is_directory(work))
+    throw InputError("--out '" + dir + "': cannot create the folder " + work.string() + " (" +
+                     ec.message() + ")");
+  return work.string();
+}
+
+void commitOutputDir(const std::string& work, const std::string& dir, bool force) {
+  fs::path p = dir;
+  if (!p.has_filename()) p = p.parent_path();
+  std::error_code ec;
+  if (fs::exists(p, ec)) {
+    if (isEmptyDir(p))
+      fs::remove(p, ec);
+    else if (force && fs::is_directory(p, ec) && isMicrogridOutput(p))
+      fs::remove_all(p, ec);
+  }
+  ec.clear();
+  fs::rename(work, p, ec);
+  if (ec)
+    throw InputError("cannot move the outputs from " + work + " to " + p.string() + " (" +
+                     ec.message() + "; did another run write there meanwhile?): they are in " +
+                     work);
 }
 
 void writeComtrade(const Comtrade& spec, const std::string& base_path, double line_frequency_Hz,

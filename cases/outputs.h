@@ -14,6 +14,22 @@ namespace mg::cases {
 // Throws InputError naming the path on failure.
 void writeTextFile(const std::string& path, const std::string& text);
 
+// Output folders (`run --out DIR`, and each case folder of a sweep). The rule:
+//  - DIR must not exist, or be an empty folder; a non-empty DIR is refused (InputError) unless
+//    `force`, and even then only if it holds a previous run's case.pbtxt or is a sweep folder
+//    holding case_* folders (so --force never wipes a folder microgrid did not write);
+//  - the run writes into the sibling DIR.tmp-<pid> and renames it to DIR when it ends, whether
+//    it ended ok, failed, diverged or was interrupted: outputs are always found at DIR. Only a
+//    killed process (SIGKILL, power loss) leaves DIR.tmp-<pid> behind.
+// Throws InputError if `dir` may not be written (the message says what to do).
+void checkOutputDir(const std::string& dir, bool force);
+// Checks `dir`, then creates and returns its working folder DIR.tmp-<pid> (a stale one of the
+// same name, left by a killed process with this pid, is removed first).
+std::string beginOutputDir(const std::string& dir, bool force);
+// Moves the working folder to `dir` (removing `dir` first if `force`, or if it is empty).
+// Throws InputError naming both folders if that fails; the outputs then stay in `work`.
+void commitOutputDir(const std::string& work, const std::string& dir, bool force);
+
 // One analog channel of a COMTRADE record: values are in the channel's unit.
 struct ComtradeAnalog {
   std::string name, phase, circuit, unit;

@@ -15,6 +15,7 @@
 #include "cases/build.h"
 #include "cases/case_loader.h"
 #include "cases/json.h"
+#include "cases/outputs.h"
 #include "core/error.h"
 
 namespace mg::cases {
@@ -171,6 +172,14 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
   }
   if (bad_cases > 1)
     problems.push_back("(and " + std::to_string(bad_cases - 1) + " more invalid cases)");
+  for (const auto& c : cases) {
+    try {
+      checkOutputDir((fs::path(options.out_dir) / caseDirName(c.index, grid)).string(),
+                     options.force);
+    } catch (const InputError& e) {
+      problems.push_back(e.what());
+    }
+  }
   if (!problems.empty()) throw InputError(problems);
 
   std::error_code ec;
@@ -193,11 +202,23 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
       const std::string dir = (fs::path(options.out_dir) / dir_name).string();
       RunResult r;
       std::string status;
+      const bool interrupted = options.interrupt && options.interrupt->load() != 0;
       try {
-        Simulation sim(loaded[i]);
-        r = sim.run({dir, true, false});
-        const Json* st = r.summary.find("status");
-        status = st ? st->string() : "failed";
+        if (interrupted) {
+          status = "not_run";
+          r.exit_code = 128 + options.interrupt->load();
+          r.error = "the sweep was interrupted before this case started";
+        } else {
+          RunOptions run_options;
+          run_options.out_dir = dir;
+          run_options.quiet = true;
+          run_options.force = options.force;
+          run_options.interrupt = options.interrupt;
+          Simulation sim(loaded[i]);
+          r = sim.run(run_options);
+          const Json* st = r.summary.find("status");
+          status = st ? st->string() : "failed";
+        }
       } catch (const InputError& e) {
         status = "invalid";
         r.exit_code = 2;
@@ -250,6 +271,7 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
                  (fs::path(options.out_dir) / file).c_str());
     return 1;
   }
+  if (options.interrupt && options.interrupt->load() != 0) return 128 + options.interrupt->load();
   return std::any_of(codes.begin(), codes.end(), [](int c) { return c != 0; }) ? 1 : 0;
 }
 

@@ -7,6 +7,7 @@
 // sweep_shard_<i>_of_<n>.csv, which `microgrid sweep SWEEP --merge` joins into sweep.csv.
 #pragma once
 
+#include <atomic>
 #include <string>
 #include <vector>
 
@@ -39,10 +40,15 @@ struct SweepOptions {
   int shard = 0, shards = 1;
   int jobs = 1;        // cases run at once
   bool quiet = false;  // no per-case lines on stderr
+  bool force = false;  // replace case folders of a previous run (cases/outputs.h)
+  // As RunOptions::interrupt: running cases stop after their step, no further case starts.
+  const std::atomic<int>* interrupt = nullptr;
 };
 
 // Validates every case of the shard first (InputError listing the problems), then runs them.
-// Returns 0 if every case ran ok, 1 if any failed.
+// Each case folder follows the output folder rule (cases/outputs.h): all of them are checked
+// before any case runs. Returns 0 if every case ran ok, 1 if any failed, 128 + the signal if
+// interrupted (cases not started get status "not_run" in the CSV).
 int runSweep(const LoadedSweep& sweep, const SweepOptions& options);
 
 // Joins <out_dir>/sweep_shard_*_of_*.csv into <out_dir>/sweep.csv, sorted by case. Returns 0,

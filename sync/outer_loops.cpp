@@ -275,13 +275,19 @@ void OuterLoops::beginStep(const net::StepContext& step, const double* v) {
   // 2. Units, in parallel: each iteration touches only its own state.
   const int count = size();
   const double sec_df = secondary_df_Hz_;  // frozen while disabled
-#pragma omp parallel for schedule(static) if (count >= kParallelMinUnits)
-  for (int k = 0; k < count; ++k) {
-    const OuterLoopParams& p = units_[k].params;
-    const double df = (p.secondary ? sec_df : 0.0) + (p.synchronise ? sync_df : 0.0);
-    const double de = p.synchronise ? sync_de : 0.0;
-    stepUnit(k, df, de, v);
-  }
+  auto units = [&](int begin, int end) {
+    for (int k = begin; k < end; ++k) {
+      const OuterLoopParams& p = units_[k].params;
+      const double df = (p.secondary ? sec_df : 0.0) + (p.synchronise ? sync_df : 0.0);
+      const double de = p.synchronise ? sync_de : 0.0;
+      stepUnit(k, df, de, v);
+    }
+  };
+  // The solver's executor (static chunks): no second thread pool competing for the cores.
+  if (step.executor != nullptr && count >= kParallelMinUnits)
+    step.executor->parallelFor(count, units);
+  else
+    units(0, count);
 
   // 3. References, serial, in unit order.
   for (int k = 0; k < count; ++k)

@@ -160,7 +160,7 @@ TEST(Cli, FailedRunExitsOneAndKeepsOutputs) {
             std::string::npos)
       << r.err;
   EXPECT_NE(r.err.find("microgrid run: outputs so far are in o"), std::string::npos);
-  EXPECT_NE(slurp(dir.file("o/summary.json")).find("\"status\": \"failed\""), std::string::npos);
+  EXPECT_NE(slurp(dir.file("o/summary.json")).find("\"status\": \"diverged\""), std::string::npos);
   EXPECT_TRUE(fs::exists(dir.file("o/waveforms.csv")));
   EXPECT_TRUE(fs::exists(dir.file("o/comtrade/f1.cfg")));  // the record up to the failure
 }

@@ -6,6 +6,7 @@ add_executable(cases_tests
   build_test.cpp
   sweep_test.cpp
   generate_test.cpp
+  outer_loop_test.cpp
 )
 target_link_libraries(cases_tests PRIVATE mg_cases GTest::gtest_main)
 target_compile_definitions(cases_tests PRIVATE MG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

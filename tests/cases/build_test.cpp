@@ -163,7 +163,7 @@ TEST(Build, FailedRunKeepsItsOutputs) {
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(r.error.rfind("diverged at t = 0.07", 0), 0u) << r.error;
   const std::string summary = slurp(dir.file("summary.json"));
-  EXPECT_NE(summary.find("\"status\": \"failed\""), std::string::npos);
+  EXPECT_NE(summary.find("\"status\": \"diverged\""), std::string::npos);
   EXPECT_NE(summary.find("\"divergence\": {"), std::string::npos);
   EXPECT_NE(summary.find("\"quantity\": \"voltage [V]\""), std::string::npos);
   EXPECT_NE(summary.find("\"name\": \"prefault\""),
@@ -176,8 +176,9 @@ TEST(Build, FailedRunKeepsItsOutputs) {
 
 TEST(Build, UnwritableOutputFailsTheRun) {
   TempDir dir;
-  fs::create_directories(dir.file("waveforms.csv"));  // a directory where the CSV should go
-  const RunResult r = runCase(loadCaseFile(kDemo, {}), {dir.path(), true, false});
+  // The COMTRADE record would go below case.pbtxt, a file: its folder cannot be made.
+  const RunResult r =
+      runCase(loadCaseFile(kDemo, {"comtrade.path=case.pbtxt/f1"}), {dir.path(), true, false});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(slurp(dir.file("summary.json")).find("\"status\": \"failed\""), std::string::npos);
 }

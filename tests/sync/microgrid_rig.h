@@ -106,7 +106,12 @@ class MicrogridRig {
 #ifdef MG_HAVE_INVERTERS
   const inv::InverterBank* bank() const { return bank_raw_; }  // after addOuterLoops
 #endif
-  void start() { solver_ = std::make_unique<net::Solver>(*net_); }
+  void start() {
+    net::SolverOptions options;
+    options.threads = threads;
+    solver_ = std::make_unique<net::Solver>(*net_, options);
+  }
+  int threads = 1;  // solver threads (its executor runs the outer loops and the bank)
   net::Solver& solver() { return *solver_; }
 
   // Steps to t_end_s; `each` after every step, with the time of the step end.

@@ -2,7 +2,6 @@
 // allocation-free steps and results independent of the number of threads.
 #include "sync/outer_loops.h"
 
-#include <omp.h>
 
 #include <cmath>
 #include <cstring>
@@ -56,8 +55,8 @@ std::vector<OuterLoopParams> units(int n, OuterMode mode = OuterMode::kDroop) {
 TEST(OuterLoops, BitIdenticalForAnyThreadCount) {
   ASSERT_GE(64, OuterLoops::kParallelMinUnits);
   auto run = [](int threads) {
-    omp_set_num_threads(threads);
     MicrogridRig rig(TargetKind::kIdealSource, 20e-6);
+    rig.threads = threads;
     buildStar(rig, 64, 64 * 1000.0);
     OuterLoopsParams op;
     op.secondary_enabled = true;
@@ -72,7 +71,6 @@ TEST(OuterLoops, BitIdenticalForAnyThreadCount) {
     return out;
   };
   const std::vector<double> one = run(1), two = run(2);
-  omp_set_num_threads(omp_get_num_procs());
   ASSERT_EQ(one.size(), two.size());
   EXPECT_EQ(std::memcmp(one.data(), two.data(), one.size() * sizeof(double)), 0);
 }

@@ -1,0 +1,227 @@
+// How a run ends when it cannot finish: divergence (exit 1, "status": "diverged" with a
+// diagnosis), SIGINT / SIGTERM (exit 130 / 143, "status": "interrupted"), and the output folder
+// rule (no overwrite without --force; DIR.tmp-<pid> renamed to DIR however the run ends).
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <regex>
+#include <thread>
+
+#include "tests/app/cli.h"
+
+namespace mg::app::testing {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kGrid = R"(
+buses { name: "b1" v_ll_rms_V: 400 }
+buses { name: "b2" v_ll_rms_V: 400 }
+sources { name: "g" bus: "b1" l_H: 1e-4 }
+lines { name: "l1" from: "b1" to: "b2" length_km: 1 r1_ohm_per_km: 0.2 x1_ohm_per_km: 0.1 }
+loads { name: "ld" bus: "b2" p_W: 1000 }
+probes: "bus:b2:v"
+)";
+
+// The source steps to twice its voltage at 0.02 s, beyond voltage_limit_pu = 1.2.
+const std::string kDiverges =
+    R"(metadata { name: "diverges" } solver { dt_s: 1e-5 t_end_s: 0.05 voltage_limit_pu: 1.2 })" +
+    kGrid + R"(events { t_s: 0.02 source { source: "g" v_ll_rms_V: 800 } })";
+
+// About 25 s of wall time: long enough to be interrupted.
+const std::string kLong =
+    R"(metadata { name: "long" } solver { dt_s: 1e-5 t_end_s: 100 record_every: 1 })" + kGrid;
+
+double number(const std::string& json, const std::string& key) {
+  std::smatch m;
+  const std::regex re("\"" + key + "\": (-?[0-9.eE+-]+)");
+  if (!std::regex_search(json, m, re)) return -1.0;
+  return std::stod(m[1]);
+}
+
+// Rows of waveforms.csv after the header, and the time of the last one.
+std::pair<std::size_t, double> csvRows(const std::string& path) {
+  const auto rows = lines(slurp(path));
+  if (rows.size() < 2) return {0, -1.0};
+  return {rows.size() - 1, std::stod(rows.back().substr(0, rows.back().find(',')))};
+}
+
+bool anyTmpSibling(const std::string& dir) {
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().filename().string().find(".tmp-") != std::string::npos) return true;
+  return false;
+}
+
+TEST(Divergence, NodeVoltageBeyondLimitStopsWithDiagnosisAndFlushedCsv) {
+  TempDir dir;
+  spit(dir.file("case.pbtxt"), kDiverges);
+  const Result r = microgrid({"run", "case.pbtxt", "--out", "out", "--quiet"}, dir.path());
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_NE(r.err.find("diverged at t = 0.0200"), std::string::npos) << r.err;
+  const std::string s = slurp(dir.file("out/summary.json"));
+  EXPECT_NE(s.find("\"status\": \"diverged\""), std::string::npos) << s;
+  EXPECT_NE(s.find("\"where\": \"node b"), std::string::npos) << s;
+  EXPECT_NE(s.find("\"quantity\": \"voltage [V]\""), std::string::npos) << s;
+  const double t_fail = number(s, "t_s"), t_reached = number(s, "t_reached_s");
+  EXPECT_GT(t_fail, 0.02);
+  EXPECT_LT(t_fail, 0.0205);
+  EXPECT_GT(std::abs(number(s, "value")), 1.2 * 400 * std::sqrt(2.0 / 3.0));
+  // Every step up to the last good one is in the CSV (record_every 1), none after.
+  const auto [rows, t_last] = csvRows(dir.file("out/waveforms.csv"));
+  EXPECT_NEAR(t_last, t_reached, 1e-9);
+  EXPECT_LT(t_last, t_fail);
+  EXPECT_EQ(rows, static_cast<std::size_t>(std::llround(t_reached / 1e-5)) + 1);
+  EXPECT_TRUE(fs::exists(dir.file("out/case.pbtxt")));
+  EXPECT_FALSE(anyTmpSibling(dir.path()));
+}
+
+TEST(Divergence, InverterDcLinkBeyondLimitIsCaughtByTheStateGuard) {
+  TempDir dir;
+  spit(dir.file("case.pbtxt"), R"(solver { dt_s: 1e-5 t_end_s: 0.05 }
+buses { name: "b1" v_ll_rms_V: 190 }
+inverters { name: "inv1" bus: "b1" }
+loads { name: "ld" bus: "b1" p_W: 1000 }
+events { t_s: 0.02 dc_step { inverter: "inv1" v_dc_V: 5000 } })");
+  const Result r = microgrid({"run", "case.pbtxt", "--out", "out", "--quiet"}, dir.path());
+  EXPECT_EQ(r.code, 1) << r.err;
+  const std::string s = slurp(dir.file("out/summary.json"));
+  EXPECT_NE(s.find("\"status\": \"diverged\""), std::string::npos) << s;
+  EXPECT_NE(s.find("\"where\": \"inverter 'inv1'\""), std::string::npos) << s;
+  EXPECT_NE(s.find("dc-link voltage v_dc [V] (limit 2900)"), std::string::npos) << s;
+  EXPECT_NEAR(number(s, "value"), 5000, 1e-9);
+  EXPECT_GE(number(s, "t_s"), 0.02);
+  EXPECT_LT(number(s, "t_s"), 0.02 + 17e-5);  // checked every 16 steps
+}
+
+// Starts `microgrid run` on the long case, sends `sig` after about 1 s, returns the exit code.
+int runAndSignal(const TempDir& dir, int sig) {
+  spit(dir.file("case.pbtxt"), kLong);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    if (chdir(dir.path().c_str()) != 0) _exit(120);
+    if (!freopen(".stderr", "w", stderr)) _exit(121);
+    execl(MICROGRID_BIN, MICROGRID_BIN, "run", "case.pbtxt", "--out", "out", "--quiet",
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  kill(pid, sig);
+  int status = 0;
+  const auto start = std::chrono::steady_clock::now();
+  while (waitpid(pid, &status, WNOHANG) == 0) {
+    if (std::chrono::steady_clock::now() - start > std::chrono::seconds(60)) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &status, 0);
+      ADD_FAILURE() << "the run did not stop within 60 s of the signal";
+      return -1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -100 - WTERMSIG(status);
+}
+
+void expectInterrupted(const TempDir& dir, const char* signal_name) {
+  const std::string s = slurp(dir.file("out/summary.json"));
+  EXPECT_NE(s.find("\"status\": \"interrupted\""), std::string::npos) << s;
+  EXPECT_NE(s.find(std::string("interrupted by ") + signal_name), std::string::npos) << s;
+  const double t_reached = number(s, "t_reached_s");
+  EXPECT_GT(t_reached, 0.0);
+  EXPECT_LT(t_reached, 100.0);
+  const auto [rows, t_last] = csvRows(dir.file("out/waveforms.csv"));
+  EXPECT_NEAR(t_last, t_reached, 1e-9);  // complete up to t_reached_s
+  EXPECT_EQ(rows, static_cast<std::size_t>(number(s, "steps")) + 1);
+  EXPECT_FALSE(anyTmpSibling(dir.path()));
+}
+
+TEST(Interruption, SigintStopsAtTheNextStepKeepsOutputsExits130) {
+  TempDir dir;
+  EXPECT_EQ(runAndSignal(dir, SIGINT), 130) << slurp(dir.file(".stderr"));
+  expectInterrupted(dir, "SIGINT");
+}
+
+TEST(Interruption, SigtermStopsAtTheNextStepKeepsOutputsExits143) {
+  TempDir dir;
+  EXPECT_EQ(runAndSignal(dir, SIGTERM), 143) << slurp(dir.file(".stderr"));
+  expectInterrupted(dir, "SIGTERM");
+}
+
+const std::string kShort =
+    R"(metadata { name: "short" } solver { dt_s: 1e-5 t_end_s: 0.01 })" + kGrid;
+
+TEST(OutputFolder, NonEmptyFolderNeedsForceAndForceReplacesOnlyARunsFolder) {
+  TempDir dir;
+  spit(dir.file("case.pbtxt"), kShort);
+  fs::create_directories(dir.file("empty"));
+  Result r = microgrid({"run", "case.pbtxt", "--out", "empty", "--quiet"}, dir.path());
+  EXPECT_EQ(r.code, 0) << r.err;  // an existing empty folder is fine
+  EXPECT_TRUE(fs::exists(dir.file("empty/summary.json")));
+
+  r = microgrid({"run", "case.pbtxt", "--out", "empty", "--quiet"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--out 'empty': the folder exists and is not empty (a previous run?): "
+                       "choose another --out, or add --force to replace it"),
+            std::string::npos)
+      << r.err;
+
+  spit(dir.file("empty/note.txt"), "mine");
+  r = microgrid({"run", "case.pbtxt", "--out", "empty", "--quiet", "--force"}, dir.path());
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(fs::exists(dir.file("empty/note.txt")));  // replaced as a whole
+  EXPECT_TRUE(fs::exists(dir.file("empty/waveforms.csv")));
+
+  fs::create_directories(dir.file("notes"));
+  spit(dir.file("notes/thesis.tex"), "precious");
+  r = microgrid({"run", "case.pbtxt", "--out", "notes", "--quiet", "--force"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--force replaces only a folder microgrid wrote"), std::string::npos)
+      << r.err;
+  EXPECT_EQ(slurp(dir.file("notes/thesis.tex")), "precious");
+
+  r = microgrid({"run", "case.pbtxt", "--out", ".", "--quiet", "--force"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--force would replace the current folder"), std::string::npos) << r.err;
+  EXPECT_FALSE(anyTmpSibling(dir.path()));
+}
+
+TEST(OutputFolder, FailedRunIsStillRenamedToDir) {
+  TempDir dir;
+  spit(dir.file("case.pbtxt"), kDiverges);
+  fs::create_directories(dir.file("runs"));
+  const Result r = microgrid({"run", "case.pbtxt", "--out", "runs/a", "--quiet"}, dir.path());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_TRUE(fs::exists(dir.file("runs/a/summary.json")));
+  EXPECT_FALSE(anyTmpSibling(dir.file("runs")));
+}
+
+TEST(OutputFolder, SweepCaseFoldersFollowTheSameRule) {
+  TempDir dir;
+  spit(dir.file("case.pbtxt"), kShort);
+  spit(dir.file("sweep.pbtxt"), R"(name: "s" base_case: "case.pbtxt"
+axes { path: "loads[ld].p_W" values: "1000" values: "2000" }
+metrics: "steps")");
+  Result r = microgrid({"sweep", "sweep.pbtxt", "--out", "sw", "--quiet", "--jobs", "2"},
+                       dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir.file("sw/case_0000/summary.json")));
+  EXPECT_TRUE(fs::exists(dir.file("sw/case_0001/summary.json")));
+  r = microgrid({"sweep", "sweep.pbtxt", "--out", "sw", "--quiet"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--out 'sw/case_0000': the folder exists and is not empty"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("--out 'sw/case_0001'"), std::string::npos) << r.err;
+  r = microgrid({"sweep", "sweep.pbtxt", "--out", "sw", "--quiet", "--force"}, dir.path());
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(anyTmpSibling(dir.file("sw")));
+  r = microgrid({"validate", "case.pbtxt", "--force"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("option --force does not apply to 'validate'"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace mg::app::testing
