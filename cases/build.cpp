@@ -147,6 +147,7 @@ struct Simulation::Impl {
   sync::OuterLoops* outer = nullptr;  // null without outer loops
   OuterTrace trace;
   std::int64_t trace_every = 0;  // steps; 0: no trace
+  std::vector<int> trace_units;  // outer-loop unit of each traced inverter, resolved once
   std::map<std::string, net::ThreePhaseSource*> sources;
   std::map<std::string, net::RlBranch<3>*> lines;
   std::map<std::string, net::SwitchGroup*> breakers, faults, load_switches;
@@ -495,7 +496,7 @@ void Simulation::Impl::sample(std::int64_t n) {
   if (trace_every > 0 && n % trace_every == 0) {
     trace.t_s.push_back(static_cast<double>(n) * dt);
     for (std::size_t i = 0; i < trace.values.size(); ++i) {
-      const int unit = outer->unitOf(bank->index(trace.inverters[i]));
+      const int unit = trace_units[i];
       static constexpr sync::OuterSignal kFrom[] = {sync::OuterSignal::kP, sync::OuterSignal::kQ,
                                                     sync::OuterSignal::kF,
                                                     sync::OuterSignal::kTheta};
@@ -622,14 +623,21 @@ void Simulation::traceOuterLoops(double period_s) {
     throw InputError("outer-loop trace period " + formatNumber(period_s) +
                      " s is not a whole multiple of solver.dt_s (" + formatNumber(m.dt) + " s)");
   m.trace = OuterTrace{};
+  m.trace_units.clear();
   m.trace.period_s = period_s;
   m.trace_every = std::llround(every);
   for (const auto& inv : m.spec.inverters()) {
     if (!hasOuterLoop(inv)) continue;
     m.trace.inverters.push_back(inv.name());
     m.trace.s_rated_VA.push_back(inv.outer_loop().s_rated_va());
+    m.trace_units.push_back(m.outer->unitOf(m.bank->index(inv.name())));
   }
+  // Reserved here so that sampling the trace never allocates while stepping.
+  const auto samples = static_cast<std::size_t>(m.last_step / m.trace_every + 1);
+  m.trace.t_s.reserve(samples);
   m.trace.values.resize(m.trace.inverters.size());
+  for (auto& v : m.trace.values)
+    for (auto& x : v) x.reserve(samples);
 }
 
 const OuterTrace& Simulation::outerTrace() const { return impl_->trace; }

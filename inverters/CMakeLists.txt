@@ -5,4 +5,4 @@ add_library(mg_inverters STATIC
   inverter_bank.cpp
 )
 target_include_directories(mg_inverters PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
-target_link_libraries(mg_inverters PUBLIC mg_network mg_core Eigen3::Eigen OpenMP::OpenMP_CXX)
+target_link_libraries(mg_inverters PUBLIC mg_network mg_core Eigen3::Eigen)

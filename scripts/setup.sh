@@ -3,7 +3,7 @@
 set -euo pipefail
 packages=(build-essential cmake libeigen3-dev libsuitesparse-dev libprotobuf-dev protobuf-compiler
           libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox
-          clang libclang-rt-14-dev libomp-14-dev)  # clang: scripts/fuzz.sh (libFuzzer, ASan, UBSan)
+          clang libclang-rt-14-dev)  # clang: scripts/fuzz.sh (libFuzzer, ASan, UBSan)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -13,7 +13,7 @@ add_library(mg_sync STATIC
   outer_loops.cpp
 )
 target_include_directories(mg_sync PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
-target_link_libraries(mg_sync PUBLIC mg_network mg_core PRIVATE OpenMP::OpenMP_CXX)
+target_link_libraries(mg_sync PUBLIC mg_network mg_core)
 # The inverter bank joins as soon as its layer is in the build.
 if(TARGET mg_inverters)
   target_sources(mg_sync PRIVATE inverter_bank_target.cpp)

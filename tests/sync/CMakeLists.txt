@@ -15,6 +15,6 @@ add_executable(sync_tests
 if(TARGET mg_inverters)
   target_sources(sync_tests PRIVATE inverter_bank_target_test.cpp)
 endif()
-target_link_libraries(sync_tests PRIVATE mg_sync mg_test_support GTest::gtest_main OpenMP::OpenMP_CXX)
+target_link_libraries(sync_tests PRIVATE mg_sync mg_test_support GTest::gtest_main)
 # Prefixed so that `ctest -R sync` selects exactly this layer.
 gtest_discover_tests(sync_tests TEST_PREFIX "sync." DISCOVERY_TIMEOUT 60)
