@@ -98,26 +98,94 @@ int InverterBank::add(const InverterParams& p) {
       makePrecisionCoeffs(p.precision, p.smc, f, u.t_control_s, p.sampling.delay_samples, !u.pwm);
   u.dc = DcLinkCoeffs{p.dc.c_dc_F, p.dc.r_source_ohm, p.dc.p_max_W};
 
-  State s;
-  s.ref = makeReference(p.reference.v_rms_V, p.reference.f_Hz, p.reference.phase_rad);
-  s.rot_c = std::cos(s.ref.omega_rad_s * dt);
-  s.rot_s = std::sin(s.ref.omega_rad_s * dt);
-  s.vdc_src_from = s.vdc_src_to = p.dc.v_dc_V;
-  s.dc.v_dc_V = p.dc.v_dc_V;
-  for (auto& c : s.smc) c.t = 1.0;
-  for (auto& c : s.ssmc) c.smc.t = 1.0;
+  Hot h;
+  h.dc_capacitor = u.dc_capacitor;
+  h.regular_sampled = u.regular_sampled;
+  h.steps_per_sample = u.steps_per_sample;
+  h.steps_per_half_carrier = u.steps_per_half_carrier;
+  h.dead_steps = u.dead_steps;
+  h.limit = u.limit;
+  Cold cd;
+  cd.ref = makeReference(p.reference.v_rms_V, p.reference.f_Hz, p.reference.phase_rad);
+  h.amplitude_V = cd.ref.amplitude_V;
+  h.rot_c = std::cos(cd.ref.omega_rad_s * dt);
+  h.rot_s = std::sin(cd.ref.omega_rad_s * dt);
+  h.vdc_src_from = h.vdc_src_to = p.dc.v_dc_V;
+  h.dc.v_dc_V = p.dc.v_dc_V;
+  for (auto& x : cd.smc) x.t = 1.0;
+  for (auto& x : cd.ssmc) x.smc.t = 1.0;
 
   const int k = size();
   index_.emplace(p.name, k);
   params_.push_back(p);
   units_.push_back(std::move(u));
-  states_.push_back(s);
+  hot_.push_back(h);
+  cold_.push_back(cd);
+  for (int j = 0; j < 3; ++j) {
+    transitions_.push_back(0);
+    outside_samples_.push_back(0);
+  }
   return k;
 }
 
-std::size_t InverterBank::hotBytesPerInverter() { return sizeof(Unit) + sizeof(State); }
+void InverterBank::ensureLanes() const {
+  const int n = size();
+  if (lane_inverters_ == n && !lanes_.empty()) return;
+  // 3 lanes per inverter, the stride rounded up to 8 doubles (a cache line) so every array
+  // starts aligned like the first.
+  const std::size_t stride = (3 * static_cast<std::size_t>(n) + 7) / 8 * 8;
+  std::vector<double> fresh(stride * kLaneVarCount, 0.0);
+  const std::size_t old_lanes = 3 * static_cast<std::size_t>(lane_inverters_);
+  for (int v = 0; v < kLaneVarCount; ++v)
+    std::copy_n(lanes_.data() + v * lane_stride_, old_lanes, fresh.data() + v * stride);
+  lanes_.swap(fresh);
+  lane_stride_ = stride;
+  for (int k = lane_inverters_; k < n; ++k) {
+    const Unit& u = units_[k];
+    const double c[] = {u.y_f,   u.k_f_trap,   u.k_f_be,   u.g_c,      u.a_c,
+                        u.y_cpl, u.k_cpl_trap, u.k_cpl_be, u.inv_y_ff, u.c_in};
+    for (int v = kCyF; v <= kCcIn; ++v)
+      for (int j = 0; j < 3; ++j) lanes_[v * stride + 3 * k + j] = c[v - kCyF];
+  }
+  lane_inverters_ = n;
+  for (int v = 0; v < kLaneVarCount; ++v) lp_[v] = lanes_.data() + v * stride;
+  node_bus_lane_.resize(3 * n);
+  node_f_lane_.resize(3 * n);
+  for (int k = 0; k < n; ++k) {
+    for (int j = 0; j < 3; ++j) {
+      node_bus_lane_[3 * k + j] = units_[k].node_bus[j];
+      node_f_lane_[3 * k + j] = units_[k].eliminated ? 0 : units_[k].node_f[j];
+    }
+  }
+  runs_.clear();
+  for (int k = 0; k < n; ++k) {
+    const Unit& u = units_[k];
+    const BridgeMode mode = u.ideal                            ? BridgeMode::kIdeal
+                            : u.fidelity != Fidelity::kSwitching ? BridgeMode::kAveraged
+                            : u.pwm                              ? BridgeMode::kPwm
+                                                                 : BridgeMode::kHysteresis;
+    Run r{k, k + 1, mode, u.ideal, u.has_coupling && !u.coupling_algebraic, u.eliminated,
+          u.has_coupling};
+    if (!runs_.empty()) {
+      Run& last = runs_.back();
+      if (last.bridge == r.bridge && last.ideal == r.ideal && last.dyn_cpl == r.dyn_cpl &&
+          last.eliminated == r.eliminated && last.has_coupling == r.has_coupling) {
+        last.end = k + 1;
+        continue;
+      }
+    }
+    runs_.push_back(r);
+  }
+}
+
+// The lane arrays and the per-inverter step state are touched every step; the constants, the
+// controller state and coefficients at samples (and the constants of stampMatrix) only.
+std::size_t InverterBank::hotBytesPerInverter() {
+  return 3 * kLaneVarCount * sizeof(double) + sizeof(Hot);
+}
 std::size_t InverterBank::bytesPerInverter() {
-  return hotBytesPerInverter() + sizeof(InverterParams);
+  return hotBytesPerInverter() + 3 * 2 * sizeof(std::int64_t) + sizeof(Unit) + sizeof(Cold) +
+         sizeof(InverterParams);
 }
 
 void InverterBank::setLocalElimination(bool on) {
@@ -139,83 +207,89 @@ void InverterBank::setReference(int inv, double v_rms_V, double phase_rad, doubl
 }
 
 void InverterBank::setMagnitude(int inv, double v_rms_V) {
-  states_[inv].ref.amplitude_V = std::sqrt(2.0) * v_rms_V;  // (sin, cos) unchanged
+  cold_[inv].ref.amplitude_V = std::sqrt(2.0) * v_rms_V;  // (sin, cos) unchanged
+  hot_[inv].amplitude_V = cold_[inv].ref.amplitude_V;
 }
 
 void InverterBank::setPhase(int inv, double phase_rad) {
-  states_[inv].ref.phase_rad = phase_rad;
-  states_[inv].ref_changed = true;
+  cold_[inv].ref.phase_rad = phase_rad;
+  hot_[inv].ref_changed = true;
 }
 
 void InverterBank::setFrequency(int inv, double f_Hz, double t_s) {
-  State& st = states_[inv];
-  inv::setFrequency(st.ref, 2.0 * std::numbers::pi * f_Hz, t_s);
-  st.rot_c = std::cos(st.ref.omega_rad_s * dt_s_);
-  st.rot_s = std::sin(st.ref.omega_rad_s * dt_s_);
-  st.ref_changed = true;
+  Hot& h = hot_[inv];
+  ReferenceState& ref = cold_[inv].ref;
+  inv::setFrequency(ref, 2.0 * std::numbers::pi * f_Hz, t_s);
+  h.rot_c = std::cos(ref.omega_rad_s * dt_s_);
+  h.rot_s = std::sin(ref.omega_rad_s * dt_s_);
+  h.ref_changed = true;
 }
 
 double InverterBank::referenceAngle(int inv, double t_s) const {
-  return angle(states_[inv].ref, t_s);
+  return angle(cold_[inv].ref, t_s);
 }
 
-double InverterBank::dcSourceAt(const State& st, double t_s) const {
-  if (st.vdc_ramp_len <= 0.0 || t_s >= st.vdc_ramp_t0 + st.vdc_ramp_len)
-    return t_s < st.vdc_ramp_t0 ? st.vdc_src_from : st.vdc_src_to;
-  if (t_s <= st.vdc_ramp_t0) return st.vdc_src_from;
-  const double x = (t_s - st.vdc_ramp_t0) / st.vdc_ramp_len;
-  return st.vdc_src_from + (st.vdc_src_to - st.vdc_src_from) * x;
+double InverterBank::dcSourceAt(const Hot& h, double t_s) const {
+  if (h.vdc_ramp_len <= 0.0 || t_s >= h.vdc_ramp_t0 + h.vdc_ramp_len)
+    return t_s < h.vdc_ramp_t0 ? h.vdc_src_from : h.vdc_src_to;
+  if (t_s <= h.vdc_ramp_t0) return h.vdc_src_from;
+  const double x = (t_s - h.vdc_ramp_t0) / h.vdc_ramp_len;
+  return h.vdc_src_from + (h.vdc_src_to - h.vdc_src_from) * x;
 }
 
 void InverterBank::setDcVoltage(int inv, double v_dc_V) {
-  State& st = states_[inv];
-  st.vdc_src_from = st.vdc_src_to = v_dc_V;
-  st.vdc_ramp_len = 0.0;
-  st.vdc_ramp_t0 = 0.0;
-  if (!units_[inv].dc_capacitor) st.dc.v_dc_V = v_dc_V;
+  Hot& h = hot_[inv];
+  h.vdc_src_from = h.vdc_src_to = v_dc_V;
+  h.vdc_ramp_len = 0.0;
+  h.vdc_ramp_t0 = 0.0;
+  h.vdc_ramp = false;
+  if (!units_[inv].dc_capacitor) h.dc.v_dc_V = v_dc_V;
 }
 
 void InverterBank::rampDcVoltage(int inv, double v_dc_end_V, double t_start_s, double duration_s) {
-  State& st = states_[inv];
-  const double from = dcSourceAt(st, t_start_s);
-  st.vdc_src_from = from;
-  st.vdc_src_to = v_dc_end_V;
-  st.vdc_ramp_t0 = t_start_s;
-  st.vdc_ramp_len = std::max(0.0, duration_s);
+  Hot& h = hot_[inv];
+  const double from = dcSourceAt(h, t_start_s);
+  h.vdc_src_from = from;
+  h.vdc_src_to = v_dc_end_V;
+  h.vdc_ramp_t0 = t_start_s;
+  h.vdc_ramp_len = std::max(0.0, duration_s);
+  h.vdc_ramp = true;
 }
 
 const double* InverterBank::signal(int inv, Signal s, int phase) const {
   MG_ASSERT(inv >= 0 && inv < size() && phase >= 0 && phase < 3);
-  const State& st = states_[inv];
+  ensureLanes();
+  const int l = 3 * inv + phase;
+  const Hot& h = hot_[inv];
   switch (s) {
     case Signal::kUo:
-      return &st.u_o[phase];
+      return lane(kLuO) + l;
     case Signal::kUd:
-      return &st.ud[phase];
+      return lane(kLud) + l;
     case Signal::kE:
-      return &st.e[phase];
+      return lane(kLe) + l;
     case Signal::kIf:
-      return &st.i_f[phase];
+      return lane(kLiF) + l;
     case Signal::kIo:
-      return &st.i_o[phase];
+      return lane(kLiO) + l;
     case Signal::kS:
-      return &st.s[phase];
+      return lane(kLs) + l;
     case Signal::kSerr:
-      return &st.serr[phase];
+      return lane(kLserr) + l;
     case Signal::kBridge:
-      return &st.bridge[phase];
+      return lane(kLbridge) + l;
     case Signal::kEmf:
-      return &st.emf[phase];
+      return lane(kLemf) + l;
     case Signal::kMargin:
-      return &st.margin[phase];
+      return lane(kLmargin) + l;
     case Signal::kVdc:
-      return &st.dc.v_dc_V;
+      return &h.dc.v_dc_V;
     case Signal::kIdc:
-      return &st.dc.i_dc_A;
+      return &h.dc.i_dc_A;
     case Signal::kP:
-      return &st.p;
+      return &h.p;
     case Signal::kQ:
-      return &st.q;
+      return &h.q;
     case Signal::kCount:
       break;
   }
@@ -225,6 +299,7 @@ const double* InverterBank::signal(int inv, Signal s, int phase) const {
 
 void InverterBank::stampMatrix(net::MatrixStamper& g) const {
   built_ = true;
+  ensureLanes();
   for (const Unit& u : units_) {
     for (int j = 0; j < 3; ++j) {
       if (u.eliminated) {
@@ -238,183 +313,305 @@ void InverterBank::stampMatrix(net::MatrixStamper& g) const {
 }
 
 // ---- per step --------------------------------------------------------------------------------
-// Kernels: the unit's kind is decided once per inverter (template instance), its constants are
-// held in locals; the arithmetic is the same expression for expression as the general form.
+// Per inverter (controller, reference, dc link, bridge): the unit's kind is decided once per
+// inverter (template instance), its constants held in locals. Per lane (history terms and the
+// update of the filter branches): flat loops over the lanes of a run of inverters of the same
+// kind, vectorised (`omp simd`: element-wise, so the results do not depend on the vector width,
+// the chunking or the thread count). The arithmetic is the same expression for expression as
+// the general form in the header comment.
 
 template <InverterBank::BridgeMode kMode>
-void InverterBank::bridgeKernel(const Unit& u, State& st, double t0, double t1, double v_dc) {
-  constexpr bool switching = kMode != BridgeMode::kAveraged;
-  const CurrentLimitCoeffs limit = u.limit;
-  const double f_c = u.f_carrier_Hz, dead_time = u.dead_time_s;
-  const int dead_steps = u.dead_steps;
-  for (int j = 0; j < 3; ++j) {
-    const double cmd = st.command[j], i_f = st.i_f[j];
-    double b;
-    int edges = 0;
-    if constexpr (kMode == BridgeMode::kPwm) {
-      const PwmStep ps = pwmStep(cmd, t0, t1, f_c, dead_time, sign(i_f));
-      b = ps.average;
-      edges = ps.edges;
-    } else if constexpr (kMode == BridgeMode::kHysteresis) {
-      b = cmd;
-      if (dead_steps > 0) {
-        if (b != st.dead_from[j]) {
-          st.dead_left[j] = dead_steps;
-          st.dead_from[j] = b;
-        }
-        if (st.dead_left[j] > 0) {
-          --st.dead_left[j];
-          if (i_f != 0.0) b = -sign(i_f);  // the conducting diode sets the leg
-        }
-      }
-    } else {
-      b = std::clamp(cmd, -1.0, 1.0);
+void InverterBank::beginRun(int b, int e, double t0, double t1) {
+  double* const* L = lp_.data();
+  constexpr double kHalfSqrt3 = 0.8660254037844386;
+  constexpr bool switching = kMode == BridgeMode::kPwm || kMode == BridgeMode::kHysteresis;
+  const double* command = L[kLcommand];
+  const double* i_f_lane = L[kLiF];
+  const double* u_o = L[kLuO];
+  double* last_sign = L[kLlastSign];
+  double* bridge = L[kLbridge];
+  double* emf = L[kLemf];
+  double* ud_end = L[kLudEnd];
+  std::int64_t* transitions = transitions_.data();
+  for (int k = b; k < e; ++k) {
+    Hot& h = hot_[k];
+    if (h.vdc_ramp && !h.dc_capacitor) h.dc.v_dc_V = dcSourceAt(h, t0);
+    const double v_dc = h.dc.v_dc_V;
+    // sin, cos of the reference angle at t0: carried from step to step by rotation, taken
+    // afresh after a change of the reference and every kExactAngleEvery steps (rounding drift
+    // ~1e-16 per step), so no transcendental function runs per step.
+    if (h.ref_changed || h.steps_since_exact >= kExactAngleEvery) [[unlikely]] {
+      const double th = angle(cold_[k].ref, t0);
+      h.ref_sn = std::sin(th);
+      h.ref_cs = std::cos(th);
+      h.ref_changed = false;
+      h.steps_since_exact = 0;
     }
-    const double limited = limitBridge(limit, b, i_f, st.u_o[j], v_dc, switching);
-    if constexpr (kMode == BridgeMode::kPwm) {
-      if (limited == b) {
-        const double start = pwmStateBefore(cmd, t0, f_c);
-        if (st.last_sign[j] != 0.0 && start != st.last_sign[j]) ++st.transitions[j];
-        st.transitions[j] += edges;
-        st.last_sign[j] = pwmStateBefore(cmd, t1, f_c);
+    ++h.steps_since_exact;
+    if constexpr (kMode != BridgeMode::kIdeal) {
+      // Countdowns equal to n mod (t_di / dt) == 0 and n mod (1 / (2 f_c dt)) == 0 (beginStep
+      // runs once per step from step 0), without an integer division per inverter and step.
+      const bool sample = h.to_sample == 0;
+      h.to_sample = (sample ? h.steps_per_sample : h.to_sample) - 1;
+      const bool latch = h.to_latch == 0;
+      h.to_latch = (latch ? h.steps_per_half_carrier : h.to_latch) - 1;
+      if (sample && (latch || !h.regular_sampled || kMode != BridgeMode::kPwm))
+        sampleAndControl(k, t0);
+    }
+    // (sin, cos) from t0 to t1 = t0 + dt, and u_d at t1 for the recorded u_d and e (continuous;
+    // the controllers use exact values at their samples).
+    const double sn = h.ref_sn * h.rot_c + h.ref_cs * h.rot_s;
+    const double cs = h.ref_cs * h.rot_c - h.ref_sn * h.rot_s;
+    h.ref_sn = sn;
+    h.ref_cs = cs;
+    const double a = h.amplitude_V;
+    const int l0 = 3 * k;
+    ud_end[l0] = a * sn;
+    ud_end[l0 + 1] = a * (-0.5 * sn - kHalfSqrt3 * cs);
+    ud_end[l0 + 2] = a * (-0.5 * sn + kHalfSqrt3 * cs);
+
+    if constexpr (kMode == BridgeMode::kIdeal) {
+      for (int j = 0; j < 3; ++j) {
+        emf[l0 + j] = ud_end[l0 + j];  // E1 of the algebraic branch: u_d(t1)
+        bridge[l0 + j] = v_dc > 0.0 ? emf[l0 + j] / v_dc : 0.0;
+      }
+      continue;
+    }
+    const CurrentLimitCoeffs limit = h.limit;
+    const int dead_steps = h.dead_steps;
+    for (int j = 0; j < 3; ++j) {
+      const int l = l0 + j;
+      const double cmd = command[l], i_f = i_f_lane[l];
+      double br;
+      int edges = 0;
+      if constexpr (kMode == BridgeMode::kPwm) {
+        const PwmStep ps =
+            pwmStep(cmd, t0, t1, units_[k].f_carrier_Hz, units_[k].dead_time_s, sign(i_f));
+        br = ps.average;
+        edges = ps.edges;
+      } else if constexpr (kMode == BridgeMode::kHysteresis) {
+        br = cmd;
+        if (dead_steps > 0) {
+          Cold& cd = cold_[k];
+          if (br != cd.dead_from[j]) {
+            cd.dead_left[j] = dead_steps;
+            cd.dead_from[j] = br;
+          }
+          if (cd.dead_left[j] > 0) {
+            --cd.dead_left[j];
+            if (i_f != 0.0) br = -sign(i_f);  // the conducting diode sets the leg
+          }
+        }
       } else {
-        const double sg = sign(limited);
-        if (st.last_sign[j] != 0.0 && sg != st.last_sign[j]) ++st.transitions[j];
-        st.last_sign[j] = sg;
+        br = std::clamp(cmd, -1.0, 1.0);
       }
-    } else if constexpr (kMode == BridgeMode::kHysteresis) {
-      const double sg = sign(limited);
-      const double last = st.last_sign[j];
-      if (last != 0.0 && sg != last) ++st.transitions[j];
-      st.last_sign[j] = sg;
+      const double limited = limitBridge(limit, br, i_f, u_o[l], v_dc, switching);
+      if constexpr (kMode == BridgeMode::kPwm) {
+        const double f_c = units_[k].f_carrier_Hz;
+        if (limited == br) {
+          const double start = pwmStateBefore(cmd, t0, f_c);
+          if (last_sign[l] != 0.0 && start != last_sign[l]) ++transitions[l];
+          transitions[l] += edges;
+          last_sign[l] = pwmStateBefore(cmd, t1, f_c);
+        } else {
+          const double sg = sign(limited);
+          if (last_sign[l] != 0.0 && sg != last_sign[l]) ++transitions[l];
+          last_sign[l] = sg;
+        }
+      } else if constexpr (kMode == BridgeMode::kHysteresis) {
+        // The leg holds +-1 (0 only before the first command): a transition is a sign change.
+        const double sg = sign(limited);
+        transitions[l] += sg * last_sign[l] < 0.0 ? 1 : 0;
+        last_sign[l] = sg;
+      }
+      bridge[l] = limited;
+      emf[l] = limited * v_dc;
     }
-    st.bridge[j] = limited;
-    st.emf[j] = limited * v_dc;
   }
 }
 
+// One lane's history terms for the interval (the general form of the header comment).
 template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
-void InverterBank::historyKernel(const Unit& u, State& st) {
-  const double y_f = u.y_f, k_f_trap = u.k_f_trap, k_f_be = u.k_f_be, g_c = u.g_c, a_c = u.a_c;
-  const double y_cpl = u.y_cpl, k_cpl_trap = u.k_cpl_trap, k_cpl_be = u.k_cpl_be, c_in = u.c_in;
-  for (int j = 0; j < 3; ++j) {
-    double j_f;
-    if constexpr (kIdeal) {
-      j_f = y_f * st.emf[j];
-    } else if constexpr (kTrap) {
-      j_f = y_f * (2.0 * st.emf[j] - st.u_o[j]) + k_f_trap * st.i_f[j];
-    } else {
-      j_f = y_f * st.emf[j] + k_f_be * st.i_f[j];
+[[gnu::always_inline]] inline void InverterBank::historyLane(double* const* L, int i) {
+  double j_f;
+  if constexpr (kIdeal) {
+    j_f = L[kCyF][i] * L[kLemf][i];
+  } else if constexpr (kTrap) {
+    j_f = L[kCyF][i] * (2.0 * L[kLemf][i] - L[kLuO][i]) + L[kCkFtrap][i] * L[kLiF][i];
+  } else {
+    j_f = L[kCyF][i] * L[kLemf][i] + L[kCkFbe][i] * L[kLiF][i];
+  }
+  const double q_c = L[kLuC][i] + (kTrap ? L[kCaC][i] * L[kLiC][i] : 0.0);
+  double j_cpl = 0.0;
+  if constexpr (kDynCpl) {
+    j_cpl = kTrap ? L[kCyCpl][i] * (L[kLuO][i] - L[kLuBus][i]) + L[kCkCplTrap][i] * L[kLiCpl][i]
+                  : L[kCkCplBe][i] * L[kLiCpl][i];
+  }
+  const double i_node = j_f + L[kCgC][i] * q_c - j_cpl;
+  L[kLjF][i] = j_f;
+  L[kLqC][i] = q_c;
+  L[kLjCpl][i] = j_cpl;
+  L[kLiNode][i] = i_node;
+  L[kLjInject][i] = kElim ? j_cpl + L[kCcIn][i] * i_node : i_node;
+}
+
+// One lane's filter branches at t1 from the solution v; the dc-side products b i_f at both ends.
+template <bool kTrap, bool kElim, bool kCpl>
+[[gnu::always_inline]] inline void InverterBank::updateLane(double* const* L, const int* node_bus,
+                                                            const int* node_f, int i,
+                                                            const double* v) {
+  // Bus and (not eliminated) filter nodes are network nodes, never ground.
+  const double vb = kCpl ? v[node_bus[i]] : 0.0;
+  double u1;
+  if constexpr (kElim) {
+    u1 = (L[kLiNode][i] + L[kCyCpl][i] * vb) * L[kCinvYff][i];
+  } else {
+    u1 = v[node_f[i]];
+  }
+  const double i_f0 = L[kLiF][i], i_c0 = L[kLiC][i], br = L[kLbridge][i];
+  const double i_f1 = L[kLjF][i] - L[kCyF][i] * u1;
+  const double i_c1 = L[kCgC][i] * (u1 - L[kLqC][i]);
+  L[kLuC][i] += L[kCaC][i] * (kTrap ? i_c0 + i_c1 : i_c1);
+  if constexpr (kCpl) {
+    L[kLuBus][i] = vb;
+    L[kLiCpl][i] = L[kCyCpl][i] * (u1 - vb) + L[kLjCpl][i];
+  } else {
+    L[kLuBus][i] = u1;
+  }
+  L[kLpf0][i] = br * i_f0;
+  L[kLpf1][i] = br * i_f1;
+  L[kLiF][i] = i_f1;
+  L[kLiC][i] = i_c1;
+  L[kLuO][i] = u1;
+  L[kLiO][i] = i_f1 - i_c1;
+  L[kLud][i] = L[kLudEnd][i];
+  L[kLe][i] = u1 - L[kLudEnd][i];
+}
+
+// Lanes [lb, le) of one kind: a plain loop for a few lanes, a vectorised one (`omp simd`: the
+// lanes are independent and the operations element-wise, so the result is the same either way,
+// bit for bit) for many.
+template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
+void InverterBank::historyKernel(int lb, int le) {
+  double* const* L = lp_.data();
+  if (le - lb < kSimdMinLanes) {
+    for (int i = lb; i < le; ++i) historyLane<kTrap, kIdeal, kDynCpl, kElim>(L, i);
+    return;
+  }
+#pragma omp simd
+  for (int i = lb; i < le; ++i) historyLane<kTrap, kIdeal, kDynCpl, kElim>(L, i);
+}
+
+template <bool kTrap>
+void InverterBank::historyLanes(int begin, int end) {
+  for (const Run& r : runs_) {
+    const int b = std::max(begin, r.begin), e = std::min(end, r.end);
+    if (b >= e) continue;
+    const int kind = (r.ideal ? 4 : 0) | (r.dyn_cpl ? 2 : 0) | (r.eliminated ? 1 : 0);
+    switch (kind) {
+#define MG_HIST(K)                                                                \
+  case K:                                                                         \
+    historyKernel<kTrap, (K & 4) != 0, (K & 2) != 0, (K & 1) != 0>(3 * b, 3 * e); \
+    break;
+      MG_HIST(0) MG_HIST(1) MG_HIST(2) MG_HIST(3) MG_HIST(4) MG_HIST(5) MG_HIST(6) MG_HIST(7)
+#undef MG_HIST
     }
-    const double q_c = st.u_c[j] + (kTrap ? a_c * st.i_c[j] : 0.0);
-    double j_cpl = 0.0;
-    if constexpr (kDynCpl) {
-      j_cpl = kTrap ? y_cpl * (st.u_o[j] - st.u_bus[j]) + k_cpl_trap * st.i_cpl[j]
-                    : k_cpl_be * st.i_cpl[j];
-    }
-    const double i_node = j_f + g_c * q_c - j_cpl;
-    st.j_f[j] = j_f;
-    st.q_c[j] = q_c;
-    st.j_cpl[j] = j_cpl;
-    st.i_node[j] = i_node;
-    st.j_inject[j] = kElim ? j_cpl + c_in * i_node : i_node;
   }
 }
 
 template <bool kTrap, bool kElim, bool kCpl>
-void InverterBank::updateKernel(const Unit& u, State& st, const double* v, double& i_dc0_out,
-                                double& i_dc1_out) {
-  const double y_f = u.y_f, g_c = u.g_c, a_c = u.a_c, y_cpl = u.y_cpl, inv_y_ff = u.inv_y_ff;
-  double i_dc0 = 0.0, i_dc1 = 0.0;
-  for (int j = 0; j < 3; ++j) {
-    double u1, vb = 0.0;
-    if constexpr (kCpl) vb = net::nodeValue(v, u.node_bus[j]);
-    if constexpr (kElim) {
-      u1 = (st.i_node[j] + y_cpl * vb) * inv_y_ff;
-    } else {
-      u1 = net::nodeValue(v, u.node_f[j]);
-    }
-    const double i_f0 = st.i_f[j], i_c0 = st.i_c[j], br = st.bridge[j];
-    const double i_f1 = st.j_f[j] - y_f * u1;
-    const double i_c1 = g_c * (u1 - st.q_c[j]);
-    st.u_c[j] += a_c * (kTrap ? i_c0 + i_c1 : i_c1);
-    if constexpr (kCpl) {
-      st.u_bus[j] = vb;
-      st.i_cpl[j] = y_cpl * (u1 - vb) + st.j_cpl[j];
-    } else {
-      st.u_bus[j] = u1;
-    }
-    i_dc0 += br * i_f0;
-    i_dc1 += br * i_f1;
-    st.i_f[j] = i_f1;
-    st.i_c[j] = i_c1;
-    st.u_o[j] = u1;
-    st.i_o[j] = i_f1 - i_c1;
+void InverterBank::updateKernel(int lb, int le, const double* v) {
+  double* const* L = lp_.data();
+  const int* node_bus = node_bus_lane_.data();
+  const int* node_f = node_f_lane_.data();
+  if (le - lb < kSimdMinLanes) {
+    for (int i = lb; i < le; ++i) updateLane<kTrap, kElim, kCpl>(L, node_bus, node_f, i, v);
+    return;
   }
-  i_dc0_out = i_dc0;
-  i_dc1_out = i_dc1;
+#pragma omp simd
+  for (int i = lb; i < le; ++i) updateLane<kTrap, kElim, kCpl>(L, node_bus, node_f, i, v);
+}
+
+template <bool kTrap>
+void InverterBank::updateLanes(int begin, int end, const double* v) {
+  for (const Run& r : runs_) {
+    const int b = std::max(begin, r.begin), e = std::min(end, r.end);
+    if (b >= e) continue;
+    if (r.eliminated) {
+      updateKernel<kTrap, true, true>(3 * b, 3 * e, v);
+    } else if (r.has_coupling) {
+      updateKernel<kTrap, false, true>(3 * b, 3 * e, v);
+    } else {
+      updateKernel<kTrap, false, false>(3 * b, 3 * e, v);
+    }
+  }
+}
+
+// Per inverter after its lanes: the dc link and the instantaneous powers.
+void InverterBank::updateInverters(int b, int e, const net::StepContext& step) {
+  double* const* L = lp_.data();
+  const double* pf0 = L[kLpf0];
+  const double* pf1 = L[kLpf1];
+  const double* uo_lane = L[kLuO];
+  const double* io_lane = L[kLiO];
+  const double t1 = step.t1_s, h_s = step.h_s;
+  for (int k = b; k < e; ++k) {
+    Hot& h = hot_[k];
+    const int l0 = 3 * k;
+    const double i_dc0 = ((0.0 + pf0[l0]) + pf0[l0 + 1]) + pf0[l0 + 2];
+    const double i_dc1 = ((0.0 + pf1[l0]) + pf1[l0 + 1]) + pf1[l0 + 2];
+    if (h.dc_capacitor) {
+      inv::step(units_[k].dc, h.dc, h_s, dcSourceAt(h, t1), i_dc0, i_dc1);
+    } else {
+      if (h.vdc_ramp) h.dc.v_dc_V = dcSourceAt(h, t1);
+      h.dc.i_dc_A = i_dc1;
+    }
+    const double* uo = uo_lane + l0;
+    const double* io = io_lane + l0;
+    h.p = uo[0] * io[0] + uo[1] * io[1] + uo[2] * io[2];
+    h.q = kInvSqrt3 *
+          ((uo[1] - uo[2]) * io[0] + (uo[2] - uo[0]) * io[1] + (uo[0] - uo[1]) * io[2]);
+  }
 }
 
 void InverterBank::beginStep(const net::StepContext& step, const double* v) {
-  forEachInverter(step, [&](int k) { beginStepOne(k, step); });
-}
-
-void InverterBank::beginStepOne(int k, const net::StepContext& step) {
-  const Unit& u = units_[k];
-  State& st = states_[k];
-  const double t0 = step.t0_s, t1 = step.t1_s;
-  if (!u.dc_capacitor) st.dc.v_dc_V = dcSourceAt(st, t0);
-  const double v_dc = st.dc.v_dc_V;
-  // sin, cos of the reference angle at t0: carried from step to step by rotation, taken afresh
-  // after a change of the reference and every kExactAngleEvery steps (rounding drift ~1e-16 per
-  // step), so no transcendental function runs per step.
-  if (st.ref_changed || st.steps_since_exact >= kExactAngleEvery) {
-    const double th = angle(st.ref, t0);
-    st.ref_sn = std::sin(th);
-    st.ref_cs = std::cos(th);
-    st.ref_changed = false;
-    st.steps_since_exact = 0;
-  }
-  ++st.steps_since_exact;
-
-  if (u.ideal) {
-    advanceReference(st);
-    st.emf = st.ud_end;  // E1 of the algebraic branch: u_d(t1)
-    st.bridge = v_dc > 0.0 ? Vec3(st.emf / v_dc) : Vec3::Zero();
-    historyTerms(k, step);
-    return;
-  }
-
-  // Countdowns equal to n mod (t_di / dt) == 0 and n mod (1 / (2 f_c dt)) == 0 (beginStep runs
-  // once per step from step 0), without an integer division per inverter and step.
-  const bool sample = st.to_sample == 0;
-  st.to_sample = (sample ? u.steps_per_sample : st.to_sample) - 1;
-  const bool latch = st.to_latch == 0;
-  st.to_latch = (latch ? u.steps_per_half_carrier : st.to_latch) - 1;
-  if (sample && (latch || !u.regular_sampled || !u.pwm)) sampleAndControl(k, t0);
-  advanceReference(st);
-
-  const bool switching = u.fidelity == Fidelity::kSwitching;
-  if (switching && u.pwm)
-    bridgeKernel<BridgeMode::kPwm>(u, st, t0, t1, v_dc);
-  else if (switching)
-    bridgeKernel<BridgeMode::kHysteresis>(u, st, t0, t1, v_dc);
-  else
-    bridgeKernel<BridgeMode::kAveraged>(u, st, t0, t1, v_dc);
-  historyTerms(k, step);
+  ensureLanes();
+  const double t0 = step.t0_s, t1 = step.t1_s;  // always a full trapezoidal step
+  forChunks(step, [&](int begin, int end) {
+    for (const Run& r : runs_) {
+      const int b = std::max(begin, r.begin), e = std::min(end, r.end);
+      if (b >= e) continue;
+      switch (r.bridge) {
+        case BridgeMode::kPwm: beginRun<BridgeMode::kPwm>(b, e, t0, t1); break;
+        case BridgeMode::kHysteresis: beginRun<BridgeMode::kHysteresis>(b, e, t0, t1); break;
+        case BridgeMode::kAveraged: beginRun<BridgeMode::kAveraged>(b, e, t0, t1); break;
+        case BridgeMode::kIdeal: beginRun<BridgeMode::kIdeal>(b, e, t0, t1); break;
+      }
+    }
+    historyLanes<true>(begin, end);
+  });
 }
 
 // The per-phase part of a sample, one instance per controller kind (and fidelity for the
 // sliding controllers), so the phase loop carries no switch.
 template <ControllerKind kC, bool kSwitching>
-void InverterBank::controlKernel(const Unit& u, State& st, const ReferenceSample& r,
-                                 const Vec3& di_o, double v_dc, Vec3& cmd) {
+void InverterBank::controlKernel(int k, const ReferenceSample& r, const Vec3& di_o, double v_dc,
+                                 Vec3& cmd) {
   constexpr bool pwm = !(kC == ControllerKind::kSmc || kC == ControllerKind::kSsmc);
+  const Unit& u = units_[k];
+  Cold& cd = cold_[k];
+  const int l0 = 3 * k;
+  const double* u_o = lane(kLuO) + l0;
+  const double* i_f = lane(kLiF) + l0;
+  const double* i_o = lane(kLiO) + l0;
+  double* s_out = lane(kLs) + l0;
+  double* serr_out = lane(kLserr) + l0;
+  double* margin_out = lane(kLmargin) + l0;
   for (int j = 0; j < 3; ++j) {
     PhaseSample x;
-    x.u_o_V = st.u_o[j];
-    x.i_f_A = st.i_f[j];
-    x.i_o_A = st.i_o[j];
+    x.u_o_V = u_o[j];
+    x.i_f_A = i_f[j];
+    x.i_o_A = i_o[j];
     x.v_dc_V = v_dc;
     x.u_d_V = r.u_V[j];
     x.du_d_V_per_s = r.du_V_per_s[j];
@@ -422,11 +619,11 @@ void InverterBank::controlKernel(const Unit& u, State& st, const ReferenceSample
     x.di_o_A_per_s = di_o[j];
     double s = 0.0, serr = 0.0;
     if constexpr (kC == ControllerKind::kSmc) {
-      const SmcOutput o = step(u.smc, st.smc[j], x);
+      const SmcOutput o = step(u.smc, cd.smc[j], x);
       s = o.s_V_per_s;
       cmd[j] = kSwitching ? o.t : o.u_eq_V / std::max(v_dc, 1.0);
     } else if constexpr (kC == ControllerKind::kSsmc) {
-      const SsmcOutput o = step(u.ssmc, st.ssmc[j], x);
+      const SsmcOutput o = step(u.ssmc, cd.ssmc[j], x);
       s = o.smc.s_V_per_s;
       serr = o.s_err_V_per_s;
       cmd[j] = kSwitching ? o.smc.t : o.smc.u_eq_V / std::max(v_dc, 1.0);
@@ -439,148 +636,106 @@ void InverterBank::controlKernel(const Unit& u, State& st, const ReferenceSample
       s = (x.i_f_A - x.i_o_A) * u.smc.inv_c_f_per_F - x.du_d_V_per_s +
           u.smc.lambda_per_s * (x.u_o_V - x.u_d_V);
     }
-    st.s[j] = s;
-    st.serr[j] = serr;
+    s_out[j] = s;
+    serr_out[j] = serr;
     const PrecisionInputs pin{v_dc, x.u_o_V, x.di_o_A_per_s, x.d2u_d_V_per_s2, s};
-    const double margin = inv::step(u.precision, st.precision[j], pin);
-    st.margin[j] = margin;
-    if (margin < 0.0) ++st.outside_samples[j];
+    const double margin = inv::step(u.precision, cd.precision[j], pin);
+    margin_out[j] = margin;
+    if (margin < 0.0) ++outside_samples_[l0 + j];
   }
 }
 
 void InverterBank::sampleAndControl(int k, double t_s) {
   const Unit& u = units_[k];
-  State& st = states_[k];
+  Hot& h = hot_[k];
+  Cold& cd = cold_[k];
   const double t_di = u.t_control_s;
-  const double v_dc = st.dc.v_dc_V;
+  const double v_dc = h.dc.v_dc_V;
   const bool switching = u.fidelity == Fidelity::kSwitching;
-  const ReferenceSample r = fromSinCos(st.ref, st.ref_sn, st.ref_cs);  // at t_s
+  const ReferenceSample r = fromSinCos(cd.ref, h.ref_sn, h.ref_cs);  // at t_s
+  const Vec3 i_o = laneVec(kLiO, k);
   Vec3 cmd = Vec3::Zero();
   Vec3 di_o = Vec3::Zero();
-  if (st.have_prev_sample) di_o = (st.i_o - st.io_prev) / t_di;
+  if (cd.have_prev_sample) di_o = (i_o - cd.io_prev) / t_di;
 
   if (u.controller == ControllerKind::kPi) {
-    const PiDqInputs in{
-        st.u_o, st.i_f, st.i_o, st.ref.amplitude_V, r.sin_angle, r.cos_angle, st.ref.omega_rad_s,
-        v_dc};
-    cmd = step(u.pi, st.pi, in);
+    const PiDqInputs in{laneVec(kLuO, k),      laneVec(kLiF, k), i_o,
+                        cd.ref.amplitude_V,    r.sin_angle,      r.cos_angle,
+                        cd.ref.omega_rad_s,    v_dc};
+    cmd = step(u.pi, cd.pi, in);
   }
   switch (u.controller) {
     case ControllerKind::kSmc:
-      switching ? controlKernel<ControllerKind::kSmc, true>(u, st, r, di_o, v_dc, cmd)
-                : controlKernel<ControllerKind::kSmc, false>(u, st, r, di_o, v_dc, cmd);
+      switching ? controlKernel<ControllerKind::kSmc, true>(k, r, di_o, v_dc, cmd)
+                : controlKernel<ControllerKind::kSmc, false>(k, r, di_o, v_dc, cmd);
       break;
     case ControllerKind::kSsmc:
-      switching ? controlKernel<ControllerKind::kSsmc, true>(u, st, r, di_o, v_dc, cmd)
-                : controlKernel<ControllerKind::kSsmc, false>(u, st, r, di_o, v_dc, cmd);
+      switching ? controlKernel<ControllerKind::kSsmc, true>(k, r, di_o, v_dc, cmd)
+                : controlKernel<ControllerKind::kSsmc, false>(k, r, di_o, v_dc, cmd);
       break;
     case ControllerKind::kDm:
-      controlKernel<ControllerKind::kDm, true>(u, st, r, di_o, v_dc, cmd);
+      controlKernel<ControllerKind::kDm, true>(k, r, di_o, v_dc, cmd);
       break;
     case ControllerKind::kCm:
-      controlKernel<ControllerKind::kCm, true>(u, st, r, di_o, v_dc, cmd);
+      controlKernel<ControllerKind::kCm, true>(k, r, di_o, v_dc, cmd);
       break;
     case ControllerKind::kPi:
-      controlKernel<ControllerKind::kPi, true>(u, st, r, di_o, v_dc, cmd);
+      controlKernel<ControllerKind::kPi, true>(k, r, di_o, v_dc, cmd);
       break;
   }
-  st.io_prev = st.i_o;
-  st.have_prev_sample = true;
+  cd.io_prev = i_o;
+  cd.have_prev_sample = true;
 
+  double* command = lane(kLcommand) + 3 * k;
   if (u.delay_samples == 1) {
-    st.command = st.command_delayed;
-    st.command_delayed = cmd;
+    for (int j = 0; j < 3; ++j) command[j] = cd.command_delayed[j];
+    cd.command_delayed = cmd;
   } else {
-    st.command = cmd;
-  }
-}
-
-// (sin, cos) of the reference angle from t0 to t1 = t0 + dt, and u_d at t1 for the recorded u_d
-// and e (continuous; the controllers use exact values at their samples).
-void InverterBank::advanceReference(State& st) {
-  constexpr double kHalfSqrt3 = 0.8660254037844386;
-  const double sn = st.ref_sn * st.rot_c + st.ref_cs * st.rot_s;
-  const double cs = st.ref_cs * st.rot_c - st.ref_sn * st.rot_s;
-  st.ref_sn = sn;
-  st.ref_cs = cs;
-  const double a = st.ref.amplitude_V;
-  st.ud_end = Vec3(a * sn, a * (-0.5 * sn - kHalfSqrt3 * cs), a * (-0.5 * sn + kHalfSqrt3 * cs));
-}
-
-void InverterBank::historyTerms(int k, const net::StepContext& step) {
-  const Unit& u = units_[k];
-  State& st = states_[k];
-  const bool trap = step.method == net::Integration::kTrapezoidal;
-  const bool dyn_cpl = u.has_coupling && !u.coupling_algebraic;
-  // (trap, ideal, dynamic coupling, eliminated): one kernel per combination
-  const int kind = (trap ? 8 : 0) | (u.ideal ? 4 : 0) | (dyn_cpl ? 2 : 0) | (u.eliminated ? 1 : 0);
-  switch (kind) {
-#define MG_HIST(K) \
-  case K: historyKernel<(K & 8) != 0, (K & 4) != 0, (K & 2) != 0, (K & 1) != 0>(u, st); break;
-    MG_HIST(0) MG_HIST(1) MG_HIST(2) MG_HIST(3) MG_HIST(4) MG_HIST(5) MG_HIST(6) MG_HIST(7)
-    MG_HIST(8) MG_HIST(9) MG_HIST(10) MG_HIST(11) MG_HIST(12) MG_HIST(13) MG_HIST(14) MG_HIST(15)
-#undef MG_HIST
+    for (int j = 0; j < 3; ++j) command[j] = cmd[j];
   }
 }
 
 void InverterBank::stampRhs(const net::StepContext& step, double* rhs) {
-  const int count = size();
   if (step.method != net::Integration::kTrapezoidal) {
     // Damping half steps: the history terms of beginStep were for the trapezoidal rule.
-    forEachInverter(step, [&](int k) { historyTerms(k, step); });
+    forChunks(step, [&](int b, int e) { historyLanes<false>(b, e); });
   }
   // Serial, in inverter order: inverters may share a bus node.
-  for (int k = 0; k < count; ++k) {
-    const Unit& u = units_[k];
-    const State& st = states_[k];
-    if (u.eliminated) {
-      for (int j = 0; j < 3; ++j) net::inject(rhs, u.node_bus[j], st.j_inject[j]);
+  const double* j_inject = lane(kLjInject);
+  const double* j_cpl = lane(kLjCpl);
+  for (const Run& r : runs_) {
+    if (r.eliminated) {
+      for (int i = 3 * r.begin; i < 3 * r.end; ++i) rhs[node_bus_lane_[i]] += j_inject[i];
       continue;
     }
-    for (int j = 0; j < 3; ++j) {
-      net::inject(rhs, u.node_f[j], st.j_inject[j]);
-      if (u.has_coupling) net::inject(rhs, u.node_bus[j], st.j_cpl[j]);
+    for (int i = 3 * r.begin; i < 3 * r.end; ++i) {
+      rhs[node_f_lane_[i]] += j_inject[i];
+      if (r.has_coupling) rhs[node_bus_lane_[i]] += j_cpl[i];
     }
   }
 }
 
 void InverterBank::update(const net::StepContext& step, const double* v) {
-  forEachInverter(step, [&](int k) { updateOne(k, step, v); });
-}
-
-void InverterBank::updateOne(int k, const net::StepContext& step, const double* v) {
-  const Unit& u = units_[k];
-  State& st = states_[k];
   const bool trap = step.method == net::Integration::kTrapezoidal;
-  double i_dc0 = 0.0, i_dc1 = 0.0;
-  const int kind = (trap ? 4 : 0) | (u.eliminated ? 2 : 0) | (u.has_coupling ? 1 : 0);
-  switch (kind) {
-#define MG_UPD(K) \
-  case K: updateKernel<(K & 4) != 0, (K & 2) != 0, (K & 1) != 0>(u, st, v, i_dc0, i_dc1); break;
-    MG_UPD(0) MG_UPD(1) MG_UPD(2) MG_UPD(3) MG_UPD(4) MG_UPD(5) MG_UPD(6) MG_UPD(7)
-#undef MG_UPD
-  }
-  if (u.dc_capacitor) {
-    inv::step(u.dc, st.dc, step.h_s, dcSourceAt(st, step.t1_s), i_dc0, i_dc1);
-  } else {
-    st.dc.v_dc_V = dcSourceAt(st, step.t1_s);
-    st.dc.i_dc_A = i_dc1;
-  }
-  st.ud = st.ud_end;
-  st.e = st.u_o - st.ud_end;
-  const Vec3& uo = st.u_o;
-  const Vec3& io = st.i_o;
-  st.p = uo.dot(io);
-  st.q = kInvSqrt3 * ((uo[1] - uo[2]) * io[0] + (uo[2] - uo[0]) * io[1] + (uo[0] - uo[1]) * io[2]);
+  forChunks(step, [&](int b, int e) {
+    trap ? updateLanes<true>(b, e, v) : updateLanes<false>(b, e, v);
+    updateInverters(b, e, step);
+  });
 }
 
 double InverterBank::storedEnergy() const {
+  ensureLanes();
   double e = 0.0;
+  const double* i_f = lane(kLiF);
+  const double* u_c = lane(kLuC);
+  const double* i_cpl = lane(kLiCpl);
   for (int k = 0; k < size(); ++k) {
     const FilterParams& f = params_[k].filter;
-    const State& st = states_[k];
-    if (!units_[k].ideal) e += 0.5 * f.l_f_H * st.i_f.squaredNorm();
-    e += 0.5 * f.c_f_F * st.u_c.squaredNorm() + 0.5 * f.l_coupling_H * st.i_cpl.squaredNorm();
+    const int l = 3 * k;
+    const Vec3 iF(i_f[l], i_f[l + 1], i_f[l + 2]), uC(u_c[l], u_c[l + 1], u_c[l + 2]),
+        iC(i_cpl[l], i_cpl[l + 1], i_cpl[l + 2]);
+    if (!units_[k].ideal) e += 0.5 * f.l_f_H * iF.squaredNorm();
+    e += 0.5 * f.c_f_F * uC.squaredNorm() + 0.5 * f.l_coupling_H * iC.squaredNorm();
   }
   return e;
 }

@@ -1,9 +1,14 @@
-// All inverters of a network as ONE network element, with their per-phase state in contiguous
-// per-inverter records (fixed-size Eigen::Vector3d fields), so the per-step work is a loop over
-// inverters that runs in parallel (the solver's Executor, StepContext::executor, from
-// kDefaultParallelThreshold inverters on) with results bit-identical for any thread count: each
-// iteration writes only its own inverter's record, and the scatter into the shared right-hand
-// side runs serially in inverter order.
+// All inverters of a network as ONE network element. Layout (structure of arrays): every
+// per-phase quantity (state, history terms, recorded signals, companion constants) is an array
+// over phase lanes, lane 3 k + j for phase j of inverter k, so the per-step filter arithmetic is
+// a flat, vectorised loop over lanes; the per-inverter work (reference rotation, dc link, bridge
+// logic, the sampled controllers) runs over runs of inverters of the same kind, the kind decided
+// once (template instances, no per-phase branch on it). Controller state and coefficients, only
+// touched at samples, are kept apart. The loops run in parallel (the solver's Executor,
+// StepContext::executor, from kDefaultParallelThreshold inverters on) over static chunks of
+// inverters, each writing only its own lanes, and the scatter into the shared right-hand side
+// runs serially in lane order, so results are bit-identical for any thread count (and for any
+// vector width: the lane loops are element-wise).
 //
 // Per phase, the companion models (Dommel, element.h conventions) at the network step dt:
 //   bridge leg + L_f, R_lf: branch ground -> filter node f, series emf E (held over the step):
@@ -116,10 +121,10 @@ class InverterBank : public net::Element {
   static const char* signalName(Signal s) { return inv::signalName(s); }
   static const char* signalUnit(Signal s) { return inv::signalUnit(s); }
   // Bridge leg transitions so far (f_sw = transitions / (2 t)).
-  std::int64_t transitions(int inv, int phase) const { return states_[inv].transitions[phase]; }
+  std::int64_t transitions(int inv, int phase) const { return transitions_[3 * inv + phase]; }
   // Samples at which the precision margin was negative, per phase.
   std::int64_t samplesOutsideRegion(int inv, int phase) const {
-    return states_[inv].outside_samples[phase];
+    return outside_samples_[3 * inv + phase];
   }
   // Bytes per inverter held by the bank: the stepping constants and state (touched every step)
   // and the full parameters (kept for queries; never read while stepping).
@@ -140,7 +145,8 @@ class InverterBank : public net::Element {
 
  private:
   // Constants of one inverter used while stepping, computed at add() (the full parameters are
-  // kept apart, in params_, so the per-step loops touch only these).
+  // kept apart, in params_). The filter companion constants are held per phase lane as well
+  // (lane arrays below), where the per-step loops read them.
   struct Unit {
     Fidelity fidelity = Fidelity::kSwitching;
     ControllerKind controller = ControllerKind::kSsmc;
@@ -150,10 +156,10 @@ class InverterBank : public net::Element {
     double t_control_s = 0;  // controller period: t_di, or 1/(2 f_carrier) for regular-sampled PWM
     net::Nodes3 node_f{}, node_bus{};
     bool has_coupling = false, coupling_algebraic = true, ideal = false, pwm = false;
+    bool eliminated = false;  // filter node solved locally (coupling present)
     double y_f = 0, k_f_trap = 0, k_f_be = 0;  // bridge branch companion
     double g_c = 0, a_c = 0;                   // C_f (+ R_cf) companion, a_c = dt/(2 C_f)
     double y_cpl = 0, k_cpl_trap = 0, k_cpl_be = 0;
-    bool eliminated = false;                // filter node solved locally (coupling present)
     double inv_y_ff = 0, y_eq = 0, c_in = 0;  // 1/Y_ff, Norton conductance, y_cpl / Y_ff
     int steps_per_sample = 1;        // t_di / dt
     int steps_per_half_carrier = 1;  // 1 / (2 f_carrier dt), regular-sampled PWM
@@ -166,79 +172,111 @@ class InverterBank : public net::Element {
     PrecisionCoeffs precision;
   };
 
-  // State of one inverter: the only thing that changes while stepping.
-  struct State {
+  // Per-inverter state read or written every step.
+  struct Hot {
+    // per-step constants (copies of the unit's, kept with the state they drive)
+    bool dc_capacitor = false, regular_sampled = false;
+    int steps_per_sample = 1, steps_per_half_carrier = 1, dead_steps = 0;
+    CurrentLimitCoeffs limit;
     // steps to the next sample and to the next carrier extremum (counted down, 0: now)
     int to_sample = 0, to_latch = 0;
-    // plant, at the last solution
-    Vec3 i_f = Vec3::Zero(), u_o = Vec3::Zero(), i_c = Vec3::Zero(), u_c = Vec3::Zero();
-    Vec3 i_cpl = Vec3::Zero(), u_bus = Vec3::Zero();
-    Vec3 i_o = Vec3::Zero();
-    // bridge over the current step and the history terms of the current interval
-    Vec3 emf = Vec3::Zero(), bridge = Vec3::Zero();
-    Vec3 j_f = Vec3::Zero(), q_c = Vec3::Zero(), j_cpl = Vec3::Zero();
-    // I_f, the injection into the filter node, and what the bank scatters into the rhs: at the
-    // filter node (no coupling, or not eliminated) or the Norton injection at the bus
-    Vec3 i_node = Vec3::Zero(), j_inject = Vec3::Zero();
-    // controller command (T, d or m) from the last sample, and the one waiting for the delay
-    Vec3 command = Vec3::Zero(), command_delayed = Vec3::Zero();
-    Vec3 last_sign = Vec3::Zero();  // sign of the applied bridge, for transitions
-    Eigen::Array3i dead_left = Eigen::Array3i::Zero();  // steps of blanking left
-    Vec3 dead_from = Vec3::Zero();                      // command before the blanking
+    int steps_since_exact = 0;
+    bool ref_changed = true;  // a setter ran: take sin, cos afresh
+    bool vdc_ramp = false;    // a dc ramp is programmed (else the source is vdc_src_to)
+    // (ref_sn, ref_cs) = sin, cos of the reference angle at the end of the current step,
+    // advanced by the rotation (rot_c, rot_s) = cos, sin(w dt) between samples
+    double ref_sn = 0, ref_cs = 1, rot_c = 1, rot_s = 0;
+    double amplitude_V = 0;  // the reference's, mirrored from ref for the per-step rotation
+    DcLinkState dc{};
+    double p = 0, q = 0;
+    double vdc_src_from = 0, vdc_src_to = 0, vdc_ramp_t0 = 0, vdc_ramp_len = 0;
+  };
+
+  // Per-inverter controller state, touched at samples only.
+  struct Cold {
     std::array<SmcState, 3> smc{};
     std::array<SsmcState, 3> ssmc{};
     PiDqState pi{};
     std::array<PrecisionState, 3> precision{};
     Vec3 io_prev = Vec3::Zero();  // [A] i_o at the previous sample, for di_o/dt
     bool have_prev_sample = false;
-    // reference and dc program; (ref_sn, ref_cs) = sin, cos of the reference angle at the end of
-    // the current step, advanced by the rotation (rot_c, rot_s) = cos, sin(w dt) between samples
+    Vec3 command_delayed = Vec3::Zero();
+    Eigen::Array3i dead_left = Eigen::Array3i::Zero();  // steps of blanking left
+    Vec3 dead_from = Vec3::Zero();                      // command before the blanking
     ReferenceState ref{};
-    double ref_sn = 0, ref_cs = 1, rot_c = 1, rot_s = 0;
-    bool ref_changed = true;  // a setter ran: take sin, cos afresh
-    int steps_since_exact = 0;
-    Vec3 ud_end = Vec3::Zero();  // u_d at the end of the current step
-    double vdc_src_from = 0, vdc_src_to = 0, vdc_ramp_t0 = 0, vdc_ramp_len = 0;
-    DcLinkState dc{};
-    // recorded
-    Vec3 ud = Vec3::Zero(), e = Vec3::Zero(), s = Vec3::Zero(), serr = Vec3::Zero();
-    Vec3 margin = Vec3::Zero();
-    double p = 0, q = 0;
-    std::array<std::int64_t, 3> transitions{};
-    std::array<std::int64_t, 3> outside_samples{};
   };
 
-  // Runs f(k) for every inverter: split in static chunks over the solver's threads from the
-  // parallel threshold on, else a plain loop.
+  // Structure of arrays over phase lanes, lane 3 k + j for phase j of inverter k: the per-step
+  // filter arithmetic runs as flat (vectorised) loops over lanes.
+  enum LaneVar {
+    // state at the last solution
+    kLiF, kLuO, kLiC, kLuC, kLiCpl, kLuBus, kLiO,
+    // bridge over the current step, controller command, sign of the applied bridge
+    kLemf, kLbridge, kLcommand, kLlastSign,
+    // history terms of the current interval; I_f and what the bank scatters into the rhs
+    kLjF, kLqC, kLjCpl, kLiNode, kLjInject,
+    // u_d at the end of the current step; recorded u_d, e, s, s_err, margin
+    kLudEnd, kLud, kLe, kLs, kLserr, kLmargin,
+    // dc-side products b i_f at the start and end of the step (summed per inverter)
+    kLpf0, kLpf1,
+    // companion constants
+    kCyF, kCkFtrap, kCkFbe, kCgC, kCaC, kCyCpl, kCkCplTrap, kCkCplBe, kCinvYff, kCcIn,
+    kLaneVarCount
+  };
+  double* lane(LaneVar v) { return lanes_.data() + static_cast<std::size_t>(v) * lane_stride_; }
+  const double* lane(LaneVar v) const {
+    return lanes_.data() + static_cast<std::size_t>(v) * lane_stride_;
+  }
+
+  enum class BridgeMode { kPwm, kHysteresis, kAveraged, kIdeal };
+  // Inverters of the same kind (bridge, history and update arithmetic), contiguous in index.
+  struct Run {
+    int begin = 0, end = 0;  // inverters
+    BridgeMode bridge = BridgeMode::kHysteresis;
+    bool ideal = false, dyn_cpl = false, eliminated = false, has_coupling = false;
+  };
+
+  // Runs f(begin, end) over inverter ranges: split in static chunks over the solver's threads
+  // from the parallel threshold on, else once over all.
   template <class F>
-  void forEachInverter(const net::StepContext& step, F&& f) {
+  void forChunks(const net::StepContext& step, F&& f) {
     const int count = size();
     if (count >= parallel_threshold_ && step.executor && step.executor->threads() > 1) {
-      step.executor->parallelFor(count, [&](int b, int e) {
-        for (int k = b; k < e; ++k) f(k);
-      });
-    } else {
-      for (int k = 0; k < count; ++k) f(k);
+      step.executor->parallelFor(count, [&](int b, int e) { f(b, e); });
+    } else if (count > 0) {
+      f(0, count);
     }
   }
 
-  enum class BridgeMode { kPwm, kHysteresis, kAveraged };
-  template <BridgeMode kMode>
-  static void bridgeKernel(const Unit& u, State& st, double t0, double t1, double v_dc);
+  // Lane loops shorter than this run plain (a vector loop's set-up costs more than it saves).
+  static constexpr int kSimdMinLanes = 24;
   template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
-  static void historyKernel(const Unit& u, State& st);
+  static void historyLane(double* const* lanes, int i);
   template <bool kTrap, bool kElim, bool kCpl>
-  static void updateKernel(const Unit& u, State& st, const double* v, double& i_dc0,
-                           double& i_dc1);
+  static void updateLane(double* const* lanes, const int* node_bus, const int* node_f, int i,
+                         const double* v);
+  template <BridgeMode kMode>
+  void beginRun(int b, int e, double t0, double t1);
+  template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
+  void historyKernel(int lane_begin, int lane_end);
+  template <bool kTrap>
+  void historyLanes(int begin, int end);  // inverters [begin, end)
+  template <bool kTrap, bool kElim, bool kCpl>
+  void updateKernel(int lane_begin, int lane_end, const double* v);
+  template <bool kTrap>
+  void updateLanes(int begin, int end, const double* v);
+  void updateInverters(int b, int e, const net::StepContext& step);
   template <ControllerKind kC, bool kSwitching>
-  static void controlKernel(const Unit& u, State& st, const ReferenceSample& r, const Vec3& di_o,
-                            double v_dc, Vec3& cmd);
-  double dcSourceAt(const State& st, double t_s) const;
-  void beginStepOne(int k, const net::StepContext& step);
+  void controlKernel(int k, const ReferenceSample& r, const Vec3& di_o, double v_dc, Vec3& cmd);
+  double dcSourceAt(const Hot& h, double t_s) const;
   void sampleAndControl(int k, double t_s);
-  static void advanceReference(State& st);
-  void historyTerms(int k, const net::StepContext& step);
-  void updateOne(int k, const net::StepContext& step, const double* v);
+  Vec3 laneVec(LaneVar v, int k) const {
+    const double* p = lane(v) + 3 * k;
+    return Vec3(p[0], p[1], p[2]);
+  }
+  // Lays out the lane storage and the runs for the inverters added so far (keeping the lanes'
+  // content); called before the first step and by signal(), again only after a later add().
+  void ensureLanes() const;
 
   net::Network& net_;
   double dt_s_;
@@ -247,7 +285,18 @@ class InverterBank : public net::Element {
   mutable bool built_ = false;  // the matrix has been stamped: no more inverters
   std::vector<InverterParams> params_;
   std::vector<Unit> units_;
-  std::vector<State> states_;
+  std::vector<Hot> hot_;
+  std::vector<Cold> cold_;
+  // Lane storage: kLaneVarCount arrays of lane_stride_ doubles (3 per inverter, rounded up to a
+  // cache line), laid out by ensureLanes(), so pointers into it are valid once every inverter
+  // is added.
+  mutable std::vector<double> lanes_;
+  mutable std::size_t lane_stride_ = 0;
+  mutable std::array<double*, kLaneVarCount> lp_{};  // start of each lane array
+  mutable int lane_inverters_ = 0;  // inverters the lanes hold
+  mutable std::vector<int> node_bus_lane_, node_f_lane_;  // network nodes per lane
+  std::vector<std::int64_t> transitions_, outside_samples_;  // per lane
+  mutable std::vector<Run> runs_;
   std::unordered_map<std::string, int> index_;
 };
 
