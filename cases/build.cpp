@@ -1,5 +1,6 @@
 #include "cases/build.h"
 
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -7,10 +8,15 @@
 #include <csignal>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <limits>
 #include <map>
+#include <new>
 #include <numbers>
 #include <set>
+#include <span>
+#include <utility>
 
 #include "cases/inverter_params.h"
 #include "cases/metrics.h"
@@ -44,24 +50,168 @@ struct Channel {
   std::string group;  // plot: one PNG per probe group
 };
 
-// Full-rate samples of some signals inside one window [n0, n1] (steps).
-struct Tap {
+// One window [n0, n1] (steps): the series the metrics need whole (kept in memory), and the
+// running reductions (cases/metrics.h) of the signals the metrics only reduce, which give bit for
+// bit what the batch metrics give on the whole series. A reduction may start `from` steps into
+// the window (the line span, which the window's length fixes).
+// A step's samples of the series go into a row of a small block (contiguous writes); every
+// kBlockRows steps the block is transposed into the series, each one contiguous
+// ([series][sample]), so a step touches a few cache lines instead of one page per series.
+class Tap {
+ public:
   std::int64_t n0 = 0, n1 = 0;
-  std::vector<const double*> sources;
-  std::vector<std::vector<double>> data;
+
+  std::int64_t length() const { return std::max<std::int64_t>(0, n1 - n0 + 1); }
   int add(const double* p) {
-    sources.push_back(p);
-    return static_cast<int>(sources.size()) - 1;
+    series_sources_.push_back(p);
+    return static_cast<int>(series_sources_.size()) - 1;
   }
+  int addPeak(const double* p) {
+    peaks_.push_back({});
+    return reduce(p, peak_sources_);
+  }
+  int addMinimum(const double* p) {
+    minima_.push_back({});
+    return reduce(p, min_sources_);
+  }
+  int addSettle(const double* p, double band) {
+    settles_.push_back({band});
+    return reduce(p, settle_sources_);
+  }
+  int addSum(const double* p, std::int64_t from) {
+    sums_.push_back({from, {}});
+    return reduce(p, sum_sources_);
+  }
+  // The fundamental (harmonic 1) of f_Hz over the samples from `from` on.
+  int addFundamental(const double* p, std::int64_t from, double f_Hz) {
+    std::size_t k = 0;
+    while (k < phasors_.size() && !(phasors_[k].from == from && phasors_[k].f_Hz == f_Hz)) ++k;
+    if (k == phasors_.size()) phasors_.push_back({from, f_Hz, metrics::Phasor(dt_, f_Hz, 1)});
+    fundamentals_.push_back({from, k, {}});
+    return reduce(p, fundamental_sources_);
+  }
+  void setDt(double dt_s) { dt_ = dt_s; }
+
+  // Allocates everything sample() writes (it never allocates).
   void reserve() {
-    data.resize(sources.size());
-    for (auto& d : data) d.reserve(static_cast<std::size_t>(n1 - n0 + 1));
+    series_.allocate(series_sources_.size() * static_cast<std::size_t>(length()));
+    block_.assign(series_sources_.size() * kBlockRows, 0.0);
   }
   void sample(std::int64_t n) {
     if (n < n0 || n > n1) return;
-    for (std::size_t i = 0; i < sources.size(); ++i) data[i].push_back(*sources[i]);
+    const std::int64_t j = n - n0;
+    const std::size_t count = series_sources_.size();
+    double* row = block_.data() + static_cast<std::size_t>(rows_) * count;
+    for (std::size_t i = 0; i < count; ++i) row[i] = *series_sources_[i];
+    for (std::size_t i = 0; i < peaks_.size(); ++i) peaks_[i].add(*peak_sources_[i]);
+    for (std::size_t i = 0; i < minima_.size(); ++i) minima_[i].add(*min_sources_[i]);
+    for (std::size_t i = 0; i < settles_.size(); ++i) settles_[i].add(*settle_sources_[i]);
+    for (std::size_t i = 0; i < sums_.size(); ++i)
+      if (j >= sums_[i].from) sums_[i].acc.add(*sum_sources_[i]);
+    for (std::size_t i = 0; i < fundamentals_.size(); ++i) {
+      FundamentalAt& r = fundamentals_[i];
+      if (j >= r.from) r.acc.add(*fundamental_sources_[i], phasors_[r.phasor].phasor.z());
+    }
+    for (auto& p : phasors_)
+      if (j >= p.from) p.phasor.advance();
+    ++rows_;
+    if (rows_ == kBlockRows || n == n1) flush();
   }
-  std::span<const double> span(int i) const { return data[static_cast<std::size_t>(i)]; }
+  // Complete once the step n1 is sampled.
+  std::span<const double> span(int i) const {
+    return {series_.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(length()),
+            stored_};
+  }
+  const metrics::RunningPeak& peak(int i) const { return peaks_[index(i)]; }
+  const metrics::RunningMinimum& minimum(int i) const { return minima_[index(i)]; }
+  const metrics::RunningSum& sum(int i) const { return sums_[index(i)].acc; }
+  const metrics::RunningSettle& settle(int i) const { return settles_[index(i)]; }
+  const metrics::RunningHarmonic& fundamental(int i) const { return fundamentals_[index(i)].acc; }
+
+ private:
+  static constexpr int kBlockRows = 32;
+  static constexpr std::size_t kTile = 64;  // series per pass of the transposition
+
+  static std::size_t index(int i) { return static_cast<std::size_t>(i); }
+
+  // Uninitialised doubles on large pages where the system offers them: a long window is
+  // gigabytes, and 4 KiB pages would cost one fault and one TLB entry each.
+  class Buffer {
+   public:
+    Buffer() = default;
+    Buffer(const Buffer&) = delete;
+    Buffer& operator=(const Buffer&) = delete;
+    Buffer(Buffer&& o) noexcept : data_(std::exchange(o.data_, nullptr)) {}
+    Buffer& operator=(Buffer&&) = delete;
+    ~Buffer() { std::free(data_); }
+    void allocate(std::size_t n) {
+      std::free(data_);
+      data_ = nullptr;
+      if (n == 0) return;
+      constexpr std::size_t kAlign = std::size_t{2} << 20;
+      const std::size_t bytes = (n * sizeof(double) + kAlign - 1) / kAlign * kAlign;
+      data_ = static_cast<double*>(std::aligned_alloc(kAlign, bytes));
+      if (data_ == nullptr) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+      madvise(data_, bytes, MADV_HUGEPAGE);  // advice only: a refusal leaves 4 KiB pages
+#endif
+    }
+    const double* data() const { return data_; }
+    double* data() { return data_; }
+
+   private:
+    double* data_ = nullptr;
+  };
+
+  void flush() {
+    const std::size_t count = series_sources_.size();
+    const auto len = static_cast<std::size_t>(length());
+    for (std::size_t i0 = 0; i0 < count; i0 += kTile) {
+      const std::size_t i1 = std::min(count, i0 + kTile);
+      for (std::size_t i = i0; i < i1; ++i) {
+        double* to = series_.data() + i * len + stored_;
+        for (int r = 0; r < rows_; ++r) to[r] = block_[static_cast<std::size_t>(r) * count + i];
+      }
+    }
+    stored_ += static_cast<std::size_t>(rows_);
+    rows_ = 0;
+  }
+
+  static int reduce(const double* p, std::vector<const double*>& sources) {
+    sources.push_back(p);
+    return static_cast<int>(sources.size()) - 1;
+  }
+
+  struct LateSum {  // from j = from on
+    std::int64_t from;
+    metrics::RunningSum acc;
+  };
+  struct PhasorAt {
+    std::int64_t from;
+    double f_Hz;
+    metrics::Phasor phasor;
+  };
+  struct FundamentalAt {
+    std::int64_t from;
+    std::size_t phasor;
+    metrics::RunningHarmonic acc;
+  };
+
+  double dt_ = 0.0;
+  std::vector<const double*> series_sources_;
+  Buffer series_;              // [series][sample]
+  std::vector<double> block_;  // [row][series], the last rows_ steps not yet in series_
+  int rows_ = 0;
+  std::size_t stored_ = 0;  // samples per series in series_
+  // Each reduction and its source, by kind.
+  std::vector<metrics::RunningPeak> peaks_;
+  std::vector<metrics::RunningMinimum> minima_;
+  std::vector<metrics::RunningSettle> settles_;
+  std::vector<LateSum> sums_;
+  std::vector<PhasorAt> phasors_;
+  std::vector<FundamentalAt> fundamentals_;
+  std::vector<const double*> peak_sources_, min_sources_, settle_sources_, sum_sources_,
+      fundamental_sources_;
 };
 
 struct WindowPlan {
@@ -69,13 +219,16 @@ struct WindowPlan {
   Tap tap;
   struct BusTap {
     int bus = 0;  // index in the case
-    std::array<int, 3> v{};
+    std::array<int, 3> v_peak{}, v_sum{};
   };
   struct InverterTap {
     int inv = 0;  // index in the bank and the case
-    std::array<int, 3> uo{}, e{}, i_f{}, margin{};
-    int p = 0, q = 0;
-    int f_outer = -1;  // the outer loop's f, if it has one
+    std::array<int, 3> uo{};                            // series
+    std::array<int, 3> e_peak{}, e_sum{}, e_settle{};  // reductions
+    std::array<int, 3> e_line{-1, -1, -1};              // -1: the window is shorter than a cycle
+    std::array<int, 3> i_f_peak{}, margin_min{};
+    int p = 0, q = 0;  // sums
+    int f_outer = -1;  // the outer loop's f (series), if it has one
     std::array<std::int64_t, 3> transitions_at_t0{}, transitions{};
   };
   std::vector<BusTap> buses;
@@ -154,6 +307,10 @@ struct Simulation::Impl {
 
   std::vector<Channel> channels;
   std::vector<WindowPlan> windows;
+  struct StateNominal {
+    double i_A, vdc_V;  // [A] filter current, [V] dc link
+  };
+  std::vector<StateNominal> state_nominals;  // per inverter, for checkStates
 
   // COMTRADE: channels in memory at their own rate, and the switch states.
   std::vector<Channel> ct_channels;
@@ -169,6 +326,7 @@ struct Simulation::Impl {
   std::vector<Channel> resolve(const std::vector<ProbeSpec>& probes) const;
   void planWindows();
   void sample(std::int64_t n);
+  void nominalStates();
   void checkStates(double t_s) const;
   Json metricsJson() const;
 };
@@ -453,34 +611,60 @@ void Simulation::Impl::planWindows() {
     plan.spec = &w;
     plan.tap.n0 = std::llround(w.t0_s() / dt);
     plan.tap.n1 = std::min(std::llround(w.t1_s() / dt), static_cast<long long>(last_step));
+    plan.tap.setDt(dt);
+    const auto length = static_cast<std::size_t>(plan.tap.length());
+    // Where the metrics' line span (the last whole cycles) starts, or 0 (whole window) without one.
+    auto lineFrom = [&](double f_Hz) {
+      const std::size_t m = metrics::lineSpanSamples(length, dt, f_Hz);
+      return static_cast<std::int64_t>(m > 0 ? length - m : 0);
+    };
     const std::set<std::string> only(w.elements().begin(), w.elements().end());
     auto wanted = [&](const std::string& n) { return only.empty() || only.count(n) > 0; };
+    // The memory bound counts every signal the metrics read as a full-rate series (3 per bus, 14
+    // per inverter, 15 with an outer loop), though most are reduced as they come.
+    double signals = 0.0;
     for (int b = 0; b < spec.buses_size(); ++b) {
       if (!wanted(spec.buses(b).name())) continue;
       WindowPlan::BusTap t;
       t.bus = b;
       const auto& nodes = net->bus(spec.buses(b).name()).nodes;
-      for (int k = 0; k < 3; ++k) t.v[k] = plan.tap.add(solver->voltagePtr(nodes[k]));
+      const std::int64_t from = lineFrom(spec.f_nominal_hz());
+      for (int k = 0; k < 3; ++k) {
+        const double* v = solver->voltagePtr(nodes[k]);
+        t.v_peak[k] = plan.tap.addPeak(v);
+        t.v_sum[k] = plan.tap.addSum(v, from);
+      }
       plan.buses.push_back(t);
+      signals += 3;
     }
+    const double band = w.has_band_v() ? w.band_v() : metrics::kNaN;
     for (int i = 0; i < spec.inverters_size(); ++i) {
       if (!wanted(spec.inverters(i).name())) continue;
       WindowPlan::InverterTap t;
       t.inv = i;
+      const double f_line = bank->params(i).reference.f_Hz;
+      const std::size_t line = metrics::lineSpanSamples(length, dt, f_line);
+      const std::int64_t from = lineFrom(f_line);
       for (int k = 0; k < 3; ++k) {
         t.uo[k] = plan.tap.add(bank->signal(i, inv::Signal::kUo, k));
-        t.e[k] = plan.tap.add(bank->signal(i, inv::Signal::kE, k));
-        t.i_f[k] = plan.tap.add(bank->signal(i, inv::Signal::kIf, k));
-        t.margin[k] = plan.tap.add(bank->signal(i, inv::Signal::kMargin, k));
+        const double* e = bank->signal(i, inv::Signal::kE, k);
+        t.e_peak[k] = plan.tap.addPeak(e);
+        t.e_sum[k] = plan.tap.addSum(e, from);
+        t.e_settle[k] = plan.tap.addSettle(e, band);
+        if (line > 0) t.e_line[k] = plan.tap.addFundamental(e, from, f_line);
+        t.i_f_peak[k] = plan.tap.addPeak(bank->signal(i, inv::Signal::kIf, k));
+        t.margin_min[k] = plan.tap.addMinimum(bank->signal(i, inv::Signal::kMargin, k));
       }
-      t.p = plan.tap.add(bank->signal(i, inv::Signal::kP));
-      t.q = plan.tap.add(bank->signal(i, inv::Signal::kQ));
-      if (outer && outer->unitOf(i) >= 0)
+      t.p = plan.tap.addSum(bank->signal(i, inv::Signal::kP), from);
+      t.q = plan.tap.addSum(bank->signal(i, inv::Signal::kQ), from);
+      signals += 14;
+      if (outer && outer->unitOf(i) >= 0) {
         t.f_outer = plan.tap.add(outer->signal(outer->unitOf(i), sync::OuterSignal::kF));
+        signals += 1;
+      }
       plan.inverters.push_back(t);
     }
-    bytes += 8.0 * static_cast<double>(plan.tap.sources.size()) *
-             static_cast<double>(plan.tap.n1 - plan.tap.n0 + 1);
+    bytes += 8.0 * signals * static_cast<double>(plan.tap.n1 - plan.tap.n0 + 1);
     windows.push_back(std::move(plan));
   }
   if (bytes > kMaxMetricBytes) {
@@ -525,11 +709,11 @@ void Simulation::Impl::sample(std::int64_t n) {
   }
 }
 
-// The inverter half of the divergence guard (build.h): NaN, Inf, or beyond voltage_limit_pu
-// times the nominal. Read-only, between steps, so the engine stays free of it.
-void Simulation::Impl::checkStates(double t_s) const {
+// The nominals of the inverter half of the divergence guard, from the parameters (fixed once the
+// bank is built), so that the check itself computes and allocates nothing.
+void Simulation::Impl::nominalStates() {
+  state_nominals.clear();
   if (!bank) return;
-  const double multiple = spec.solver().voltage_limit_pu();
   for (int i = 0; i < bank->size(); ++i) {
     const auto& p = bank->params(i);
     const double s_VA = std::hypot(p.rating.p_W, p.rating.q_var);
@@ -537,19 +721,31 @@ void Simulation::Impl::checkStates(double t_s) const {
                              ? std::sqrt(2.0) * s_VA / (3.0 * p.reference.v_rms_V)
                              : 0.0;
     i_nominal_A = std::max(i_nominal_A, p.current_limit.i_peak_A);
-    const std::string where = "inverter '" + p.name + "'";
+    const double vdc_nominal_V = std::max(p.dc.v_nominal_V, p.dc.v_dc_V);
+    state_nominals.push_back({i_nominal_A, vdc_nominal_V});
+  }
+}
+
+// The inverter half of the divergence guard (build.h): NaN, Inf, or beyond voltage_limit_pu
+// times the nominal. Read-only, between steps, so the engine stays free of it.
+void Simulation::Impl::checkStates(double t_s) const {
+  if (!bank) return;
+  const double multiple = spec.solver().voltage_limit_pu();
+  auto where = [&](int i) { return "inverter '" + bank->params(i).name + "'"; };
+  for (int i = 0; i < bank->size(); ++i) {
+    const double i_nominal_A = state_nominals[static_cast<std::size_t>(i)].i_A;
     for (int k = 0; k < 3; ++k) {
       const double v = *bank->signal(i, inv::Signal::kIf, k);
       if (!std::isfinite(v) || (i_nominal_A > 0 && std::abs(v) > multiple * i_nominal_A))
-        throw DivergenceError(t_s, where,
+        throw DivergenceError(t_s, where(i),
                               std::string("filter current i_f,") + "abc"[k] + " [A] (limit " +
                                   formatNumber(multiple * i_nominal_A) + ")",
                               v);
     }
-    const double vdc_nominal_V = std::max(p.dc.v_nominal_V, p.dc.v_dc_V);
+    const double vdc_nominal_V = state_nominals[static_cast<std::size_t>(i)].vdc_V;
     const double vdc = *bank->signal(i, inv::Signal::kVdc);
     if (!std::isfinite(vdc) || (vdc_nominal_V > 0 && std::abs(vdc) > multiple * vdc_nominal_V))
-      throw DivergenceError(t_s, where,
+      throw DivergenceError(t_s, where(i),
                             "dc-link voltage v_dc [V] (limit " +
                                 formatNumber(multiple * vdc_nominal_V) + ")",
                             vdc);
@@ -580,6 +776,7 @@ Simulation::Simulation(const LoadedCase& loaded) : impl_(std::make_unique<Impl>(
   }
   m.channels = m.resolve(parseProbes(m.spec, m.spec.probes(), "probes", nullptr));
   m.planWindows();
+  m.nominalStates();
   if (m.spec.has_comtrade()) {
     const auto& ct = m.spec.comtrade();
     m.ct_every = ct.record_every();
@@ -680,8 +877,12 @@ Json Simulation::Impl::metricsJson() const {
       if (w.tap.n1 > reached) continue;
       for (const auto& t : w.buses) {
         if (t.bus != b) continue;
-        const auto r = metrics::busWindow(
-            {w.tap.span(t.v[0]), w.tap.span(t.v[1]), w.tap.span(t.v[2])}, dt, spec.f_nominal_hz());
+        // metrics::busWindow, from the running reductions of the tap.
+        metrics::BusWindow r;
+        for (int k = 0; k < 3; ++k) {
+          r.v_rms_V[k] = w.tap.sum(t.v_sum[k]).rms();
+          r.v_peak_V[k] = w.tap.peak(t.v_peak[k]).value();
+        }
         Json j = Json::object();
         j.set("name", w.spec->name());
         Json rms = Json::array(), peak = Json::array();
@@ -717,21 +918,30 @@ Json Simulation::Impl::metricsJson() const {
       if (w.tap.n1 > reached) continue;
       for (const auto& t : w.inverters) {
         if (t.inv != i) continue;
+        // metrics::inverterWindow on the series the tap keeps (u_o, the outer loop's f); the
+        // metrics of e, i_f, margin, p and q from its running reductions, which give the same.
         metrics::InverterSamples s;
-        for (int k = 0; k < 3; ++k) {
-          s.uo[k] = w.tap.span(t.uo[k]);
-          s.e[k] = w.tap.span(t.e[k]);
-          s.i_f[k] = w.tap.span(t.i_f[k]);
-          s.margin[k] = w.tap.span(t.margin[k]);
-        }
-        s.p = w.tap.span(t.p);
-        s.q = w.tap.span(t.q);
+        for (int k = 0; k < 3; ++k) s.uo[k] = w.tap.span(t.uo[k]);
         if (t.f_outer >= 0) s.f_outer = w.tap.span(t.f_outer);
         s.rocof_window_s = w.spec->rocof_window_s();
         s.transitions = t.transitions;
         const double len = static_cast<double>(w.tap.n1 - w.tap.n0) * dt;
         const double band = w.spec->has_band_v() ? w.spec->band_v() : metrics::kNaN;
-        const auto r = metrics::inverterWindow(s, dt, len, p.reference.f_Hz, band);
+        auto r = metrics::inverterWindow(s, dt, len, p.reference.f_Hz, band);
+        double i_peak = 0.0;
+        for (int k = 0; k < 3; ++k) {
+          auto& ph = r.phases[k];
+          ph.e_rms_V = w.tap.sum(t.e_sum[k]).rms();
+          ph.e_peak_V = w.tap.peak(t.e_peak[k]).value();
+          ph.e_line_V =
+              t.e_line[k] >= 0 ? w.tap.fundamental(t.e_line[k]).amplitude() : metrics::kNaN;
+          ph.precision_margin_min_V = w.tap.minimum(t.margin_min[k]).value();
+          ph.settle_s = band > 0 ? w.tap.settle(t.e_settle[k]).value(dt) : metrics::kNaN;
+          i_peak = std::max(i_peak, w.tap.peak(t.i_f_peak[k]).value());
+        }
+        r.p_W = w.tap.sum(t.p).mean();
+        r.q_var = w.tap.sum(t.q).mean();
+        r.i_peak_A = w.tap.peak(t.i_f_peak[0]).n == 0 ? metrics::kNaN : i_peak;
         Json wj = Json::object();
         wj.set("name", w.spec->name());
         wj.set("t0_s", w.spec->t0_s());

@@ -17,10 +17,14 @@
 //     peak, so switching ripple around zero does not count twice.
 #pragma once
 
+#include <algorithm>
 #include <array>
+#include <cmath>
+#include <complex>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <numbers>
 #include <span>
 #include <vector>
 
@@ -65,6 +69,78 @@ double rocof(std::span<const double> f, double dt_s, double rocof_window_s);
 // (sum P / sum S); NaN for fewer than two units or no power. For two units it is
 // |P1/S1 - P2/S2| / ((P1 + P2)/(S1 + S2)).
 double sharingError(std::span<const double> p, std::span<const double> s_rated);
+
+// Running forms, fed one sample at a time: each gives, bit for bit, what the function above gives
+// on the same samples (the same operations in the same order), without keeping the samples.
+struct RunningPeak {  // peakAbs
+  double peak = 0.0;
+  std::size_t n = 0;
+  void add(double v) {
+    peak = std::max(peak, std::abs(v));
+    ++n;
+  }
+  double value() const { return n > 0 ? peak : kNaN; }
+};
+struct RunningMinimum {  // minimum
+  double low = kNaN;
+  std::size_t n = 0;
+  void add(double v) {
+    if (n == 0 || v < low) low = v;
+    ++n;
+  }
+  double value() const { return n > 0 ? low : kNaN; }
+};
+struct RunningSum {  // mean (sum), rms (sum of squares)
+  double sum = 0.0, squares = 0.0;
+  std::size_t n = 0;
+  void add(double v) {
+    sum += v;
+    squares += v * v;
+    ++n;
+  }
+  double mean() const { return n > 0 ? sum / static_cast<double>(n) : kNaN; }
+  double rms() const { return n > 0 ? std::sqrt(squares / static_cast<double>(n)) : kNaN; }
+};
+// The rotating phasor z_k of harmonicAmplitude, k = 0, 1, ...; shared by every signal sampled
+// at the same instants.
+class Phasor {
+ public:
+  Phasor(double dt_s, double f_Hz, int harmonic)
+      : w_(2.0 * std::numbers::pi * f_Hz * harmonic * dt_s), step_(std::cos(w_), -std::sin(w_)) {
+    z_ = std::polar(1.0, -w_ * 0.0);
+  }
+  const std::complex<double>& z() const { return z_; }
+  void advance() {
+    z_ *= step_;
+    if ((++k_ & 1023u) == 0) z_ = std::polar(1.0, -w_ * static_cast<double>(k_));
+  }
+
+ private:
+  double w_;
+  std::complex<double> step_, z_;
+  std::size_t k_ = 0;
+};
+struct RunningHarmonic {  // harmonicAmplitude, with the Phasor of its harmonic at each sample
+  std::complex<double> sum = 0.0;
+  std::size_t n = 0;
+  void add(double v, const std::complex<double>& z) {
+    sum += v * z;
+    ++n;
+  }
+  double amplitude() const { return n > 0 ? 2.0 * std::abs(sum) / static_cast<double>(n) : kNaN; }
+};
+struct RunningSettle {  // settleTime
+  double band = 0.0;
+  std::size_t n = 0, settled_from = 0;  // index of the first sample of the final run in the band
+  void add(double v) {
+    if (!(std::abs(v) <= band)) settled_from = n + 1;
+    ++n;
+  }
+  double value(double dt_s) const {
+    if (n == 0 || !(band > 0) || settled_from == n) return kNaN;
+    return static_cast<double>(settled_from) * dt_s;
+  }
+};
 
 // One window of one bus.
 struct BusWindow {

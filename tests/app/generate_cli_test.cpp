@@ -1,6 +1,8 @@
 // `microgrid generate radial`: the printed case runs as is, and bad options exit 2.
 #include <gtest/gtest.h>
 
+#include <string>
+
 #include "tests/app/cli.h"
 
 namespace mg::app::testing {
@@ -19,6 +21,45 @@ TEST(GenerateCli, PrintsACaseThatValidatesAndRuns) {
   const Result r = microgrid({"run", "r7.pbtxt", "--out", "o", "--quiet"}, dir.path());
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(slurp(dir.path() + "/o/summary.json").find("\"status\": \"ok\""), std::string::npos);
+}
+
+// summary.json without the lines that differ between the runs by design: the wall time, the
+// thread count and the override that set it.
+std::string withoutRunLines(const std::string& summary) {
+  std::string out;
+  for (const std::string& line : lines(summary)) {
+    if (line.find("\"wall_s\"") != std::string::npos ||
+        line.find("\"realtime_factor\"") != std::string::npos ||
+        line.find("\"threads\"") != std::string::npos ||
+        line.find("solver.threads=") != std::string::npos)
+      continue;
+    out += line + "\n";
+  }
+  return out;
+}
+
+// Issue 6: results are bit-identical for any number of threads. 80 inverters, so the bank's
+// steps run on both threads (from 48 inverters), and the metric window covers half the run.
+TEST(GenerateCli, OneAndTwoThreadsGiveIdenticalSummaryAndWaveforms) {
+  TempDir dir;
+  const Result g = microgrid({"generate", "radial", "--inverters", "80", "--seed", "2",
+                              "--t-end", "0.006"}, dir.path());
+  ASSERT_EQ(g.code, 0) << g.err;
+  spit(dir.path() + "/r80.pbtxt", g.out);
+  for (const char* threads : {"1", "2"}) {
+    const Result r = microgrid(
+        {"run", "r80.pbtxt", "--out", std::string("t") + threads, "--threads", threads, "--quiet"},
+        dir.path());
+    ASSERT_EQ(r.code, 0) << r.err;
+  }
+  const std::string s1 = slurp(dir.path() + "/t1/summary.json");
+  const std::string s2 = slurp(dir.path() + "/t2/summary.json");
+  EXPECT_NE(s2.find("\"threads\": 2"), std::string::npos) << s2;
+  EXPECT_NE(s1.find("\"e_rms_V\""), std::string::npos) << s1;
+  EXPECT_EQ(withoutRunLines(s1), withoutRunLines(s2));
+  const std::string w1 = slurp(dir.path() + "/t1/waveforms.csv");
+  EXPECT_GT(lines(w1).size(), 60u);  // a row every 100 us
+  EXPECT_TRUE(w1 == slurp(dir.path() + "/t2/waveforms.csv")) << "waveforms.csv differ";
 }
 
 TEST(GenerateCli, BadOptionsExitTwoWithTheirMessage) {

@@ -132,6 +132,51 @@ TEST(Metrics, BusWindowRmsOverWholeCyclesPeakOverAll) {
   }
 }
 
+// The running forms are compared with == : the window metrics of a run use them in place of the
+// batch functions, and summary.json must not change by a bit.
+TEST(Metrics, RunningFormsEqualTheBatchFunctionsBitForBit) {
+  const auto x = sampled(47123, [](double t) {
+    return 3.0 * std::sin(2 * kPi * kF * t + 0.3) + 0.2 * std::sin(2 * kPi * 19e3 * t) -
+           0.5 * std::exp(-t / 5e-3);
+  });
+  RunningPeak peak;
+  RunningMinimum low;
+  RunningSum sum;
+  RunningSettle settle{0.4};
+  for (double v : x) {
+    peak.add(v);
+    low.add(v);
+    sum.add(v);
+    settle.add(v - 3.0 * std::sin(2 * kPi * kF * static_cast<double>(settle.n) * kDt + 0.3));
+  }
+  EXPECT_EQ(peak.value(), peakAbs(x));
+  EXPECT_EQ(low.value(), minimum(x));
+  EXPECT_EQ(sum.mean(), mean(x));
+  EXPECT_EQ(sum.rms(), rms(x));
+  std::vector<double> error(x.size());
+  for (std::size_t k = 0; k < x.size(); ++k)
+    error[k] = x[k] - 3.0 * std::sin(2 * kPi * kF * static_cast<double>(k) * kDt + 0.3);
+  EXPECT_EQ(settle.value(kDt), settleTime(error, kDt, 0.4));
+  EXPECT_GT(settle.value(kDt), 0.0);
+  // The fundamental over the line span, with the phasor counted from the span's first sample
+  // (longer than 1024 samples, so the phasor is re-anchored on the way).
+  const auto span = lineSpan(x, kDt, kF);
+  ASSERT_GT(span.size(), 2048u);
+  Phasor z(kDt, kF, 1);
+  RunningHarmonic h;
+  for (double v : span) {
+    h.add(v, z.z());
+    z.advance();
+  }
+  EXPECT_EQ(h.amplitude(), harmonicAmplitude(span, kDt, kF, 1));
+  // Empty: NaN, as the batch functions of an empty series.
+  EXPECT_TRUE(std::isnan(RunningPeak{}.value()));
+  EXPECT_TRUE(std::isnan(RunningMinimum{}.value()));
+  EXPECT_TRUE(std::isnan(RunningSum{}.rms()));
+  EXPECT_TRUE(std::isnan(RunningHarmonic{}.amplitude()));
+  EXPECT_TRUE(std::isnan(RunningSettle{1.0}.value(kDt)));
+}
+
 TEST(Metrics, InverterWindow) {
   const std::size_t n = 100001;  // 0.1 s
   const double window_s = 0.1;
