@@ -118,6 +118,7 @@ void KluSolver::factor(const SparseMatrix& a) {
         ", numerical rank " + std::to_string(common_.numerical_rank) + " of " + std::to_string(n_));
   }
   ++factorizations_;
+  extract();
 }
 
 void KluSolver::refactor(const SparseMatrix& a) {
@@ -130,10 +131,170 @@ void KluSolver::refactor(const SparseMatrix& a) {
     throw NumericalError("KLU refactorisation failed (status " + std::to_string(common_.status) +
                          "): the network matrix became singular after a topology change");
   }
+  extract();
+}
+
+void KluSolver::extract() {
+  const int n = n_;
+  if (n == 0) {
+    factor_nnz_ = 0;
+    block_.assign(1, 0);
+    return;
+  }
+  const int lnz = numeric_->lnz, unz = numeric_->unz, nzoff = numeric_->nzoff;
+  const int nblocks = symbolic_->nblocks;
+  // resize() keeps the capacity, so a refactor (same sizes) allocates nothing. F gets at least
+  // one slot: klu_extract skips F altogether when handed a null array.
+  ex_lp_.resize(n + 1);
+  ex_li_.resize(lnz);
+  ex_lx_.resize(lnz);
+  ex_up_.resize(n + 1);
+  ex_ui_.resize(unz);
+  ex_ux_.resize(unz);
+  ex_fp_.resize(n + 1);
+  ex_fi_.resize(std::max(nzoff, 1));
+  ex_fx_.resize(std::max(nzoff, 1));
+  p_.resize(n);
+  q_.resize(n);
+  rs_.resize(n);
+  block_.resize(nblocks + 1);
+  const int ok = klu_extract(numeric_, symbolic_, ex_lp_.data(), ex_li_.data(), ex_lx_.data(),
+                             ex_up_.data(), ex_ui_.data(), ex_ux_.data(), ex_fp_.data(),
+                             ex_fi_.data(), ex_fx_.data(), p_.data(), q_.data(), rs_.data(),
+                             block_.data(), &common_);
+  if (!ok) throw NumericalError("KLU factor extraction failed (status " + std::to_string(common_.status) + ")");
+  MG_ASSERT(ex_lp_[n] == lnz && ex_up_[n] == unz && ex_fp_[n] == nzoff);
+  factor_nnz_ = lnz + unz + nzoff;
+
+  // Lower part, row-wise. klu_solve updates row i of block b first from the F columns of the
+  // later blocks (blocks descending, columns ascending within a block), then from the strict-L
+  // columns of block b (ascending); the row lists keep exactly that order.
+  fill_.assign(n + 1, 0);
+  for (int p = 0; p < nzoff; ++p) ++fill_[ex_fi_[p] + 1];
+  for (int j = 0; j < n; ++j)
+    for (int p = ex_lp_[j]; p < ex_lp_[j + 1]; ++p)
+      if (ex_li_[p] != j) ++fill_[ex_li_[p] + 1];
+  lp_.resize(n + 1);
+  lp_[0] = 0;
+  for (int i = 0; i < n; ++i) lp_[i + 1] = lp_[i] + fill_[i + 1];
+  lj_.resize(lp_[n]);
+  lx_.resize(lp_[n]);
+  std::copy(lp_.begin(), lp_.end() - 1, fill_.begin());
+  for (int blk = nblocks - 1; blk >= 0; --blk) {
+    for (int j = block_[blk]; j < block_[blk + 1]; ++j) {
+      for (int p = ex_fp_[j]; p < ex_fp_[j + 1]; ++p) {
+        const int pos = fill_[ex_fi_[p]]++;
+        lj_[pos] = j;
+        lx_[pos] = ex_fx_[p];
+      }
+    }
+  }
+  for (int j = 0; j < n; ++j) {
+    for (int p = ex_lp_[j]; p < ex_lp_[j + 1]; ++p) {
+      const int i = ex_li_[p];
+      if (i == j) continue;  // the unit diagonal
+      const int pos = fill_[i]++;
+      lj_[pos] = j;
+      lx_[pos] = ex_lx_[p];
+    }
+  }
+
+  // Upper part, row-wise: klu_solve's back substitution runs over the columns descending, so
+  // row i is updated by its strict-U entries in descending column order.
+  udiag_.resize(n);
+  std::fill(fill_.begin(), fill_.end(), 0);
+  for (int j = 0; j < n; ++j) {
+    for (int p = ex_up_[j]; p < ex_up_[j + 1]; ++p) {
+      if (ex_ui_[p] == j)
+        udiag_[j] = ex_ux_[p];
+      else
+        ++fill_[ex_ui_[p] + 1];
+    }
+  }
+  up_.resize(n + 1);
+  up_[0] = 0;
+  for (int i = 0; i < n; ++i) up_[i + 1] = up_[i] + fill_[i + 1];
+  uj_.resize(up_[n]);
+  ux_.resize(up_[n]);
+  std::copy(up_.begin(), up_.end() - 1, fill_.begin());
+  for (int j = n - 1; j >= 0; --j) {
+    for (int p = ex_up_[j]; p < ex_up_[j + 1]; ++p) {
+      const int i = ex_ui_[p];
+      if (i == j) continue;
+      const int pos = fill_[i]++;
+      uj_[pos] = j;
+      ux_[pos] = ex_ux_[p];
+    }
+  }
+  lend_.resize(n);
+  uend_.resize(n);
+  lnear_.resize(n);
+  unear_.resize(n);
+  for (int i = 0; i < n; ++i) {
+    lend_[i] = lp_[i + 1];
+    lnear_[i] = 0.0;
+    if (lp_[i + 1] > lp_[i] && lj_[lp_[i + 1] - 1] == i - 1) lnear_[i] = lx_[--lend_[i]];
+    uend_[i] = up_[i + 1];
+    unear_[i] = 0.0;
+    if (up_[i + 1] > up_[i] && uj_[up_[i + 1] - 1] == i + 1) unear_[i] = ux_[--uend_[i]];
+  }
+  x_.resize(n);
 }
 
 void KluSolver::solve(double* b) const {
+  if (method_ == SolveMethod::kFast)
+    solveFast(b);
+  else
+    solveKlu(b);
+}
+
+void KluSolver::solveKlu(double* b) const {
   klu_solve(symbolic_, numeric_, n_, 1, b, &common_);
+}
+
+void KluSolver::solveFast(double* b) const {
+  const int n = n_;
+  if (n == 0) return;
+  double* __restrict x = x_.data();
+  const int* __restrict p = p_.data();
+  const double* __restrict rs = rs_.data();
+  // x = P (R \ b), dividing like klu_solve.
+  for (int k = 0; k < n; ++k) x[k] = b[p[k]] / rs[k];
+  const int* __restrict lp = lp_.data();
+  const int* __restrict lj = lj_.data();
+  const double* __restrict lx = lx_.data();
+  const int* __restrict lend = lend_.data();
+  const double* __restrict lnear = lnear_.data();
+  const int* __restrict up = up_.data();
+  const int* __restrict uj = uj_.data();
+  const double* __restrict ux = ux_.data();
+  const int* __restrict uend = uend_.data();
+  const double* __restrict unear = unear_.data();
+  const double* __restrict ud = udiag_.data();
+  for (int blk = static_cast<int>(block_.size()) - 2; blk >= 0; --blk) {
+    const int k1 = block_[blk], k2 = block_[blk + 1];
+    // F (later blocks, already solved) and unit-lower L; `prev` is x[i - 1] (the block's first
+    // row has no L entry, so its start value is never used).
+    double prev = 0.0;
+    for (int i = k1; i < k2; ++i) {
+      double acc = x[i];
+      for (int q = lp[i], e = lend[i]; q < e; ++q) acc -= lx[q] * x[lj[q]];
+      acc -= lnear[i] * prev;
+      x[i] = acc;
+      prev = acc;
+    }
+    // Upper U, dividing by its diagonal; `prev` is x[i + 1].
+    for (int i = k2 - 1; i >= k1; --i) {
+      double acc = x[i];
+      for (int q = up[i], e = uend[i]; q < e; ++q) acc -= ux[q] * x[uj[q]];
+      acc -= unear[i] * prev;
+      prev = acc / ud[i];
+      x[i] = prev;
+    }
+  }
+  // b = Q x.
+  const int* __restrict qq = q_.data();
+  for (int k = 0; k < n; ++k) b[qq[k]] = x[k];
 }
 
 double KluSolver::rcond() const {

@@ -82,8 +82,25 @@ class SparseMatrix {
 };
 
 // KLU: analyse once, factor once, refactor on topology change, solve every step.
+//
+// The per-step solve does not call klu_solve. After every factor() and refactor() the factors
+// are taken out once with klu_extract (P, Q, the row scale factors Rs, the BTF block
+// boundaries, L, U and the off-diagonal blocks F) and repacked row-wise: per row of the
+// permuted matrix, its F entries then its strict-L entries (in the order klu_solve subtracts
+// them) and, separately, its strict-U entries (columns descending) with the U diagonal apart.
+// solve() then runs the same arithmetic as klu_solve in the same order - x = P (R \ b), per
+// BTF block from the last to the first a forward and a back substitution, dividing by the U
+// diagonal, then b = Q x - but as dot products in registers instead of scatters through
+// KLU's packed column storage, and without its per-call overhead. The result equals
+// klu_solve to rounding (bit-identical when no FMA contraction is applied; the tests allow
+// 1e-12 relative). klu_solve stays available as solveKlu() and SolveMethod::kKlu.
 class KluSolver {
  public:
+  enum class SolveMethod {
+    kFast,  // repacked factors, the default
+    kKlu,   // klu_solve (reference)
+  };
+
   KluSolver();
   ~KluSolver();
   KluSolver(const KluSolver&) = delete;
@@ -92,19 +109,56 @@ class KluSolver {
   void analyze(const SparseMatrix& a);
   void factor(const SparseMatrix& a);    // full numeric factorisation (new pivoting)
   void refactor(const SparseMatrix& a);  // same pivot order, new values
-  void solve(double* b) const;           // in place, one right-hand side
+  void solve(double* b) const;           // in place, one right-hand side, by solveMethod()
+  void solveFast(double* b) const;       // repacked factors (no allocation)
+  void solveKlu(double* b) const;        // klu_solve
+
+  void setSolveMethod(SolveMethod m) { method_ = m; }
+  SolveMethod solveMethod() const { return method_; }
 
   int factorizations() const { return factorizations_; }
   int refactorizations() const { return refactorizations_; }
   double rcond() const;  // crude reciprocal condition estimate of the current factors
+  int blocks() const { return static_cast<int>(block_.size()) - 1; }  // BTF diagonal blocks
+  // Stored factor entries as klu_solve uses them: nnz(L) + nnz(U) (both with their
+  // diagonals, as KLU counts lnz and unz) + nnz(F).
+  int factorNonZeros() const { return factor_nnz_; }
+  int offBlockNonZeros() const { return ex_fp_.empty() ? 0 : ex_fp_.back(); }  // nnz(F)
 
  private:
+  void extract();  // klu_extract and repack, after every factor/refactor; no allocation
+                   // when the factor sizes are unchanged (every refactor)
+
   mutable klu_common common_;
   klu_symbolic* symbolic_ = nullptr;
   klu_numeric* numeric_ = nullptr;
   int n_ = 0;
   int factorizations_ = 0;
   int refactorizations_ = 0;
+  int factor_nnz_ = 0;
+  SolveMethod method_ = SolveMethod::kFast;
+
+  // klu_extract output (CSC, permuted indices; L with its unit diagonal first in each column,
+  // U with its diagonal last), kept to avoid allocation on refactor.
+  std::vector<int> ex_lp_, ex_li_, ex_up_, ex_ui_, ex_fp_, ex_fi_;
+  std::vector<double> ex_lx_, ex_ux_, ex_fx_;
+  // Repacked factors.
+  std::vector<int> p_, q_;        // x[k] = b[p_[k]] / rs_[k];  b[q_[k]] = x[k]
+  std::vector<double> rs_;        // row scale factors in pivotal order (1 when unscaled)
+  std::vector<int> block_;        // BTF block k spans rows block_[k] .. block_[k + 1] - 1
+  std::vector<int> lp_, lj_;      // per row: F entries (later blocks first), then strict L
+  std::vector<double> lx_;
+  std::vector<int> up_, uj_;      // per row: strict U, columns descending
+  std::vector<double> ux_;
+  std::vector<double> udiag_;
+  // The last entry of a row is usually the neighbour just computed (column i - 1 in L, i + 1
+  // in U); it is taken apart (coefficient, 0 if absent) so that value comes from a register
+  // instead of a store-to-load round trip on the substitution's critical path. The row lists
+  // then end at lend_/uend_.
+  std::vector<int> lend_, uend_;
+  std::vector<double> lnear_, unear_;
+  std::vector<int> fill_;         // repack scratch
+  mutable std::vector<double> x_;  // solve work vector
 };
 
 // The matrix, its factors, and the residual guard. After every (re)factorisation the first
@@ -122,6 +176,9 @@ class LinearSystem {
   void refactor();
   // Solves A x = b in place. No allocation.
   void solve(double* b);
+  // KluSolver::SolveMethod::kFast (default) or kKlu (klu_solve, the reference).
+  void setSolveMethod(KluSolver::SolveMethod m) { klu_.setSolveMethod(m); }
+  const KluSolver& solver() const { return klu_; }
 
   int factorizations() const { return klu_.factorizations(); }
   int refactorizations() const { return klu_.refactorizations(); }

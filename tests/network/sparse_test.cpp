@@ -2,7 +2,17 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <map>
+#include <numeric>
+#include <random>
+#include <utility>
+#include <vector>
+
 #include "core/error.h"
+#include "tests/support/alloc_counter.h"
 
 namespace mg::net {
 namespace {
@@ -90,6 +100,266 @@ TEST(LinearSystem, SingularNetworkIsReported) {
   sys.matrix().beginRecord().conductance(0, 1, 1.0);  // floating pair, no path to ground
   sys.matrix().build(2);
   EXPECT_THROW(sys.initialise(), NumericalError);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The fast solve (repacked klu_extract factors) against klu_solve.
+
+using Triplets = std::map<std::pair<int, int>, double>;
+
+void record(SparseMatrix& a, const Triplets& t, int n) {
+  MatrixStamper& g = a.beginRecord();
+  for (const auto& [rc, v] : t) g.add(rc.first, rc.second, v);
+  a.build(n);
+}
+
+void restamp(SparseMatrix& a, const Triplets& t) {
+  MatrixStamper& g = a.beginRestamp();
+  for (const auto& [rc, v] : t) g.add(rc.first, rc.second, v);
+  a.endRestamp();
+}
+
+// The 3-phase block chain of the 1000-inverter benchmark: `buses` buses, full 3x3 coupling.
+Triplets blockChain(int buses) {
+  Triplets m;
+  for (int b = 0; b < buses; ++b) {
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) {
+        m[{3 * b + i, 3 * b + j}] += (i == j ? 10.0 : 1.0);
+        if (b + 1 < buses) {
+          m[{3 * b + i, 3 * (b + 1) + j}] -= (i == j ? 4.0 : 0.5);
+          m[{3 * (b + 1) + i, 3 * b + j}] -= (i == j ? 4.0 : 0.5);
+        }
+      }
+    }
+  }
+  return m;
+}
+
+// Random unsymmetric pattern, strictly diagonally dominant by rows, then rows scaled over six
+// decades (so KLU's row scaling Rs matters) and the diagonal moved off the diagonal by a
+// random row permutation (so partial pivoting and BTF have work to do).
+Triplets randomDominant(int n, std::uint32_t seed, double density) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> val(-1.0, 1.0), unit(0.0, 1.0), dec(-3.0, 3.0);
+  std::vector<int> perm(n);
+  std::iota(perm.begin(), perm.end(), 0);
+  std::shuffle(perm.begin(), perm.end(), rng);
+  Triplets m;
+  for (int i = 0; i < n; ++i) {
+    double off = 0.0;
+    std::vector<std::pair<int, double>> row;
+    for (int j = 0; j < n; ++j) {
+      if (j == i || unit(rng) > density) continue;
+      const double v = val(rng);
+      row.emplace_back(j, v);
+      off += std::abs(v);
+    }
+    row.emplace_back(i, (off + 0.5 + unit(rng)) * (val(rng) < 0 ? -1.0 : 1.0));
+    const double scale = std::pow(10.0, dec(rng));
+    for (const auto& [j, v] : row) m[{perm[i], j}] = v * scale;
+  }
+  return m;
+}
+
+std::vector<double> randomRhs(int n, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> val(-1.0, 1.0);
+  std::vector<double> b(n);
+  for (double& v : b) v = val(rng);
+  return b;
+}
+
+double maxAbs(const std::vector<double>& v) {
+  double m = 0.0;
+  for (double x : v) m = std::max(m, std::abs(x));
+  return m;
+}
+
+// Solves with both paths on the current factors; returns max|fast - klu| / max|klu| and
+// checks the klu answer really solves A x = b (so the reference is not vacuous).
+double compareSolves(const KluSolver& klu, const SparseMatrix& a, const std::vector<double>& b) {
+  const int n = a.size();
+  std::vector<double> x_klu = b, x_fast = b;
+  klu.solveKlu(x_klu.data());
+  klu.solveFast(x_fast.data());
+  std::vector<double> ax(n);
+  a.multiply(x_klu.data(), ax.data());
+  double r = 0.0;
+  for (int i = 0; i < n; ++i) r = std::max(r, std::abs(ax[i] - b[i]));
+  EXPECT_LE(r, 1e-10 * (a.normInf() * maxAbs(x_klu) + maxAbs(b)));
+  double d = 0.0;
+  for (int i = 0; i < n; ++i) d = std::max(d, std::abs(x_fast[i] - x_klu[i]));
+  const double scale = maxAbs(x_klu);
+  return scale > 0.0 ? d / scale : d;
+}
+
+void expectFastMatchesKlu(const Triplets& t, int n, int rhs_seed = 7) {
+  SparseMatrix a;
+  record(a, t, n);
+  KluSolver klu;
+  klu.analyze(a);
+  klu.factor(a);
+  for (std::uint32_t s = 0; s < 3; ++s)
+    EXPECT_LE(compareSolves(klu, a, randomRhs(n, rhs_seed + s)), 1e-12) << "n " << n;
+}
+
+TEST(KluSolverFast, BlockChainOfTheInverterBenchmark) {
+  const Triplets t = blockChain(200);
+  SparseMatrix a;
+  record(a, t, 600);
+  KluSolver klu;
+  klu.analyze(a);
+  klu.factor(a);
+  EXPECT_EQ(klu.blocks(), 1);
+  EXPECT_EQ(klu.offBlockNonZeros(), 0);
+  EXPECT_GT(klu.factorNonZeros(), 2 * 600);
+  for (std::uint32_t s = 0; s < 3; ++s) EXPECT_LE(compareSolves(klu, a, randomRhs(600, s)), 1e-12);
+}
+
+TEST(KluSolverFast, RandomDiagonallyDominantUnsymmetric) {
+  for (int n : {1, 2, 3, 10, 200}) {
+    for (std::uint32_t seed = 1; seed <= 4; ++seed) {
+      const double density = n <= 10 ? 0.5 : 0.03;
+      expectFastMatchesKlu(randomDominant(n, seed * 101 + n, density), n, seed);
+    }
+  }
+}
+
+// Block upper triangular after a hidden symmetric permutation: BTF finds several diagonal
+// blocks (including singletons) and the coupling above them ends up in F.
+Triplets reducible(std::uint32_t seed, std::vector<int> sizes, int* n_out) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> val(-1.0, 1.0), unit(0.0, 1.0);
+  std::vector<int> start{0};
+  for (int s : sizes) start.push_back(start.back() + s);
+  const int n = start.back();
+  std::vector<int> perm(n);
+  std::iota(perm.begin(), perm.end(), 0);
+  std::shuffle(perm.begin(), perm.end(), rng);
+  Triplets m;
+  for (std::size_t b = 0; b < sizes.size(); ++b) {
+    for (int i = start[b]; i < start[b + 1]; ++i) {
+      // Irreducible diagonal block: a dense one; strong diagonal.
+      for (int j = start[b]; j < start[b + 1]; ++j)
+        m[{perm[i], perm[j]}] = (i == j ? 4.0 * sizes[b] : 0.0) + val(rng);
+      // Coupling to later blocks only (upper block triangle).
+      for (int j = start[b + 1]; j < n; ++j)
+        if (unit(rng) < 0.3) m[{perm[i], perm[j]}] = 3.0 * val(rng);
+    }
+  }
+  *n_out = n;
+  return m;
+}
+
+TEST(KluSolverFast, ReducibleMatrixWithSeveralBtfBlocks) {
+  int n = 0;
+  const Triplets t = reducible(5, {3, 1, 4, 1, 1, 6, 2}, &n);
+  SparseMatrix a;
+  record(a, t, n);
+  KluSolver klu;
+  klu.analyze(a);
+  klu.factor(a);
+  EXPECT_EQ(klu.blocks(), 7);
+  EXPECT_GT(klu.offBlockNonZeros(), 0);
+  for (std::uint32_t s = 0; s < 4; ++s) EXPECT_LE(compareSolves(klu, a, randomRhs(n, s)), 1e-12);
+}
+
+TEST(KluSolverFast, RefactorWithChangedValues) {
+  auto scaled = [](Triplets t, std::uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> f(0.5, 2.0);
+    for (auto& [rc, v] : t) v *= (rc.first == rc.second ? 2.0 : 1.0) * f(rng);
+    return t;
+  };
+  int n = 0;
+  const Triplets red = reducible(9, {2, 5, 1, 3}, &n);
+  for (const auto& [t0, size] : {std::pair{blockChain(20), 60}, std::pair{red, n},
+                                 std::pair{randomDominant(50, 3, 0.1), 50}}) {
+    SparseMatrix a;
+    record(a, t0, size);
+    KluSolver klu;
+    klu.analyze(a);
+    klu.factor(a);
+    const std::vector<double> b = randomRhs(size, 11);
+    std::vector<double> x0 = b;
+    klu.solveFast(x0.data());
+    for (std::uint32_t round = 1; round <= 3; ++round) {
+      restamp(a, scaled(t0, round));
+      const std::int64_t before = test::allocationCount();
+      klu.refactor(a);  // re-extracts into the existing arrays
+      EXPECT_EQ(test::allocationCount(), before);
+      EXPECT_LE(compareSolves(klu, a, b), 1e-12);
+      std::vector<double> x = b;
+      klu.solveFast(x.data());
+      EXPECT_GT(std::abs(x[0] - x0[0]) + std::abs(x[size - 1] - x0[size - 1]), 1e-6)
+          << "the fast path still uses the old factors";
+    }
+    EXPECT_EQ(klu.refactorizations(), 3);
+  }
+}
+
+TEST(KluSolverFast, OneByOneAndDiagonalSystems) {
+  expectFastMatchesKlu(Triplets{{{0, 0}, 3.7}}, 1);
+  {
+    SparseMatrix a;
+    record(a, Triplets{{{0, 0}, -0.25}}, 1);
+    KluSolver klu;
+    klu.analyze(a);
+    klu.factor(a);
+    double b = 2.0;
+    klu.solveFast(&b);
+    EXPECT_DOUBLE_EQ(b, -8.0);
+  }
+  Triplets diag;
+  for (int i = 0; i < 40; ++i) diag[{i, i}] = std::pow(10.0, (i % 13) - 6) * (i % 2 ? -1.0 : 1.0);
+  SparseMatrix a;
+  record(a, diag, 40);
+  KluSolver klu;
+  klu.analyze(a);
+  klu.factor(a);
+  EXPECT_EQ(klu.blocks(), 40);
+  const std::vector<double> b = randomRhs(40, 3);
+  std::vector<double> x = b;
+  klu.solveFast(x.data());
+  for (int i = 0; i < 40; ++i) {
+    const double want = b[i] / diag[{i, i}];
+    EXPECT_NEAR(x[i], want, 1e-14 * std::abs(want)) << i;
+  }
+  EXPECT_LE(compareSolves(klu, a, b), 1e-12);
+}
+
+TEST(KluSolverFast, IsTheDefaultAndSolveDoesNotAllocate) {
+  LinearSystem sys;
+  record(sys.matrix(), blockChain(30), 90);
+  sys.initialise();
+  EXPECT_EQ(sys.solver().solveMethod(), KluSolver::SolveMethod::kFast);
+  std::vector<double> b = randomRhs(90, 1), x_ref = b;
+  sys.solver().solveKlu(x_ref.data());
+  std::vector<double> x = b;
+  sys.solve(x.data());  // the checked first solve
+  double d = 0.0;
+  for (int i = 0; i < 90; ++i) d = std::max(d, std::abs(x[i] - x_ref[i]));
+  EXPECT_LE(d, 1e-12 * maxAbs(x_ref));
+  const std::int64_t before = test::allocationCount();
+  for (int r = 0; r < 100; ++r) {
+    x = b;  // same size: no allocation
+    sys.solve(x.data());
+    sys.solver().solveFast(x.data());
+  }
+  EXPECT_EQ(test::allocationCount(), before);
+}
+
+TEST(KluSolverFast, KluMethodStillAvailable) {
+  LinearSystem sys;
+  record(sys.matrix(), randomDominant(25, 4, 0.2), 25);
+  sys.setSolveMethod(KluSolver::SolveMethod::kKlu);
+  sys.initialise();
+  const std::vector<double> b = randomRhs(25, 2);
+  std::vector<double> x = b, x_ref = b;
+  sys.solve(x.data());
+  sys.solver().solveKlu(x_ref.data());
+  EXPECT_EQ(x, x_ref);  // the same function on the same factors
 }
 
 }  // namespace
