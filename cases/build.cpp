@@ -74,21 +74,16 @@ class Tap {
     minima_.push_back({});
     return reduce(p, min_sources_);
   }
-  int addSettle(const double* p, double band) {
-    settles_.push_back({band});
-    return reduce(p, settle_sources_);
-  }
   int addSum(const double* p, std::int64_t from) {
     sums_.push_back({from, {}});
     return reduce(p, sum_sources_);
   }
-  // The fundamental (harmonic 1) of f_Hz over the samples from `from` on.
-  int addFundamental(const double* p, std::int64_t from, double f_Hz) {
-    std::size_t k = 0;
-    while (k < phasors_.size() && !(phasors_[k].from == from && phasors_[k].f_Hz == f_Hz)) ++k;
-    if (k == phasors_.size()) phasors_.push_back({from, f_Hz, metrics::Phasor(dt_, f_Hz, 1)});
-    fundamentals_.push_back({from, k, {}});
-    return reduce(p, fundamental_sources_);
+  // All the reductions of an inverter's e over the window: peak and settle over all of it, sum of
+  // squares (rms) and, if `fundamental`, the fundamental of f_Hz from `from` on. One read of e.
+  int addError(const double* p, std::int64_t from, double band, bool fundamental, double f_Hz) {
+    const std::size_t phasor = fundamental ? phasorFor(from, f_Hz) : kNoPhasor;
+    errors_.push_back({p, from, phasor, {}, {band}, {}, {}});
+    return static_cast<int>(errors_.size()) - 1;
   }
   void setDt(double dt_s) { dt_ = dt_s; }
 
@@ -105,12 +100,16 @@ class Tap {
     for (std::size_t i = 0; i < count; ++i) row[i] = *series_sources_[i];
     for (std::size_t i = 0; i < peaks_.size(); ++i) peaks_[i].add(*peak_sources_[i]);
     for (std::size_t i = 0; i < minima_.size(); ++i) minima_[i].add(*min_sources_[i]);
-    for (std::size_t i = 0; i < settles_.size(); ++i) settles_[i].add(*settle_sources_[i]);
     for (std::size_t i = 0; i < sums_.size(); ++i)
       if (j >= sums_[i].from) sums_[i].acc.add(*sum_sources_[i]);
-    for (std::size_t i = 0; i < fundamentals_.size(); ++i) {
-      FundamentalAt& r = fundamentals_[i];
-      if (j >= r.from) r.acc.add(*fundamental_sources_[i], phasors_[r.phasor].phasor.z());
+    for (ErrorReductions& r : errors_) {
+      const double v = *r.source;
+      r.peak.add(v);
+      r.settle.add(v);
+      if (j >= r.from) {
+        r.sum.add(v);
+        if (r.phasor != kNoPhasor) r.fundamental.add(v, phasors_[r.phasor].phasor.z());
+      }
     }
     for (auto& p : phasors_)
       if (j >= p.from) p.phasor.advance();
@@ -125,8 +124,16 @@ class Tap {
   const metrics::RunningPeak& peak(int i) const { return peaks_[index(i)]; }
   const metrics::RunningMinimum& minimum(int i) const { return minima_[index(i)]; }
   const metrics::RunningSum& sum(int i) const { return sums_[index(i)].acc; }
-  const metrics::RunningSettle& settle(int i) const { return settles_[index(i)]; }
-  const metrics::RunningHarmonic& fundamental(int i) const { return fundamentals_[index(i)].acc; }
+  struct ErrorReductions {
+    const double* source;
+    std::int64_t from;
+    std::size_t phasor;  // kNoPhasor: no fundamental
+    metrics::RunningPeak peak;
+    metrics::RunningSettle settle;
+    metrics::RunningSum sum;  // from `from` on
+    metrics::RunningHarmonic fundamental;
+  };
+  const ErrorReductions& error(int i) const { return errors_[index(i)]; }
 
  private:
   static constexpr int kBlockRows = 32;
@@ -177,6 +184,16 @@ class Tap {
     rows_ = 0;
   }
 
+  static constexpr std::size_t kNoPhasor = ~std::size_t{0};
+
+  // The phasor of the fundamental of f_Hz counted from `from`, shared by the signals that need it.
+  std::size_t phasorFor(std::int64_t from, double f_Hz) {
+    std::size_t k = 0;
+    while (k < phasors_.size() && !(phasors_[k].from == from && phasors_[k].f_Hz == f_Hz)) ++k;
+    if (k == phasors_.size()) phasors_.push_back({from, f_Hz, metrics::Phasor(dt_, f_Hz, 1)});
+    return k;
+  }
+
   static int reduce(const double* p, std::vector<const double*>& sources) {
     sources.push_back(p);
     return static_cast<int>(sources.size()) - 1;
@@ -191,11 +208,6 @@ class Tap {
     double f_Hz;
     metrics::Phasor phasor;
   };
-  struct FundamentalAt {
-    std::int64_t from;
-    std::size_t phasor;
-    metrics::RunningHarmonic acc;
-  };
 
   double dt_ = 0.0;
   std::vector<const double*> series_sources_;
@@ -206,12 +218,10 @@ class Tap {
   // Each reduction and its source, by kind.
   std::vector<metrics::RunningPeak> peaks_;
   std::vector<metrics::RunningMinimum> minima_;
-  std::vector<metrics::RunningSettle> settles_;
   std::vector<LateSum> sums_;
   std::vector<PhasorAt> phasors_;
-  std::vector<FundamentalAt> fundamentals_;
-  std::vector<const double*> peak_sources_, min_sources_, settle_sources_, sum_sources_,
-      fundamental_sources_;
+  std::vector<ErrorReductions> errors_;
+  std::vector<const double*> peak_sources_, min_sources_, sum_sources_;
 };
 
 struct WindowPlan {
@@ -224,8 +234,7 @@ struct WindowPlan {
   struct InverterTap {
     int inv = 0;  // index in the bank and the case
     std::array<int, 3> uo{};                            // series
-    std::array<int, 3> e_peak{}, e_sum{}, e_settle{};  // reductions
-    std::array<int, 3> e_line{-1, -1, -1};              // -1: the window is shorter than a cycle
+    std::array<int, 3> e{};                             // reductions (Tap::error)
     std::array<int, 3> i_f_peak{}, margin_min{};
     int p = 0, q = 0;  // sums
     int f_outer = -1;  // the outer loop's f (series), if it has one
@@ -309,6 +318,8 @@ struct Simulation::Impl {
   std::vector<WindowPlan> windows;
   struct StateNominal {
     double i_A, vdc_V;  // [A] filter current, [V] dc link
+    std::array<const double*, 3> i_f;  // the signals checked, resolved once
+    const double* vdc;
   };
   std::vector<StateNominal> state_nominals;  // per inverter, for checkStates
 
@@ -647,11 +658,8 @@ void Simulation::Impl::planWindows() {
       const std::int64_t from = lineFrom(f_line);
       for (int k = 0; k < 3; ++k) {
         t.uo[k] = plan.tap.add(bank->signal(i, inv::Signal::kUo, k));
-        const double* e = bank->signal(i, inv::Signal::kE, k);
-        t.e_peak[k] = plan.tap.addPeak(e);
-        t.e_sum[k] = plan.tap.addSum(e, from);
-        t.e_settle[k] = plan.tap.addSettle(e, band);
-        if (line > 0) t.e_line[k] = plan.tap.addFundamental(e, from, f_line);
+        t.e[k] = plan.tap.addError(bank->signal(i, inv::Signal::kE, k), from, band, line > 0,
+                                   f_line);
         t.i_f_peak[k] = plan.tap.addPeak(bank->signal(i, inv::Signal::kIf, k));
         t.margin_min[k] = plan.tap.addMinimum(bank->signal(i, inv::Signal::kMargin, k));
       }
@@ -709,8 +717,8 @@ void Simulation::Impl::sample(std::int64_t n) {
   }
 }
 
-// The nominals of the inverter half of the divergence guard, from the parameters (fixed once the
-// bank is built), so that the check itself computes and allocates nothing.
+// The nominals and signals of the inverter half of the divergence guard (parameters are fixed once
+// the bank is built), so that the check itself computes, looks up and allocates nothing.
 void Simulation::Impl::nominalStates() {
   state_nominals.clear();
   if (!bank) return;
@@ -722,7 +730,11 @@ void Simulation::Impl::nominalStates() {
                              : 0.0;
     i_nominal_A = std::max(i_nominal_A, p.current_limit.i_peak_A);
     const double vdc_nominal_V = std::max(p.dc.v_nominal_V, p.dc.v_dc_V);
-    state_nominals.push_back({i_nominal_A, vdc_nominal_V});
+    state_nominals.push_back({i_nominal_A, vdc_nominal_V,
+                              {bank->signal(i, inv::Signal::kIf, 0),
+                               bank->signal(i, inv::Signal::kIf, 1),
+                               bank->signal(i, inv::Signal::kIf, 2)},
+                              bank->signal(i, inv::Signal::kVdc)});
   }
 }
 
@@ -733,17 +745,18 @@ void Simulation::Impl::checkStates(double t_s) const {
   const double multiple = spec.solver().voltage_limit_pu();
   auto where = [&](int i) { return "inverter '" + bank->params(i).name + "'"; };
   for (int i = 0; i < bank->size(); ++i) {
-    const double i_nominal_A = state_nominals[static_cast<std::size_t>(i)].i_A;
+    const StateNominal& nominal = state_nominals[static_cast<std::size_t>(i)];
+    const double i_nominal_A = nominal.i_A;
     for (int k = 0; k < 3; ++k) {
-      const double v = *bank->signal(i, inv::Signal::kIf, k);
+      const double v = *nominal.i_f[k];
       if (!std::isfinite(v) || (i_nominal_A > 0 && std::abs(v) > multiple * i_nominal_A))
         throw DivergenceError(t_s, where(i),
                               std::string("filter current i_f,") + "abc"[k] + " [A] (limit " +
                                   formatNumber(multiple * i_nominal_A) + ")",
                               v);
     }
-    const double vdc_nominal_V = state_nominals[static_cast<std::size_t>(i)].vdc_V;
-    const double vdc = *bank->signal(i, inv::Signal::kVdc);
+    const double vdc_nominal_V = nominal.vdc_V;
+    const double vdc = *nominal.vdc;
     if (!std::isfinite(vdc) || (vdc_nominal_V > 0 && std::abs(vdc) > multiple * vdc_nominal_V))
       throw DivergenceError(t_s, where(i),
                             "dc-link voltage v_dc [V] (limit " +
@@ -931,12 +944,13 @@ Json Simulation::Impl::metricsJson() const {
         double i_peak = 0.0;
         for (int k = 0; k < 3; ++k) {
           auto& ph = r.phases[k];
-          ph.e_rms_V = w.tap.sum(t.e_sum[k]).rms();
-          ph.e_peak_V = w.tap.peak(t.e_peak[k]).value();
-          ph.e_line_V =
-              t.e_line[k] >= 0 ? w.tap.fundamental(t.e_line[k]).amplitude() : metrics::kNaN;
+          const auto& e = w.tap.error(t.e[k]);
+          ph.e_rms_V = e.sum.rms();
+          ph.e_peak_V = e.peak.value();
+          // Without a line span (a window under a cycle) the fundamental is not computed: NaN.
+          ph.e_line_V = e.fundamental.amplitude();
           ph.precision_margin_min_V = w.tap.minimum(t.margin_min[k]).value();
-          ph.settle_s = band > 0 ? w.tap.settle(t.e_settle[k]).value(dt) : metrics::kNaN;
+          ph.settle_s = band > 0 ? e.settle.value(dt) : metrics::kNaN;
           i_peak = std::max(i_peak, w.tap.peak(t.i_f_peak[k]).value());
         }
         r.p_W = w.tap.sum(t.p).mean();
