@@ -76,6 +76,30 @@ void BM_RadialFeederRefactor(benchmark::State& state) {
 }
 BENCHMARK(BM_RadialFeederRefactor)->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMicrosecond);
 
+// The passive bank's update alone (all lines and loads of the feeder, 9 items per bus), serial
+// (threads 1) or split on the solver's executor whatever the size: where the two cross is
+// PassiveBank::kParallelItems.
+void BM_PassiveBankUpdate(benchmark::State& state) {
+  const int buses = static_cast<int>(state.range(0));
+  auto net = radialFeeder(buses, 2e-6);
+  SolverOptions o;
+  o.threads = static_cast<int>(state.range(1));
+  Solver solver(*net, o);
+  for (int k = 0; k < 100; ++k) solver.step();
+  PassiveBank* bank = net->passiveBank();
+  bank->setParallelItems(0);
+  const StepContext ctx{0.0, 2e-6, 2e-6, Integration::kTrapezoidal, &solver.executor()};
+  for (auto _ : state) {
+    bank->update(ctx, solver.voltages());
+    benchmark::ClobberMemory();
+  }
+  state.counters["items"] = bank->size();
+}
+BENCHMARK(BM_PassiveBankUpdate)
+    ->ArgsProduct({{10, 30, 60, 100, 200, 400}, {1, 2}})
+    ->ArgNames({"buses", "threads"})
+    ->Unit(benchmark::kMicrosecond);
+
 }  // namespace
 
 BENCHMARK_MAIN();

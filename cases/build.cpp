@@ -311,7 +311,7 @@ struct Simulation::Impl {
   std::int64_t trace_every = 0;  // steps; 0: no trace
   std::vector<int> trace_units;  // outer-loop unit of each traced inverter, resolved once
   std::map<std::string, net::ThreePhaseSource*> sources;
-  std::map<std::string, net::RlBranch<3>*> lines;
+  std::map<std::string, net::LineProbe> lines;
   std::map<std::string, net::SwitchGroup*> breakers, faults, load_switches;
 
   std::vector<Channel> channels;
@@ -570,8 +570,8 @@ std::vector<Channel> Simulation::Impl::resolve(const std::vector<ProbeSpec>& pro
       const auto& nodes = net->bus(p.element).nodes;
       three(p, "V", [&](int k) { return solver->voltagePtr(nodes[k]); });
     } else if (p.kind == "line") {
-      auto* l = lines.at(p.element);
-      three(p, "A", [&](int k) { return l->currentPtr(k); });
+      const net::LineProbe& l = lines.at(p.element);
+      three(p, "A", [&](int k) { return l.currentPtr(k); });
     } else if (p.kind == "source") {
       auto* s = sources.at(p.element);
       three(p, "A", [&](int k) { return s->currentPtr(k); });

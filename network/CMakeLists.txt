@@ -2,6 +2,7 @@ find_package(Threads REQUIRED)
 add_library(mg_network STATIC
   sparse.cpp
   element.cpp
+  passive_bank.cpp
   network.cpp
   solver.cpp
   executor.cpp

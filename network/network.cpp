@@ -21,7 +21,6 @@ int phaseIndex(char c) {
   }
 }
 
-Eigen::Matrix<double, 1, 1> scalar(double x) { return Eigen::Matrix<double, 1, 1>::Constant(x); }
 }  // namespace
 
 Mat3 sequenceToPhase(double positive, double zero) {
@@ -31,6 +30,11 @@ Mat3 sequenceToPhase(double positive, double zero) {
   m.setConstant(mutual);
   m.diagonal().setConstant(self);
   return m;
+}
+
+PassiveBank& Network::passives() {
+  if (passive_ == nullptr) passive_ = add(std::make_unique<PassiveBank>("passive", dt_s_));
+  return *passive_;
 }
 
 NodeId Network::addNode(const std::string& name) {
@@ -61,8 +65,8 @@ NodeId Network::node(const std::string& name) const {
   return it->second;
 }
 
-RlBranch<3>* Network::addLine(const std::string& name, const std::string& from_bus,
-                              const std::string& to_bus, const LineParams& p) {
+LineProbe Network::addLine(const std::string& name, const std::string& from_bus,
+                           const std::string& to_bus, const LineParams& p) {
   ProblemList problems;
   if (p.r1_ohm < 0) problems.add("line '" + name + "': r1_ohm must be >= 0");
   if (p.l1_H < 0) problems.add("line '" + name + "': l1_H must be >= 0");
@@ -75,13 +79,14 @@ RlBranch<3>* Network::addLine(const std::string& name, const std::string& from_b
   const bool no_zero = p.r0_ohm == 0.0 && p.l0_H == 0.0;
   const Mat3 r = sequenceToPhase(p.r1_ohm, no_zero ? p.r1_ohm : p.r0_ohm);
   const Mat3 l = sequenceToPhase(p.l1_H, no_zero ? p.l1_H : p.l0_H);
-  auto* series = add(std::make_unique<RlBranch<3>>(name, f, t, r, l, dt_s_));
+  PassiveBank& bank = passives();
+  const PassiveBank::Item series = bank.addRl3(f, t, r, l);
   if (p.c1_F > 0.0) {
     const Mat3 c = 0.5 * sequenceToPhase(p.c1_F, p.c0_F > 0.0 ? p.c0_F : p.c1_F);
-    add(std::make_unique<Capacitor<3>>(name + ".c_from", f, kGround3, c, dt_s_));
-    add(std::make_unique<Capacitor<3>>(name + ".c_to", t, kGround3, c, dt_s_));
+    bank.addCapacitor3(f, kGround3, c);
+    bank.addCapacitor3(t, kGround3, c);
   }
-  return series;
+  return bank.probe(series);
 }
 
 void Network::addLoad(const std::string& name, const std::string& bus_name, const LoadParams& p) {
@@ -107,32 +112,28 @@ void Network::addLoad(const std::string& name, const std::string& bus_name, cons
     const NodeId star = addNode(name + ".n");
     to = {star, star, star};
     if (p.connection == LoadConnection::kStarGrounded)
-      add(std::make_unique<RlBranch<1>>(name + ".rn", std::array{star}, std::array{kGround},
-                                        scalar(p.neutral_r_ohm), scalar(0.0), dt_s_));
+      passives().addRl(star, kGround, p.neutral_r_ohm, 0.0);
   }
-  static const char* kLeg[3] = {"a", "b", "c"};
-  static const char* kDeltaLeg[3] = {"ab", "bc", "ca"};
+  PassiveBank& bank = passives();
   for (int k = 0; k < 3; ++k) {
-    const std::string leg = name + "." + (delta ? kDeltaLeg[k] : kLeg[k]);
-    const std::array<NodeId, 1> f{ph[k]}, t{to[k]};
+    const NodeId f = ph[k], t = to[k];
     if (p.arrangement == LoadArrangement::kParallel) {
-      if (pp > 0)
-        add(std::make_unique<RlBranch<1>>(leg + ".r", f, t, scalar(v * v / pp), scalar(0.0), dt_s_));
-      if (qp > 0)
-        add(std::make_unique<RlBranch<1>>(leg + ".l", f, t, scalar(0.0), scalar(v * v / qp / w), dt_s_));
-      if (qp < 0)
-        add(std::make_unique<Capacitor<1>>(leg + ".c", f, t, scalar(-qp / (w * v * v)), dt_s_));
+      if (pp > 0) bank.addRl(f, t, v * v / pp, 0.0);
+      if (qp > 0) bank.addRl(f, t, 0.0, v * v / qp / w);
+      if (qp < 0) bank.addCapacitor(f, t, -qp / (w * v * v));
     } else {
       const double s2 = pp * pp + qp * qp;
       const double r = v * v * pp / s2, x = v * v * qp / s2;
       if (x >= 0) {
-        add(std::make_unique<RlBranch<1>>(leg + ".rl", f, t, scalar(r), scalar(x / w), dt_s_));
+        bank.addRl(f, t, r, x / w);
       } else if (r > 0) {
-        const NodeId mid = addNode(leg + ".m");
-        add(std::make_unique<RlBranch<1>>(leg + ".r", f, std::array{mid}, scalar(r), scalar(0.0), dt_s_));
-        add(std::make_unique<Capacitor<1>>(leg + ".c", std::array{mid}, t, scalar(-1.0 / (w * x)), dt_s_));
+        static const char* kLeg[3] = {"a", "b", "c"};
+        static const char* kDeltaLeg[3] = {"ab", "bc", "ca"};
+        const NodeId mid = addNode(name + "." + (delta ? kDeltaLeg[k] : kLeg[k]) + ".m");
+        bank.addRl(f, mid, r, 0.0);
+        bank.addCapacitor(mid, t, -1.0 / (w * x));
       } else {
-        add(std::make_unique<Capacitor<1>>(leg + ".c", f, t, scalar(-1.0 / (w * x)), dt_s_));
+        bank.addCapacitor(f, t, -1.0 / (w * x));
       }
     }
   }

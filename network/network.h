@@ -1,7 +1,8 @@
 // Three-phase four-wire nodal network: buses with phases a, b, c over a grounded reference,
 // internal nodes, elements, switches and timed events.
 //
-// Builders turn three-phase data into primitive elements (element.h):
+// Builders turn three-phase data into the items of the network's one PassiveBank
+// (passive_bank.h), created at the first builder call that needs it, and into elements:
 //   line:   coupled series R-L from sequence data, Zs = (2 Z1 + Z0)/3, Zm = (Z0 - Z1)/3, and
 //           half the shunt capacitance matrix (Cs = (2 C1 + C0)/3, Cm = (C0 - C1)/3) at each end;
 //   load:   constant impedance from P, Q at a nominal line-to-line voltage, series or parallel,
@@ -20,6 +21,7 @@
 #include <vector>
 
 #include "network/element.h"
+#include "network/passive_bank.h"
 
 namespace mg::net {
 
@@ -128,9 +130,9 @@ class Network {
   const std::vector<std::unique_ptr<Element>>& elements() const { return elements_; }
   const std::vector<Switch*>& switches() const { return switches_; }
 
-  // Three-phase builders.
-  RlBranch<3>* addLine(const std::string& name, const std::string& from_bus,
-                       const std::string& to_bus, const LineParams& p);
+  // Three-phase builders. Lines and loads become items of the passive bank.
+  LineProbe addLine(const std::string& name, const std::string& from_bus,
+                    const std::string& to_bus, const LineParams& p);
   void addLoad(const std::string& name, const std::string& bus, const LoadParams& p);
   ThreePhaseSource* addSource(const std::string& name, const std::string& bus,
                               const SourceParams& p);
@@ -138,6 +140,9 @@ class Network {
                           const std::string& to_bus, const SwitchParams& p);
   SwitchGroup* addFault(const std::string& name, const std::string& bus, const FaultParams& p);
   SwitchGroup* switchGroup(const std::string& name);  // throws InputError if unknown
+  // The bank holding the lines and loads; null until a builder needed it.
+  PassiveBank* passiveBank() { return passive_; }
+  const PassiveBank* passiveBank() const { return passive_; }
 
   // Timed events: run at the start of the first step whose time is >= t (to half a step).
   void schedule(double t_s, std::string label, std::function<void(double t_s)> action);
@@ -149,6 +154,7 @@ class Network {
   std::vector<Event>& events() { return events_; }
 
  private:
+  PassiveBank& passives();  // creates and adds the bank at the first call
   double dt_s_;
   std::vector<std::string> node_names_;
   std::unordered_map<std::string, NodeId> node_index_;
@@ -156,6 +162,7 @@ class Network {
   std::unordered_map<std::string, std::size_t> bus_index_;
   std::vector<std::unique_ptr<Element>> elements_;
   std::vector<Switch*> switches_;
+  PassiveBank* passive_ = nullptr;  // owned by elements_
   std::vector<std::unique_ptr<SwitchGroup>> groups_;
   std::vector<Event> events_;
 };

@@ -190,7 +190,7 @@ TEST(Cli, Validate) {
 
   const Result demo = microgrid({"validate", kDemo, "--set", "solver.dt_s=2e-5"}, dir.path());
   ASSERT_EQ(demo.code, 0) << demo.err;
-  EXPECT_NE(demo.out.find("  matrix    11 elements, 6 nodes, 36 nonzeros"), std::string::npos)
+  EXPECT_NE(demo.out.find("  matrix    3 elements, 6 nodes, 36 nonzeros"), std::string::npos)
       << demo.out;
   EXPECT_NE(demo.out.find("8000 steps of 2e-05 s"), std::string::npos) << demo.out;
   // Below the precision region the summary says so.

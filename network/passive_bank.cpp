@@ -1,0 +1,363 @@
+#include "network/passive_bank.h"
+
+#include <Eigen/LU>
+
+#include "core/error.h"
+
+namespace mg::net {
+
+namespace {
+
+// y = A x for a row-major 3x3 A.
+inline void mul3(const double* a, const double* x, double* y) {
+  y[0] = a[0] * x[0] + a[1] * x[1] + a[2] * x[2];
+  y[1] = a[3] * x[0] + a[4] * x[1] + a[5] * x[2];
+  y[2] = a[6] * x[0] + a[7] * x[1] + a[8] * x[2];
+}
+
+inline double dot3(const double* a, const double* b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+void copy3(const Eigen::Matrix3d& m, double* out) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) out[3 * r + c] = m(r, c);
+}
+
+void stamp3(MatrixStamper& g, const std::array<NodeId, 3>& f, const std::array<NodeId, 3>& t,
+            const double* y) {
+  // The order of MatrixStamper::admittance<3>, so the pattern and sums are those of RlBranch<3>.
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      const double x = y[3 * r + c];
+      g.add(f[r], f[c], x);
+      g.add(t[r], t[c], x);
+      g.add(f[r], t[c], -x);
+      g.add(t[r], f[c], -x);
+    }
+  }
+}
+
+inline void scatter3(double* rhs, const std::array<NodeId, 3>& f, const std::array<NodeId, 3>& t,
+                     const double* j) {
+  for (int k = 0; k < 3; ++k) {
+    inject(rhs, f[k], -j[k]);
+    inject(rhs, t[k], j[k]);
+  }
+}
+
+}  // namespace
+
+PassiveBank::Item PassiveBank::addRl(NodeId f, NodeId t, double r_ohm, double l_H) {
+  MG_ASSERT(r_ohm >= 0.0 && l_H >= 0.0 && (r_ohm > 0.0 || l_H > 0.0));
+  // The arithmetic of RlBranch<1>, so the conductances are the same to the bit.
+  const double z = r_ohm + (2.0 / dt_s_) * l_H;
+  const double y = 1.0 / z;
+  Item item;
+  if (l_H == 0.0) {
+    item = {Kind::kResistor, static_cast<int>(r_g_.size())};
+    r_f_.push_back(f);
+    r_t_.push_back(t);
+    r_g_.push_back(y);
+    r_v_.push_back(0.0);
+    r_i_.push_back(0.0);
+  } else {
+    item = {Kind::kRl, static_cast<int>(rl_y_.size())};
+    rl_f_.push_back(f);
+    rl_t_.push_back(t);
+    rl_y_.push_back(y);
+    rl_k_trap_.push_back(y * ((2.0 / dt_s_) * l_H - r_ohm));
+    rl_k_be_.push_back(y * ((2.0 / dt_s_) * l_H));
+    rl_l_.push_back(l_H);
+    rl_v_.push_back(0.0);
+    rl_i_.push_back(0.0);
+    rl_j_.push_back(0.0);
+  }
+  order_.push_back(item);
+  return item;
+}
+
+PassiveBank::Item PassiveBank::addCapacitor(NodeId f, NodeId t, double c_F) {
+  MG_ASSERT(c_F > 0.0);
+  const Item item{Kind::kCapacitor, static_cast<int>(c_gc_.size())};
+  c_f_.push_back(f);
+  c_t_.push_back(t);
+  c_gc_.push_back((2.0 / dt_s_) * c_F);
+  c_c_.push_back(c_F);
+  c_v_.push_back(0.0);
+  c_i_.push_back(0.0);
+  c_j_.push_back(0.0);
+  order_.push_back(item);
+  return item;
+}
+
+PassiveBank::Item PassiveBank::addRl3(const std::array<NodeId, 3>& f,
+                                      const std::array<NodeId, 3>& t, const Eigen::Matrix3d& r_ohm,
+                                      const Eigen::Matrix3d& l_H) {
+  // The arithmetic of RlBranch<3>.
+  const Eigen::Matrix3d z = r_ohm + (2.0 / dt_s_) * l_H;
+  MG_ASSERT(z.determinant() > 0.0);
+  const Eigen::Matrix3d y = z.inverse();
+  const Eigen::Matrix3d k_trap = y * ((2.0 / dt_s_) * l_H - r_ohm);
+  const Eigen::Matrix3d k_be = y * ((2.0 / dt_s_) * l_H);
+  Rl3 b{};
+  b.f = f;
+  b.t = t;
+  copy3(y, b.y);
+  copy3(k_trap, b.k_trap);
+  copy3(k_be, b.k_be);
+  copy3(l_H, b.l);
+  b.algebraic = l_H.isZero(0.0);
+  b.i = rl3_current_.emplace_back(std::array<double, 3>{0.0, 0.0, 0.0}).data();
+  const Item item{Kind::kRl3, static_cast<int>(rl3_.size())};
+  rl3_.push_back(b);
+  order_.push_back(item);
+  return item;
+}
+
+PassiveBank::Item PassiveBank::addCapacitor3(const std::array<NodeId, 3>& f,
+                                             const std::array<NodeId, 3>& t,
+                                             const Eigen::Matrix3d& c_F) {
+  C3 b{};
+  b.f = f;
+  b.t = t;
+  copy3((2.0 / dt_s_) * c_F, b.gc);
+  copy3(c_F, b.c);
+  b.shunt = t[0] == kGround && t[1] == kGround && t[2] == kGround;
+  const Item item{Kind::kCapacitor3, static_cast<int>(c3_.size())};
+  c3_.push_back(b);
+  order_.push_back(item);
+  return item;
+}
+
+LineProbe PassiveBank::probe(Item rl3) const {
+  MG_ASSERT(rl3.kind == Kind::kRl3 && rl3.index >= 0 && rl3.index < static_cast<int>(rl3_.size()));
+  return LineProbe(rl3_[rl3.index].i);
+}
+
+void PassiveBank::stampMatrix(MatrixStamper& g) const {
+  for (const Item& it : order_) {
+    const int n = it.index;
+    switch (it.kind) {
+      case Kind::kResistor:
+        g.conductance(r_f_[n], r_t_[n], r_g_[n]);
+        break;
+      case Kind::kRl:
+        g.conductance(rl_f_[n], rl_t_[n], rl_y_[n]);
+        break;
+      case Kind::kCapacitor:
+        g.conductance(c_f_[n], c_t_[n], c_gc_[n]);
+        break;
+      case Kind::kRl3:
+        stamp3(g, rl3_[n].f, rl3_[n].t, rl3_[n].y);
+        break;
+      case Kind::kCapacitor3:
+        stamp3(g, c3_[n].f, c3_[n].t, c3_[n].gc);
+        break;
+    }
+  }
+}
+
+void PassiveBank::stampRhs(const StepContext& step, double* rhs) {
+  if (step.method == Integration::kBackwardEuler) {
+    // A damping half step (rare): the history from the state alone.
+    for (std::size_t n = 0; n < rl_j_.size(); ++n) rl_j_[n] = rl_k_be_[n] * rl_i_[n];
+    for (std::size_t n = 0; n < c_j_.size(); ++n) c_j_[n] = -(c_gc_[n] * c_v_[n]);
+    for (Rl3& b : rl3_)
+      if (!b.algebraic) mul3(b.k_be, b.i, b.j);
+    for (C3& b : c3_) {
+      mul3(b.gc, b.v, b.j);
+      for (double& x : b.j) x = -x;
+    }
+  }
+  // Resistors have no history.
+  for (std::size_t n = 0; n < rl_j_.size(); ++n) {
+    inject(rhs, rl_f_[n], -rl_j_[n]);
+    inject(rhs, rl_t_[n], rl_j_[n]);
+  }
+  for (std::size_t n = 0; n < c_j_.size(); ++n) {
+    inject(rhs, c_f_[n], -c_j_[n]);
+    inject(rhs, c_t_[n], c_j_[n]);
+  }
+  for (const Rl3& b : rl3_)
+    if (!b.algebraic) scatter3(rhs, b.f, b.t, b.j);
+  for (const C3& b : c3_) {
+    if (b.shunt) {
+      for (int k = 0; k < 3; ++k) inject(rhs, b.f[k], -b.j[k]);
+    } else {
+      scatter3(rhs, b.f, b.t, b.j);
+    }
+  }
+}
+
+void PassiveBank::updateSlice(int c, int threads, const double* v) {
+  auto slice = [&](std::size_t n) {
+    const auto t = static_cast<std::size_t>(threads), k = static_cast<std::size_t>(c);
+    return std::pair<std::size_t, std::size_t>{n * k / t, n * (k + 1) / t};
+  };
+  {
+    const auto [b, e] = slice(r_g_.size());
+    for (std::size_t n = b; n < e; ++n) {
+      r_v_[n] = nodeValue(v, r_f_[n]) - nodeValue(v, r_t_[n]);
+      r_i_[n] = r_g_[n] * r_v_[n];
+    }
+  }
+  {
+    const auto [b, e] = slice(rl_y_.size());
+    for (std::size_t n = b; n < e; ++n) {
+      const double u = nodeValue(v, rl_f_[n]) - nodeValue(v, rl_t_[n]);
+      const double yu = rl_y_[n] * u;
+      const double i = yu + rl_j_[n];
+      rl_v_[n] = u;
+      rl_i_[n] = i;
+      rl_j_[n] = yu + rl_k_trap_[n] * i;
+    }
+  }
+  {
+    const auto [b, e] = slice(c_gc_.size());
+    for (std::size_t n = b; n < e; ++n) {
+      const double u = nodeValue(v, c_f_[n]) - nodeValue(v, c_t_[n]);
+      const double gu = c_gc_[n] * u;
+      const double i = gu + c_j_[n];
+      c_v_[n] = u;
+      c_i_[n] = i;
+      c_j_[n] = -gu - i;
+    }
+  }
+  {
+    const auto [b, e] = slice(rl3_.size());
+    for (std::size_t n = b; n < e; ++n) {
+      Rl3& x = rl3_[n];
+      const double u0 = nodeValue(v, x.f[0]) - nodeValue(v, x.t[0]);
+      const double u1 = nodeValue(v, x.f[1]) - nodeValue(v, x.t[1]);
+      const double u2 = nodeValue(v, x.f[2]) - nodeValue(v, x.t[2]);
+      const double* y = x.y;
+      const double yu0 = y[0] * u0 + y[1] * u1 + y[2] * u2;
+      const double yu1 = y[3] * u0 + y[4] * u1 + y[5] * u2;
+      const double yu2 = y[6] * u0 + y[7] * u1 + y[8] * u2;
+      const double i0 = yu0 + x.j[0], i1 = yu1 + x.j[1], i2 = yu2 + x.j[2];
+      x.v[0] = u0;
+      x.v[1] = u1;
+      x.v[2] = u2;
+      x.i[0] = i0;
+      x.i[1] = i1;
+      x.i[2] = i2;
+      if (!x.algebraic) {
+        const double* k = x.k_trap;
+        x.j[0] = yu0 + (k[0] * i0 + k[1] * i1 + k[2] * i2);
+        x.j[1] = yu1 + (k[3] * i0 + k[4] * i1 + k[5] * i2);
+        x.j[2] = yu2 + (k[6] * i0 + k[7] * i1 + k[8] * i2);
+      }
+    }
+  }
+  {
+    const auto [b, e] = slice(c3_.size());
+    for (std::size_t n = b; n < e; ++n) {
+      C3& x = c3_[n];
+      double u0, u1, u2;
+      if (x.shunt) {
+        u0 = nodeValue(v, x.f[0]);
+        u1 = nodeValue(v, x.f[1]);
+        u2 = nodeValue(v, x.f[2]);
+      } else {
+        u0 = nodeValue(v, x.f[0]) - nodeValue(v, x.t[0]);
+        u1 = nodeValue(v, x.f[1]) - nodeValue(v, x.t[1]);
+        u2 = nodeValue(v, x.f[2]) - nodeValue(v, x.t[2]);
+      }
+      const double* g = x.gc;
+      const double gu0 = g[0] * u0 + g[1] * u1 + g[2] * u2;
+      const double gu1 = g[3] * u0 + g[4] * u1 + g[5] * u2;
+      const double gu2 = g[6] * u0 + g[7] * u1 + g[8] * u2;
+      const double i0 = gu0 + x.j[0], i1 = gu1 + x.j[1], i2 = gu2 + x.j[2];
+      x.v[0] = u0;
+      x.v[1] = u1;
+      x.v[2] = u2;
+      x.i[0] = i0;
+      x.i[1] = i1;
+      x.i[2] = i2;
+      x.j[0] = -gu0 - i0;
+      x.j[1] = -gu1 - i1;
+      x.j[2] = -gu2 - i2;
+    }
+  }
+}
+
+void PassiveBank::update(const StepContext& step, const double* v) {
+  const int threads = step.executor != nullptr ? step.executor->threads() : 1;
+  if (threads == 1 || size() < parallel_items_) {
+    updateSlice(0, 1, v);
+    return;
+  }
+  step.executor->parallelFor(threads, [&](int b, int e) {
+    for (int c = b; c < e; ++c) updateSlice(c, threads, v);
+  });
+}
+
+double PassiveBank::storedEnergy() const {
+  double w = 0.0;
+  for (std::size_t n = 0; n < rl_i_.size(); ++n) w += 0.5 * rl_i_[n] * (rl_l_[n] * rl_i_[n]);
+  for (std::size_t n = 0; n < c_v_.size(); ++n) w += 0.5 * c_v_[n] * (c_c_[n] * c_v_[n]);
+  for (const Rl3& b : rl3_) {
+    double li[3];
+    mul3(b.l, b.i, li);
+    w += 0.5 * dot3(b.i, li);
+  }
+  for (const C3& b : c3_) {
+    double cv[3];
+    mul3(b.c, b.v, cv);
+    w += 0.5 * dot3(b.v, cv);
+  }
+  return w;
+}
+
+int PassiveBank::count(Kind k) const {
+  switch (k) {
+    case Kind::kResistor:
+      return static_cast<int>(r_g_.size());
+    case Kind::kRl:
+      return static_cast<int>(rl_y_.size());
+    case Kind::kCapacitor:
+      return static_cast<int>(c_gc_.size());
+    case Kind::kRl3:
+      return static_cast<int>(rl3_.size());
+    case Kind::kCapacitor3:
+      return static_cast<int>(c3_.size());
+  }
+  return 0;
+}
+
+double PassiveBank::current(Item item, int k) const {
+  const int n = item.index;
+  switch (item.kind) {
+    case Kind::kResistor:
+      return r_i_[n];
+    case Kind::kRl:
+      return rl_i_[n];
+    case Kind::kCapacitor:
+      return c_i_[n];
+    case Kind::kRl3:
+      return rl3_[n].i[k];
+    case Kind::kCapacitor3:
+      return c3_[n].i[k];
+  }
+  return 0.0;
+}
+
+double PassiveBank::voltage(Item item, int k) const {
+  const int n = item.index;
+  switch (item.kind) {
+    case Kind::kResistor:
+      return r_v_[n];
+    case Kind::kRl:
+      return rl_v_[n];
+    case Kind::kCapacitor:
+      return c_v_[n];
+    case Kind::kRl3:
+      return rl3_[n].v[k];
+    case Kind::kCapacitor3:
+      return c3_[n].v[k];
+  }
+  return 0.0;
+}
+
+}  // namespace mg::net

@@ -1,0 +1,125 @@
+// All passive R, L and C items of a network in one element (issue 6), instead of one virtual
+// RlBranch or Capacitor per item with Eigen products that are not inlined.
+//
+// The companion models are those of element.h, item by item (Y = (R + 2L/dt)^-1, Gc = 2C/dt):
+//     R-L, trapezoidal:  i1 = Y v1 + J,  J = Y v0 + Y (2L/dt - R) i0
+//     R-L, BE (h=dt/2):  J = Y (2L/dt) i0
+//     R alone:           i1 = Y v1       (algebraic, no history)
+//     C, trapezoidal:    i1 = Gc v1 + J, J = -Gc v0 - i0
+//     C, BE (h=dt/2):    J = -Gc v0
+// with the same conductances stamped, in the order the items were added.
+//
+// Kinds, each in its own flat arrays (structure of arrays): scalar resistors, scalar R-L (pure L
+// or R+L), scalar capacitors, coupled three-phase R-L and three-phase capacitances, the 3x3
+// matrices as plain row-major double[9] with the products written out.
+//
+// Work split: update() computes the currents at t1 and, from them, the trapezoidal history of the
+// next interval, so stampRhs() in a trapezoidal interval only scatters J (serial, fixed order);
+// a backward-Euler half step recomputes J there. update() runs on the solver's executor from
+// kParallelItems items, chunk c of T taking the c-th static slice of every kind: each item is
+// computed the same way by whichever thread, so results are bit-identical for any thread count.
+#pragma once
+
+#include <array>
+#include <deque>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "network/element.h"
+
+namespace mg::net {
+
+// The per-phase series current of a coupled three-phase R-L item [A], from f to t, at the last
+// solve. The addresses stay valid for the life of the bank (the recorder reads them every step).
+class LineProbe {
+ public:
+  LineProbe() = default;
+  explicit LineProbe(const double* current) : current_(current) {}
+  const double* currentPtr(int k) const { return current_ + k; }
+  Eigen::Vector3d current() const { return {current_[0], current_[1], current_[2]}; }
+
+ private:
+  const double* current_ = nullptr;
+};
+
+class PassiveBank : public Element {
+ public:
+  // Below this many items update() runs on the calling thread. The serial update costs about
+  // 1.75 ns of CPU per item (BM_PassiveBankUpdate, bench/network_bench.cpp); halving it pays for
+  // an idle-machine fork-join (0.2-0.5 us, BENCHMARKS.md) from about 600 items.
+  static constexpr int kParallelItems = 600;
+
+  enum class Kind { kResistor, kRl, kCapacitor, kRl3, kCapacitor3 };
+  // An item of the bank, for reading back its state.
+  struct Item {
+    Kind kind;
+    int index;  // within its kind
+  };
+
+  PassiveBank(std::string name, double dt_s) : Element(std::move(name)), dt_s_(dt_s) {}
+
+  // Scalar series R-L from f to t (R > 0 or L > 0): a resistor when L = 0.
+  Item addRl(NodeId f, NodeId t, double r_ohm, double l_H);
+  Item addCapacitor(NodeId f, NodeId t, double c_F);  // C > 0
+  // Coupled three-phase series R-L (R + 2L/dt positive definite) and N-port capacitance.
+  Item addRl3(const std::array<NodeId, 3>& f, const std::array<NodeId, 3>& t,
+              const Eigen::Matrix3d& r_ohm, const Eigen::Matrix3d& l_H);
+  Item addCapacitor3(const std::array<NodeId, 3>& f, const std::array<NodeId, 3>& t,
+                     const Eigen::Matrix3d& c_F);
+  LineProbe probe(Item rl3) const;
+
+  void stampMatrix(MatrixStamper& g) const override;
+  void stampRhs(const StepContext& step, double* rhs) override;
+  void update(const StepContext& step, const double* v) override;
+  double storedEnergy() const override;
+
+  // The threshold itself, for the benchmark that places it.
+  void setParallelItems(int items) { parallel_items_ = items; }
+  int size() const { return static_cast<int>(order_.size()); }
+  int count(Kind k) const;
+  // Branch current [A] (from f to t) and branch voltage [V] (v_f - v_t) at the last solve;
+  // phase k of a three-phase item, k = 0 for a scalar one.
+  double current(Item item, int k = 0) const;
+  double voltage(Item item, int k = 0) const;
+
+ private:
+  struct Rl3 {
+    std::array<NodeId, 3> f, t;
+    double y[9], k_trap[9], k_be[9], l[9];
+    double v[3], j[3];
+    double* i;  // in rl3_current_, stable
+    bool algebraic;
+  };
+  struct C3 {
+    std::array<NodeId, 3> f, t;
+    double gc[9], c[9];
+    double v[3], i[3], j[3];
+    bool shunt;  // t all ground (a line's shunt capacitance)
+  };
+
+  // Slice c of T of every kind: the currents at t1 and the next trapezoidal history.
+  void updateSlice(int c, int threads, const double* v);
+
+  double dt_s_;
+  int parallel_items_ = kParallelItems;
+  std::vector<Item> order_;  // insertion order, for the matrix stamps
+
+  // Scalar resistors: i = g v.
+  std::vector<NodeId> r_f_, r_t_;
+  std::vector<double> r_g_, r_v_, r_i_;
+  // Scalar R-L with L > 0.
+  std::vector<NodeId> rl_f_, rl_t_;
+  std::vector<double> rl_y_, rl_k_trap_, rl_k_be_, rl_l_, rl_v_, rl_i_, rl_j_;
+  // Scalar capacitors.
+  std::vector<NodeId> c_f_, c_t_;
+  std::vector<double> c_gc_, c_c_, c_v_, c_i_, c_j_;
+  // Three-phase items.
+  std::vector<Rl3> rl3_;
+  std::deque<std::array<double, 3>> rl3_current_;
+  std::vector<C3> c3_;
+};
+
+}  // namespace mg::net
