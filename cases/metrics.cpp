@@ -62,15 +62,71 @@ double harmonicAmplitude(std::span<const double> x, double dt_s, double f_Hz, in
   return 2.0 * std::abs(sum) / static_cast<double>(x.size());
 }
 
+namespace {
+
+// harmonicAmplitude of harmonics first, first + 1, ..., first + count - 1 (count <= kLanes) in one
+// pass over x: each harmonic's operations are those of harmonicAmplitude, in the same order (so
+// the same results), interleaved so that the harmonics' multiply chains overlap. Always kLanes
+// lanes (the ones past count are computed and dropped): a fixed trip count lets the compiler
+// vectorise the lanes, about twice as fast as one harmonic at a time.
+constexpr int kLanes = 8;
+void harmonicAmplitudes(std::span<const double> x, double dt_s, double f_Hz, int first, int count,
+                        double* out) {
+  double w[kLanes];
+  std::complex<double> step[kLanes], sum[kLanes], z[kLanes];
+  for (int i = 0; i < kLanes; ++i) {
+    const int harmonic = first + i;
+    w[i] = 2.0 * std::numbers::pi * f_Hz * harmonic * dt_s;
+    step[i] = std::complex<double>(std::cos(w[i]), -std::sin(w[i]));
+    sum[i] = 0.0;
+    z[i] = 1.0;
+  }
+  // In real arithmetic: z *= step is (zr sr - zi si, zr si + zi sr), which is what the complex
+  // product computes; its NaN recovery never applies (|z| = |step| = 1, both finite).
+  double zr[kLanes], zi[kLanes], sr[kLanes], si[kLanes], ar[kLanes], ai[kLanes];
+  for (int i = 0; i < kLanes; ++i) {
+    sr[i] = step[i].real();
+    si[i] = step[i].imag();
+    ar[i] = ai[i] = 0.0;
+  }
+  for (std::size_t k = 0; k < x.size(); ++k) {
+    if ((k & 1023u) == 0) {
+      for (int i = 0; i < kLanes; ++i) {
+        z[i] = std::polar(1.0, -w[i] * static_cast<double>(k));
+        zr[i] = z[i].real();
+        zi[i] = z[i].imag();
+      }
+    }
+    const double v = x[k];
+    for (int i = 0; i < kLanes; ++i) {
+      ar[i] += v * zr[i];
+      ai[i] += v * zi[i];
+      const double r = zr[i] * sr[i] - zi[i] * si[i];
+      zi[i] = zr[i] * si[i] + zi[i] * sr[i];
+      zr[i] = r;
+    }
+  }
+  for (int i = 0; i < count; ++i) {
+    sum[i] = std::complex<double>(ar[i], ai[i]);
+    out[i] = 2.0 * std::abs(sum[i]) / static_cast<double>(x.size());
+  }
+}
+
+}  // namespace
+
 double thdPercent(std::span<const double> x, double dt_s, double f_Hz, int max_harmonic) {
   if (x.empty()) return kNaN;
   const double fundamental = harmonicAmplitude(x, dt_s, f_Hz, 1);
   if (!(fundamental > 0)) return kNaN;
   const double nyquist = 0.5 / dt_s;
+  int last = 1;  // the highest harmonic counted
+  while (last + 1 <= max_harmonic && (last + 1) * f_Hz < nyquist) ++last;
   double sum = 0.0;
-  for (int h = 2; h <= max_harmonic && h * f_Hz < nyquist; ++h) {
-    const double a = harmonicAmplitude(x, dt_s, f_Hz, h);
-    sum += a * a;
+  for (int h = 2; h <= last; h += kLanes) {
+    double a[kLanes];
+    const int count = std::min(kLanes, last - h + 1);
+    harmonicAmplitudes(x, dt_s, f_Hz, h, count, a);
+    for (int i = 0; i < count; ++i) sum += a[i] * a[i];
   }
   return 100.0 * std::sqrt(sum) / fundamental;
 }
