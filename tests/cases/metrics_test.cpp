@@ -177,6 +177,24 @@ TEST(Metrics, RunningFormsEqualTheBatchFunctionsBitForBit) {
   EXPECT_TRUE(std::isnan(RunningSettle{1.0}.value(kDt)));
 }
 
+// thdPercent computes its harmonics several at a time; each must equal harmonicAmplitude's.
+TEST(Metrics, ThdEqualsItsDefinitionBitForBit) {
+  const auto x = sampled(40000, [](double t) {
+    return 155.0 * std::sin(2 * kPi * kF * t + 0.1) + 3.0 * std::sin(2 * kPi * 5 * kF * t) +
+           0.7 * std::sin(2 * kPi * 19e3 * t);
+  });
+  for (int max_harmonic : {1, 2, 9, 17, 50}) {
+    const double fundamental = harmonicAmplitude(x, kDt, kF, 1);
+    double sum = 0.0;
+    for (int h = 2; h <= max_harmonic && h * kF < 0.5 / kDt; ++h) {
+      const double a = harmonicAmplitude(x, kDt, kF, h);
+      sum += a * a;
+    }
+    EXPECT_EQ(thdPercent(x, kDt, kF, max_harmonic), 100.0 * std::sqrt(sum) / fundamental)
+        << max_harmonic;
+  }
+}
+
 TEST(Metrics, InverterWindow) {
   const std::size_t n = 100001;  // 0.1 s
   const double window_s = 0.1;
