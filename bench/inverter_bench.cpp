@@ -14,6 +14,7 @@
 // KLU system) and bytes_per_inverter. scripts/bench.sh turns the JSON into a table.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <memory>
@@ -106,16 +107,27 @@ double solveSeconds(const Case& c) {
   for (const auto& e : c.net->elements()) e->stampMatrix(g);
   sys.matrix().build(c.net->nodeCount());
   sys.initialise();
-  std::vector<double> b(c.net->nodeCount(), 1.0);
+  // A fresh right-hand side for every solve: solving in place again and again would shrink b
+  // into subnormals, whose arithmetic is far slower. The copy is timed apart and subtracted.
+  const std::vector<double> rhs(c.net->nodeCount(), 1.0);
+  std::vector<double> b = rhs;
   sys.solve(b.data());
   const int reps = std::max(200, 2000000 / std::max(1, c.net->nodeCount()));
-  const auto t0 = std::chrono::steady_clock::now();
+  auto t0 = std::chrono::steady_clock::now();
   for (int r = 0; r < reps; ++r) {
+    std::copy(rhs.begin(), rhs.end(), b.begin());
     sys.solve(b.data());
     benchmark::DoNotOptimize(b.data());
   }
   const std::chrono::duration<double> d = std::chrono::steady_clock::now() - t0;
-  return d.count() / reps;
+  t0 = std::chrono::steady_clock::now();
+  for (int r = 0; r < reps; ++r) {
+    std::copy(rhs.begin(), rhs.end(), b.begin());
+    benchmark::DoNotOptimize(b.data());
+    benchmark::ClobberMemory();
+  }
+  const std::chrono::duration<double> copy = std::chrono::steady_clock::now() - t0;
+  return std::max(0.0, d.count() - copy.count()) / reps;
 }
 
 void measure(benchmark::State& state, Case& c, int n, double dt) {

@@ -577,7 +577,7 @@ void InverterBank::updateInverters(int b, int e, const net::StepContext& step) {
 void InverterBank::beginStep(const net::StepContext& step, const double* v) {
   ensureLanes();
   const double t0 = step.t0_s, t1 = step.t1_s;  // always a full trapezoidal step
-  forChunks(step, [&](int begin, int end) {
+  forChunks(step, parallel_threshold_, [&](int begin, int end) {
     for (const Run& r : runs_) {
       const int b = std::max(begin, r.begin), e = std::min(end, r.end);
       if (b >= e) continue;
@@ -698,7 +698,7 @@ void InverterBank::sampleAndControl(int k, double t_s) {
 void InverterBank::stampRhs(const net::StepContext& step, double* rhs) {
   if (step.method != net::Integration::kTrapezoidal) {
     // Damping half steps: the history terms of beginStep were for the trapezoidal rule.
-    forChunks(step, [&](int b, int e) { historyLanes<false>(b, e); });
+    forChunks(step, updateThreshold(), [&](int b, int e) { historyLanes<false>(b, e); });
   }
   // Serial, in inverter order: inverters may share a bus node.
   const double* j_inject = lane(kLjInject);
@@ -717,10 +717,20 @@ void InverterBank::stampRhs(const net::StepContext& step, double* rhs) {
 
 void InverterBank::update(const net::StepContext& step, const double* v) {
   const bool trap = step.method == net::Integration::kTrapezoidal;
-  forChunks(step, [&](int b, int e) {
+  forChunks(step, updateThreshold(), [&](int b, int e) {
     trap ? updateLanes<true>(b, e, v) : updateLanes<false>(b, e, v);
     updateInverters(b, e, step);
   });
+}
+
+void InverterBank::updateChunk(const net::StepContext& step, const double* v, int chunk,
+                               int chunks) {
+  const std::int64_t n = size();
+  const int b = static_cast<int>(n * chunk / chunks), e = static_cast<int>(n * (chunk + 1) / chunks);
+  if (b >= e) return;
+  const bool trap = step.method == net::Integration::kTrapezoidal;
+  trap ? updateLanes<true>(b, e, v) : updateLanes<false>(b, e, v);
+  updateInverters(b, e, step);
 }
 
 double InverterBank::storedEnergy() const {

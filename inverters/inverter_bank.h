@@ -75,14 +75,20 @@ class InverterBank : public net::Element {
   using Vec3 = Eigen::Vector3d;
 
   // Loops run in parallel (when the solver has more than one thread) from this many inverters
-  // on: a fork-join of the solver's spinning pool costs about 0.2-0.5 us on this machine (an
-  // OpenMP region about 1 us, DESIGN.md section 5), an inverter's half step 10-15 ns, so below a
-  // few dozen inverters one thread is faster. setParallelThreshold changes it (tests force small
-  // banks parallel to check bit-identity).
-  static constexpr int kDefaultParallelThreshold = 48;
+  // on (beginStep; the lighter update from twice as many): a fork-join of the solver's pool
+  // costs 0.5-1 us on the 2-vCPU project machine (BM_ForkJoin/2; a bare cache-line ping-pong
+  // between its two vCPUs takes 0.5-0.6 us), an inverter's beginStep about 20 ns and its update
+  // about 8 ns, so below about a hundred (beginStep) and two hundred (update) inverters one
+  // thread is faster. setParallelThreshold changes it (tests force small banks parallel to check
+  // bit-identity).
+  static constexpr int kDefaultParallelThreshold = 128;
   // Steps between exact evaluations of the reference angle's sin and cos (rotation between).
   static constexpr int kExactAngleEvery = 4096;
   void setParallelThreshold(int min_inverters) { parallel_threshold_ = min_inverters; }
+  int parallelThreshold() const { return parallel_threshold_; }
+  int updateThreshold() const {
+    return parallel_threshold_ > (1 << 29) ? parallel_threshold_ : 2 * parallel_threshold_;
+  }
   // Local elimination of the filter nodes of inverters with a coupling impedance (on by
   // default); call before the first add().
   void setLocalElimination(bool on);
@@ -141,6 +147,9 @@ class InverterBank : public net::Element {
   void beginStep(const net::StepContext& step, const double* v) override;
   void stampRhs(const net::StepContext& step, double* rhs) override;
   void update(const net::StepContext& step, const double* v) override;
+  bool chunkedUpdate() const override { return true; }
+  bool parallelUpdate() const override { return size() >= updateThreshold(); }
+  void updateChunk(const net::StepContext& step, const double* v, int chunk, int chunks) override;
   double storedEnergy() const override;
 
  private:
@@ -237,11 +246,11 @@ class InverterBank : public net::Element {
   };
 
   // Runs f(begin, end) over inverter ranges: split in static chunks over the solver's threads
-  // from the parallel threshold on, else once over all.
+  // from min_inverters on, else once over all.
   template <class F>
-  void forChunks(const net::StepContext& step, F&& f) {
+  void forChunks(const net::StepContext& step, int min_inverters, F&& f) {
     const int count = size();
-    if (count >= parallel_threshold_ && step.executor && step.executor->threads() > 1) {
+    if (count >= min_inverters && step.executor && step.executor->threads() > 1) {
       step.executor->parallelFor(count, [&](int b, int e) { f(b, e); });
     } else if (count > 0) {
       f(0, count);

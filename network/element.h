@@ -52,6 +52,19 @@ class Element {
   // Stored energy [J] in the element's L and C, for energy-balance checks.
   virtual double storedEnergy() const { return 0.0; }
 
+  // Parallel update (optional). An element whose update() splits into independent parts says
+  // so, chunkedUpdate() true, and whether it is large enough for a fork-join to pay on its own,
+  // parallelUpdate(). If any element of the network returns parallelUpdate() and the solver
+  // has more than one thread, it calls updateChunk(step, v, c, chunks) for every c in
+  // [0, chunks) instead of update() for every chunked element, all in ONE fork-join per interval
+  // (chunk c of every element on the same thread). Chunk c writes only its own items, so the
+  // result does not depend on the chunking; updateChunk never forks itself.
+  virtual bool chunkedUpdate() const { return false; }
+  virtual bool parallelUpdate() const { return false; }
+  virtual void updateChunk(const StepContext& step, const double* v, int chunk, int chunks) {
+    if (chunk == 0) update(step, v);
+  }
+
  private:
   std::string name_;
 };

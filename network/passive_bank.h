@@ -15,9 +15,10 @@
 //
 // Work split: update() computes the currents at t1 and, from them, the trapezoidal history of the
 // next interval, so stampRhs() in a trapezoidal interval only scatters J (serial, fixed order);
-// a backward-Euler half step recomputes J there. update() runs on the solver's executor from
-// kParallelItems items, chunk c of T taking the c-th static slice of every kind: each item is
-// computed the same way by whichever thread, so results are bit-identical for any thread count.
+// a backward-Euler half step recomputes J there. The update runs on the solver's executor
+// (updateChunk, in the solver's one update fork-join), chunk c of T taking the c-th static slice
+// of every kind: each item is computed the same way by whichever thread, so results are
+// bit-identical for any thread count.
 #pragma once
 
 #include <array>
@@ -47,10 +48,13 @@ class LineProbe {
 
 class PassiveBank : public Element {
  public:
-  // Below this many items update() runs on the calling thread. The serial update costs about
-  // 1.75 ns of CPU per item (BM_PassiveBankUpdate, bench/network_bench.cpp); halving it pays for
-  // an idle-machine fork-join (0.2-0.5 us, BENCHMARKS.md) from about 600 items.
-  static constexpr int kParallelItems = 600;
+  // From this many items the update is worth a fork-join of its own (parallelUpdate()). The
+  // serial update costs about 1.75 ns of CPU per item (BM_PassiveBankUpdate,
+  // bench/network_bench.cpp); a fork-join costs 0.5-1 us on the 2-vCPU project machine, so it
+  // pays from about 1000 items, and clearly from 2000. Below, the bank still shares the solver's
+  // one update fork-join when another element (the inverter bank) is large enough
+  // (element.h, chunkedUpdate()).
+  static constexpr int kParallelItems = 2000;
 
   enum class Kind { kResistor, kRl, kCapacitor, kRl3, kCapacitor3 };
   // An item of the bank, for reading back its state.
@@ -74,6 +78,11 @@ class PassiveBank : public Element {
   void stampMatrix(MatrixStamper& g) const override;
   void stampRhs(const StepContext& step, double* rhs) override;
   void update(const StepContext& step, const double* v) override;
+  bool chunkedUpdate() const override { return true; }
+  bool parallelUpdate() const override { return size() >= parallel_items_; }
+  void updateChunk(const StepContext&, const double* v, int chunk, int chunks) override {
+    updateSlice(chunk, chunks, v);
+  }
   double storedEnergy() const override;
 
   // The threshold itself, for the benchmark that places it.

@@ -20,6 +20,10 @@ Solver::Solver(Network& network, const SolverOptions& options)
   x_.assign(network_.nodeCount(), 0.0);
   limit_.assign(network_.nodeCount(), options_.default_voltage_limit_V);
   assemble(true);
+  for (const auto& e : network_.elements()) {
+    (e->chunkedUpdate() ? chunked_updates_ : serial_updates_).push_back(e.get());
+    parallel_update_ = parallel_update_ || (e->chunkedUpdate() && e->parallelUpdate());
+  }
 }
 
 void Solver::assemble(bool first) {
@@ -35,6 +39,24 @@ void Solver::assemble(bool first) {
   }
 }
 
+// Every element's update reads only the solution and its own state, so the order between
+// elements does not matter; the parallel ones share one fork-join (a fork-join costs 0.5-1 us
+// on the 2-vCPU project machine, BENCHMARKS.md), chunk c of each on the same thread.
+void Solver::updateAll(const StepContext& ctx) {
+  const double* v = x_.data();
+  for (Element* e : serial_updates_) e->update(ctx, v);
+  if (chunked_updates_.empty()) return;
+  const int threads = executor_->threads();
+  if (threads == 1 || !parallel_update_) {
+    for (Element* e : chunked_updates_) e->updateChunk(ctx, v, 0, 1);
+    return;
+  }
+  executor_->parallelFor(threads, [&](int b, int e) {
+    for (int c = b; c < e; ++c)
+      for (Element* el : chunked_updates_) el->updateChunk(ctx, v, c, threads);
+  });
+}
+
 void Solver::solveInterval(const StepContext& ctx) {
   std::fill(x_.begin(), x_.end(), 0.0);
   for (const auto& e : network_.elements()) e->stampRhs(ctx, x_.data());
@@ -44,7 +66,7 @@ void Solver::solveInterval(const StepContext& ctx) {
     if (!(std::abs(x_[n]) <= limit_[n]))
       throw DivergenceError(ctx.t1_s, "node " + network_.nodeName(static_cast<NodeId>(n)), "voltage [V]", x_[n]);
   }
-  for (const auto& e : network_.elements()) e->update(ctx, x_.data());
+  updateAll(ctx);
 }
 
 void Solver::step() {

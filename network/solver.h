@@ -55,8 +55,14 @@ class Solver {
   void assemble(bool first);
   void solveInterval(const StepContext& ctx);
 
+  // Update phase: the elements updated serially, then those with a parallel update
+  // (element.h) in one fork-join.
+  void updateAll(const StepContext& ctx);
+
   Network& network_;
   SolverOptions options_;
+  std::vector<Element*> serial_updates_, chunked_updates_;
+  bool parallel_update_ = false;  // some chunked element is worth a fork-join
   std::unique_ptr<Executor> executor_;
   Clock clock_;
   LinearSystem system_;

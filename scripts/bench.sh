@@ -13,7 +13,7 @@ if [[ "${1:-}" == "--smoke" ]]; then
   shift
 fi
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build build -j"$(nproc)" --target inverter_bench >/dev/null
+cmake --build build -j"$(nproc)" --target inverter_bench microgrid >/dev/null
 out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 if [[ $smoke == 1 ]]; then
@@ -68,3 +68,30 @@ if one:
     print(f"memory per inverter: {one['bytes_per_inverter']:.0f} B "
           f"({one['hot_bytes_per_inverter']:.0f} B touched per step)")
 PY
+
+# The whole program on generated feeders (`microgrid generate radial`: SSMC inner loops, droop
+# outer loops, service cables, a load per bus, metric windows): wall seconds per simulated second
+# from summary.json, 1 and 2 threads.
+if [[ $smoke == 1 ]]; then
+  cli_cases=("10 SWITCHING 2e-6 0.002" "10 AVERAGED 2e-5 0.01")
+else
+  cli_cases=("1000 SWITCHING 2e-6 ${MG_BENCH_CLI_T_SW:-0.02}" "1000 AVERAGED 2e-5 ${MG_BENCH_CLI_T_AV:-0.2}"
+             "100 SWITCHING 2e-6 0.05")
+fi
+echo
+printf '%-44s%14s%14s%10s\n' "microgrid run (generated radial feeder)" "1 thread" "2 threads" "speed-up"
+for spec in "${cli_cases[@]}"; do
+  read -r n fid dt tend <<<"$spec"
+  build/bin/microgrid generate radial --inverters "$n" --fidelity "$fid" --dt "$dt" --t-end "$tend" \
+    >"$out/r.pbtxt"
+  walls=()
+  for t in 1 2; do
+    build/bin/microgrid run "$out/r.pbtxt" --out "$out/run$t" --force --threads "$t" --quiet >/dev/null
+    walls+=("$(python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print(s['wall_s'] / s['t_reached_s'])" "$out/run$t/summary.json")")
+  done
+  python3 - "$n" "$fid" "$dt" "${walls[@]}" <<'PY'
+import sys
+n, fid, dt, w1, w2 = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4]), float(sys.argv[5])
+print(f"{n + ' ' + fid.lower() + ', dt = ' + dt + ' s (wall s / sim s)':<44}{w1:>14.3f}{w2:>14.3f}{w1 / w2:>9.2f}x")
+PY
+done

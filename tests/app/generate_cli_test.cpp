@@ -38,17 +38,19 @@ std::string withoutRunLines(const std::string& summary) {
   return out;
 }
 
-// Issue 6: results are bit-identical for any number of threads. 80 inverters, so the bank's
-// steps run on both threads (from 48 inverters), and the metric window covers half the run.
+// Issue 6: results are bit-identical for any number of threads. 300 inverters, so the bank's
+// beginStep and update run on both threads (InverterBank::kDefaultParallelThreshold = 128 for
+// beginStep, twice that for the update, which the passive bank then shares), and the metric
+// window covers half the run.
 TEST(GenerateCli, OneAndTwoThreadsGiveIdenticalSummaryAndWaveforms) {
   TempDir dir;
-  const Result g = microgrid({"generate", "radial", "--inverters", "80", "--seed", "2",
-                              "--t-end", "0.006"}, dir.path());
+  const Result g = microgrid({"generate", "radial", "--inverters", "300", "--seed", "2",
+                              "--t-end", "0.004"}, dir.path());
   ASSERT_EQ(g.code, 0) << g.err;
-  spit(dir.path() + "/r80.pbtxt", g.out);
+  spit(dir.path() + "/r300.pbtxt", g.out);
   for (const char* threads : {"1", "2"}) {
     const Result r = microgrid(
-        {"run", "r80.pbtxt", "--out", std::string("t") + threads, "--threads", threads, "--quiet"},
+        {"run", "r300.pbtxt", "--out", std::string("t") + threads, "--threads", threads, "--quiet"},
         dir.path());
     ASSERT_EQ(r.code, 0) << r.err;
   }
@@ -58,7 +60,7 @@ TEST(GenerateCli, OneAndTwoThreadsGiveIdenticalSummaryAndWaveforms) {
   EXPECT_NE(s1.find("\"e_rms_V\""), std::string::npos) << s1;
   EXPECT_EQ(withoutRunLines(s1), withoutRunLines(s2));
   const std::string w1 = slurp(dir.path() + "/t1/waveforms.csv");
-  EXPECT_GT(lines(w1).size(), 60u);  // a row every 100 us
+  EXPECT_GT(lines(w1).size(), 40u);  // a row every 100 us
   EXPECT_TRUE(w1 == slurp(dir.path() + "/t2/waveforms.csv")) << "waveforms.csv differ";
 }
 

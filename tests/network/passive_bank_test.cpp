@@ -361,12 +361,13 @@ std::unique_ptr<Network> feeder(int buses) {
 }
 
 TEST(PassiveBank, BitIdenticalForAnyThreadCount) {
-  constexpr int kBuses = 150;
+  constexpr int kBuses = 240;
   std::vector<std::vector<double>> runs;
   std::vector<double> energies;
   for (int threads : {1, 2, 3}) {
     auto net = feeder(kBuses);
     ASSERT_GE(net->passiveBank()->size(), PassiveBank::kParallelItems);  // goes parallel
+    ASSERT_TRUE(net->passiveBank()->parallelUpdate());
     SolverOptions o;
     o.threads = threads;
     Solver solver(*net, o);
