@@ -37,6 +37,7 @@ Usage:
   microgrid sweep SWEEP.pbtxt [--out DIR] [--force] [--shard I/N] [--jobs N] [--quiet]
   microgrid sweep SWEEP.pbtxt --merge [--out DIR]
   microgrid generate radial --inverters N [--seed S] [--per-bus K] [--fidelity F] [--dt S] [--t-end S]
+                            [--outer DROOP|VSM|NONE]
   microgrid decouple CASE.pbtxt [--out DIR] [--force] [--set PATH=VALUE ...] [--jobs N]
             [--from T] [--switching-dt S] [--variants a,b,...] [--quiet]
   microgrid --help | help [run|validate|sweep]
@@ -55,7 +56,8 @@ Commands:
             with N SSMC inverters of Table I, --per-bus K of them (default 5) behind service
             cables at each feeder bus, a load per bus; --seed S (default 1) draws the lengths
             and loads; --fidelity SWITCHING|AVERAGED|IDEAL (default SWITCHING); --dt (default
-            2e-6 s), --t-end (default 0.1 s). Example:
+            2e-6 s), --t-end (default 0.1 s); --outer DROOP|VSM|NONE, every inverter's outer
+            loop (default DROOP: 2 % P-f and 4 % Q-V droop on 5 kVA). Example:
               microgrid generate radial --inverters 1000 --seed 7 > radial1000.pbtxt
 
   decouple  The inner/outer-loop decoupling study (cases/decouple.h): runs the case with every
@@ -144,7 +146,7 @@ Args parse(int argc, char** argv) {
     else if (arg == "--force")
       a.force = true;
     else if (arg == "--inverters" || arg == "--seed" || arg == "--per-bus" ||
-             arg == "--fidelity" || arg == "--dt" || arg == "--t-end")
+             arg == "--fidelity" || arg == "--dt" || arg == "--t-end" || arg == "--outer")
       a.generator[arg] = value();
     else if (arg == "--from" || arg == "--switching-dt" || arg == "--variants")
       a.decouple[arg] = value();
@@ -357,6 +359,7 @@ int generate(const Args& a) {
     if (option == "--fidelity") o.fidelity = text;
     if (option == "--dt") o.dt_s = positiveNumber(text, option);
     if (option == "--t-end") o.t_end_s = positiveNumber(text, option);
+    if (option == "--outer") o.outer = text;
   }
   std::fputs(mc::printCase(mc::generateRadial(o), {}, "microgrid generate radial").c_str(), stdout);
   return kOk;

@@ -23,6 +23,9 @@ Case generateRadial(const RadialOptions& o) {
   if (!Inverter::Fidelity_Parse(o.fidelity, &fidelity))
     problems.add("generate radial: --fidelity must be SWITCHING, AVERAGED or IDEAL (got '" +
                  o.fidelity + "')");
+  OuterLoop::Mode outer{};
+  if (!OuterLoop::Mode_Parse(o.outer, &outer) || outer == OuterLoop::ISOCHRONOUS)
+    problems.add("generate radial: --outer must be DROOP, VSM or NONE (got '" + o.outer + "')");
   problems.throwIfAny();
 
   std::mt19937_64 rng(o.seed);
@@ -35,7 +38,8 @@ Case generateRadial(const RadialOptions& o) {
   c.mutable_metadata()->set_name("radial_" + std::to_string(o.inverters));
   c.mutable_metadata()->set_description(
       "Generated radial LV feeder: " + std::to_string(o.inverters) + " SSMC inverters at " +
-      std::to_string(buses) + " buses, seed " + std::to_string(o.seed));
+      std::to_string(buses) + " buses, outer loops " + o.outer + ", seed " +
+      std::to_string(o.seed));
   auto* solver = c.mutable_solver();
   solver->set_dt_s(o.dt_s);
   solver->set_t_end_s(o.t_end_s);
@@ -71,13 +75,22 @@ Case generateRadial(const RadialOptions& o) {
       inv->set_bus(bus);
       inv->set_fidelity(fidelity);
       inv->set_controller(Inverter::SSMC);
-      // Service cable: 10 to 25 m of 16 mm2 Cu (1.15 ohm/km, ~0.25 mH/km).
+      // Coupling: the inverter's grid-side inductor (1 mH, 0.05 ohm: an LCL's second L, which
+      // also decouples paralleled droop controllers) and its service cable, 10 to 25 m of
+      // 16 mm2 Cu (1.15 ohm/km, ~0.25 mH/km).
       const double len_km = uniform(0.010, 0.025);
-      inv->mutable_filter()->set_r_coupling_ohm(1.15 * len_km);
-      inv->mutable_filter()->set_l_coupling_h(0.25e-3 * len_km + 20e-6);
+      inv->mutable_filter()->set_r_coupling_ohm(0.05 + 1.15 * len_km);
+      inv->mutable_filter()->set_l_coupling_h(1e-3 + 0.25e-3 * len_km);
       inv->mutable_dc()->set_v_dc_v(uniform(330, 370));
       inv->mutable_reference()->set_v_rms_v(110);
       if (fidelity == Inverter::AVERAGED) inv->mutable_sampling()->set_t_di_s(o.dt_s);
+      if (outer != OuterLoop::NONE) {
+        // Table I class inverter: 4.8 kW + 2.4 kvar rated load, S_n 5 kVA; default gains
+        // (2 % P-f, 4 % Q-V), 100 us outer-loop period, 10 Hz power meter.
+        auto* ol = inv->mutable_outer_loop();
+        ol->set_mode(outer);
+        ol->set_s_rated_va(5000);
+      }
     }
     // Load: 40% to 80% of the rating of the inverters at this bus, power factor 0.95.
     auto* load = c.add_loads();
@@ -96,6 +109,10 @@ Case generateRadial(const RadialOptions& o) {
   c.add_probes("inv:inv0:uo");
   c.add_probes("inv:inv0:e");
   c.add_probes("bus:b0:v");
+  if (outer != OuterLoop::NONE) {
+    c.add_probes("outer:inv0:P");
+    c.add_probes("outer:inv0:f");
+  }
   return c;
 }
 

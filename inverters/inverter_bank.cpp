@@ -725,8 +725,10 @@ void InverterBank::update(const net::StepContext& step, const double* v) {
 
 void InverterBank::updateChunk(const net::StepContext& step, const double* v, int chunk,
                                int chunks) {
-  const std::int64_t n = size();
-  const int b = static_cast<int>(n * chunk / chunks), e = static_cast<int>(n * (chunk + 1) / chunks);
+  const int n = size();
+  // (One chunk: no 64-bit divide, ~40 cycles, on the small-network path.)
+  const int b = chunks == 1 ? 0 : static_cast<int>(std::int64_t{n} * chunk / chunks);
+  const int e = chunks == 1 ? n : static_cast<int>(std::int64_t{n} * (chunk + 1) / chunks);
   if (b >= e) return;
   const bool trap = step.method == net::Integration::kTrapezoidal;
   trap ? updateLanes<true>(b, e, v) : updateLanes<false>(b, e, v);

@@ -191,7 +191,10 @@ void PassiveBank::stampRhs(const StepContext& step, double* rhs) {
 }
 
 void PassiveBank::updateSlice(int c, int threads, const double* v) {
+  // (No integer division when there is one chunk: a 64-bit divide costs ~40 cycles, more than
+  // the update of a small network's few items.)
   auto slice = [&](std::size_t n) {
+    if (threads == 1) return std::pair<std::size_t, std::size_t>{0, n};
     const auto t = static_cast<std::size_t>(threads), k = static_cast<std::size_t>(c);
     return std::pair<std::size_t, std::size_t>{n * k / t, n * (k + 1) / t};
   };

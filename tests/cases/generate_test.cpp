@@ -1,5 +1,8 @@
 #include "cases/generate.h"
 
+#include <algorithm>
+#include <utility>
+
 #include <gtest/gtest.h>
 
 #include "cases/build.h"
@@ -57,15 +60,62 @@ TEST(GenerateRadial, BadOptionsAreAllReported) {
   RadialOptions o;
   o.inverters = 0;
   o.fidelity = "FAST";
+  o.outer = "ISOCHRONOUS";
   try {
     generateRadial(o);
     FAIL();
   } catch (const InputError& e) {
-    ASSERT_EQ(e.problems().size(), 2u);
+    ASSERT_EQ(e.problems().size(), 3u);
     EXPECT_EQ(e.problems()[0], "generate radial: --inverters must be >= 1");
     EXPECT_EQ(e.problems()[1],
               "generate radial: --fidelity must be SWITCHING, AVERAGED or IDEAL (got 'FAST')");
+    EXPECT_EQ(e.problems()[2],
+              "generate radial: --outer must be DROOP, VSM or NONE (got 'ISOCHRONOUS')");
   }
+}
+
+TEST(GenerateRadial, EveryInverterHasTheChosenOuterLoop) {
+  RadialOptions o;
+  o.inverters = 12;
+  for (const auto& [name, mode] : {std::pair{"DROOP", OuterLoop::DROOP},
+                                   std::pair{"VSM", OuterLoop::VSM},
+                                   std::pair{"NONE", OuterLoop::NONE}}) {
+    o.outer = name;
+    const Case c = generateRadial(o);
+    for (const auto& inv : c.inverters()) {
+      EXPECT_EQ(inv.outer_loop().mode(), mode) << name;
+      if (mode != OuterLoop::NONE) EXPECT_DOUBLE_EQ(inv.outer_loop().s_rated_va(), 5000.0);
+    }
+  }
+  EXPECT_EQ(RadialOptions{}.outer, "DROOP");  // the default
+}
+
+// The generated feeder with its default droop: in steady state every inverter runs at one
+// frequency, so the P-f law f = f* - m_p P (P* = 0, m_p = 2 % of 50 Hz per 5 kVA) gives every
+// inverter the same P, whatever its bus, cable and load; f and P satisfy the law.
+TEST(GenerateRadial, DroopFeederSharesPowerByTheDroopLaw) {
+  RadialOptions o;
+  o.inverters = 12;
+  o.inverters_per_bus = 3;
+  o.fidelity = "AVERAGED";
+  o.dt_s = 20e-6;
+  o.t_end_s = 0.8;
+  const LoadedCase c = loadCaseText(text(o), "radial.pbtxt", {}, "radial");
+  Simulation sim(c);
+  const RunResult r = sim.run({});
+  ASSERT_EQ(r.exit_code, 0) << r.error;
+  const auto& invs = r.summary.find("inverters")->items();
+  ASSERT_EQ(invs.size(), 12u);
+  double p_min = 1e300, p_max = -1e300;
+  for (const Json& inv : invs) {
+    const Json& w = inv.find("windows")->items().at(0);
+    const double p = w.find("p_W")->number(), f = w.find("f_Hz")->number();
+    p_min = std::min(p_min, p);
+    p_max = std::max(p_max, p);
+    EXPECT_GT(p, 1000.0);  // the loads draw 40-80 % of 4.8 kW per inverter
+    EXPECT_NEAR(f, 50.0 - 0.02 * 50.0 * p / 5000.0, 1e-3);
+  }
+  EXPECT_LE((p_max - p_min) / p_max, 1e-3);
 }
 
 }  // namespace
