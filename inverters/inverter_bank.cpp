@@ -128,9 +128,8 @@ int InverterBank::add(const InverterParams& p) {
   return k;
 }
 
-void InverterBank::ensureLanes() const {
+void InverterBank::layOutLanes() const {
   const int n = size();
-  if (lane_inverters_ == n && !lanes_.empty()) return;
   // 3 lanes per inverter, the stride rounded up to 8 doubles (a cache line) so every array
   // starts aligned like the first.
   const std::size_t stride = (3 * static_cast<std::size_t>(n) + 7) / 8 * 8;

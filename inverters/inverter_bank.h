@@ -285,7 +285,10 @@ class InverterBank : public net::Element {
   }
   // Lays out the lane storage and the runs for the inverters added so far (keeping the lanes'
   // content); called before the first step and by signal(), again only after a later add().
-  void ensureLanes() const;
+  void ensureLanes() const {
+    if (lane_inverters_ != size() || lanes_.empty()) layOutLanes();
+  }
+  void layOutLanes() const;
 
   net::Network& net_;
   double dt_s_;
