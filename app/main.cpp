@@ -74,7 +74,9 @@ Options:
   --set PATH=VALUE   Overrides one field of the case, e.g. solver.dt_s=2e-6,
                      loads[ld1].p_W=2000, inverters[0].smc.lambda_per_s=5000,
                      loads[ld1].connection=DELTA, probes[+]=bus:b2:v. Repeatable; applied in order.
-  --threads N        Worker threads of the simulation (same as --set solver.threads=N).
+  --threads N        Worker threads of the simulation (same as --set solver.threads=N). With
+                     N > 1 the solver times short windows on N threads and on one and runs on
+                     the faster (results are identical either way; BENCHMARKS.md).
   --plot             Also writes PNG plots of the probed signals (gnuplot).
   --quiet            No progress or summary lines; errors still go to stderr.
   --shard I/N        Runs only the cases k with k mod N = I (I is 0-based, 0 <= I < N), e.g.

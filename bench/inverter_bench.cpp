@@ -141,6 +141,7 @@ void measure(benchmark::State& state, Case& c, int n, double dt) {
   const double step_s = wall.count() / steps;
   state.counters["inverters"] = n;
   state.counters["threads"] = c.solver->threads();
+  state.counters["ran_parallel"] = c.solver->runningParallel() ? 1 : 0;  // adaptive threads' choice
   state.counters["nodes"] = c.net->nodeCount();
   state.counters["phase_steps_per_s"] = benchmark::Counter(phase_steps, benchmark::Counter::kIsRate);
   state.counters["ns_per_phase_step"] = benchmark::Counter(

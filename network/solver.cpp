@@ -13,6 +13,7 @@ Solver::Solver(Network& network, const SolverOptions& options)
   if (options_.threads < 1)
     throw InputError("solver: threads must be >= 1 (got " + std::to_string(options_.threads) + ")");
   executor_ = std::make_unique<Executor>(options_.threads);
+  serial_ = std::make_unique<Executor>(1);
   clock_.dt_s = network.dt_s();
   auto& events = network_.events();
   std::stable_sort(events.begin(), events.end(),
@@ -46,12 +47,12 @@ void Solver::updateAll(const StepContext& ctx) {
   const double* v = x_.data();
   for (Element* e : serial_updates_) e->update(ctx, v);
   if (chunked_updates_.empty()) return;
-  const int threads = executor_->threads();
+  const int threads = ctx.executor->threads();
   if (threads == 1 || !parallel_update_) {
     for (Element* e : chunked_updates_) e->updateChunk(ctx, v, 0, 1);
     return;
   }
-  executor_->parallelFor(threads, [&](int b, int e) {
+  ctx.executor->parallelFor(threads, [&](int b, int e) {
     for (int c = b; c < e; ++c)
       for (Element* el : chunked_updates_) el->updateChunk(ctx, v, c, threads);
   });
@@ -69,8 +70,34 @@ void Solver::solveInterval(const StepContext& ctx) {
   updateAll(ctx);
 }
 
+// Adaptive threads: [next_probe_, +kProbeSteps) on all threads, then as long on one, then the
+// faster until the next probe. Two clock reads per window.
+void Solver::adaptThreads(std::int64_t n) {
+  using SteadyClock = std::chrono::steady_clock;
+  if (n < next_probe_) return;
+  const std::int64_t k = n - next_probe_;
+  if (probe_ == Probe::kNone) {
+    probe_ = Probe::kParallel;
+    use_parallel_ = true;
+    probe_t0_ = SteadyClock::now();
+  } else if (probe_ == Probe::kParallel && k >= kProbeSteps) {
+    const auto now = SteadyClock::now();
+    probe_parallel_s_ = std::chrono::duration<double>(now - probe_t0_).count();
+    probe_ = Probe::kSerial;
+    use_parallel_ = false;
+    probe_t0_ = now;
+  } else if (probe_ == Probe::kSerial && k >= 2 * kProbeSteps) {
+    const double serial_s =
+        std::chrono::duration<double>(SteadyClock::now() - probe_t0_).count();
+    use_parallel_ = probe_parallel_s_ < 0.97 * serial_s;
+    probe_ = Probe::kNone;
+    next_probe_ = n + kReprobeSteps;
+  }
+}
+
 void Solver::step() {
   const std::int64_t n = clock_.step;
+  if (options_.adaptive_threads && executor_->threads() > 1) adaptThreads(n);
   const double t0 = clock_.timeAt(n), t1 = clock_.timeAt(n + 1), dt = clock_.dt_s;
   auto& events = network_.events();
   while (next_event_ < events.size() && events[next_event_].step <= n) {
@@ -84,7 +111,7 @@ void Solver::step() {
     ++topology_changes_;
   }
   // beginStep reads the state at t0, which the solution vector still holds.
-  Executor* ex = executor_.get();
+  Executor* ex = use_parallel_ ? executor_.get() : serial_.get();
   const StepContext full{t0, t1, dt, Integration::kTrapezoidal, ex};
   for (const auto& e : network_.elements()) e->beginStep(full, x_.data());
   // Energising from the zero state at t = 0 is a discontinuity too.

@@ -11,6 +11,8 @@
 // work in static chunks, so results are bit-identical for any thread count.
 #pragma once
 
+#include <chrono>
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -24,6 +26,12 @@ struct SolverOptions {
   double residual_tol = 1e-9;        // relative residual bound checked after each factorisation
   double default_voltage_limit_V = 1e6;  // [V] divergence guard for nodes without their own limit
   int threads = 1;  // [-] >= 1: threads of the parallel element work (workers start on first use)
+  // With threads > 1: time windows of kProbeSteps steps on all threads and on one, alternately
+  // (after kWarmSteps, then every kReprobeSteps), and run on whichever was faster. On a machine
+  // whose cores are far apart (or busy), handing data between threads every step can cost more
+  // than the parallel work saves; results are bit-identical either way (elements split their
+  // work in static chunks), only the wall time changes.
+  bool adaptive_threads = true;
 };
 
 class Solver {
@@ -50,6 +58,10 @@ class Solver {
   const LinearSystem& system() const { return system_; }
   Executor& executor() { return *executor_; }
   int threads() const { return executor_->threads(); }
+  // Whether the current steps run on all threads (false while adaptive threads found one
+  // thread faster, SolverOptions::adaptive_threads).
+  bool runningParallel() const { return use_parallel_ && executor_->threads() > 1; }
+  static constexpr std::int64_t kWarmSteps = 64, kProbeSteps = 256, kReprobeSteps = 1 << 15;
 
  private:
   void assemble(bool first);
@@ -58,12 +70,20 @@ class Solver {
   // Update phase: the elements updated serially, then those with a parallel update
   // (element.h) in one fork-join.
   void updateAll(const StepContext& ctx);
+  void adaptThreads(std::int64_t n);
 
   Network& network_;
   SolverOptions options_;
   std::vector<Element*> serial_updates_, chunked_updates_;
   bool parallel_update_ = false;  // some chunked element is worth a fork-join
   std::unique_ptr<Executor> executor_;
+  std::unique_ptr<Executor> serial_;  // one thread, for adaptive threads
+  bool use_parallel_ = true;
+  enum class Probe { kNone, kParallel, kSerial };
+  Probe probe_ = Probe::kNone;
+  std::int64_t next_probe_ = kWarmSteps;
+  std::chrono::steady_clock::time_point probe_t0_{};
+  double probe_parallel_s_ = 0.0;
   Clock clock_;
   LinearSystem system_;
   std::vector<double> x_;

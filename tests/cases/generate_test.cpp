@@ -84,7 +84,9 @@ TEST(GenerateRadial, EveryInverterHasTheChosenOuterLoop) {
     const Case c = generateRadial(o);
     for (const auto& inv : c.inverters()) {
       EXPECT_EQ(inv.outer_loop().mode(), mode) << name;
-      if (mode != OuterLoop::NONE) EXPECT_DOUBLE_EQ(inv.outer_loop().s_rated_va(), 5000.0);
+      if (mode != OuterLoop::NONE) {
+        EXPECT_DOUBLE_EQ(inv.outer_loop().s_rated_va(), 5000.0);
+      }
     }
   }
   EXPECT_EQ(RadialOptions{}.outer, "DROOP");  // the default

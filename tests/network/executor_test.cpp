@@ -69,5 +69,45 @@ TEST(Executor, SolverThreadsOption) {
   EXPECT_THROW(Solver(net, o), InputError);
 }
 
+// Counts the steps whose StepContext carries a multi-thread executor.
+class ExecutorSpy : public Element {
+ public:
+  ExecutorSpy() : Element("spy") {}
+  void stampMatrix(MatrixStamper&) const override {}
+  void beginStep(const StepContext& step, const double*) override {
+    (step.executor->threads() > 1 ? parallel : serial) += 1;
+  }
+  void stampRhs(const StepContext&, double*) override {}
+  void update(const StepContext&, const double*) override {}
+  int parallel = 0, serial = 0;
+};
+
+// Adaptive threads: the windows are fixed in steps (timing only decides what runs after them):
+// all threads up to kWarmSteps + kProbeSteps, then kProbeSteps steps on one thread.
+TEST(Executor, AdaptiveThreadsProbeOneThreadInAFixedWindow) {
+  for (const bool adaptive : {true, false}) {
+    Network net(1e-6);
+    net.addBus("b");
+    LoadParams lp;
+    lp.p_W = 1e3;
+    net.addLoad("ld", "b", lp);
+    auto* spy = net.add(std::make_unique<ExecutorSpy>());
+    SolverOptions o;
+    o.threads = 2;
+    o.adaptive_threads = adaptive;
+    Solver s(net, o);
+    const std::int64_t end_of_probe = Solver::kWarmSteps + 2 * Solver::kProbeSteps;
+    for (std::int64_t n = 0; n < end_of_probe; ++n) s.step();
+    if (adaptive) {
+      EXPECT_EQ(spy->serial, Solver::kProbeSteps);
+      EXPECT_EQ(spy->parallel, Solver::kWarmSteps + Solver::kProbeSteps);
+    } else {
+      EXPECT_EQ(spy->serial, 0);
+      EXPECT_EQ(spy->parallel, end_of_probe);
+      EXPECT_TRUE(s.runningParallel());
+    }
+  }
+}
+
 }  // namespace
 }  // namespace mg::net
