@@ -132,8 +132,10 @@ class InverterBank : public net::Element {
   std::int64_t samplesOutsideRegion(int inv, int phase) const {
     return outside_samples_[3 * inv + phase];
   }
-  // Bytes per inverter held by the bank: the stepping constants and state (touched every step)
-  // and the full parameters (kept for queries; never read while stepping).
+  // Bytes per inverter held by the bank. Hot: the lane arrays (state, history terms, recorded
+  // signals and companion constants of the three phases) and the per-inverter step state, all
+  // touched every step. All: plus the transition and precision counters, the unit's constants
+  // and the controllers' state (touched at samples) and the full parameters (kept for queries).
   static std::size_t hotBytesPerInverter();
   static std::size_t bytesPerInverter();
   double predictedMinVdc(int inv) const { return inv::predictedMinVdc(params_[inv]); }
