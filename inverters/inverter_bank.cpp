@@ -39,8 +39,6 @@ int InverterBank::add(const InverterParams& p) {
   Unit u;
   u.fidelity = p.fidelity;
   u.controller = p.controller;
-  u.dc_capacitor = p.dc.kind == DcLinkKind::kCapacitor;
-  u.regular_sampled = p.pwm.regular_sampled;
   u.delay_samples = p.sampling.delay_samples;
   u.f_carrier_Hz = p.pwm.f_carrier_Hz;
   u.dead_time_s = p.sampling.dead_time_s;
@@ -84,12 +82,6 @@ int InverterBank::add(const InverterParams& p) {
     u.y_eq = u.y_cpl * y_shunt * u.inv_y_ff;
     u.c_in = u.y_cpl * u.inv_y_ff;
   }
-  u.steps_per_sample =
-      static_cast<int>(std::max<long long>(1, std::llround(p.sampling.t_di_s / dt)));
-  u.dead_steps = static_cast<int>(std::llround(p.sampling.dead_time_s / dt));
-  u.steps_per_half_carrier = static_cast<int>(
-      std::clamp<long long>(std::llround(0.5 / (p.pwm.f_carrier_Hz * dt)), 1, 1 << 30));
-  u.limit = CurrentLimitCoeffs{p.current_limit.i_peak_A, dt / f.l_f_H};
   u.smc = makeSmcCoeffs(p.smc, f);
   if (p.controller == ControllerKind::kSsmc)
     u.ssmc = makeSsmcCoeffs(p.smc, p.ssmc, f, p.sampling.t_di_s);
@@ -99,12 +91,14 @@ int InverterBank::add(const InverterParams& p) {
   u.dc = DcLinkCoeffs{p.dc.c_dc_F, p.dc.r_source_ohm, p.dc.p_max_W};
 
   Hot h;
-  h.dc_capacitor = u.dc_capacitor;
-  h.regular_sampled = u.regular_sampled;
-  h.steps_per_sample = u.steps_per_sample;
-  h.steps_per_half_carrier = u.steps_per_half_carrier;
-  h.dead_steps = u.dead_steps;
-  h.limit = u.limit;
+  h.dc_capacitor = p.dc.kind == DcLinkKind::kCapacitor;
+  h.regular_sampled = p.pwm.regular_sampled;
+  h.steps_per_sample =
+      static_cast<int>(std::max<long long>(1, std::llround(p.sampling.t_di_s / dt)));
+  h.dead_steps = static_cast<int>(std::llround(p.sampling.dead_time_s / dt));
+  h.steps_per_half_carrier = static_cast<int>(
+      std::clamp<long long>(std::llround(0.5 / (p.pwm.f_carrier_Hz * dt)), 1, 1 << 30));
+  h.limit = CurrentLimitCoeffs{p.current_limit.i_peak_A, dt / f.l_f_H};
   Cold cd;
   cd.ref = makeReference(p.reference.v_rms_V, p.reference.f_Hz, p.reference.phase_rad);
   h.amplitude_V = cd.ref.amplitude_V;
@@ -163,11 +157,10 @@ void InverterBank::layOutLanes() const {
                             : u.fidelity != Fidelity::kSwitching ? BridgeMode::kAveraged
                             : u.pwm                              ? BridgeMode::kPwm
                                                                  : BridgeMode::kHysteresis;
-    Run r{k, k + 1, mode, u.ideal, u.has_coupling && !u.coupling_algebraic, u.eliminated,
-          u.has_coupling};
+    Run r{k, k + 1, mode, u.has_coupling && !u.coupling_algebraic, u.eliminated, u.has_coupling};
     if (!runs_.empty()) {
       Run& last = runs_.back();
-      if (last.bridge == r.bridge && last.ideal == r.ideal && last.dyn_cpl == r.dyn_cpl &&
+      if (last.bridge == r.bridge && last.dyn_cpl == r.dyn_cpl &&
           last.eliminated == r.eliminated && last.has_coupling == r.has_coupling) {
         last.end = k + 1;
         continue;
@@ -242,7 +235,7 @@ void InverterBank::setDcVoltage(int inv, double v_dc_V) {
   h.vdc_ramp_len = 0.0;
   h.vdc_ramp_t0 = 0.0;
   h.vdc_ramp = false;
-  if (!units_[inv].dc_capacitor) h.dc.v_dc_V = v_dc_V;
+  if (!h.dc_capacitor) h.dc.v_dc_V = v_dc_V;
 }
 
 void InverterBank::rampDcVoltage(int inv, double v_dc_end_V, double t_start_s, double duration_s) {
@@ -506,7 +499,8 @@ void InverterBank::historyLanes(int begin, int end) {
   for (const Run& r : runs_) {
     const int b = std::max(begin, r.begin), e = std::min(end, r.end);
     if (b >= e) continue;
-    const int kind = (r.ideal ? 4 : 0) | (r.dyn_cpl ? 2 : 0) | (r.eliminated ? 1 : 0);
+    const bool ideal = r.bridge == BridgeMode::kIdeal;
+    const int kind = (ideal ? 4 : 0) | (r.dyn_cpl ? 2 : 0) | (r.eliminated ? 1 : 0);
     switch (kind) {
 #define MG_HIST(K)                                                                \
   case K:                                                                         \
@@ -714,12 +708,9 @@ void InverterBank::stampRhs(const net::StepContext& step, double* rhs) {
   }
 }
 
+// The solver runs the update through updateChunk (chunkedUpdate(): its one update fork-join).
 void InverterBank::update(const net::StepContext& step, const double* v) {
-  const bool trap = step.method == net::Integration::kTrapezoidal;
-  forChunks(step, updateThreshold(), [&](int b, int e) {
-    trap ? updateLanes<true>(b, e, v) : updateLanes<false>(b, e, v);
-    updateInverters(b, e, step);
-  });
+  updateChunk(step, v, 0, 1);
 }
 
 void InverterBank::updateChunk(const net::StepContext& step, const double* v, int chunk,

@@ -161,7 +161,6 @@ class InverterBank : public net::Element {
   struct Unit {
     Fidelity fidelity = Fidelity::kSwitching;
     ControllerKind controller = ControllerKind::kSsmc;
-    bool dc_capacitor = false, regular_sampled = false;
     int delay_samples = 0;
     double f_carrier_Hz = 0, dead_time_s = 0, v_nominal_V = 0;
     double t_control_s = 0;  // controller period: t_di, or 1/(2 f_carrier) for regular-sampled PWM
@@ -172,10 +171,6 @@ class InverterBank : public net::Element {
     double g_c = 0, a_c = 0;                   // C_f (+ R_cf) companion, a_c = dt/(2 C_f)
     double y_cpl = 0, k_cpl_trap = 0, k_cpl_be = 0;
     double inv_y_ff = 0, y_eq = 0, c_in = 0;  // 1/Y_ff, Norton conductance, y_cpl / Y_ff
-    int steps_per_sample = 1;        // t_di / dt
-    int steps_per_half_carrier = 1;  // 1 / (2 f_carrier dt), regular-sampled PWM
-    int dead_steps = 0;
-    CurrentLimitCoeffs limit;
     DcLinkCoeffs dc;
     SmcCoeffs smc;
     SsmcCoeffs ssmc;
@@ -185,9 +180,11 @@ class InverterBank : public net::Element {
 
   // Per-inverter state read or written every step.
   struct Hot {
-    // per-step constants (copies of the unit's, kept with the state they drive)
+    // per-step constants, kept with the state they drive
     bool dc_capacitor = false, regular_sampled = false;
-    int steps_per_sample = 1, steps_per_half_carrier = 1, dead_steps = 0;
+    int steps_per_sample = 1;        // t_di / dt
+    int steps_per_half_carrier = 1;  // 1 / (2 f_carrier dt), regular-sampled PWM
+    int dead_steps = 0;
     CurrentLimitCoeffs limit;
     // steps to the next sample and to the next carrier extremum (counted down, 0: now)
     int to_sample = 0, to_latch = 0;
@@ -244,7 +241,7 @@ class InverterBank : public net::Element {
   struct Run {
     int begin = 0, end = 0;  // inverters
     BridgeMode bridge = BridgeMode::kHysteresis;
-    bool ideal = false, dyn_cpl = false, eliminated = false, has_coupling = false;
+    bool dyn_cpl = false, eliminated = false, has_coupling = false;
   };
 
   // Runs f(begin, end) over inverter ranges: split in static chunks over the solver's threads
