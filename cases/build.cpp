@@ -86,6 +86,8 @@ class Tap {
     return static_cast<int>(errors_.size()) - 1;
   }
   void setDt(double dt_s) { dt_ = dt_s; }
+  // Series kept whole (one double per step each); the reductions hold a few doubles apiece.
+  std::size_t seriesCount() const { return series_sources_.size(); }
 
   // Allocates everything sample() writes (it never allocates).
   void reserve() {
@@ -631,9 +633,8 @@ void Simulation::Impl::planWindows() {
     };
     const std::set<std::string> only(w.elements().begin(), w.elements().end());
     auto wanted = [&](const std::string& n) { return only.empty() || only.count(n) > 0; };
-    // The memory bound counts every signal the metrics read as a full-rate series (3 per bus, 14
-    // per inverter, 15 with an outer loop), though most are reduced as they come.
-    double signals = 0.0;
+    // The memory bound counts the series kept whole (u_o, 3 per inverter, and the outer loop's f);
+    // everything else is reduced as it comes.
     for (int b = 0; b < spec.buses_size(); ++b) {
       if (!wanted(spec.buses(b).name())) continue;
       WindowPlan::BusTap t;
@@ -646,7 +647,6 @@ void Simulation::Impl::planWindows() {
         t.v_sum[k] = plan.tap.addSum(v, from);
       }
       plan.buses.push_back(t);
-      signals += 3;
     }
     const double band = w.has_band_v() ? w.band_v() : metrics::kNaN;
     for (int i = 0; i < spec.inverters_size(); ++i) {
@@ -665,14 +665,11 @@ void Simulation::Impl::planWindows() {
       }
       t.p = plan.tap.addSum(bank->signal(i, inv::Signal::kP), from);
       t.q = plan.tap.addSum(bank->signal(i, inv::Signal::kQ), from);
-      signals += 14;
-      if (outer && outer->unitOf(i) >= 0) {
+      if (outer && outer->unitOf(i) >= 0)
         t.f_outer = plan.tap.add(outer->signal(outer->unitOf(i), sync::OuterSignal::kF));
-        signals += 1;
-      }
       plan.inverters.push_back(t);
     }
-    bytes += 8.0 * signals * static_cast<double>(plan.tap.n1 - plan.tap.n0 + 1);
+    bytes += 8.0 * static_cast<double>(plan.tap.seriesCount()) * static_cast<double>(length);
     windows.push_back(std::move(plan));
   }
   if (bytes > kMaxMetricBytes) {

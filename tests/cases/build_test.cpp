@@ -319,13 +319,15 @@ TEST(Build, RunsAreDeterministic) {
 }
 
 TEST(Build, MetricMemoryIsBounded) {
-  // 1000 s of windows at 1 us is far beyond the bound: an InputError at build, not an OOM.
+  // 1000 s of windows at 1 us is far beyond the bound: an InputError at build, not an OOM. The
+  // bound counts what the window keeps whole, the inverter's three u_o series (1e9 samples of 8
+  // bytes each: 24 GB), not the signals it reduces as they come.
   try {
     Simulation sim(loadCaseText(kInverterCase, "case.pbtxt",
                                 {"solver.t_end_s=1000", "windows[steady].t1_s=1000"}, "x"));
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("GB of full-rate samples (at most 4 GiB)"),
+    EXPECT_NE(std::string(e.what()).find("would hold 24 GB of full-rate samples (at most 4 GiB)"),
               std::string::npos)
         << e.what();
   }
