@@ -239,20 +239,75 @@ void KluSolver::extract() {
     if (up_[i + 1] > up_[i] && uj_[up_[i + 1] - 1] == i + 1) unear_[i] = ux_[--uend_[i]];
   }
   x_.resize(n);
-}
 
-void KluSolver::solve(double* b) const {
-  if (method_ == SolveMethod::kFast)
-    solveFast(b);
-  else
-    solveKlu(b);
+  // Every block 1x1: then no row has strict L or U entries, nor a neighbour term (an F column
+  // lies in a later block, never at i - 1), which is what solveSingletons() relies on.
+  singletons_ = nblocks == n;
+  for (int i = 0; i < n && singletons_; ++i)
+    singletons_ = lend_[i] == lp_[i + 1] && uend_[i] == up_[i] && up_[i + 1] == up_[i] &&
+                  lnear_[i] == 0.0 && unear_[i] == 0.0;
+  singleton_rows_.resize(singletons_ ? n : 0);
+  scatter_in_loop_ = singletons_;
+  if (singletons_) {
+    // Row k is solved after rows k + 1 .. n - 1 and reads b[p[k]]: b[q[k]] can be written in
+    // the same iteration unless a row still to come (j < k) reads that entry.
+    std::fill(fill_.begin(), fill_.end(), 0);
+    for (int k = 0; k < n; ++k) fill_[p_[k]] = k;  // p^-1
+    for (int k = 0; k < n; ++k) {
+      singleton_rows_[k] = {p_[k], q_[k], lp_[k], lp_[k + 1], rs_[k], udiag_[k]};
+      if (fill_[q_[k]] < k) scatter_in_loop_ = false;
+    }
+  }
+  singletons_diagonal_ = scatter_in_loop_ && lp_[n] == 0;
 }
 
 void KluSolver::solveKlu(double* b) const {
   klu_solve(symbolic_, numeric_, n_, 1, b, &common_);
 }
 
-void KluSolver::solveFast(double* b) const {
+// The per-block loops below on 1x1 blocks, operation for operation: x = b[p] / rs; the F
+// entries subtracted in the same order; the L step's `acc -= lnear * prev` is -(0 * 0), which
+// changes no value, so it is left out; the U step's `acc -= unear * prev` is acc - 0 * acc
+// (prev is the L result of the same row), which turns -0 into +0 and inf into NaN, so it stays;
+// then the division by the U diagonal.
+void KluSolver::solveSingletons(double* b) const {
+  double* __restrict x = x_.data();
+  const SingletonRow* __restrict r = singleton_rows_.data();
+  const int* __restrict lj = lj_.data();
+  const double* __restrict lx = lx_.data();
+  if (singletons_diagonal_) {
+    // No F either (a diagonal matrix after permutation): rows independent, x not needed.
+    for (int k = n_ - 1; k >= 0; --k) {
+      const SingletonRow& s = r[k];
+      double acc = b[s.p] / s.rs;
+      acc -= 0.0 * acc;
+      b[s.q] = acc / s.ud;
+    }
+    return;
+  }
+  if (scatter_in_loop_) {
+    for (int k = n_ - 1; k >= 0; --k) {
+      const SingletonRow& s = r[k];
+      double acc = b[s.p] / s.rs;
+      for (int q = s.f_begin; q < s.f_end; ++q) acc -= lx[q] * x[lj[q]];
+      acc -= 0.0 * acc;
+      const double xk = acc / s.ud;
+      x[k] = xk;
+      b[s.q] = xk;
+    }
+    return;
+  }
+  for (int k = n_ - 1; k >= 0; --k) {
+    const SingletonRow& s = r[k];
+    double acc = b[s.p] / s.rs;
+    for (int q = s.f_begin; q < s.f_end; ++q) acc -= lx[q] * x[lj[q]];
+    acc -= 0.0 * acc;
+    x[k] = acc / s.ud;
+  }
+  for (int k = 0; k < n_; ++k) b[r[k].q] = x[k];
+}
+
+void KluSolver::solveBlocks(double* b) const {
   const int n = n_;
   if (n == 0) return;
   double* __restrict x = x_.data();
@@ -334,11 +389,7 @@ double LinearSystem::relativeResidual(const double* x) const {
   return scale > 0.0 ? r / scale : r;
 }
 
-void LinearSystem::solve(double* b) {
-  if (!check_next_) {
-    klu_.solve(b);
-    return;
-  }
+void LinearSystem::solveChecked(double* b) {
   check_next_ = false;
   const int n = a_.size();
   std::copy(b, b + n, b_copy_.begin());

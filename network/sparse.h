@@ -94,6 +94,14 @@ class SparseMatrix {
 // KLU's packed column storage, and without its per-call overhead. The result equals
 // klu_solve to rounding (bit-identical when no FMA contraction is applied; the tests allow
 // 1e-12 relative). klu_solve stays available as solveKlu() and SolveMethod::kKlu.
+//
+// When every BTF block is 1x1 (the matrix is triangular after permutation: a small network
+// whose nodes are coupled only to ground, like one inverter and its load on one bus) there is
+// no L and no U off the diagonal, only F. solveFast() then runs one flat loop over packed
+// per-row records, the last row first: x[k] = (b[p[k]] / rs[k] - F x) / U[k][k], fusing the
+// scaling (and the final b = Q x when the permutations allow it) with the substitution. The
+// arithmetic is that of the per-block loops (solveBlocks()) on 1x1 blocks, operation for
+// operation, so the result is bit-identical to it.
 class KluSolver {
  public:
   enum class SolveMethod {
@@ -109,9 +117,25 @@ class KluSolver {
   void analyze(const SparseMatrix& a);
   void factor(const SparseMatrix& a);    // full numeric factorisation (new pivoting)
   void refactor(const SparseMatrix& a);  // same pivot order, new values
-  void solve(double* b) const;           // in place, one right-hand side, by solveMethod()
-  void solveFast(double* b) const;       // repacked factors (no allocation)
-  void solveKlu(double* b) const;        // klu_solve
+  // In place, one right-hand side, by solveMethod().
+  void solve(double* b) const {
+    if (method_ == SolveMethod::kFast)
+      solveFast(b);
+    else
+      solveKlu(b);
+  }
+  // Repacked factors (no allocation).
+  void solveFast(double* b) const {
+    if (singletons_)
+      solveSingletons(b);
+    else
+      solveBlocks(b);
+  }
+  void solveKlu(double* b) const;  // klu_solve
+  // The per-block substitution of solveFast() whatever the block sizes (solveFast() takes the
+  // flat loop instead when every block is 1x1; both give the same bits).
+  void solveBlocks(double* b) const;
+  bool allBlocksOneByOne() const { return singletons_; }
 
   void setSolveMethod(SolveMethod m) { method_ = m; }
   SolveMethod solveMethod() const { return method_; }
@@ -128,6 +152,7 @@ class KluSolver {
  private:
   void extract();  // klu_extract and repack, after every factor/refactor; no allocation
                    // when the factor sizes are unchanged (every refactor)
+  void solveSingletons(double* b) const;
 
   mutable klu_common common_;
   klu_symbolic* symbolic_ = nullptr;
@@ -158,6 +183,15 @@ class KluSolver {
   std::vector<int> lend_, uend_;
   std::vector<double> lnear_, unear_;
   std::vector<int> fill_;         // repack scratch
+  // Every block 1x1: row k of the permuted matrix, its F entries lj_/lx_[f_begin, f_end).
+  struct SingletonRow {
+    int p, q, f_begin, f_end;
+    double rs, ud;
+  };
+  bool singletons_ = false;
+  bool scatter_in_loop_ = false;      // b[q[k]] may be written as soon as x[k] is known
+  bool singletons_diagonal_ = false;  // that, and no F: the rows are independent
+  std::vector<SingletonRow> singleton_rows_;
   mutable std::vector<double> x_;  // solve work vector
 };
 
@@ -175,7 +209,12 @@ class LinearSystem {
   // After a restamp: refactor (same pivots).
   void refactor();
   // Solves A x = b in place. No allocation.
-  void solve(double* b);
+  void solve(double* b) {
+    if (check_next_)
+      solveChecked(b);
+    else
+      klu_.solve(b);
+  }
   // KluSolver::SolveMethod::kFast (default) or kKlu (klu_solve, the reference).
   void setSolveMethod(KluSolver::SolveMethod m) { klu_.setSolveMethod(m); }
   const KluSolver& solver() const { return klu_; }
@@ -187,6 +226,7 @@ class LinearSystem {
 
  private:
   double relativeResidual(const double* x) const;
+  void solveChecked(double* b);  // the first solve after a (re)factorisation
   SparseMatrix a_;
   KluSolver klu_;
   double tol_ = 1e-9;

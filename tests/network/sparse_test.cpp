@@ -4,7 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <functional>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <random>
@@ -326,6 +328,146 @@ TEST(KluSolverFast, OneByOneAndDiagonalSystems) {
     const double want = b[i] / diag[{i, i}];
     EXPECT_NEAR(x[i], want, 1e-14 * std::abs(want)) << i;
   }
+  EXPECT_LE(compareSolves(klu, a, b), 1e-12);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Every BTF block 1x1: solveFast() takes the flat singleton loop, which must give the bits of
+// the per-block loops (solveBlocks()), including -0, inf and NaN.
+
+bool sameBits(const std::vector<double>& a, const std::vector<double>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
+}
+
+// Right-hand sides that matter for the singleton loop's `acc - 0 * acc` term: zeros of both
+// signs, inf, NaN, subnormals, besides random values.
+std::vector<std::vector<double>> specialRhs(int n) {
+  std::vector<std::vector<double>> out;
+  for (std::uint32_t s = 0; s < 3; ++s) out.push_back(randomRhs(n, 40 + s));
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  constexpr double kTiny = std::numeric_limits<double>::denorm_min();
+  const double specials[] = {0.0, -0.0, kInf, -kInf, kNaN, kTiny, 1e300};
+  for (double v : specials) out.push_back(std::vector<double>(n, v));
+  for (int k = 0; k < n; ++k) {  // one special entry among ordinary ones
+    std::vector<double> b = randomRhs(n, 77 + k);
+    b[k] = specials[k % 7];
+    out.push_back(b);
+  }
+  return out;
+}
+
+void expectSingletonsMatchBlocks(const Triplets& t, int n, bool want_singletons) {
+  SparseMatrix a;
+  record(a, t, n);
+  KluSolver klu;
+  klu.analyze(a);
+  klu.factor(a);
+  ASSERT_EQ(klu.allBlocksOneByOne(), want_singletons);
+  if (want_singletons) {
+    EXPECT_EQ(klu.blocks(), n);
+  }
+  for (const auto& b : specialRhs(n)) {
+    std::vector<double> x_fast = b, x_blocks = b;
+    klu.solveFast(x_fast.data());
+    klu.solveBlocks(x_blocks.data());
+    EXPECT_TRUE(sameBits(x_fast, x_blocks)) << "n " << n << ", b[0] " << b[0];
+  }
+  EXPECT_LE(compareSolves(klu, a, randomRhs(n, 5)), 1e-12);
+}
+
+// A triangular matrix hidden behind random row and column permutations: BTF makes every block
+// 1x1 and puts the off-diagonal entries into F. Row-only permutations make b[q[k]] an entry a
+// later row still reads, so both variants of the loop (scatter at once or at the end) run.
+Triplets hiddenTriangular(int n, std::uint32_t seed, double density, bool permute_columns) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> val(-1.0, 1.0), unit(0.0, 1.0), dec(-3.0, 3.0);
+  std::vector<int> pr(n), pc(n);
+  std::iota(pr.begin(), pr.end(), 0);
+  std::iota(pc.begin(), pc.end(), 0);
+  std::shuffle(pr.begin(), pr.end(), rng);
+  if (permute_columns) std::shuffle(pc.begin(), pc.end(), rng);
+  Triplets m;
+  for (int i = 0; i < n; ++i) {
+    m[{pr[i], pc[i]}] = (1.0 + unit(rng)) * std::pow(10.0, dec(rng)) * (val(rng) < 0 ? -1.0 : 1.0);
+    for (int j = i + 1; j < n; ++j)
+      if (unit(rng) < density) m[{pr[i], pc[j]}] = val(rng);
+  }
+  return m;
+}
+
+TEST(KluSolverSingletons, DiagonalMatchesTheBlockLoopsBitForBit) {
+  for (int n : {1, 2, 3, 7, 40}) {
+    Triplets diag;
+    for (int i = 0; i < n; ++i) diag[{i, i}] = std::pow(10.0, (i % 13) - 6) * (i % 2 ? -1.0 : 1.0);
+    expectSingletonsMatchBlocks(diag, n, true);
+  }
+}
+
+TEST(KluSolverSingletons, PermutedDiagonalMatchesTheBlockLoopsBitForBit) {
+  for (std::uint32_t seed = 1; seed <= 5; ++seed)
+    for (int n : {2, 3, 9})
+      expectSingletonsMatchBlocks(hiddenTriangular(n, seed, 0.0, seed % 2), n, true);
+}
+
+TEST(KluSolverSingletons, TriangularWithOffBlockEntriesMatchesTheBlockLoopsBitForBit) {
+  for (std::uint32_t seed = 1; seed <= 6; ++seed) {
+    for (int n : {2, 3, 5, 30}) {
+      const Triplets t = hiddenTriangular(n, 100 * seed + n, 0.4, seed % 2 == 0);
+      expectSingletonsMatchBlocks(t, n, true);
+    }
+  }
+}
+
+TEST(KluSolverSingletons, MixedBlockSizesTakeTheBlockLoops) {
+  int n = 0;
+  const Triplets t = reducible(5, {3, 1, 4, 1, 1, 6, 2}, &n);
+  expectSingletonsMatchBlocks(t, n, false);
+  const Triplets one_big = reducible(6, {1, 1, 2, 1}, &n);
+  expectSingletonsMatchBlocks(one_big, n, false);
+}
+
+// The singleton loop's one difference from klu_solve: klu_solve divides a 1x1 block by its
+// diagonal directly, the fast path first subtracts 0 * x (the neighbour term of its block
+// loops). On ordinary values both agree to the bit.
+TEST(KluSolverSingletons, AgreesWithKluSolveToTheBitOnOrdinaryValues) {
+  const Triplets t = hiddenTriangular(12, 9, 0.3, true);
+  SparseMatrix a;
+  record(a, t, 12);
+  KluSolver klu;
+  klu.analyze(a);
+  klu.factor(a);
+  ASSERT_TRUE(klu.allBlocksOneByOne());
+  for (std::uint32_t s = 0; s < 5; ++s) {
+    std::vector<double> x_fast = randomRhs(12, s), x_klu = x_fast;
+    klu.solveFast(x_fast.data());
+    klu.solveKlu(x_klu.data());
+    EXPECT_TRUE(sameBits(x_fast, x_klu)) << s;
+  }
+}
+
+TEST(KluSolverSingletons, RefactorUpdatesTheRowsWithoutAllocating) {
+  const Triplets t0 = hiddenTriangular(10, 3, 0.3, true);
+  SparseMatrix a;
+  record(a, t0, 10);
+  KluSolver klu;
+  klu.analyze(a);
+  klu.factor(a);
+  ASSERT_TRUE(klu.allBlocksOneByOne());
+  const std::vector<double> b = randomRhs(10, 2);
+  std::vector<double> x0 = b;
+  klu.solveFast(x0.data());
+  Triplets t1 = t0;
+  for (auto& [rc, v] : t1) v *= 1.5 + 0.01 * rc.first;
+  restamp(a, t1);
+  const std::int64_t before = test::allocationCount();
+  klu.refactor(a);
+  EXPECT_EQ(test::allocationCount(), before);
+  std::vector<double> x = b, x_blocks = b;
+  klu.solveFast(x.data());
+  klu.solveBlocks(x_blocks.data());
+  EXPECT_TRUE(sameBits(x, x_blocks));
+  EXPECT_FALSE(sameBits(x, x0)) << "the singleton loop still uses the old factors";
   EXPECT_LE(compareSolves(klu, a, b), 1e-12);
 }
 
