@@ -74,6 +74,7 @@ PassiveBank::Item PassiveBank::addRl(NodeId f, NodeId t, double r_ohm, double l_
     rl_j_.push_back(0.0);
   }
   order_.push_back(item);
+  kinds_ |= bit(item.kind);
   return item;
 }
 
@@ -88,6 +89,7 @@ PassiveBank::Item PassiveBank::addCapacitor(NodeId f, NodeId t, double c_F) {
   c_i_.push_back(0.0);
   c_j_.push_back(0.0);
   order_.push_back(item);
+  kinds_ |= bit(item.kind);
   return item;
 }
 
@@ -112,6 +114,7 @@ PassiveBank::Item PassiveBank::addRl3(const std::array<NodeId, 3>& f,
   const Item item{Kind::kRl3, static_cast<int>(rl3_.size())};
   rl3_.push_back(b);
   order_.push_back(item);
+  kinds_ |= bit(item.kind);
   return item;
 }
 
@@ -127,6 +130,7 @@ PassiveBank::Item PassiveBank::addCapacitor3(const std::array<NodeId, 3>& f,
   const Item item{Kind::kCapacitor3, static_cast<int>(c3_.size())};
   c3_.push_back(b);
   order_.push_back(item);
+  kinds_ |= bit(item.kind);
   return item;
 }
 
@@ -159,6 +163,7 @@ void PassiveBank::stampMatrix(MatrixStamper& g) const {
 }
 
 void PassiveBank::stampRhs(const StepContext& step, double* rhs) {
+  const unsigned kinds = kinds_;
   if (step.method == Integration::kBackwardEuler) {
     // A damping half step (rare): the history from the state alone.
     for (std::size_t n = 0; n < rl_j_.size(); ++n) rl_j_[n] = rl_k_be_[n] * rl_i_[n];
@@ -171,21 +176,29 @@ void PassiveBank::stampRhs(const StepContext& step, double* rhs) {
     }
   }
   // Resistors have no history.
-  for (std::size_t n = 0; n < rl_j_.size(); ++n) {
-    inject(rhs, rl_f_[n], -rl_j_[n]);
-    inject(rhs, rl_t_[n], rl_j_[n]);
+  if (kinds & bit(Kind::kRl)) {
+    for (std::size_t n = 0; n < rl_j_.size(); ++n) {
+      inject(rhs, rl_f_[n], -rl_j_[n]);
+      inject(rhs, rl_t_[n], rl_j_[n]);
+    }
   }
-  for (std::size_t n = 0; n < c_j_.size(); ++n) {
-    inject(rhs, c_f_[n], -c_j_[n]);
-    inject(rhs, c_t_[n], c_j_[n]);
+  if (kinds & bit(Kind::kCapacitor)) {
+    for (std::size_t n = 0; n < c_j_.size(); ++n) {
+      inject(rhs, c_f_[n], -c_j_[n]);
+      inject(rhs, c_t_[n], c_j_[n]);
+    }
   }
-  for (const Rl3& b : rl3_)
-    if (!b.algebraic) scatter3(rhs, b.f, b.t, b.j);
-  for (const C3& b : c3_) {
-    if (b.shunt) {
-      for (int k = 0; k < 3; ++k) inject(rhs, b.f[k], -b.j[k]);
-    } else {
-      scatter3(rhs, b.f, b.t, b.j);
+  if (kinds & bit(Kind::kRl3)) {
+    for (const Rl3& b : rl3_)
+      if (!b.algebraic) scatter3(rhs, b.f, b.t, b.j);
+  }
+  if (kinds & bit(Kind::kCapacitor3)) {
+    for (const C3& b : c3_) {
+      if (b.shunt) {
+        for (int k = 0; k < 3; ++k) inject(rhs, b.f[k], -b.j[k]);
+      } else {
+        scatter3(rhs, b.f, b.t, b.j);
+      }
     }
   }
 }
@@ -198,14 +211,15 @@ void PassiveBank::updateSlice(int c, int threads, const double* v) {
     const auto t = static_cast<std::size_t>(threads), k = static_cast<std::size_t>(c);
     return std::pair<std::size_t, std::size_t>{n * k / t, n * (k + 1) / t};
   };
-  {
+  const unsigned kinds = kinds_;
+  if (kinds & bit(Kind::kResistor)) {
     const auto [b, e] = slice(r_g_.size());
     for (std::size_t n = b; n < e; ++n) {
       r_v_[n] = nodeValue(v, r_f_[n]) - nodeValue(v, r_t_[n]);
       r_i_[n] = r_g_[n] * r_v_[n];
     }
   }
-  {
+  if (kinds & bit(Kind::kRl)) {
     const auto [b, e] = slice(rl_y_.size());
     for (std::size_t n = b; n < e; ++n) {
       const double u = nodeValue(v, rl_f_[n]) - nodeValue(v, rl_t_[n]);
@@ -216,7 +230,7 @@ void PassiveBank::updateSlice(int c, int threads, const double* v) {
       rl_j_[n] = yu + rl_k_trap_[n] * i;
     }
   }
-  {
+  if (kinds & bit(Kind::kCapacitor)) {
     const auto [b, e] = slice(c_gc_.size());
     for (std::size_t n = b; n < e; ++n) {
       const double u = nodeValue(v, c_f_[n]) - nodeValue(v, c_t_[n]);
@@ -227,7 +241,7 @@ void PassiveBank::updateSlice(int c, int threads, const double* v) {
       c_j_[n] = -gu - i;
     }
   }
-  {
+  if (kinds & bit(Kind::kRl3)) {
     const auto [b, e] = slice(rl3_.size());
     for (std::size_t n = b; n < e; ++n) {
       Rl3& x = rl3_[n];
@@ -253,7 +267,7 @@ void PassiveBank::updateSlice(int c, int threads, const double* v) {
       }
     }
   }
-  {
+  if (kinds & bit(Kind::kCapacitor3)) {
     const auto [b, e] = slice(c3_.size());
     for (std::size_t n = b; n < e; ++n) {
       C3& x = c3_[n];

@@ -112,8 +112,13 @@ class PassiveBank : public Element {
   // Slice c of T of every kind: the currents at t1 and the next trapezoidal history.
   void updateSlice(int c, int threads, const double* v);
 
+  static constexpr unsigned bit(Kind k) { return 1u << static_cast<unsigned>(k); }
+
   double dt_s_;
   int parallel_items_ = kParallelItems;
+  // The kinds with at least one item (bit(kind)): a small network has one or two, and the
+  // per-step loops skip the others with one test each.
+  unsigned kinds_ = 0;
   std::vector<Item> order_;  // insertion order, for the matrix stamps
 
   // Scalar resistors: i = g v.

@@ -20,6 +20,7 @@ Solver::Solver(Network& network, const SolverOptions& options)
                    [](const auto& a, const auto& b) { return a.step < b.step; });
   x_.assign(network_.nodeCount(), 0.0);
   limit_.assign(network_.nodeCount(), options_.default_voltage_limit_V);
+  adaptive_ = options_.adaptive_threads && executor_->threads() > 1;
   assemble(true);
   for (const auto& e : network_.elements()) {
     (e->chunkedUpdate() ? chunked_updates_ : serial_updates_).push_back(e.get());
@@ -59,15 +60,23 @@ void Solver::updateAll(const StepContext& ctx) {
 }
 
 void Solver::solveInterval(const StepContext& ctx) {
-  std::fill(x_.begin(), x_.end(), 0.0);
-  for (const auto& e : network_.elements()) e->stampRhs(ctx, x_.data());
-  if (!x_.empty()) system_.solve(x_.data());
-  for (std::size_t n = 0; n < x_.size(); ++n) {
+  double* x = x_.data();
+  const std::size_t nodes = x_.size();
+  std::fill(x, x + nodes, 0.0);
+  for (const auto& e : network_.elements()) e->stampRhs(ctx, x);
+  if (nodes > 0) system_.solve(x);
+  const double* limit = limit_.data();
+  for (std::size_t n = 0; n < nodes; ++n) {
     // Written so that NaN fails the test too.
-    if (!(std::abs(x_[n]) <= limit_[n]))
-      throw DivergenceError(ctx.t1_s, "node " + network_.nodeName(static_cast<NodeId>(n)), "voltage [V]", x_[n]);
+    if (!(std::abs(x[n]) <= limit[n])) [[unlikely]]
+      diverged(ctx, n);
   }
   updateAll(ctx);
+}
+
+void Solver::diverged(const StepContext& ctx, std::size_t n) const {
+  throw DivergenceError(ctx.t1_s, "node " + network_.nodeName(static_cast<NodeId>(n)),
+                        "voltage [V]", x_[n]);
 }
 
 // Adaptive threads: [next_probe_, +kProbeSteps) on all threads, then as long on one, then the
@@ -97,7 +106,7 @@ void Solver::adaptThreads(std::int64_t n) {
 
 void Solver::step() {
   const std::int64_t n = clock_.step;
-  if (options_.adaptive_threads && executor_->threads() > 1) adaptThreads(n);
+  if (adaptive_) adaptThreads(n);
   const double t0 = clock_.timeAt(n), t1 = clock_.timeAt(n + 1), dt = clock_.dt_s;
   auto& events = network_.events();
   while (next_event_ < events.size() && events[next_event_].step <= n) {

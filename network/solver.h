@@ -66,6 +66,9 @@ class Solver {
  private:
   void assemble(bool first);
   void solveInterval(const StepContext& ctx);
+  // The divergence guard's throw, out of the step's way.
+  [[noreturn, gnu::cold, gnu::noinline]] void diverged(const StepContext& ctx,
+                                                       std::size_t node) const;
 
   // Update phase: the elements updated serially, then those with a parallel update
   // (element.h) in one fork-join.
@@ -79,6 +82,7 @@ class Solver {
   std::unique_ptr<Executor> executor_;
   std::unique_ptr<Executor> serial_;  // one thread, for adaptive threads
   bool use_parallel_ = true;
+  bool adaptive_ = false;  // options_.adaptive_threads with more than one thread
   enum class Probe { kNone, kParallel, kSerial };
   Probe probe_ = Probe::kNone;
   std::int64_t next_probe_ = kWarmSteps;
