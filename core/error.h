@@ -43,8 +43,8 @@ class NumericalError : public std::runtime_error {
 class DivergenceError : public NumericalError {
  public:
   DivergenceError(double t_s, std::string where, std::string quantity, double value)
-      : NumericalError("diverged at t = " + std::to_string(t_s) + " s: " + where + " " + quantity +
-                       " = " + std::to_string(value)),
+      : NumericalError("diverged at t = " + number(t_s) + " s: " + where + " " + quantity + " = " +
+                       number(value)),
         t_s_(t_s), where_(std::move(where)), quantity_(std::move(quantity)), value_(value) {}
   double t_s() const { return t_s_; }
   const std::string& where() const { return where_; }
@@ -52,6 +52,13 @@ class DivergenceError : public NumericalError {
   double value() const { return value_; }
 
  private:
+  // Nine significant digits (std::to_string's "%f" shows 1e-7 s as 0.000000 and 1e300 with 300
+  // digits).
+  static std::string number(double x) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%.9g", x);
+    return text;
+  }
   double t_s_;
   std::string where_, quantity_;
   double value_;
