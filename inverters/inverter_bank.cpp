@@ -257,7 +257,7 @@ const double* InverterBank::signal(int inv, Signal s, int phase) const {
     case Signal::kUo:
       return lane(kLuO) + l;
     case Signal::kUd:
-      return lane(kLud) + l;
+      return lane(kLudEnd) + l;  // u_d at t1, written by beginStep; read after the step
     case Signal::kE:
       return lane(kLe) + l;
     case Signal::kIf:
@@ -476,7 +476,6 @@ template <bool kTrap, bool kElim, bool kCpl>
   L[kLiC][i] = i_c1;
   L[kLuO][i] = u1;
   L[kLiO][i] = i_f1 - i_c1;
-  L[kLud][i] = L[kLudEnd][i];
   L[kLe][i] = u1 - L[kLudEnd][i];
 }
 
@@ -494,21 +493,26 @@ void InverterBank::historyKernel(int lb, int le) {
   for (int i = lb; i < le; ++i) historyLane<kTrap, kIdeal, kDynCpl, kElim>(L, i);
 }
 
+// Inverters [b, e) of run r.
 template <bool kTrap>
-void InverterBank::historyLanes(int begin, int end) {
-  for (const Run& r : runs_) {
-    const int b = std::max(begin, r.begin), e = std::min(end, r.end);
-    if (b >= e) continue;
-    const bool ideal = r.bridge == BridgeMode::kIdeal;
-    const int kind = (ideal ? 4 : 0) | (r.dyn_cpl ? 2 : 0) | (r.eliminated ? 1 : 0);
-    switch (kind) {
+void InverterBank::historyRun(const Run& r, int b, int e) {
+  const bool ideal = r.bridge == BridgeMode::kIdeal;
+  const int kind = (ideal ? 4 : 0) | (r.dyn_cpl ? 2 : 0) | (r.eliminated ? 1 : 0);
+  switch (kind) {
 #define MG_HIST(K)                                                                \
   case K:                                                                         \
     historyKernel<kTrap, (K & 4) != 0, (K & 2) != 0, (K & 1) != 0>(3 * b, 3 * e); \
     break;
-      MG_HIST(0) MG_HIST(1) MG_HIST(2) MG_HIST(3) MG_HIST(4) MG_HIST(5) MG_HIST(6) MG_HIST(7)
+    MG_HIST(0) MG_HIST(1) MG_HIST(2) MG_HIST(3) MG_HIST(4) MG_HIST(5) MG_HIST(6) MG_HIST(7)
 #undef MG_HIST
-    }
+  }
+}
+
+template <bool kTrap>
+void InverterBank::historyLanes(int begin, int end) {
+  for (const Run& r : runs_) {
+    const int b = std::max(begin, r.begin), e = std::min(end, r.end);
+    if (b < e) historyRun<kTrap>(r, b, e);
   }
 }
 
@@ -525,8 +529,9 @@ void InverterBank::updateKernel(int lb, int le, const double* v) {
   for (int i = lb; i < le; ++i) updateLane<kTrap, kElim, kCpl>(L, node_bus, node_f, i, v);
 }
 
+// Inverters [begin, end): each run's lanes, then its inverters (dc link, powers).
 template <bool kTrap>
-void InverterBank::updateLanes(int begin, int end, const double* v) {
+void InverterBank::updateRuns(int begin, int end, const double* v, const net::StepContext& step) {
   for (const Run& r : runs_) {
     const int b = std::max(begin, r.begin), e = std::min(end, r.end);
     if (b >= e) continue;
@@ -537,6 +542,7 @@ void InverterBank::updateLanes(int begin, int end, const double* v) {
     } else {
       updateKernel<kTrap, false, false>(3 * b, 3 * e, v);
     }
+    updateInverters(b, e, step);
   }
 }
 
@@ -580,8 +586,8 @@ void InverterBank::beginStep(const net::StepContext& step, const double* v) {
         case BridgeMode::kAveraged: beginRun<BridgeMode::kAveraged>(b, e, t0, t1); break;
         case BridgeMode::kIdeal: beginRun<BridgeMode::kIdeal>(b, e, t0, t1); break;
       }
+      historyRun<true>(r, b, e);
     }
-    historyLanes<true>(begin, end);
   });
 }
 
@@ -721,8 +727,7 @@ void InverterBank::updateChunk(const net::StepContext& step, const double* v, in
   const int e = chunks == 1 ? n : static_cast<int>(std::int64_t{n} * (chunk + 1) / chunks);
   if (b >= e) return;
   const bool trap = step.method == net::Integration::kTrapezoidal;
-  trap ? updateLanes<true>(b, e, v) : updateLanes<false>(b, e, v);
-  updateInverters(b, e, step);
+  trap ? updateRuns<true>(b, e, v, step) : updateRuns<false>(b, e, v, step);
 }
 
 double InverterBank::storedEnergy() const {

@@ -223,8 +223,8 @@ class InverterBank : public net::Element {
     kLemf, kLbridge, kLcommand, kLlastSign,
     // history terms of the current interval; I_f and what the bank scatters into the rhs
     kLjF, kLqC, kLjCpl, kLiNode, kLjInject,
-    // u_d at the end of the current step; recorded u_d, e, s, s_err, margin
-    kLudEnd, kLud, kLe, kLs, kLserr, kLmargin,
+    // u_d at the end of the current step (the recorded u_d); recorded e, s, s_err, margin
+    kLudEnd, kLe, kLs, kLserr, kLmargin,
     // dc-side products b i_f at the start and end of the step (summed per inverter)
     kLpf0, kLpf1,
     // companion constants
@@ -268,11 +268,13 @@ class InverterBank : public net::Element {
   template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
   void historyKernel(int lane_begin, int lane_end);
   template <bool kTrap>
+  void historyRun(const Run& r, int b, int e);
+  template <bool kTrap>
   void historyLanes(int begin, int end);  // inverters [begin, end)
   template <bool kTrap, bool kElim, bool kCpl>
   void updateKernel(int lane_begin, int lane_end, const double* v);
   template <bool kTrap>
-  void updateLanes(int begin, int end, const double* v);
+  void updateRuns(int begin, int end, const double* v, const net::StepContext& step);
   void updateInverters(int b, int e, const net::StepContext& step);
   template <ControllerKind kC, bool kSwitching>
   void controlKernel(int k, const ReferenceSample& r, const Vec3& di_o, double v_dc, Vec3& cmd);
