@@ -239,6 +239,15 @@ void KluSolver::extract() {
     if (up_[i + 1] > up_[i] && uj_[up_[i + 1] - 1] == i + 1) unear_[i] = ux_[--uend_[i]];
   }
   x_.resize(n);
+  // The solve multiplies by these instead of dividing: a division (13+ cycles) would sit on the
+  // back substitution's dependency chain at every node, and the scaling's n divisions are
+  // throughput-bound.
+  rs_inv_.resize(n);
+  udiag_inv_.resize(n);
+  for (int i = 0; i < n; ++i) {
+    rs_inv_[i] = 1.0 / rs_[i];
+    udiag_inv_[i] = 1.0 / udiag_[i];
+  }
 
   // Every block 1x1: then no row has strict L or U entries, nor a neighbour term (an F column
   // lies in a later block, never at i - 1), which is what solveSingletons() relies on.
@@ -254,7 +263,7 @@ void KluSolver::extract() {
     std::fill(fill_.begin(), fill_.end(), 0);
     for (int k = 0; k < n; ++k) fill_[p_[k]] = k;  // p^-1
     for (int k = 0; k < n; ++k) {
-      singleton_rows_[k] = {p_[k], q_[k], lp_[k], lp_[k + 1], rs_[k], udiag_[k]};
+      singleton_rows_[k] = {p_[k], q_[k], lp_[k], lp_[k + 1], rs_inv_[k], udiag_inv_[k]};
       if (fill_[q_[k]] < k) scatter_in_loop_ = false;
     }
   }
@@ -265,11 +274,11 @@ void KluSolver::solveKlu(double* b) const {
   klu_solve(symbolic_, numeric_, n_, 1, b, &common_);
 }
 
-// The per-block loops below on 1x1 blocks, operation for operation: x = b[p] / rs; the F
+// The per-block loops below on 1x1 blocks, operation for operation: x = b[p] * (1 / rs); the F
 // entries subtracted in the same order; the L step's `acc -= lnear * prev` is -(0 * 0), which
 // changes no value, so it is left out; the U step's `acc -= unear * prev` is acc - 0 * acc
 // (prev is the L result of the same row), which turns -0 into +0 and inf into NaN, so it stays;
-// then the division by the U diagonal.
+// then the product with the reciprocal of the U diagonal.
 void KluSolver::solveSingletons(double* b) const {
   double* __restrict x = x_.data();
   const SingletonRow* __restrict r = singleton_rows_.data();
@@ -279,19 +288,19 @@ void KluSolver::solveSingletons(double* b) const {
     // No F either (a diagonal matrix after permutation): rows independent, x not needed.
     for (int k = n_ - 1; k >= 0; --k) {
       const SingletonRow& s = r[k];
-      double acc = b[s.p] / s.rs;
+      double acc = b[s.p] * s.rs_inv;
       acc -= 0.0 * acc;
-      b[s.q] = acc / s.ud;
+      b[s.q] = acc * s.ud_inv;
     }
     return;
   }
   if (scatter_in_loop_) {
     for (int k = n_ - 1; k >= 0; --k) {
       const SingletonRow& s = r[k];
-      double acc = b[s.p] / s.rs;
+      double acc = b[s.p] * s.rs_inv;
       for (int q = s.f_begin; q < s.f_end; ++q) acc -= lx[q] * x[lj[q]];
       acc -= 0.0 * acc;
-      const double xk = acc / s.ud;
+      const double xk = acc * s.ud_inv;
       x[k] = xk;
       b[s.q] = xk;
     }
@@ -299,10 +308,10 @@ void KluSolver::solveSingletons(double* b) const {
   }
   for (int k = n_ - 1; k >= 0; --k) {
     const SingletonRow& s = r[k];
-    double acc = b[s.p] / s.rs;
+    double acc = b[s.p] * s.rs_inv;
     for (int q = s.f_begin; q < s.f_end; ++q) acc -= lx[q] * x[lj[q]];
     acc -= 0.0 * acc;
-    x[k] = acc / s.ud;
+    x[k] = acc * s.ud_inv;
   }
   for (int k = 0; k < n_; ++k) b[r[k].q] = x[k];
 }
@@ -313,8 +322,9 @@ void KluSolver::solveBlocks(double* b) const {
   double* __restrict x = x_.data();
   const int* __restrict p = p_.data();
   const double* __restrict rs = rs_.data();
-  // x = P (R \ b), dividing like klu_solve.
-  for (int k = 0; k < n; ++k) x[k] = b[p[k]] / rs[k];
+  // x = P (R \ b), by the reciprocals of the scale factors.
+  const double* __restrict rsi = rs_inv_.data();
+  for (int k = 0; k < n; ++k) x[k] = b[p[k]] * rsi[k];
   const int* __restrict lp = lp_.data();
   const int* __restrict lj = lj_.data();
   const double* __restrict lx = lx_.data();
@@ -325,7 +335,7 @@ void KluSolver::solveBlocks(double* b) const {
   const double* __restrict ux = ux_.data();
   const int* __restrict uend = uend_.data();
   const double* __restrict unear = unear_.data();
-  const double* __restrict ud = udiag_.data();
+  const double* __restrict ud = udiag_inv_.data();
   for (int blk = static_cast<int>(block_.size()) - 2; blk >= 0; --blk) {
     const int k1 = block_[blk], k2 = block_[blk + 1];
     // F (later blocks, already solved) and unit-lower L; `prev` is x[i - 1] (the block's first
@@ -338,12 +348,12 @@ void KluSolver::solveBlocks(double* b) const {
       x[i] = acc;
       prev = acc;
     }
-    // Upper U, dividing by its diagonal; `prev` is x[i + 1].
+    // Upper U, by the reciprocal of its diagonal; `prev` is x[i + 1].
     for (int i = k2 - 1; i >= k1; --i) {
       double acc = x[i];
       for (int q = up[i], e = uend[i]; q < e; ++q) acc -= ux[q] * x[uj[q]];
       acc -= unear[i] * prev;
-      prev = acc / ud[i];
+      prev = acc * ud[i];
       x[i] = prev;
     }
   }

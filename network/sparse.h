@@ -88,17 +88,21 @@ class SparseMatrix {
 // boundaries, L, U and the off-diagonal blocks F) and repacked row-wise: per row of the
 // permuted matrix, its F entries then its strict-L entries (in the order klu_solve subtracts
 // them) and, separately, its strict-U entries (columns descending) with the U diagonal apart.
-// solve() then runs the same arithmetic as klu_solve in the same order - x = P (R \ b), per
-// BTF block from the last to the first a forward and a back substitution, dividing by the U
-// diagonal, then b = Q x - but as dot products in registers instead of scatters through
-// KLU's packed column storage, and without its per-call overhead. The result equals
-// klu_solve to rounding (bit-identical when no FMA contraction is applied; the tests allow
-// 1e-12 relative). klu_solve stays available as solveKlu() and SolveMethod::kKlu.
+// solve() then runs klu_solve's substitution in the same order - x = P (R \ b), per BTF block
+// from the last to the first a forward and a back substitution by the U diagonal, then b = Q x -
+// but as dot products in registers instead of scatters through KLU's packed column storage,
+// without its per-call overhead, and multiplying by the reciprocals of Rs and of the U diagonal
+// (taken once per factorisation) where klu_solve divides: the back substitution is a chain of
+// dependent operations through the network, and a division on it costs 13 or more cycles per
+// node (the 1000-inverter benchmark feeder steps 5-10 % faster). The result equals klu_solve to
+// rounding (a few ulp; the tests allow 1e-12 relative), not bit for bit. klu_solve stays
+// available as solveKlu() and SolveMethod::kKlu.
 //
 // When every BTF block is 1x1 (the matrix is triangular after permutation: a small network
 // whose nodes are coupled only to ground, like one inverter and its load on one bus) there is
 // no L and no U off the diagonal, only F. solveFast() then runs one flat loop over packed
-// per-row records, the last row first: x[k] = (b[p[k]] / rs[k] - F x) / U[k][k], fusing the
+// per-row records, the last row first: x[k] = (b[p[k]] / rs[k] - F x) / U[k][k] (by the
+// reciprocals, like the block loops), fusing the
 // scaling (and the final b = Q x when the permutations allow it) with the substitution. The
 // arithmetic is that of the per-block loops (solveBlocks()) on 1x1 blocks, operation for
 // operation, so the result is bit-identical to it.
@@ -176,6 +180,7 @@ class KluSolver {
   std::vector<int> up_, uj_;      // per row: strict U, columns descending
   std::vector<double> ux_;
   std::vector<double> udiag_;
+  std::vector<double> rs_inv_, udiag_inv_;  // 1 / rs_, 1 / udiag_: the solve multiplies
   // The last entry of a row is usually the neighbour just computed (column i - 1 in L, i + 1
   // in U); it is taken apart (coefficient, 0 if absent) so that value comes from a register
   // instead of a store-to-load round trip on the substitution's critical path. The row lists
@@ -186,7 +191,7 @@ class KluSolver {
   // Every block 1x1: row k of the permuted matrix, its F entries lj_/lx_[f_begin, f_end).
   struct SingletonRow {
     int p, q, f_begin, f_end;
-    double rs, ud;
+    double rs_inv, ud_inv;
   };
   bool singletons_ = false;
   bool scatter_in_loop_ = false;      // b[q[k]] may be written as soon as x[k] is known

@@ -178,18 +178,31 @@ double maxAbs(const std::vector<double>& v) {
   return m;
 }
 
-// Solves with both paths on the current factors; returns max|fast - klu| / max|klu| and
-// checks the klu answer really solves A x = b (so the reference is not vacuous).
+// Normwise backward error of x: ||b - A x|| / (||A|| ||x|| + ||b||), infinity norms.
+double backwardError(const SparseMatrix& a, const std::vector<double>& x,
+                     const std::vector<double>& b) {
+  std::vector<double> ax(a.size());
+  a.multiply(x.data(), ax.data());
+  double r = 0.0;
+  for (int i = 0; i < a.size(); ++i) r = std::max(r, std::abs(ax[i] - b[i]));
+  return r / (a.normInf() * maxAbs(x) + maxAbs(b));
+}
+
+// Solves with both paths on the current factors; returns max|fast - klu| / max|klu|. The klu
+// answer must solve A x = b (so the reference is not vacuous) and the fast one as well as it
+// (backward error at most 4 times klu_solve's, or 1e-13, both far below the 1e-9 of the
+// solver's own residual check): the fast path multiplies by
+// reciprocals where klu_solve divides, so the two differ by rounding, which the substitution
+// carries forward (the condition number times a few ulp; the callers' bound, 1e-10 relative, is
+// far above that and far below any real error).
 double compareSolves(const KluSolver& klu, const SparseMatrix& a, const std::vector<double>& b) {
   const int n = a.size();
   std::vector<double> x_klu = b, x_fast = b;
   klu.solveKlu(x_klu.data());
   klu.solveFast(x_fast.data());
-  std::vector<double> ax(n);
-  a.multiply(x_klu.data(), ax.data());
-  double r = 0.0;
-  for (int i = 0; i < n; ++i) r = std::max(r, std::abs(ax[i] - b[i]));
-  EXPECT_LE(r, 1e-10 * (a.normInf() * maxAbs(x_klu) + maxAbs(b)));
+  const double klu_error = backwardError(a, x_klu, b);
+  EXPECT_LE(klu_error, 1e-10);
+  EXPECT_LE(backwardError(a, x_fast, b), std::max(4.0 * klu_error, 1e-13));
   double d = 0.0;
   for (int i = 0; i < n; ++i) d = std::max(d, std::abs(x_fast[i] - x_klu[i]));
   const double scale = maxAbs(x_klu);
@@ -203,7 +216,7 @@ void expectFastMatchesKlu(const Triplets& t, int n, int rhs_seed = 7) {
   klu.analyze(a);
   klu.factor(a);
   for (std::uint32_t s = 0; s < 3; ++s)
-    EXPECT_LE(compareSolves(klu, a, randomRhs(n, rhs_seed + s)), 1e-12) << "n " << n;
+    EXPECT_LE(compareSolves(klu, a, randomRhs(n, rhs_seed + s)), 1e-10) << "n " << n;
 }
 
 TEST(KluSolverFast, BlockChainOfTheInverterBenchmark) {
@@ -216,7 +229,7 @@ TEST(KluSolverFast, BlockChainOfTheInverterBenchmark) {
   EXPECT_EQ(klu.blocks(), 1);
   EXPECT_EQ(klu.offBlockNonZeros(), 0);
   EXPECT_GT(klu.factorNonZeros(), 2 * 600);
-  for (std::uint32_t s = 0; s < 3; ++s) EXPECT_LE(compareSolves(klu, a, randomRhs(600, s)), 1e-12);
+  for (std::uint32_t s = 0; s < 3; ++s) EXPECT_LE(compareSolves(klu, a, randomRhs(600, s)), 1e-10);
 }
 
 TEST(KluSolverFast, RandomDiagonallyDominantUnsymmetric) {
@@ -264,7 +277,7 @@ TEST(KluSolverFast, ReducibleMatrixWithSeveralBtfBlocks) {
   klu.factor(a);
   EXPECT_EQ(klu.blocks(), 7);
   EXPECT_GT(klu.offBlockNonZeros(), 0);
-  for (std::uint32_t s = 0; s < 4; ++s) EXPECT_LE(compareSolves(klu, a, randomRhs(n, s)), 1e-12);
+  for (std::uint32_t s = 0; s < 4; ++s) EXPECT_LE(compareSolves(klu, a, randomRhs(n, s)), 1e-10);
 }
 
 TEST(KluSolverFast, RefactorWithChangedValues) {
@@ -291,7 +304,7 @@ TEST(KluSolverFast, RefactorWithChangedValues) {
       const std::int64_t before = test::allocationCount();
       klu.refactor(a);  // re-extracts into the existing arrays
       EXPECT_EQ(test::allocationCount(), before);
-      EXPECT_LE(compareSolves(klu, a, b), 1e-12);
+      EXPECT_LE(compareSolves(klu, a, b), 1e-10);
       std::vector<double> x = b;
       klu.solveFast(x.data());
       EXPECT_GT(std::abs(x[0] - x0[0]) + std::abs(x[size - 1] - x0[size - 1]), 1e-6)
@@ -328,7 +341,7 @@ TEST(KluSolverFast, OneByOneAndDiagonalSystems) {
     const double want = b[i] / diag[{i, i}];
     EXPECT_NEAR(x[i], want, 1e-14 * std::abs(want)) << i;
   }
-  EXPECT_LE(compareSolves(klu, a, b), 1e-12);
+  EXPECT_LE(compareSolves(klu, a, b), 1e-10);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -373,7 +386,7 @@ void expectSingletonsMatchBlocks(const Triplets& t, int n, bool want_singletons)
     klu.solveBlocks(x_blocks.data());
     EXPECT_TRUE(sameBits(x_fast, x_blocks)) << "n " << n << ", b[0] " << b[0];
   }
-  EXPECT_LE(compareSolves(klu, a, randomRhs(n, 5)), 1e-12);
+  EXPECT_LE(compareSolves(klu, a, randomRhs(n, 5)), 1e-10);
 }
 
 // A triangular matrix hidden behind random row and column permutations: BTF makes every block
@@ -427,10 +440,10 @@ TEST(KluSolverSingletons, MixedBlockSizesTakeTheBlockLoops) {
   expectSingletonsMatchBlocks(one_big, n, false);
 }
 
-// The singleton loop's one difference from klu_solve: klu_solve divides a 1x1 block by its
-// diagonal directly, the fast path first subtracts 0 * x (the neighbour term of its block
-// loops). On ordinary values both agree to the bit.
-TEST(KluSolverSingletons, AgreesWithKluSolveToTheBitOnOrdinaryValues) {
+// The singleton loop's differences from klu_solve: it multiplies by the reciprocals of the scale
+// factor and of the diagonal where klu_solve divides, and first subtracts 0 * x (the neighbour
+// term of its block loops). On ordinary values both agree to a few ulp per entry.
+TEST(KluSolverSingletons, AgreesWithKluSolveToAFewUlpOnOrdinaryValues) {
   const Triplets t = hiddenTriangular(12, 9, 0.3, true);
   SparseMatrix a;
   record(a, t, 12);
@@ -442,7 +455,8 @@ TEST(KluSolverSingletons, AgreesWithKluSolveToTheBitOnOrdinaryValues) {
     std::vector<double> x_fast = randomRhs(12, s), x_klu = x_fast;
     klu.solveFast(x_fast.data());
     klu.solveKlu(x_klu.data());
-    EXPECT_TRUE(sameBits(x_fast, x_klu)) << s;
+    for (int i = 0; i < 12; ++i)
+      EXPECT_LE(std::abs(x_fast[i] - x_klu[i]), 1e-14 * std::abs(x_klu[i])) << s << " " << i;
   }
 }
 
@@ -468,7 +482,7 @@ TEST(KluSolverSingletons, RefactorUpdatesTheRowsWithoutAllocating) {
   klu.solveBlocks(x_blocks.data());
   EXPECT_TRUE(sameBits(x, x_blocks));
   EXPECT_FALSE(sameBits(x, x0)) << "the singleton loop still uses the old factors";
-  EXPECT_LE(compareSolves(klu, a, b), 1e-12);
+  EXPECT_LE(compareSolves(klu, a, b), 1e-10);
 }
 
 TEST(KluSolverFast, IsTheDefaultAndSolveDoesNotAllocate) {
