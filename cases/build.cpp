@@ -51,12 +51,13 @@ struct Channel {
 };
 
 // One window [n0, n1] (steps): the series the metrics need whole (kept in memory), and the
-// running reductions (cases/metrics.h) of the signals the metrics only reduce, which give bit for
-// bit what the batch metrics give on the whole series. A reduction may start `from` steps into
+// running reductions (metrics::RunningBank) of the signals the metrics only reduce, which give bit
+// for bit what the batch metrics give on the whole series. A reduction may start `from` steps into
 // the window (the line span, which the window's length fixes).
-// A step's samples of the series go into a row of a small block (contiguous writes); every
-// kBlockRows steps the block is transposed into the series, each one contiguous
-// ([series][sample]), so a step touches a few cache lines instead of one page per series.
+// A step's samples of the series go into a row of a small block (contiguous writes, a copy per run
+// of consecutive sources); every kBlockRows steps the block is transposed into the series, each
+// one contiguous ([series][sample]), so a step touches a few cache lines instead of one page per
+// series.
 class Tap {
  public:
   std::int64_t n0 = 0, n1 = 0;
@@ -66,82 +67,52 @@ class Tap {
     series_sources_.push_back(p);
     return static_cast<int>(series_sources_.size()) - 1;
   }
-  int addPeak(const double* p) {
-    peaks_.push_back({});
-    return reduce(p, peak_sources_);
-  }
-  int addMinimum(const double* p) {
-    minima_.push_back({});
-    return reduce(p, min_sources_);
-  }
-  int addSum(const double* p, std::int64_t from) {
-    sums_.push_back({from, {}});
-    return reduce(p, sum_sources_);
-  }
+  int addPeak(const double* p) { return bank_.addPeak(p); }
+  int addMinimum(const double* p) { return bank_.addMinimum(p); }
+  int addSum(const double* p, std::int64_t from) { return bank_.addSum(p, from); }
   // All the reductions of an inverter's e over the window: peak and settle over all of it, sum of
   // squares (rms) and, if `fundamental`, the fundamental of f_Hz from `from` on. One read of e.
   int addError(const double* p, std::int64_t from, double band, bool fundamental, double f_Hz) {
-    const std::size_t phasor = fundamental ? phasorFor(from, f_Hz) : kNoPhasor;
-    errors_.push_back({p, from, phasor, {}, {band}, {}, {}});
-    return static_cast<int>(errors_.size()) - 1;
+    return bank_.addError(p, from, band, fundamental, f_Hz);
   }
-  void setDt(double dt_s) { dt_ = dt_s; }
+  void setDt(double dt_s) { bank_.setDt(dt_s); }
   // Series kept whole (one double per step each); the reductions hold a few doubles apiece.
   std::size_t seriesCount() const { return series_sources_.size(); }
 
   // Allocates everything sample() writes (it never allocates).
   void reserve() {
+    series_runs_ =
+        metrics::SourceRuns(series_sources_, std::vector<int>(series_sources_.size(), 0));
     series_.allocate(series_sources_.size() * static_cast<std::size_t>(length()));
     block_.assign(series_sources_.size() * kBlockRows, 0.0);
+    bank_.reserve();
   }
   void sample(std::int64_t n) {
     if (n < n0 || n > n1) return;
-    const std::int64_t j = n - n0;
-    const std::size_t count = series_sources_.size();
-    double* row = block_.data() + static_cast<std::size_t>(rows_) * count;
-    for (std::size_t i = 0; i < count; ++i) row[i] = *series_sources_[i];
-    for (std::size_t i = 0; i < peaks_.size(); ++i) peaks_[i].add(*peak_sources_[i]);
-    for (std::size_t i = 0; i < minima_.size(); ++i) minima_[i].add(*min_sources_[i]);
-    for (std::size_t i = 0; i < sums_.size(); ++i)
-      if (j >= sums_[i].from) sums_[i].acc.add(*sum_sources_[i]);
-    for (ErrorReductions& r : errors_) {
-      const double v = *r.source;
-      r.peak.add(v);
-      r.settle.add(v);
-      if (j >= r.from) {
-        r.sum.add(v);
-        if (r.phasor != kNoPhasor) r.fundamental.add(v, phasors_[r.phasor].phasor.z());
+    double* row = block_.data() + static_cast<std::size_t>(rows_) * series_sources_.size();
+    for (const metrics::SourceRuns::Run& r : series_runs_.runs()) {
+      if (r.base != nullptr) {
+        std::copy_n(r.base, r.count, row + r.first);
+      } else {
+        const double* const* p = series_runs_.gathered() + r.first;
+        for (std::size_t k = 0; k < r.count; ++k) row[r.first + k] = *p[k];
       }
     }
-    for (auto& p : phasors_)
-      if (j >= p.from) p.phasor.advance();
+    bank_.sample(n - n0);
     ++rows_;
     if (rows_ == kBlockRows || n == n1) flush();
   }
   // Complete once the step n1 is sampled.
   std::span<const double> span(int i) const {
-    return {series_.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(length()),
-            stored_};
+    return {series_.data() + series_runs_.slot(i) * static_cast<std::size_t>(length()), stored_};
   }
-  const metrics::RunningPeak& peak(int i) const { return peaks_[index(i)]; }
-  const metrics::RunningMinimum& minimum(int i) const { return minima_[index(i)]; }
-  const metrics::RunningSum& sum(int i) const { return sums_[index(i)].acc; }
-  struct ErrorReductions {
-    const double* source;
-    std::int64_t from;
-    std::size_t phasor;  // kNoPhasor: no fundamental
-    metrics::RunningPeak peak;
-    metrics::RunningSettle settle;
-    metrics::RunningSum sum;  // from `from` on
-    metrics::RunningHarmonic fundamental;
-  };
-  const ErrorReductions& error(int i) const { return errors_[index(i)]; }
+  metrics::RunningPeak peak(int i) const { return bank_.peak(i); }
+  metrics::RunningMinimum minimum(int i) const { return bank_.minimum(i); }
+  metrics::RunningSum sum(int i) const { return bank_.sum(i); }
+  metrics::RunningError error(int i) const { return bank_.error(i); }
 
  private:
   static constexpr int kBlockRows = 32;
-  static constexpr std::size_t kTile = 64;  // series per pass of the transposition
-
-  static std::size_t index(int i) { return static_cast<std::size_t>(i); }
 
   // Uninitialised doubles on large pages where the system offers them: a long window is
   // gigabytes, and 4 KiB pages would cost one fault and one TLB entry each.
@@ -172,58 +143,39 @@ class Tap {
     double* data_ = nullptr;
   };
 
+  // Slot i of the block's rows to series i from stored_ on, four series per pass (four loads of
+  // a row's neighbouring doubles, four stores into four series).
   void flush() {
     const std::size_t count = series_sources_.size();
     const auto len = static_cast<std::size_t>(length());
-    for (std::size_t i0 = 0; i0 < count; i0 += kTile) {
-      const std::size_t i1 = std::min(count, i0 + kTile);
-      for (std::size_t i = i0; i < i1; ++i) {
-        double* to = series_.data() + i * len + stored_;
-        for (int r = 0; r < rows_; ++r) to[r] = block_[static_cast<std::size_t>(r) * count + i];
+    const std::size_t rows = static_cast<std::size_t>(rows_);
+    const double* block = block_.data();
+    std::size_t i = 0;
+    for (; i + 4 <= count; i += 4) {
+      double* to = series_.data() + i * len + stored_;
+      for (std::size_t r = 0; r < rows; ++r) {
+        const double* from = block + r * count + i;
+        to[r] = from[0];
+        to[len + r] = from[1];
+        to[2 * len + r] = from[2];
+        to[3 * len + r] = from[3];
       }
     }
-    stored_ += static_cast<std::size_t>(rows_);
+    for (; i < count; ++i) {
+      double* to = series_.data() + i * len + stored_;
+      for (std::size_t r = 0; r < rows; ++r) to[r] = block[r * count + i];
+    }
+    stored_ += rows;
     rows_ = 0;
   }
 
-  static constexpr std::size_t kNoPhasor = ~std::size_t{0};
-
-  // The phasor of the fundamental of f_Hz counted from `from`, shared by the signals that need it.
-  std::size_t phasorFor(std::int64_t from, double f_Hz) {
-    std::size_t k = 0;
-    while (k < phasors_.size() && !(phasors_[k].from == from && phasors_[k].f_Hz == f_Hz)) ++k;
-    if (k == phasors_.size()) phasors_.push_back({from, f_Hz, metrics::Phasor(dt_, f_Hz, 1)});
-    return k;
-  }
-
-  static int reduce(const double* p, std::vector<const double*>& sources) {
-    sources.push_back(p);
-    return static_cast<int>(sources.size()) - 1;
-  }
-
-  struct LateSum {  // from j = from on
-    std::int64_t from;
-    metrics::RunningSum acc;
-  };
-  struct PhasorAt {
-    std::int64_t from;
-    double f_Hz;
-    metrics::Phasor phasor;
-  };
-
-  double dt_ = 0.0;
   std::vector<const double*> series_sources_;
+  metrics::SourceRuns series_runs_;  // series slots: the rows of the block, the series of series_
   Buffer series_;              // [series][sample]
   std::vector<double> block_;  // [row][series], the last rows_ steps not yet in series_
   int rows_ = 0;
   std::size_t stored_ = 0;  // samples per series in series_
-  // Each reduction and its source, by kind.
-  std::vector<metrics::RunningPeak> peaks_;
-  std::vector<metrics::RunningMinimum> minima_;
-  std::vector<LateSum> sums_;
-  std::vector<PhasorAt> phasors_;
-  std::vector<ErrorReductions> errors_;
-  std::vector<const double*> peak_sources_, min_sources_, sum_sources_;
+  metrics::RunningBank bank_;
 };
 
 struct WindowPlan {

@@ -1,9 +1,18 @@
 #include "cases/metrics.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <complex>
+#include <functional>
 #include <numbers>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#define MG_METRICS_SSE2 1
+#else
+#define MG_METRICS_SSE2 0
+#endif
 
 namespace mg::cases::metrics {
 
@@ -292,6 +301,294 @@ InverterWindow inverterWindow(const InverterSamples& s, double dt_s, double wind
     out.rocof_Hz_per_s = rocof(s.f_outer, dt_s, s.rocof_window_s);
   }
   return out;
+}
+
+SourceRuns::SourceRuns(std::span<const double* const> sources, std::span<const int> keys) {
+  const std::size_t count = sources.size();
+  std::vector<std::size_t> order(count);
+  for (std::size_t i = 0; i < count; ++i) order[i] = i;
+  // std::less orders any two pointers (the built-in < only those into one array).
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    if (keys[a] != keys[b]) return keys[a] < keys[b];
+    return std::less<const double*>()(sources[a], sources[b]);
+  });
+  slots_.resize(count);
+  sources_.resize(count);
+  for (std::size_t s = 0; s < count; ++s) {
+    slots_[order[s]] = s;
+    sources_[s] = sources[order[s]];
+  }
+  for (std::size_t s = 0; s < count;) {
+    const int key = keys[order[s]];
+    std::size_t e = s + 1;
+    while (e < count && keys[order[e]] == key && sources_[e] == sources_[e - 1] + 1) ++e;
+    if (e - s >= kMinRun) {
+      runs_.push_back({sources_[s], s, e - s, key});
+    } else if (!runs_.empty() && runs_.back().base == nullptr && runs_.back().key == key &&
+               runs_.back().first + runs_.back().count == s) {
+      runs_.back().count += e - s;
+    } else {
+      runs_.push_back({nullptr, s, e - s, key});
+    }
+    s = e;
+  }
+}
+
+namespace {
+
+// The sources of a run: read(k) its k-th value, pair(k) the k-th and the next as two lanes.
+struct Consecutive {
+  const double* base;
+  double operator()(std::size_t k) const { return base[k]; }
+#if MG_METRICS_SSE2
+  __m128d pair(std::size_t k) const { return _mm_loadu_pd(base + k); }
+#endif
+};
+struct Gathered {
+  const double* const* p;
+  double operator()(std::size_t k) const { return *p[k]; }
+#if MG_METRICS_SSE2
+  __m128d pair(std::size_t k) const { return _mm_set_pd(*p[k + 1], *p[k]); }
+#endif
+};
+
+// Calls loop(run, read) for each run, read a Consecutive or a Gathered.
+template <class Loop>
+void forRuns(const SourceRuns& runs, Loop&& loop) {
+  for (const SourceRuns::Run& r : runs.runs()) {
+    if (r.base != nullptr)
+      loop(r, Consecutive{r.base});
+    else
+      loop(r, Gathered{runs.gathered() + r.first});
+  }
+}
+
+// Two lanes at a time where SSE2 is there, then the scalar form for the rest; the lanes do, per
+// element, the scalar form's operations:
+//   |v|: andnot of the sign bit, as std::abs;
+//   std::max(peak, a) = peak < a ? a : peak = maxpd(a, peak), which gives its second operand
+//     when either is NaN; std::min-like `v < low ? v : low` = minpd(v, low), likewise;
+//   !(a <= band) = cmpnlepd(a, band), true when unordered.
+template <class Read>
+void peakLoop(const Read& read, std::size_t count, double* __restrict peak) {
+  std::size_t k = 0;
+#if MG_METRICS_SSE2
+  const __m128d sign = _mm_set1_pd(-0.0);
+  for (; k + 2 <= count; k += 2) {
+    const __m128d a = _mm_andnot_pd(sign, read.pair(k));
+    _mm_storeu_pd(peak + k, _mm_max_pd(a, _mm_loadu_pd(peak + k)));
+  }
+#endif
+  for (; k < count; ++k) peak[k] = std::max(peak[k], std::abs(read(k)));
+}
+
+// RunningMinimum::add after the first sample (n > 0).
+template <class Read>
+void minimumLoop(const Read& read, std::size_t count, double* __restrict low) {
+  std::size_t k = 0;
+#if MG_METRICS_SSE2
+  for (; k + 2 <= count; k += 2)
+    _mm_storeu_pd(low + k, _mm_min_pd(read.pair(k), _mm_loadu_pd(low + k)));
+#endif
+  for (; k < count; ++k) {
+    const double v = read(k);
+    if (v < low[k]) low[k] = v;
+  }
+}
+
+template <class Read>
+void sumLoop(const Read& read, std::size_t count, double* __restrict sum,
+             double* __restrict squares) {
+  std::size_t k = 0;
+#if MG_METRICS_SSE2
+  for (; k + 2 <= count; k += 2) {
+    const __m128d v = read.pair(k);
+    _mm_storeu_pd(sum + k, _mm_add_pd(_mm_loadu_pd(sum + k), v));
+    _mm_storeu_pd(squares + k, _mm_add_pd(_mm_loadu_pd(squares + k), _mm_mul_pd(v, v)));
+  }
+#endif
+  for (; k < count; ++k) {
+    const double v = read(k);
+    sum[k] += v;
+    squares[k] += v * v;
+  }
+}
+
+struct ErrorSlots {
+  double* __restrict peak;
+  std::size_t* __restrict settled_from;
+  double* __restrict sum;
+  double* __restrict squares;
+  std::complex<double>* __restrict harmonic;
+};
+
+// RunningError's four adds: peak and settle always, sum if kSum, the fundamental (h += v z, the
+// complex product of a real and a complex being (v zr, v zi)) if kHarmonic.
+template <bool kSum, bool kHarmonic, class Read>
+void errorLoop(const Read& read, std::size_t count, double band, std::size_t settle_mark,
+               std::complex<double> z, const ErrorSlots& s) {
+  std::size_t k = 0;
+#if MG_METRICS_SSE2
+  const __m128d sign = _mm_set1_pd(-0.0), band2 = _mm_set1_pd(band);
+  const __m128d z2 = _mm_set_pd(z.imag(), z.real());
+  // std::complex<double> is an array of two doubles, real first ([complex.numbers]).
+  double* harmonic = reinterpret_cast<double*>(s.harmonic);
+  for (; k + 2 <= count; k += 2) {
+    const __m128d v = read.pair(k);
+    const __m128d a = _mm_andnot_pd(sign, v);
+    _mm_storeu_pd(s.peak + k, _mm_max_pd(a, _mm_loadu_pd(s.peak + k)));
+    // Out of the band is rare once settled: a branch, not a blend.
+    if (const int out = _mm_movemask_pd(_mm_cmpnle_pd(a, band2)); out != 0) {
+      if (out & 1) s.settled_from[k] = settle_mark;
+      if (out & 2) s.settled_from[k + 1] = settle_mark;
+    }
+    if constexpr (kSum) {
+      _mm_storeu_pd(s.sum + k, _mm_add_pd(_mm_loadu_pd(s.sum + k), v));
+      _mm_storeu_pd(s.squares + k, _mm_add_pd(_mm_loadu_pd(s.squares + k), _mm_mul_pd(v, v)));
+    }
+    if constexpr (kHarmonic) {
+      double* h = harmonic + 2 * k;
+      _mm_storeu_pd(h, _mm_add_pd(_mm_loadu_pd(h), _mm_mul_pd(_mm_unpacklo_pd(v, v), z2)));
+      _mm_storeu_pd(h + 2, _mm_add_pd(_mm_loadu_pd(h + 2), _mm_mul_pd(_mm_unpackhi_pd(v, v), z2)));
+    }
+  }
+#endif
+  for (; k < count; ++k) {
+    const double v = read(k);
+    s.peak[k] = std::max(s.peak[k], std::abs(v));
+    if (!(std::abs(v) <= band)) s.settled_from[k] = settle_mark;
+    if constexpr (kSum) {
+      s.sum[k] += v;
+      s.squares[k] += v * v;
+    }
+    if constexpr (kHarmonic) s.harmonic[k] += v * z;
+  }
+}
+
+}  // namespace
+
+int RunningBank::addPeak(const double* p) {
+  peak_sources_.push_back(p);
+  return static_cast<int>(peak_sources_.size()) - 1;
+}
+
+int RunningBank::addMinimum(const double* p) {
+  min_sources_.push_back(p);
+  return static_cast<int>(min_sources_.size()) - 1;
+}
+
+int RunningBank::addSum(const double* p, std::int64_t from) {
+  sum_sources_.push_back(p);
+  sum_keys_.push_back(static_cast<int>(startFor(from)));
+  return static_cast<int>(sum_sources_.size()) - 1;
+}
+
+int RunningBank::addError(const double* p, std::int64_t from, double band, bool fundamental,
+                          double f_Hz) {
+  const ErrorGroup g{startFor(from), fundamental ? phasorFor(from, f_Hz) : kNoPhasor, band};
+  // Bands compared by their bits: NaN (no band) is one group too.
+  auto same = [&](const ErrorGroup& o) {
+    return o.start == g.start && o.phasor == g.phasor &&
+           std::bit_cast<std::uint64_t>(o.band) == std::bit_cast<std::uint64_t>(band);
+  };
+  std::size_t k = 0;
+  while (k < error_groups_.size() && !same(error_groups_[k])) ++k;
+  if (k == error_groups_.size()) error_groups_.push_back(g);
+  error_sources_.push_back(p);
+  error_keys_.push_back(static_cast<int>(k));
+  return static_cast<int>(error_sources_.size()) - 1;
+}
+
+std::size_t RunningBank::startFor(std::int64_t from) {
+  std::size_t k = 0;
+  while (k < starts_.size() && starts_[k].from != from) ++k;
+  if (k == starts_.size()) starts_.push_back({from});
+  return k;
+}
+
+// The phasor of the fundamental of f_Hz counted from `from`, shared by the signals that need it.
+std::size_t RunningBank::phasorFor(std::int64_t from, double f_Hz) {
+  std::size_t k = 0;
+  while (k < phasors_.size() && !(phasors_[k].from == from && phasors_[k].f_Hz == f_Hz)) ++k;
+  if (k == phasors_.size()) phasors_.push_back({from, f_Hz, Phasor(dt_, f_Hz, 1)});
+  return k;
+}
+
+void RunningBank::reserve() {
+  const std::vector<int> none_p(peak_sources_.size(), 0), none_m(min_sources_.size(), 0);
+  peaks_ = SourceRuns(peak_sources_, none_p);
+  minima_ = SourceRuns(min_sources_, none_m);
+  sums_ = SourceRuns(sum_sources_, sum_keys_);
+  errors_ = SourceRuns(error_sources_, error_keys_);
+  // The initial values of the running forms.
+  peak_.assign(peaks_.size(), 0.0);
+  low_.assign(minima_.size(), kNaN);
+  sum_.assign(sums_.size(), 0.0);
+  squares_.assign(sums_.size(), 0.0);
+  error_peak_.assign(errors_.size(), 0.0);
+  error_sum_.assign(errors_.size(), 0.0);
+  error_squares_.assign(errors_.size(), 0.0);
+  settled_from_.assign(errors_.size(), 0);
+  harmonic_.assign(errors_.size(), 0.0);
+}
+
+// Each loop is its running form's add() on the run's slots.
+void RunningBank::sample(std::int64_t j) {
+  forRuns(peaks_, [&](const SourceRuns::Run& r, const auto& read) {
+    peakLoop(read, r.count, peak_.data() + r.first);
+  });
+  forRuns(minima_, [&](const SourceRuns::Run& r, const auto& read) {
+    if (n_ == 0) {  // RunningMinimum's n == 0: the first sample, whatever it is
+      for (std::size_t k = 0; k < r.count; ++k) low_[r.first + k] = read(k);
+    } else {
+      minimumLoop(read, r.count, low_.data() + r.first);
+    }
+  });
+  forRuns(sums_, [&](const SourceRuns::Run& r, const auto& read) {
+    if (j >= starts_[static_cast<std::size_t>(r.key)].from)
+      sumLoop(read, r.count, sum_.data() + r.first, squares_.data() + r.first);
+  });
+  const std::size_t settle_mark = n_ + 1;  // RunningSettle's n + 1, n the samples before this one
+  forRuns(errors_, [&](const SourceRuns::Run& r, const auto& read) {
+    const ErrorGroup& g = error_groups_[static_cast<std::size_t>(r.key)];
+    const ErrorSlots s{error_peak_.data() + r.first, settled_from_.data() + r.first,
+                       error_sum_.data() + r.first, error_squares_.data() + r.first,
+                       harmonic_.data() + r.first};
+    if (j < starts_[g.start].from)
+      errorLoop<false, false>(read, r.count, g.band, settle_mark, {}, s);
+    else if (g.phasor == kNoPhasor)
+      errorLoop<true, false>(read, r.count, g.band, settle_mark, {}, s);
+    else
+      errorLoop<true, true>(read, r.count, g.band, settle_mark, phasors_[g.phasor].phasor.z(), s);
+  });
+  ++n_;
+  for (Start& s : starts_)
+    if (j >= s.from) ++s.n;
+  for (PhasorAt& p : phasors_)
+    if (j >= p.from) p.phasor.advance();
+}
+
+RunningPeak RunningBank::peak(int i) const { return {peak_[peaks_.slot(i)], n_}; }
+
+RunningMinimum RunningBank::minimum(int i) const { return {low_[minima_.slot(i)], n_}; }
+
+RunningSum RunningBank::sum(int i) const {
+  const std::size_t s = sums_.slot(i);
+  return {sum_[s], squares_[s], starts_[static_cast<std::size_t>(sum_keys_[i])].n};
+}
+
+RunningError RunningBank::error(int i) const {
+  const std::size_t s = errors_.slot(i);
+  const ErrorGroup& g = error_groups_[static_cast<std::size_t>(error_keys_[i])];
+  const std::size_t n_from = starts_[g.start].n;
+  RunningError e;
+  e.peak = {error_peak_[s], n_};
+  e.settle.band = g.band;
+  e.settle.n = n_;
+  e.settle.settled_from = settled_from_[s];
+  e.sum = {error_sum_[s], error_squares_[s], n_from};
+  e.fundamental = {harmonic_[s], g.phasor == kNoPhasor ? 0 : n_from};
+  return e;
 }
 
 }  // namespace mg::cases::metrics

@@ -142,6 +142,97 @@ struct RunningSettle {  // settleTime
   }
 };
 
+// The four running forms of an error signal over a window: peak and settle over all of it, sum
+// (rms) and fundamental from the line span on (n == 0: no fundamental, NaN).
+struct RunningError {
+  RunningPeak peak;
+  RunningSettle settle;
+  RunningSum sum;
+  RunningHarmonic fundamental;
+};
+
+// Signals read through pointers, grouped once into runs: at least kMinRun sources with the same
+// key that are consecutive doubles (p[k + 1] == p[k] + 1) make a run read through one base
+// pointer; the others are gathered through their pointers. A signal's slot is its position in
+// the runs (ordered by key, then address): where its state lives in a structure of arrays.
+class SourceRuns {
+ public:
+  static constexpr std::size_t kMinRun = 4;
+  struct Run {
+    const double* base;  // the sources are base[0 .. count); null: gathered()[first ..]
+    std::size_t first, count;  // slots
+    int key;
+  };
+  SourceRuns() = default;
+  // keys.size() == sources.size(); signal i is sources[i].
+  SourceRuns(std::span<const double* const> sources, std::span<const int> keys);
+  std::size_t size() const { return sources_.size(); }
+  std::size_t slot(int i) const { return slots_[static_cast<std::size_t>(i)]; }
+  const std::vector<Run>& runs() const { return runs_; }
+  const double* const* gathered() const { return sources_.data(); }  // by slot
+
+ private:
+  std::vector<std::size_t> slots_;     // by signal
+  std::vector<const double*> sources_;  // by slot
+  std::vector<Run> runs_;
+};
+
+// The running forms above for many signals sampled at the same instants, sample() once per
+// instant j = 0, 1, ... of the window: per signal the same operations in the same order as its
+// running form (so, bit for bit, the same values), with the state as structure of arrays, one
+// count per start (`from`), and a step a few flat loops over the runs of SourceRuns. A reduction
+// with a `from` takes the samples j >= from. add*() before reserve(); sample() never allocates.
+class RunningBank {
+ public:
+  void setDt(double dt_s) { dt_ = dt_s; }
+  int addPeak(const double* p);
+  int addMinimum(const double* p);
+  int addSum(const double* p, std::int64_t from);
+  // Peak and settle (band) over all samples, sum and, if `fundamental`, the fundamental of f_Hz
+  // from `from` on.
+  int addError(const double* p, std::int64_t from, double band, bool fundamental, double f_Hz);
+  void reserve();
+  void sample(std::int64_t j);
+
+  RunningPeak peak(int i) const;
+  RunningMinimum minimum(int i) const;
+  RunningSum sum(int i) const;
+  RunningError error(int i) const;
+
+ private:
+  static constexpr std::size_t kNoPhasor = ~std::size_t{0};
+  struct Start {
+    std::int64_t from;
+    std::size_t n = 0;  // samples taken from `from` on
+  };
+  struct PhasorAt {
+    std::int64_t from;
+    double f_Hz;
+    Phasor phasor;
+  };
+  struct ErrorGroup {  // the key of an error's run
+    std::size_t start, phasor;  // kNoPhasor: no fundamental
+    double band;
+  };
+  std::size_t startFor(std::int64_t from);
+  std::size_t phasorFor(std::int64_t from, double f_Hz);
+
+  double dt_ = 0.0;
+  std::size_t n_ = 0;  // samples taken
+  std::vector<Start> starts_;
+  std::vector<PhasorAt> phasors_;
+  std::vector<ErrorGroup> error_groups_;
+  // As added: sources and keys (sums: start; errors: group); grouped by reserve().
+  std::vector<const double*> peak_sources_, min_sources_, sum_sources_, error_sources_;
+  std::vector<int> sum_keys_, error_keys_;
+  SourceRuns peaks_, minima_, sums_, errors_;
+  // By slot.
+  std::vector<double> peak_, low_, sum_, squares_;
+  std::vector<double> error_peak_, error_sum_, error_squares_;
+  std::vector<std::size_t> settled_from_;
+  std::vector<std::complex<double>> harmonic_;
+};
+
 // One window of one bus.
 struct BusWindow {
   std::array<double, 3> v_rms_V{}, v_peak_V{};

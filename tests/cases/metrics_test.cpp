@@ -3,9 +3,16 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/alloc_counter.h"
+
+#include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <functional>
+#include <limits>
 #include <numbers>
+#include <span>
 #include <vector>
 
 namespace mg::cases::metrics {
@@ -175,6 +182,174 @@ TEST(Metrics, RunningFormsEqualTheBatchFunctionsBitForBit) {
   EXPECT_TRUE(std::isnan(RunningSum{}.rms()));
   EXPECT_TRUE(std::isnan(RunningHarmonic{}.amplitude()));
   EXPECT_TRUE(std::isnan(RunningSettle{1.0}.value(kDt)));
+}
+
+// Consecutive sources with one key make a run; the rest, and runs under kMinRun, are gathered;
+// slots follow the runs.
+TEST(Metrics, SourceRunsGroupConsecutiveSourcesOfOneKey) {
+  std::vector<double> lanes(9), pair(2), scattered(6);
+  std::vector<const double*> sources;
+  std::vector<int> keys;
+  for (std::size_t k = 0; k < lanes.size(); ++k) {
+    sources.push_back(&lanes[k]);
+    keys.push_back(k < 4 ? 0 : 1);  // a run of 4 (key 0), one of 5 (key 1)
+  }
+  sources.push_back(&pair[1]);  // consecutive but too few: gathered, added out of order
+  sources.push_back(&pair[0]);
+  keys.insert(keys.end(), {1, 1});
+  for (std::size_t k = 0; k < scattered.size(); k += 2) {
+    sources.push_back(&scattered[k]);  // every other double: not consecutive
+    keys.push_back(1);
+  }
+  const SourceRuns runs(sources, keys);
+  ASSERT_EQ(runs.size(), sources.size());
+  int consecutive = 0;
+  std::size_t gathered = 0;
+  for (const auto& r : runs.runs()) {
+    if (r.base != nullptr) {
+      ++consecutive;
+      EXPECT_EQ(r.count, r.key == 0 ? 4u : 5u);
+      EXPECT_EQ(r.base, &lanes[r.key == 0 ? 0 : 4]);
+    } else {
+      gathered += r.count;
+      EXPECT_EQ(r.key, 1);
+    }
+    for (std::size_t k = 0; k < r.count; ++k) {
+      const double* p = r.base != nullptr ? r.base + k : runs.gathered()[r.first + k];
+      EXPECT_EQ(runs.gathered()[r.first + k], p);
+    }
+  }
+  EXPECT_EQ(consecutive, 2);
+  EXPECT_EQ(gathered, 5u);
+  for (std::size_t i = 0; i < sources.size(); ++i)
+    EXPECT_EQ(runs.gathered()[runs.slot(static_cast<int>(i))], sources[i]) << i;
+}
+
+// Bit for bit, NaN payloads included.
+::testing::AssertionResult sameBits(double a, double b) {
+  if (std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b))
+    return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << a << " vs " << b;
+}
+
+// The bank against the batch functions and the one-signal running forms, on sources of every
+// kind: a lane array (runs of consecutive doubles, of odd length, so the two-lane loops leave a
+// scalar tail), the fields of an array of structs (gathered), a pair of consecutive doubles (too
+// short for a run: gathered), reductions with different starts (runs split at the boundary), one
+// start never reached; with NaN, -0, inf and a first sample NaN among the values.
+TEST(Metrics, RunningBankEqualsTheBatchFunctionsBitForBit) {
+  constexpr std::size_t kSteps = 3000, kLanes = 12;
+  constexpr std::int64_t kFrom = 1000, kLateFrom = 1700, kNever = 5000;
+  constexpr double kBand = 0.4;
+  struct Unit {
+    double p, pad, q;
+  };
+  std::vector<double> lanes(kLanes), pair(2);
+  std::vector<Unit> units(3);
+  std::vector<const double*> sources;
+  for (auto& v : lanes) sources.push_back(&v);
+  for (auto& u : units) {
+    sources.push_back(&u.p);
+    sources.push_back(&u.q);
+  }
+  for (auto& v : pair) sources.push_back(&v);
+  const std::size_t count = sources.size();
+  auto value = [&](std::size_t s, std::size_t j) {
+    const double t = static_cast<double>(j) * kDt;
+    // The odd ones decay into the band.
+    const double envelope = s % 2 == 1 ? std::exp(-t / 5e-4) : 1.0;
+    double v = envelope * (1.0 + 0.1 * static_cast<double>(s)) *
+                   std::sin(2 * kPi * kF * t + 0.2 * static_cast<double>(s)) +
+               0.3 * std::exp(-t / 4e-4) * std::cos(2 * kPi * 7e3 * t) +
+               (s % 3 == 0 ? 1e-3 * static_cast<double>(j % 17) : 0.0);
+    if (s == 1 && j == 0) v = kNaN;  // the first sample of a minimum
+    if (s == 2 && j == 40) v = kNaN;
+    if (s == 3 && j % 500 == 7) v = -0.0;
+    if (s == 4 && j == 1200) v = std::numeric_limits<double>::infinity();
+    if (s == kLanes + 1 && j == 2100) v = -kNaN;
+    return v;
+  };
+
+  RunningBank bank;
+  bank.setDt(kDt);
+  struct Reduction {
+    int id;
+    std::size_t source;
+    std::int64_t from;
+    bool fundamental;
+    double f_Hz;
+  };
+  std::vector<Reduction> peaks, minima, sums, errors;
+  for (std::size_t s = 0; s < count; ++s) {
+    peaks.push_back({bank.addPeak(sources[s]), s, 0, false, 0});
+    minima.push_back({bank.addMinimum(sources[s]), s, 0, false, 0});
+    // Lanes 0-4 from the start, 5-11 from kFrom, the gathered ones from kLateFrom; lane 0 again,
+    // from a start never reached (no samples: NaN).
+    const std::int64_t from = s < 5 ? 0 : s < kLanes ? kFrom : kLateFrom;
+    sums.push_back({bank.addSum(sources[s], from), s, from, false, 0});
+    // Errors: lanes 0-4 the fundamental of kF from kFrom, 5-11 that of 60 Hz from kLateFrom,
+    // the gathered ones no fundamental.
+    const bool lane = s < kLanes;
+    const std::int64_t error_from = s < 5 ? kFrom : kLateFrom;
+    const double f_Hz = s < 5 ? kF : 60.0;
+    errors.push_back(
+        {bank.addError(sources[s], error_from, kBand, lane, f_Hz), s, error_from, lane, f_Hz});
+  }
+  sums.push_back({bank.addSum(sources[0], kNever), 0, kNever, false, 0});
+  bank.reserve();
+
+  std::vector<std::vector<double>> series(count);
+  const std::int64_t before = test::allocationCount();
+  for (std::size_t j = 0; j < kSteps; ++j) {
+    for (std::size_t s = 0; s < count; ++s) *const_cast<double*>(sources[s]) = value(s, j);
+    bank.sample(static_cast<std::int64_t>(j));
+  }
+  EXPECT_EQ(test::allocationCount(), before) << "sample() allocates";
+  for (std::size_t j = 0; j < kSteps; ++j)
+    for (std::size_t s = 0; s < count; ++s) series[s].push_back(value(s, j));
+
+  auto from = [&](const Reduction& r) {
+    const auto& x = series[r.source];
+    const auto f = std::min<std::size_t>(static_cast<std::size_t>(r.from), x.size());
+    return std::span<const double>(x).subspan(f);
+  };
+  for (const Reduction& r : peaks) {
+    EXPECT_TRUE(sameBits(bank.peak(r.id).value(), peakAbs(series[r.source]))) << r.source;
+    EXPECT_EQ(bank.peak(r.id).n, kSteps);
+  }
+  for (const Reduction& r : minima) {
+    RunningMinimum low;
+    for (double v : series[r.source]) low.add(v);
+    EXPECT_TRUE(sameBits(bank.minimum(r.id).value(), low.value())) << r.source;
+    if (r.source != 1) {
+      EXPECT_TRUE(sameBits(bank.minimum(r.id).value(), minimum(series[r.source])));
+    }
+  }
+  EXPECT_TRUE(std::isnan(bank.minimum(minima[1].id).value()));  // NaN first: as RunningMinimum
+  for (const Reduction& r : sums) {
+    const RunningSum sum = bank.sum(r.id);
+    EXPECT_EQ(sum.n, from(r).size()) << r.source;
+    EXPECT_TRUE(sameBits(sum.mean(), mean(from(r)))) << r.source << " from " << r.from;
+    EXPECT_TRUE(sameBits(sum.rms(), rms(from(r)))) << r.source << " from " << r.from;
+  }
+  EXPECT_TRUE(std::isnan(bank.sum(sums.back().id).mean()));
+  for (const Reduction& r : errors) {
+    const RunningError e = bank.error(r.id);
+    EXPECT_TRUE(sameBits(e.peak.value(), peakAbs(series[r.source]))) << r.source;
+    EXPECT_TRUE(sameBits(e.settle.value(kDt), settleTime(series[r.source], kDt, kBand)))
+        << r.source;
+    EXPECT_TRUE(sameBits(e.sum.rms(), rms(from(r)))) << r.source;
+    if (r.fundamental) {
+      EXPECT_TRUE(sameBits(e.fundamental.amplitude(), harmonicAmplitude(from(r), kDt, r.f_Hz, 1)))
+          << r.source;
+    } else {
+      EXPECT_TRUE(std::isnan(e.fundamental.amplitude()));
+    }
+  }
+  // The test means something: the values are not all NaN, and some settle inside the window.
+  EXPECT_GT(bank.error(errors[0].id).sum.rms(), 0.5);
+  EXPECT_GT(bank.error(errors[0].id).fundamental.amplitude(), 0.5);
+  EXPECT_GT(bank.error(errors[5].id).settle.value(kDt), 0.0);
 }
 
 // thdPercent computes its harmonics several at a time; each must equal harmonicAmplitude's.
