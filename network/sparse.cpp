@@ -321,7 +321,6 @@ void KluSolver::solveBlocks(double* b) const {
   if (n == 0) return;
   double* __restrict x = x_.data();
   const int* __restrict p = p_.data();
-  const double* __restrict rs = rs_.data();
   // x = P (R \ b), by the reciprocals of the scale factors.
   const double* __restrict rsi = rs_inv_.data();
   for (int k = 0; k < n; ++k) x[k] = b[p[k]] * rsi[k];
