@@ -51,9 +51,11 @@ class PassiveBank : public Element {
   // From this many items the update is worth a fork-join of its own (parallelUpdate()). The
   // serial update costs about 1.75 ns of CPU per item (BM_PassiveBankUpdate,
   // bench/network_bench.cpp); a fork-join costs 0.5-1 us on the 2-vCPU project machine, so it
-  // pays from about 1000 items, and clearly from 2000. Below, the bank still shares the solver's
-  // one update fork-join when another element (the inverter bank) is large enough
-  // (element.h, chunkedUpdate()).
+  // pays from about 1000 items, and clearly from 2000. Below, it is not chunked at all: the
+  // solver updates it on its calling thread inside the other elements' fork-join (solver.cpp
+  // updateAll), so its items stay in the cache of the thread whose serial stampRhs reads them.
+  // (Splitting a few hundred items over two threads cost more in cache-line transfers between
+  // the cores than it saved: BM_SwitchingAllThreads.)
   static constexpr int kParallelItems = 2000;
 
   enum class Kind { kResistor, kRl, kCapacitor, kRl3, kCapacitor3 };
@@ -78,7 +80,7 @@ class PassiveBank : public Element {
   void stampMatrix(MatrixStamper& g) const override;
   void stampRhs(const StepContext& step, double* rhs) override;
   void update(const StepContext& step, const double* v) override;
-  bool chunkedUpdate() const override { return true; }
+  bool chunkedUpdate() const override { return size() >= parallel_items_; }
   bool parallelUpdate() const override { return size() >= parallel_items_; }
   void updateChunk(const StepContext&, const double* v, int chunk, int chunks) override {
     updateSlice(chunk, chunks, v);

@@ -43,19 +43,23 @@ void Solver::assemble(bool first) {
 
 // Every element's update reads only the solution and its own state, so the order between
 // elements does not matter; the parallel ones share one fork-join (a fork-join costs 0.5-1 us
-// on the 2-vCPU project machine, BENCHMARKS.md), chunk c of each on the same thread.
+// on the 2-vCPU project machine, BENCHMARKS.md), chunk c of each on the same thread, and the
+// serial ones run on the calling thread in the same fork-join, after its chunk 0 (so they
+// overlap the other threads' chunks, and their data stays in the calling thread's cache, where
+// the serial rhs assembly reads it).
 void Solver::updateAll(const StepContext& ctx) {
   const double* v = x_.data();
-  for (Element* e : serial_updates_) e->update(ctx, v);
-  if (chunked_updates_.empty()) return;
   const int threads = ctx.executor->threads();
   if (threads == 1 || !parallel_update_) {
+    for (Element* e : serial_updates_) e->update(ctx, v);
     for (Element* e : chunked_updates_) e->updateChunk(ctx, v, 0, 1);
     return;
   }
   ctx.executor->parallelFor(threads, [&](int b, int e) {
     for (int c = b; c < e; ++c)
       for (Element* el : chunked_updates_) el->updateChunk(ctx, v, c, threads);
+    if (b == 0)
+      for (Element* el : serial_updates_) el->update(ctx, v);
   });
 }
 
