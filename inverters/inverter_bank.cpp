@@ -150,6 +150,7 @@ void InverterBank::layOutLanes() const {
       node_f_lane_[3 * k + j] = units_[k].eliminated ? 0 : units_[k].node_f[j];
     }
   }
+  layOutRhs();
   runs_.clear();
   for (int k = 0; k < n; ++k) {
     const Unit& u = units_[k];
@@ -167,6 +168,92 @@ void InverterBank::layOutLanes() const {
       }
     }
     runs_.push_back(r);
+  }
+}
+
+// What the bank adds to the right-hand side, by node: the terms in the order the serial scatter
+// added them (runs in order, lanes ascending; per lane the filter or bus node's I_f term, then
+// the bus node's coupling term), grouped by node in order of first appearance.
+void InverterBank::layOutRhs() const {
+  const int n = size();
+  std::vector<std::pair<int, std::size_t>> terms;  // (node, offset into lanes_)
+  terms.reserve(6 * static_cast<std::size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    const Unit& u = units_[k];
+    for (int j = 0; j < 3; ++j) {
+      const std::size_t l = 3 * static_cast<std::size_t>(k) + j;
+      if (u.eliminated) {
+        terms.emplace_back(u.node_bus[j], kLjInject * lane_stride_ + l);
+        continue;
+      }
+      terms.emplace_back(u.node_f[j], kLjInject * lane_stride_ + l);
+      if (u.has_coupling) terms.emplace_back(u.node_bus[j], kLjCpl * lane_stride_ + l);
+    }
+  }
+  std::unordered_map<int, int> slot;
+  rhs_node_.clear();
+  for (const auto& t : terms)
+    if (slot.emplace(t.first, static_cast<int>(rhs_node_.size())).second)
+      rhs_node_.push_back(t.first);
+  const std::size_t nodes = rhs_node_.size();
+  rhs_begin_.assign(nodes + 1, 0);
+  for (const auto& t : terms) ++rhs_begin_[slot[t.first] + 1];
+  for (std::size_t i = 0; i < nodes; ++i) rhs_begin_[i + 1] += rhs_begin_[i];
+  rhs_term_.resize(terms.size());
+  std::vector<int> fill(rhs_begin_.begin(), rhs_begin_.end() - 1);
+  rhs_first_inv_.assign(nodes, 0);
+  rhs_last_inv_.assign(nodes, 0);
+  for (const auto& t : terms) {  // stable: a node's terms keep their order
+    const int i = slot[t.first];
+    rhs_term_[fill[i]++] = t.second;
+    const int inv = static_cast<int>((t.second % lane_stride_) / 3);
+    if (fill[i] - 1 == rhs_begin_[i]) rhs_first_inv_[i] = inv;
+    rhs_last_inv_[i] = inv;
+  }
+  rhs_sum_.assign(nodes, 0.0);
+  rhs_owner_.assign(nodes, 0);
+  rhs_chunks_ = 1;
+  // With one chunk, node i's sum is taken right after the history of its last inverter.
+  rhs_by_last_.assign(static_cast<std::size_t>(n) + 1, 0);
+  for (std::size_t i = 0; i < nodes; ++i) ++rhs_by_last_[rhs_last_inv_[i] + 1];
+  for (int k = 0; k < n; ++k) rhs_by_last_[k + 1] += rhs_by_last_[k];
+  rhs_order_.resize(nodes);
+  std::vector<int> at(rhs_by_last_.begin(), rhs_by_last_.end() - 1);
+  for (std::size_t i = 0; i < nodes; ++i) rhs_order_[at[rhs_last_inv_[i]]++] = static_cast<int>(i);
+}
+
+// Which chunk of `chunks` sums each node: the one holding all its inverters, or -1 (the node
+// straddles a chunk boundary: stampRhs sums it). Recomputed only when the chunk count changes.
+void InverterBank::assignRhsOwners(int chunks) {
+  if (chunks == rhs_chunks_) return;
+  rhs_chunks_ = chunks;
+  const std::int64_t n = size(), t = chunks;
+  auto chunkOf = [&](std::int64_t inv) {  // c with n c / t <= inv < n (c + 1) / t
+    std::int64_t c = inv * t / n;
+    while (c + 1 < t && n * (c + 1) / t <= inv) ++c;
+    while (c > 0 && n * c / t > inv) --c;
+    return static_cast<int>(c);
+  };
+  for (std::size_t i = 0; i < rhs_node_.size(); ++i) {
+    const int a = chunkOf(rhs_first_inv_[i]), b = chunkOf(rhs_last_inv_[i]);
+    rhs_owner_[i] = a == b ? a : -1;
+  }
+}
+
+// Node i's sum of its terms, in term order.
+double InverterBank::rhsSum(int i) const {
+  const double* base = lanes_.data();
+  double acc = base[rhs_term_[rhs_begin_[i]]];
+  for (int t = rhs_begin_[i] + 1; t < rhs_begin_[i + 1]; ++t) acc += base[rhs_term_[t]];
+  return acc;
+}
+
+// The sums of the nodes whose terms all lie in inverters [b, e) (one chunk, after its history
+// terms): the nodes whose last inverter is in [b, e) and whose first is not before b.
+void InverterBank::sumRhs(int b, int e) {
+  for (int q = rhs_by_last_[b]; q < rhs_by_last_[e]; ++q) {
+    const int i = rhs_order_[q];
+    if (rhs_first_inv_[i] >= b) rhs_sum_[i] = rhsSum(i);
   }
 }
 
@@ -576,6 +663,7 @@ void InverterBank::updateInverters(int b, int e, const net::StepContext& step) {
 void InverterBank::beginStep(const net::StepContext& step, const double* v) {
   ensureLanes();
   const double t0 = step.t0_s, t1 = step.t1_s;  // always a full trapezoidal step
+  assignRhsOwners(chunksFor(step, parallel_threshold_));
   forChunks(step, parallel_threshold_, [&](int begin, int end) {
     for (const Run& r : runs_) {
       const int b = std::max(begin, r.begin), e = std::min(end, r.end);
@@ -588,6 +676,7 @@ void InverterBank::beginStep(const net::StepContext& step, const double* v) {
       }
       historyRun<true>(r, b, e);
     }
+    sumRhs(begin, end);
   });
 }
 
@@ -697,20 +786,19 @@ void InverterBank::sampleAndControl(int k, double t_s) {
 void InverterBank::stampRhs(const net::StepContext& step, double* rhs) {
   if (step.method != net::Integration::kTrapezoidal) {
     // Damping half steps: the history terms of beginStep were for the trapezoidal rule.
-    forChunks(step, updateThreshold(), [&](int b, int e) { historyLanes<false>(b, e); });
+    assignRhsOwners(chunksFor(step, updateThreshold()));
+    forChunks(step, updateThreshold(), [&](int b, int e) {
+      historyLanes<false>(b, e);
+      sumRhs(b, e);
+    });
   }
-  // Serial, in inverter order: inverters may share a bus node.
-  const double* j_inject = lane(kLjInject);
-  const double* j_cpl = lane(kLjCpl);
-  for (const Run& r : runs_) {
-    if (r.eliminated) {
-      for (int i = 3 * r.begin; i < 3 * r.end; ++i) rhs[node_bus_lane_[i]] += j_inject[i];
-      continue;
-    }
-    for (int i = 3 * r.begin; i < 3 * r.end; ++i) {
-      rhs[node_f_lane_[i]] += j_inject[i];
-      if (r.has_coupling) rhs[node_bus_lane_[i]] += j_cpl[i];
-    }
+  // Each node's sum was taken by the chunk that holds its inverters (on that thread, from data
+  // in its cache), except where a node's inverters straddle two chunks: summed here. One add per
+  // node, whatever the thread count.
+  const std::size_t nodes = rhs_node_.size();
+  for (std::size_t i = 0; i < nodes; ++i) {
+    if (rhs_owner_[i] < 0) rhs_sum_[i] = rhsSum(static_cast<int>(i));
+    rhs[rhs_node_[i]] += rhs_sum_[i];
   }
 }
 

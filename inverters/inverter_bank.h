@@ -244,12 +244,21 @@ class InverterBank : public net::Element {
     bool dyn_cpl = false, eliminated = false, has_coupling = false;
   };
 
+  // The chunks forChunks makes.
+  int chunksFor(const net::StepContext& step, int min_inverters) const {
+    return size() >= min_inverters && step.executor && step.executor->threads() > 1
+               ? step.executor->threads()
+               : 1;
+  }
   // Runs f(begin, end) over inverter ranges: split in static chunks over the solver's threads
-  // from min_inverters on, else once over all.
+  // from min_inverters on (Executor::parallelFor: chunk c = [n c / T, n (c + 1) / T), the one
+  // updateChunk takes), else once over all. (Equal chunks: on the project machine an unequal
+  // split, fewer inverters for the calling thread that also runs the serial work, was slower:
+  // the larger chunk's lanes no longer fit its core's 512 KiB L2.)
   template <class F>
   void forChunks(const net::StepContext& step, int min_inverters, F&& f) {
     const int count = size();
-    if (count >= min_inverters && step.executor && step.executor->threads() > 1) {
+    if (chunksFor(step, min_inverters) > 1) {
       step.executor->parallelFor(count, [&](int b, int e) { f(b, e); });
     } else if (count > 0) {
       f(0, count);
@@ -290,6 +299,11 @@ class InverterBank : public net::Element {
     if (lane_inverters_ != size() || lanes_.empty()) layOutLanes();
   }
   void layOutLanes() const;
+  // The rhs by node (stampRhs): the chunk that computed a node's history terms sums them.
+  void layOutRhs() const;
+  void assignRhsOwners(int chunks);
+  double rhsSum(int node_slot) const;
+  void sumRhs(int b, int e);
 
   net::Network& net_;
   double dt_s_;
@@ -308,6 +322,15 @@ class InverterBank : public net::Element {
   mutable std::array<double*, kLaneVarCount> lp_{};  // start of each lane array
   mutable int lane_inverters_ = 0;  // inverters the lanes hold
   mutable std::vector<int> node_bus_lane_, node_f_lane_;  // network nodes per lane
+  // Rhs terms by node: rhs_node_[i] the network node, its terms rhs_term_[rhs_begin_[i] ..
+  // rhs_begin_[i + 1]) (offsets into lanes_), its first and last inverter; rhs_order_ the slots
+  // by last inverter (rhs_by_last_[k] .. rhs_by_last_[k + 1] for inverter k); rhs_owner_ the
+  // chunk of rhs_chunks_ that sums the node, -1 if it straddles two; rhs_sum_ the sums.
+  mutable std::vector<int> rhs_node_, rhs_begin_, rhs_first_inv_, rhs_last_inv_;
+  mutable std::vector<std::size_t> rhs_term_;
+  mutable std::vector<int> rhs_order_, rhs_by_last_, rhs_owner_;
+  mutable std::vector<double> rhs_sum_;
+  mutable int rhs_chunks_ = 1;
   std::vector<std::int64_t> transitions_, outside_samples_;  // per lane
   mutable std::vector<Run> runs_;
   std::unordered_map<std::string, int> index_;

@@ -5,7 +5,9 @@
 
 #include <cmath>
 #include <complex>
+#include <memory>
 #include <numbers>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -320,6 +322,63 @@ TEST(InverterBank, BitIdenticalOn300InvertersAndNoAllocationInParallel) {
   for (int threads : {2, 3}) {
     const auto other = runMixed(300, threads, true, 0.0004, &allocs);
     EXPECT_EQ(allocs, 0) << threads;
+    ASSERT_EQ(one.size(), other.size());
+    for (std::size_t k = 0; k < one.size(); ++k) ASSERT_EQ(one[k], other[k]) << threads << " " << k;
+  }
+}
+
+// The rhs by node: a node's terms are summed by the thread whose chunk holds all its inverters,
+// and in stampRhs when its inverters straddle two chunks. A feeder of 5 buses in a chain with 7
+// inverters of every kind per bus (35: with 2 and 3 threads the chunk boundaries fall inside
+// buses), loops forced parallel, the first step's damping half steps (history recomputed in
+// stampRhs) included: every bus voltage and inverter signal bit for bit the same for 1, 2 and 3
+// threads.
+std::vector<double> runFeeder(int threads) {
+  const double dt = 1e-6;
+  net::Network net(dt);
+  auto bank = std::make_unique<InverterBank>(net, dt);
+  const net::LineParams seg{0.0038, 0.0075e-3, 0.015, 0.03e-3, 0.009e-6, 0.006e-6};
+  auto ps = mixedInverters(35);
+  for (int b = 0; b < 5; ++b) {
+    const std::string bus = "b" + std::to_string(b);
+    net.addBus(bus);
+    if (b > 0) net.addLine("l" + std::to_string(b), "b" + std::to_string(b - 1), bus, seg);
+    net::LoadParams lp;
+    lp.p_W = 4800.0 * 7 / 4;
+    lp.q_var = 2400.0 * 7 / 4;
+    lp.v_ll_rms_V = 110.0 * std::sqrt(3.0);
+    net.addLoad("ld" + std::to_string(b), bus, lp);
+  }
+  for (int k = 0; k < 35; ++k) {
+    ps[k].bus = "b" + std::to_string(k / 7);
+    bank->add(ps[k]);
+  }
+  bank->setParallelThreshold(1);
+  InverterBank* bk = bank.get();
+  net.add(std::move(bank));
+  net::SolverOptions o;
+  o.threads = threads;
+  o.adaptive_threads = false;
+  net::Solver solver(net, o);
+  solver.runUntil(0.0005);
+  std::vector<double> out;
+  for (int b = 0; b < 5; ++b)
+    for (int j = 0; j < 3; ++j) out.push_back(solver.voltage(net.bus("b" + std::to_string(b)).nodes[j]));
+  for (int k = 0; k < 35; ++k)
+    for (int j = 0; j < 3; ++j) {
+      out.push_back(*bk->signal(k, Signal::kUo, j));
+      out.push_back(*bk->signal(k, Signal::kIf, j));
+    }
+  return out;
+}
+
+TEST(InverterBank, RhsByNodeBitIdenticalWithBusesAcrossChunkBoundaries) {
+  const auto one = runFeeder(1);
+  double peak = 0.0;
+  for (double x : one) peak = std::max(peak, std::abs(x));
+  EXPECT_GT(peak, 50.0);  // energised: the comparison is not between zeros
+  for (int threads : {2, 3}) {
+    const auto other = runFeeder(threads);
     ASSERT_EQ(one.size(), other.size());
     for (std::size_t k = 0; k < one.size(); ++k) ASSERT_EQ(one[k], other[k]) << threads << " " << k;
   }
