@@ -8,6 +8,8 @@
 //                          filter nodes are eliminated inside the bank).
 //   BM_Averaged/n/threads  the same feeder, averaged fidelity at dt = 20 us (t_di = dt).
 //   BM_SwitchingUneliminated/n/threads  the feeder with the filter nodes kept in the KLU system.
+//   BM_SwitchingAllThreads, BM_AveragedAllThreads  n = 1000 on two threads with adaptive threads
+//                          off (SolverOptions::adaptive_threads): the raw two-thread step.
 //   BM_ForkJoin/threads    one empty parallelFor of the solver's executor.
 // Counters: x_real_time (simulated / wall), wall_per_sim_s, phase_steps_per_s, ns_per_phase_step,
 // solve_share (the KLU solve, timed apart on the same matrix, over the whole step), nodes (of the
@@ -73,7 +75,8 @@ Case oneInverter(double dt) {
   return c;
 }
 
-Case feeder(int n, inv::Fidelity fidelity, double dt, int threads, bool eliminate) {
+Case feeder(int n, inv::Fidelity fidelity, double dt, int threads, bool eliminate,
+            bool adaptive = true) {
   Case c;
   c.net = std::make_unique<net::Network>(dt);
   auto bank = std::make_unique<inv::InverterBank>(*c.net, dt);
@@ -96,6 +99,7 @@ Case feeder(int n, inv::Fidelity fidelity, double dt, int threads, bool eliminat
   c.net->add(std::move(bank));
   net::SolverOptions o;
   o.threads = threads;
+  o.adaptive_threads = adaptive;
   c.solver = std::make_unique<net::Solver>(*c.net, o);
   return c;
 }
@@ -159,10 +163,11 @@ void BM_OneInverter1us(benchmark::State& state) {
   measure(state, c, 1, 1e-6);
 }
 
-void feederBench(benchmark::State& state, inv::Fidelity fidelity, double dt, bool eliminate) {
+void feederBench(benchmark::State& state, inv::Fidelity fidelity, double dt, bool eliminate,
+                 bool adaptive = true) {
   const int n = static_cast<int>(state.range(0));
   const int threads = static_cast<int>(state.range(1));
-  Case c = feeder(n, fidelity, dt, threads, eliminate);
+  Case c = feeder(n, fidelity, dt, threads, eliminate, adaptive);
   measure(state, c, n, dt);
 }
 
@@ -170,6 +175,13 @@ void BM_Switching(benchmark::State& s) { feederBench(s, inv::Fidelity::kSwitchin
 void BM_Averaged(benchmark::State& s) { feederBench(s, inv::Fidelity::kAveraged, 20e-6, true); }
 void BM_SwitchingUneliminated(benchmark::State& s) {
   feederBench(s, inv::Fidelity::kSwitching, 2e-6, false);
+}
+// Adaptive threads off: every step on all threads, whatever the fork-join costs.
+void BM_SwitchingAllThreads(benchmark::State& s) {
+  feederBench(s, inv::Fidelity::kSwitching, 2e-6, true, false);
+}
+void BM_AveragedAllThreads(benchmark::State& s) {
+  feederBench(s, inv::Fidelity::kAveraged, 20e-6, true, false);
 }
 
 void BM_ForkJoin(benchmark::State& state) {
@@ -197,6 +209,16 @@ BENCHMARK(BM_Averaged)->Apply(sizes);
 BENCHMARK(BM_SwitchingUneliminated)
     ->ArgNames({"n", "threads"})
     ->Args({1000, 1})
+    ->Args({1000, 2})
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
+BENCHMARK(BM_SwitchingAllThreads)
+    ->ArgNames({"n", "threads"})
+    ->Args({1000, 2})
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
+BENCHMARK(BM_AveragedAllThreads)
+    ->ArgNames({"n", "threads"})
     ->Args({1000, 2})
     ->Unit(benchmark::kMicrosecond)
     ->UseRealTime();
