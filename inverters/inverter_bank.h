@@ -6,9 +6,11 @@
 // once (template instances, no per-phase branch on it). Controller state and coefficients, only
 // touched at samples, are kept apart. The loops run in parallel (the solver's Executor,
 // StepContext::executor, from kDefaultParallelThreshold inverters on) over static chunks of
-// inverters, each writing only its own lanes, and the scatter into the shared right-hand side
-// runs serially in lane order, so results are bit-identical for any thread count (and for any
-// vector width: the lane loops are element-wise).
+// inverters, each writing only its own lanes; what the bank adds to a node of the shared
+// right-hand side is the sum of its terms in a fixed order (lane order), taken by the thread that
+// holds all the node's inverters (or serially when they straddle two chunks) and added once, so
+// results are bit-identical for any thread count (and for any vector width: the lane loops are
+// element-wise).
 //
 // Per phase, the companion models (Dommel, element.h conventions) at the network step dt:
 //   bridge leg + L_f, R_lf: branch ground -> filter node f, series emf E (held over the step):
@@ -29,8 +31,8 @@
 // un-eliminated network's to rounding.
 // Step order (network/solver.h): beginStep runs the controllers due at t0 = n dt (every
 // t_di / dt steps), sets the bridge emf held over [t0, t0 + dt] and precomputes the trapezoidal
-// history terms (parallel); stampRhs scatters them (serial); update reads the solution at t1 and
-// advances the branch states and the dc link (parallel).
+// history terms and their node sums (parallel); stampRhs adds the sums (serial); update reads the
+// solution at t1 and advances the branch states and the dc link (parallel).
 //
 // The bridge emf over a step: switching hysteresis (SMC, SSMC): T v_dc with T decided at the
 // last sample; switching PWM (DM, CM, PI): v_dc times the exact average of sign(m - carrier(t))
