@@ -254,9 +254,9 @@ class InverterBank : public net::Element {
   }
   // Runs f(begin, end) over inverter ranges: split in static chunks over the solver's threads
   // from min_inverters on (Executor::parallelFor: chunk c = [n c / T, n (c + 1) / T), the one
-  // updateChunk takes), else once over all. (Equal chunks: on the project machine an unequal
-  // split, fewer inverters for the calling thread that also runs the serial work, was slower:
-  // the larger chunk's lanes no longer fit its core's 512 KiB L2.)
+  // updateChunk takes), else once over all. (Equal chunks: giving the calling thread, which also
+  // runs the serial work, 41 % of the inverters was not faster in a trial on the project
+  // machine, BM_SwitchingAllThreads.)
   template <class F>
   void forChunks(const net::StepContext& step, int min_inverters, F&& f) {
     const int count = size();
