@@ -213,13 +213,17 @@ void InverterBank::layOutRhs() const {
   rhs_sum_.assign(nodes, 0.0);
   rhs_owner_.assign(nodes, 0);
   rhs_chunks_ = 1;
-  // With one chunk, node i's sum is taken right after the history of its last inverter.
+  // The nodes with several terms by last inverter, for sumRhs (a node with one term needs no
+  // sum: stampRhs reads the term).
+  auto several = [&](std::size_t i) { return rhs_begin_[i + 1] - rhs_begin_[i] > 1; };
   rhs_by_last_.assign(static_cast<std::size_t>(n) + 1, 0);
-  for (std::size_t i = 0; i < nodes; ++i) ++rhs_by_last_[rhs_last_inv_[i] + 1];
+  for (std::size_t i = 0; i < nodes; ++i)
+    if (several(i)) ++rhs_by_last_[rhs_last_inv_[i] + 1];
   for (int k = 0; k < n; ++k) rhs_by_last_[k + 1] += rhs_by_last_[k];
-  rhs_order_.resize(nodes);
+  rhs_order_.resize(rhs_by_last_[n]);
   std::vector<int> at(rhs_by_last_.begin(), rhs_by_last_.end() - 1);
-  for (std::size_t i = 0; i < nodes; ++i) rhs_order_[at[rhs_last_inv_[i]]++] = static_cast<int>(i);
+  for (std::size_t i = 0; i < nodes; ++i)
+    if (several(i)) rhs_order_[at[rhs_last_inv_[i]]++] = static_cast<int>(i);
 }
 
 // Which chunk of `chunks` sums each node: the one holding all its inverters, or -1 (the node
@@ -241,15 +245,15 @@ void InverterBank::assignRhsOwners(int chunks) {
 }
 
 // Node i's sum of its terms, in term order.
-double InverterBank::rhsSum(int i) const {
+[[gnu::always_inline]] inline double InverterBank::rhsSum(int i) const {
   const double* base = lanes_.data();
   double acc = base[rhs_term_[rhs_begin_[i]]];
   for (int t = rhs_begin_[i] + 1; t < rhs_begin_[i + 1]; ++t) acc += base[rhs_term_[t]];
   return acc;
 }
 
-// The sums of the nodes whose terms all lie in inverters [b, e) (one chunk, after its history
-// terms): the nodes whose last inverter is in [b, e) and whose first is not before b.
+// The sums of the nodes with several terms that all lie in inverters [b, e) (one chunk, after
+// its history terms): the nodes whose last inverter is in [b, e) and whose first is not before b.
 void InverterBank::sumRhs(int b, int e) {
   for (int q = rhs_by_last_[b]; q < rhs_by_last_[e]; ++q) {
     const int i = rhs_order_[q];
@@ -795,10 +799,14 @@ void InverterBank::stampRhs(const net::StepContext& step, double* rhs) {
   // Each node's sum was taken by the chunk that holds its inverters (on that thread, from data
   // in its cache), except where a node's inverters straddle two chunks: summed here. One add per
   // node, whatever the thread count.
-  const std::size_t nodes = rhs_node_.size();
-  for (std::size_t i = 0; i < nodes; ++i) {
-    if (rhs_owner_[i] < 0) rhs_sum_[i] = rhsSum(static_cast<int>(i));
-    rhs[rhs_node_[i]] += rhs_sum_[i];
+  const int nodes = static_cast<int>(rhs_node_.size());
+  const double* base = lanes_.data();
+  for (int i = 0; i < nodes; ++i) {
+    const int t = rhs_begin_[i];
+    const double v = rhs_begin_[i + 1] - t == 1 ? base[rhs_term_[t]]  // one term: itself
+                     : rhs_owner_[i] < 0        ? rhsSum(i)
+                                                : rhs_sum_[i];
+    rhs[rhs_node_[i]] += v;
   }
 }
 
