@@ -171,6 +171,12 @@ void parseTextProto(std::string_view text, const std::string& file, pb::Message&
       collector.problems().push_back(file + ": cannot parse the file");
     throw InputError(collector.problems());
   }
+  // An empty file (or one of comments only) would otherwise be reported field by field, as if
+  // the fields were wrong rather than missing.
+  std::vector<const pb::FieldDescriptor*> fields;
+  out.GetReflection()->ListFields(out, &fields);
+  if (fields.empty())
+    throw InputError(file + ": the file sets no field (it is empty or holds only comments)");
 }
 
 Case parseCase(std::string_view text, SourceMap& sources) {
