@@ -263,12 +263,11 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
   for (const auto& r : rows) csv += r;
   const std::string file =
       options.shards == 1 ? "sweep.csv" : shardFile(options.shard, options.shards);
-  std::ofstream out(fs::path(options.out_dir) / file, std::ios::binary | std::ios::trunc);
-  out << csv;
-  out.flush();
-  if (!out) {
-    std::fprintf(stderr, "microgrid sweep: cannot write %s\n",
-                 (fs::path(options.out_dir) / file).c_str());
+  // Written whole or not at all (a temporary file renamed): a killed sweep leaves no half table.
+  try {
+    writeTextFile((fs::path(options.out_dir) / file).string(), csv);
+  } catch (const InputError& e) {
+    std::fprintf(stderr, "microgrid sweep: %s\n", e.what());
     return 1;
   }
   if (options.interrupt && options.interrupt->load() != 0) return 128 + options.interrupt->load();
@@ -315,10 +314,15 @@ int mergeSweep(const LoadedSweep& sweep, const std::string& out_dir) {
     if (k < 0 || k >= grid) problems.push_back("case " + std::to_string(k) + " is not in the grid");
   std::string csv = want_header;
   for (const auto& [k, r] : rows) csv += r;
-  std::ofstream out(fs::path(out_dir) / "sweep.csv", std::ios::binary | std::ios::trunc);
-  out << csv;
+  bool written = true;
+  try {
+    writeTextFile((fs::path(out_dir) / "sweep.csv").string(), csv);
+  } catch (const InputError& e) {
+    problems.push_back(e.what());
+    written = false;
+  }
   for (const auto& p : problems) std::fprintf(stderr, "microgrid sweep --merge: %s\n", p.c_str());
-  return problems.empty() && out ? 0 : 1;
+  return problems.empty() && written ? 0 : 1;
 }
 
 }  // namespace mg::cases
