@@ -171,9 +171,9 @@ void InverterBank::layOutLanes() const {
   }
 }
 
-// What the bank adds to the right-hand side, by node: the terms in the order the serial scatter
-// added them (runs in order, lanes ascending; per lane the filter or bus node's I_f term, then
-// the bus node's coupling term), grouped by node in order of first appearance.
+// What the bank adds to the right-hand side, by node: its terms in lane order (per lane the
+// filter or bus node's I_f term, then the bus node's coupling term), the nodes in order of first
+// appearance.
 void InverterBank::layOutRhs() const {
   const int n = size();
   std::vector<std::pair<int, std::size_t>> terms;  // (node, offset into lanes_)

@@ -87,7 +87,9 @@ class PassiveBank : public Element {
   }
   double storedEnergy() const override;
 
-  // The threshold itself, for the benchmark that places it.
+  // The threshold itself, for the benchmark that places it. Set it before the Solver is built
+  // (the solver sorts the elements by chunkedUpdate() once), or call update() directly: a bank
+  // that turns parallel after that would fork from inside the solver's update fork-join.
   void setParallelItems(int items) { parallel_items_ = items; }
   int size() const { return static_cast<int>(order_.size()); }
   int count(Kind k) const;
