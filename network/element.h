@@ -58,7 +58,10 @@ class Element {
   // has more than one thread, it calls updateChunk(step, v, c, chunks) for every c in
   // [0, chunks) instead of update() for every chunked element, all in ONE fork-join per interval
   // (chunk c of every element on the same thread). Chunk c writes only its own items, so the
-  // result does not depend on the chunking; updateChunk never forks itself.
+  // result does not depend on the chunking; updateChunk never forks itself. The other elements'
+  // update() then runs on the calling thread in that same fork-join, alongside the other
+  // threads' chunks: update() reads the solution and writes only the element's own state, and
+  // must not fork either.
   virtual bool chunkedUpdate() const { return false; }
   virtual bool parallelUpdate() const { return false; }
   virtual void updateChunk(const StepContext& step, const double* v, int chunk, int chunks) {

@@ -95,8 +95,9 @@ class SparseMatrix {
 // (taken once per factorisation) where klu_solve divides: the back substitution is a chain of
 // dependent operations through the network, and a division on it costs 13 or more cycles per
 // node (the 1000-inverter benchmark feeder steps 5-10 % faster). The result equals klu_solve to
-// rounding (a few ulp; the tests allow 1e-12 relative), not bit for bit. klu_solve stays
-// available as solveKlu() and SolveMethod::kKlu.
+// rounding (a few ulp per operation; the tests bound the difference at 1e-10 relative and the
+// backward error at 4 times klu_solve's), not bit for bit. klu_solve stays available as
+// solveKlu() and SolveMethod::kKlu.
 //
 // When every BTF block is 1x1 (the matrix is triangular after permutation: a small network
 // whose nodes are coupled only to ground, like one inverter and its load on one bus) there is
