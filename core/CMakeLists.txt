@@ -2,6 +2,7 @@
 add_library(mg_core STATIC
   filters.cpp
   recorder.cpp
+  emergency.cpp
   tasks.cpp
   comtrade.cpp
 )

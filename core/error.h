@@ -1,7 +1,9 @@
-// Two kinds of failure (STYLE.md, "Errors"):
+// Kinds of failure (STYLE.md, "Errors"):
 //  - an internal invariant broken (a bug): MG_ASSERT aborts with file and line;
 //  - bad user input: throw InputError naming the file:line:column or the element and field,
-//    and saying what would be valid. Validation collects many problems into one InputError.
+//    and saying what would be valid. Validation collects many problems into one InputError;
+//  - an output that cannot be written (OutputError) and a numerical failure of a valid case
+//    (NumericalError, DivergenceError): the run fails and says why.
 #pragma once
 
 #include <cstdio>
@@ -30,6 +32,13 @@ class InputError : public std::runtime_error {
     return out;
   }
   std::vector<std::string> problems_;
+};
+
+// Writing an output failed (disk full, I/O error, a folder that cannot be renamed): the input
+// was fine, the run fails (exit 1, never 2). The message names the file and the reason.
+class OutputError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
 };
 
 // A numerical failure during a run (singular matrix, residual too large, divergence).

@@ -1,11 +1,15 @@
 #include "core/recorder.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <cstring>
 #include <utility>
 
+#include "core/emergency.h"
 #include "core/error.h"
 
 namespace mg {
@@ -46,6 +50,25 @@ char* writeNumber(char* p, char* end, double v) {
 
 }  // namespace
 
+Recorder::Recorder(Recorder&& o) noexcept
+    : names_(std::move(o.names_)),
+      index_(std::move(o.index_)),
+      sources_(std::move(o.sources_)),
+      scales_(std::move(o.scales_)),
+      decimation_(o.decimation_),
+      samples_taken_(o.samples_taken_),
+      path_(std::move(o.path_)),
+      fd_(std::exchange(o.fd_, -1)),
+      guard_slot_(std::exchange(o.guard_slot_, -1)),
+      complete_bytes_(o.complete_bytes_),
+      buffer_(std::move(o.buffer_)),
+      used_(std::exchange(o.used_, 0)),
+      max_row_bytes_(o.max_row_bytes_),
+      in_memory_(o.in_memory_),
+      expected_samples_(o.expected_samples_),
+      times_(std::move(o.times_)),
+      values_(std::move(o.values_)) {}
+
 Recorder::~Recorder() {
   try {
     close();
@@ -56,7 +79,7 @@ Recorder::~Recorder() {
 
 void Recorder::addChannel(std::string name, const double* source, double scale) {
   MG_ASSERT(source != nullptr);
-  MG_ASSERT(!file_ && samples_taken_ == 0);  // channels are fixed before recording starts
+  MG_ASSERT(fd_ < 0 && samples_taken_ == 0);  // channels are fixed before recording starts
   if (!validName(name)) {
     throw InputError("recorder channel '" + name +
                      "': invalid name: use one or more of A-Z a-z 0-9 _ and end with the SI unit, "
@@ -88,14 +111,13 @@ void Recorder::setDecimation(int every_n_steps) {
 
 void Recorder::openCsv(const std::string& path) {
   close();
-  std::FILE* f = std::fopen(path.c_str(), "wb");
-  if (f == nullptr) {
-    throw InputError("cannot open '" + path + "' for writing: " + std::strerror(errno));
-  }
-  file_.reset(f);
+  // O_APPEND: after a failed write is cut back to its last whole row, the next one follows it.
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_APPEND | O_CLOEXEC, 0644);
+  if (fd < 0) throw OutputError("cannot open '" + path + "' for writing: " + std::strerror(errno));
+  fd_ = fd;
   path_ = path;
-  // Our buffer is the only one: no second copy in stdio, and no allocation by stdio later.
-  std::setvbuf(f, nullptr, _IONBF, 0);
+  complete_bytes_ = 0;
+  guard_slot_ = emergency::open(fd_, 0);
 
   max_row_bytes_ = (names_.size() + 1) * kMaxNumberBytes;
   std::size_t header_bytes = 4;
@@ -130,7 +152,7 @@ void Recorder::sample(std::int64_t step, double t_s) {
   if (step % decimation_ != 0) return;
   ++samples_taken_;
   const std::size_t n = sources_.size();
-  const bool csv = file_ != nullptr;
+  const bool csv = fd_ >= 0;
   if (csv && buffer_.size() - used_ < max_row_bytes_) writeBuffer();
   char* p = buffer_.data() + used_;
   char* const end = buffer_.data() + buffer_.size();
@@ -152,39 +174,60 @@ void Recorder::sample(std::int64_t step, double t_s) {
 
 void Recorder::writeBuffer() {
   if (used_ == 0) return;
-  const std::size_t written = std::fwrite(buffer_.data(), 1, used_, file_.get());
-  if (written != used_) {
-    const int err = errno;
-    // Keep what did not go out, so a retry (or the destructor) does not lose or repeat rows.
-    std::memmove(buffer_.data(), buffer_.data() + written, used_ - written);
-    used_ -= written;
-    throw InputError("writing '" + path_ + "' failed: " + std::strerror(err));
+  // The buffer holds whole rows only (sample() writes it out before a row could not fit).
+  std::size_t written = 0;
+  int err = 0;
+  emergency::beginWrite(guard_slot_);
+  while (written < used_) {
+    const ssize_t n = ::write(fd_, buffer_.data() + written, used_ - written);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      err = n < 0 ? errno : ENOSPC;
+      break;
+    }
+    written += static_cast<std::size_t>(n);
   }
-  used_ = 0;
+  if (err == 0) {
+    complete_bytes_ += static_cast<std::int64_t>(used_);
+    used_ = 0;
+    emergency::endWrite(guard_slot_, complete_bytes_);
+    return;
+  }
+  // Keep the whole rows that went out, cut the file back to them, and keep the rest for a retry
+  // (or the destructor), so no row is lost, repeated or left half written.
+  std::size_t whole = written;
+  while (whole > 0 && buffer_[whole - 1] != '\n') --whole;
+  complete_bytes_ += static_cast<std::int64_t>(whole);
+  std::string also;
+  if (whole != written && ::ftruncate(fd_, static_cast<off_t>(complete_bytes_)) != 0)
+    also = std::string("; cutting it back to its last whole row failed too: ") +
+           std::strerror(errno);
+  emergency::endWrite(guard_slot_, complete_bytes_);
+  std::memmove(buffer_.data(), buffer_.data() + whole, used_ - whole);
+  used_ -= whole;
+  throw OutputError("writing '" + path_ + "' failed: " + std::strerror(err) +
+                    " (the file ends at its last whole row)" + also);
 }
 
 void Recorder::flush() {
-  if (!file_) return;
+  if (fd_ < 0) return;
   writeBuffer();
-  if (std::fflush(file_.get()) != 0) {
-    throw InputError("writing '" + path_ + "' failed: " + std::strerror(errno));
-  }
 }
 
 void Recorder::close() {
-  if (!file_) return;
+  if (fd_ < 0) return;
   // Release the file even if the last write fails, and report the first failure.
   std::string error;
   try {
     flush();
-  } catch (const InputError& e) {
+  } catch (const OutputError& e) {
     error = e.what();
   }
   used_ = 0;
-  if (std::fclose(file_.release()) != 0 && error.empty()) {
+  emergency::close(std::exchange(guard_slot_, -1));
+  if (::close(std::exchange(fd_, -1)) != 0 && error.empty())
     error = "closing '" + path_ + "' failed: " + std::strerror(errno);
-  }
-  if (!error.empty()) throw InputError(error);
+  if (!error.empty()) throw OutputError(error);
 }
 
 const std::vector<double>& Recorder::samples(std::size_t channel) const {

@@ -3,8 +3,11 @@
 // and appends (t_s, values...) to a CSV file and/or to in-memory vectors.
 // CSV: header "t_s,<names...>", one row per sample, each number in the shortest text that
 // reads back to the identical double (std::to_chars), so the file is exact. Text is formatted
-// into one large buffer and written with fwrite when the buffer fills, on flush() and on close;
+// into one large buffer and written with write(2) when the buffer fills, on flush() and on close;
 // the destructor flushes, so a run that fails (throws) keeps every row sampled so far.
+// The file always ends at a complete row: a write that fails part-way (disk full) is cut back
+// to the last whole row it wrote, and the file is registered with core/emergency.h so a
+// process killed by a second signal cuts it back too.
 // sample() does not allocate (the in-memory vectors are reserved by keepInMemory; they only grow
 // if more samples come than were announced).
 #pragma once
@@ -23,7 +26,7 @@ class Recorder {
   Recorder() = default;
   Recorder(const Recorder&) = delete;
   Recorder& operator=(const Recorder&) = delete;
-  Recorder(Recorder&& other) noexcept = default;
+  Recorder(Recorder&& other) noexcept;
   Recorder& operator=(Recorder&&) = delete;  // would have to flush and close this one first
   ~Recorder();
 
@@ -33,16 +36,20 @@ class Recorder {
   void addChannel(std::string name, const double* source, double scale = 1.0);
   // Record at the steps that are multiples of `every_n_steps` (>= 1, else InputError).
   void setDecimation(int every_n_steps);
-  // Writes the header "t_s,<names...>"; throws InputError naming the path if it cannot be opened.
+  // Writes the header "t_s,<names...>"; throws OutputError naming the path if it cannot be opened
+  // or written.
   void openCsv(const std::string& path);
   // Also keep samples in memory, reserved up front for `expected_samples` samples.
   void keepInMemory(std::int64_t expected_samples);
-  // Records when step % decimation == 0; no allocation. Throws InputError if a write fails.
+  // Records when step % decimation == 0; no allocation. Throws OutputError if a write fails.
   void sample(std::int64_t step, double t_s);
-  // Pushes buffered CSV text to the file. Throws InputError naming the path if a write fails.
+  // Pushes buffered CSV text to the file. Throws OutputError naming the path if a write fails.
   void flush();
-  // Flushes and closes the CSV file; idempotent. In-memory samples stay available.
+  // Flushes and closes the CSV file; idempotent (the file is released even if the last write
+  // fails, and that failure is thrown). In-memory samples stay available.
   void close();
+  // Bytes of whole rows in the file (header included).
+  std::int64_t bytesWritten() const { return complete_bytes_; }
 
   std::size_t channelCount() const { return names_.size(); }
   int decimation() const { return decimation_; }
@@ -55,11 +62,7 @@ class Recorder {
   static constexpr std::size_t kBufferBytes = std::size_t{1} << 20;  // CSV text buffer, at least
 
  private:
-  struct FileCloser {
-    void operator()(std::FILE* f) const { std::fclose(f); }
-  };
-
-  void writeBuffer();  // fwrite the pending text, throws on failure
+  void writeBuffer();  // write(2) the pending text, throws OutputError on failure
 
   std::vector<std::string> names_;
   std::unordered_map<std::string, std::size_t> index_;
@@ -69,7 +72,9 @@ class Recorder {
   std::int64_t samples_taken_ = 0;
 
   std::string path_;
-  std::unique_ptr<std::FILE, FileCloser> file_;
+  int fd_ = -1;
+  int guard_slot_ = -1;              // core/emergency.h
+  std::int64_t complete_bytes_ = 0;  // whole rows in the file
   std::vector<char> buffer_;
   std::size_t used_ = 0;           // bytes of buffer_ holding pending text
   std::size_t max_row_bytes_ = 0;  // bound on one row's text

@@ -305,11 +305,16 @@ TEST(Recorder, UnknownChannelListsCloseNames) {
   }
 }
 
-TEST(Recorder, UnopenableFileAndBadDecimationAreInputErrors) {
+TEST(Recorder, UnopenableFileIsAnOutputErrorBadDecimationAnInputError) {
   Recorder rec;
-  EXPECT_EQ(messageOf([](Recorder& r) { r.openCsv("/nonexistent_mg_dir/waveforms.csv"); }, rec),
-            "cannot open '/nonexistent_mg_dir/waveforms.csv' for writing: No such file or "
-            "directory");
+  try {
+    rec.openCsv("/nonexistent_mg_dir/waveforms.csv");
+    FAIL() << "no OutputError";
+  } catch (const OutputError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "cannot open '/nonexistent_mg_dir/waveforms.csv' for writing: No such file or "
+              "directory");
+  }
   EXPECT_EQ(messageOf([](Recorder& r) { r.setDecimation(0); }, rec),
             "recorder decimation 0 is invalid: must be >= 1 (record every n-th network step)");
   EXPECT_EQ(rec.decimation(), 1);
