@@ -1,5 +1,6 @@
 #include "inverters/inverter.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <complex>
@@ -7,6 +8,7 @@
 #include <numbers>
 
 #include "inverters/precision.h"
+#include "network/network.h"
 
 namespace mg::inv {
 namespace {
@@ -36,11 +38,36 @@ void require(ProblemList& problems, bool ok, std::string_view inverter, const ch
                " is invalid: must be " + valid);
 }
 
+// The bank counts a decision interval in int network steps.
+constexpr double kMaxStepsPerSample = 1e9;
+
 bool finite(double x) { return std::isfinite(x); }
 bool positive(double x) { return std::isfinite(x) && x > 0.0; }
 bool nonNegative(double x) { return std::isfinite(x) && x >= 0.0; }
 
 }  // namespace
+
+bool hasCoupling(const FilterParams& f) { return f.r_coupling_ohm > 0.0 || f.l_coupling_H > 0.0; }
+
+FilterCompanion filterCompanion(const FilterParams& f, bool ideal, double dt) {
+  FilterCompanion c;
+  if (ideal) {
+    c.y_f = 1.0 / kIdealSourceR_ohm;
+  } else {
+    const double z = f.r_lf_ohm + 2.0 * f.l_f_H / dt;
+    c.y_f = 1.0 / z;
+    c.k_f_trap = c.y_f * (2.0 * f.l_f_H / dt - f.r_lf_ohm);
+    c.k_f_be = c.y_f * (2.0 * f.l_f_H / dt);
+  }
+  c.a_c = dt / (2.0 * f.c_f_F);
+  c.g_c = 1.0 / (f.r_cf_ohm + c.a_c);
+  if (hasCoupling(f)) {
+    c.y_cpl = 1.0 / (f.r_coupling_ohm + 2.0 * f.l_coupling_H / dt);
+    c.k_cpl_trap = c.y_cpl * (2.0 * f.l_coupling_H / dt - f.r_coupling_ohm);
+    c.k_cpl_be = c.y_cpl * (2.0 * f.l_coupling_H / dt);
+  }
+  return c;
+}
 
 void validate(const FilterParams& p, std::string_view inv, ProblemList& problems) {
   require(problems, positive(p.l_f_H), inv, "filter.l_f_H", p.l_f_H, "> 0");
@@ -117,6 +144,58 @@ void validate(const RatingParams& p, std::string_view inv, ProblemList& problems
   require(problems, finite(p.q_var), inv, "rating.q_var", p.q_var, "finite");
 }
 
+namespace {
+
+// The filter's companion impedances at the step dt against net::kMinImpedanceOhmPerVolt (issue
+// 12): the bank computes i_f = j_f - y_f u (and i_c likewise), so through an impedance tiny next
+// to the inverter's voltages the currents, and the controllers that use them, are rounding. The
+// voltage is the largest the inverter makes: its dc link (the bridge emf) or its reference peak;
+// for `ideal`, the reference peak behind kIdealSourceR_ohm.
+void validateImpedances(const InverterParams& p, double dt_s, ProblemList& problems) {
+  const FilterParams& f = p.filter;
+  if (!positive(f.l_f_H) || !positive(f.c_f_F) || !nonNegative(f.r_lf_ohm) ||
+      !nonNegative(f.r_cf_ohm) || !nonNegative(f.r_coupling_ohm) || !nonNegative(f.l_coupling_H))
+    return;  // reported by validate(FilterParams)
+  const std::string_view inv = p.name;
+  const bool ideal = p.fidelity == Fidelity::kIdeal;
+  const double v_reference = std::sqrt(2.0) * p.reference.v_rms_V;
+  const double v_peak =
+      ideal ? v_reference : std::max({p.dc.v_dc_V, p.dc.v_nominal_V, v_reference});
+  if (!positive(v_peak)) return;
+  const double z_min = net::kMinImpedanceOhmPerVolt * v_peak;
+  const std::string why = " ohm, " + pretty(net::kMinImpedanceOhmPerVolt) +
+                          " ohm per volt of the inverter's largest voltage, " + pretty(v_peak) +
+                          " V" + (ideal ? " (its reference peak)" : " (dc link or reference peak)") +
+                          ": its current's rounding error is about 3e-16 V / z, 3e-6 A at the "
+                          "bound";
+  const FilterCompanion c = filterCompanion(f, ideal, dt_s);
+  auto atLeast = [&](double y, const char* field, double value, const char* what) {
+    require(problems, !(1.0 / y < z_min), inv, field, value,
+            std::string("such that ") + what + " = " + pretty(1.0 / y) + " ohm is at least " +
+                pretty(z_min) + why);
+  };
+  if (ideal) {
+    require(problems, !(kIdealSourceR_ohm < z_min), inv, "reference.v_rms_V", p.reference.v_rms_V,
+            "at most " +
+                pretty(kIdealSourceR_ohm / (net::kMinImpedanceOhmPerVolt * std::sqrt(2.0))) +
+                " V for fidelity IDEAL (the reference acts behind " + pretty(kIdealSourceR_ohm) +
+                " ohm, and " + pretty(net::kMinImpedanceOhmPerVolt) +
+                " ohm per volt of its peak is the smallest impedance whose current the solver "
+                "resolves)");
+  } else {
+    atLeast(c.y_f, "filter.l_f_H", f.l_f_H,
+            "the bridge branch's impedance at the network step, r_lf_ohm + 2 l_f_H / dt");
+  }
+  atLeast(c.g_c, "filter.c_f_F", f.c_f_F,
+          "the capacitor branch's impedance at the network step, r_cf_ohm + dt / (2 c_f_F)");
+  if (hasCoupling(f))
+    atLeast(c.y_cpl, f.l_coupling_H > 0.0 ? "filter.l_coupling_H" : "filter.r_coupling_ohm",
+            f.l_coupling_H > 0.0 ? f.l_coupling_H : f.r_coupling_ohm,
+            "the coupling's impedance at the network step, r_coupling_ohm + 2 l_coupling_H / dt");
+}
+
+}  // namespace
+
 void validate(const InverterParams& p, double dt_s, ProblemList& problems) {
   const std::string_view inv = p.name;
   if (p.name.empty()) problems.add("inverter: name must not be empty");
@@ -139,6 +218,9 @@ void validate(const InverterParams& p, double dt_s, ProblemList& problems) {
   require(problems, whole, inv, "sampling.t_di_s", p.sampling.t_di_s,
           "a whole multiple of the network step dt = " + shortest(dt_s) +
               " s (nearest: " + pretty(std::max(1.0, std::round(k)) * dt_s) + " s)");
+  require(problems, k <= kMaxStepsPerSample, inv, "sampling.t_di_s", p.sampling.t_di_s,
+          "at most " + pretty(kMaxStepsPerSample) + " network steps (" +
+              pretty(kMaxStepsPerSample * dt_s) + " s)");
   const double t_di = p.sampling.t_di_s;
   if (p.sampling.dead_time_s > 0.0) {
     const double kd = p.sampling.dead_time_s / dt_s;
@@ -177,6 +259,7 @@ void validate(const InverterParams& p, double dt_s, ProblemList& problems) {
               "such that 1 / (2 f_carrier) is a whole multiple of t_di for regular sampling");
     }
   }
+  validateImpedances(p, dt_s, problems);
 }
 
 const char* toString(Fidelity f) {

@@ -154,6 +154,18 @@ struct InverterParams {
   RatingParams rating;
 };
 
+// The companions of an inverter's filter branches at the network step dt (trapezoidal, as the
+// network's, network/element.h): the bridge branch R_lf + L_f (kIdealSourceR_ohm for `ideal`,
+// no history), C_f with R_cf (a_c = dt / (2 C_f)), and the coupling R_cpl + L_cpl (0 without
+// one). InverterBank stamps them; validate bounds their impedances.
+struct FilterCompanion {
+  double y_f = 0.0, k_f_trap = 0.0, k_f_be = 0.0;  // 1 / (R_lf + 2 L_f/dt), ...
+  double a_c = 0.0, g_c = 0.0;                     // dt / (2 C_f), 1 / (R_cf + a_c)
+  double y_cpl = 0.0, k_cpl_trap = 0.0, k_cpl_be = 0.0;
+};
+bool hasCoupling(const FilterParams& f);  // r_coupling_ohm > 0 or l_coupling_H > 0
+FilterCompanion filterCompanion(const FilterParams& f, bool ideal, double dt_s);
+
 // Validation: each adds every problem found to `problems`, each message naming the inverter and
 // the field, e.g. "inverter 'inv1': filter.l_f_H = -1 is invalid: must be > 0".
 void validate(const FilterParams& p, std::string_view inverter, ProblemList& problems);
@@ -168,7 +180,9 @@ void validate(const ReferenceParams& p, std::string_view inverter, ProblemList& 
 void validate(const SamplingParams& p, std::string_view inverter, ProblemList& problems);
 void validate(const RatingParams& p, std::string_view inverter, ProblemList& problems);
 // All of the above plus the checks that involve several structs and the network step dt_s
-// (t_di a multiple of dt, SSMC w0 below Nyquist at t_di, k_eq t_di <= 1, carrier vs t_di, ...).
+// (t_di a multiple of dt, SSMC w0 below Nyquist at t_di, k_eq t_di <= 1, carrier vs t_di, the
+// filter's companion impedances at least net::kMinImpedanceOhmPerVolt per volt of the largest
+// voltage the inverter makes, ...).
 void validate(const InverterParams& p, double dt_s, ProblemList& problems);
 
 const char* toString(Fidelity f);        // "switching", "averaged", "ideal"

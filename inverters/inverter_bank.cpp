@@ -51,7 +51,7 @@ int InverterBank::add(const InverterParams& p) {
   u.v_nominal_V = p.dc.v_nominal_V;
   u.node_bus = net_.bus(p.bus).nodes;
   const FilterParams& f = p.filter;
-  u.has_coupling = f.r_coupling_ohm > 0.0 || f.l_coupling_H > 0.0;
+  u.has_coupling = hasCoupling(f);
   u.eliminated = u.has_coupling && eliminate_;
   if (u.eliminated) {
     u.node_f = net::kGround3;
@@ -62,21 +62,17 @@ int InverterBank::add(const InverterParams& p) {
   }
   u.ideal = p.fidelity == Fidelity::kIdeal;
   const double dt = dt_s_;
-  if (u.ideal) {
-    u.y_f = 1.0 / kIdealSourceR_ohm;
-  } else {
-    const double z = f.r_lf_ohm + 2.0 * f.l_f_H / dt;
-    u.y_f = 1.0 / z;
-    u.k_f_trap = u.y_f * (2.0 * f.l_f_H / dt - f.r_lf_ohm);
-    u.k_f_be = u.y_f * (2.0 * f.l_f_H / dt);
-  }
-  u.a_c = dt / (2.0 * f.c_f_F);
-  u.g_c = 1.0 / (f.r_cf_ohm + u.a_c);
+  const FilterCompanion fc = filterCompanion(f, u.ideal, dt);
+  u.y_f = fc.y_f;
+  u.k_f_trap = fc.k_f_trap;
+  u.k_f_be = fc.k_f_be;
+  u.a_c = fc.a_c;
+  u.g_c = fc.g_c;
   if (u.has_coupling) {
     u.coupling_algebraic = f.l_coupling_H == 0.0;
-    u.y_cpl = 1.0 / (f.r_coupling_ohm + 2.0 * f.l_coupling_H / dt);
-    u.k_cpl_trap = u.y_cpl * (2.0 * f.l_coupling_H / dt - f.r_coupling_ohm);
-    u.k_cpl_be = u.y_cpl * (2.0 * f.l_coupling_H / dt);
+    u.y_cpl = fc.y_cpl;
+    u.k_cpl_trap = fc.k_cpl_trap;
+    u.k_cpl_be = fc.k_cpl_be;
     const double y_shunt = u.y_f + u.g_c;
     u.inv_y_ff = 1.0 / (y_shunt + u.y_cpl);
     u.y_eq = u.y_cpl * y_shunt * u.inv_y_ff;

@@ -23,15 +23,6 @@ int phaseIndex(char c) {
 
 }  // namespace
 
-Mat3 sequenceToPhase(double positive, double zero) {
-  const double self = (2.0 * positive + zero) / 3.0;
-  const double mutual = (zero - positive) / 3.0;
-  Mat3 m;
-  m.setConstant(mutual);
-  m.diagonal().setConstant(self);
-  return m;
-}
-
 PassiveBank& Network::passives() {
   if (passive_ == nullptr) passive_ = add(std::make_unique<PassiveBank>("passive", dt_s_));
   return *passive_;
@@ -75,18 +66,48 @@ LineProbe Network::addLine(const std::string& name, const std::string& from_bus,
   if (p.c1_F < 0 || p.c0_F < 0) problems.add("line '" + name + "': c1_F and c0_F must be >= 0");
   problems.throwIfAny();
   const Nodes3 f = bus(from_bus).nodes, t = bus(to_bus).nodes;
-  // Zero-sequence data left at 0 means uncoupled phases (Z0 = Z1).
-  const bool no_zero = p.r0_ohm == 0.0 && p.l0_H == 0.0;
-  const Mat3 r = sequenceToPhase(p.r1_ohm, no_zero ? p.r1_ohm : p.r0_ohm);
-  const Mat3 l = sequenceToPhase(p.l1_H, no_zero ? p.l1_H : p.l0_H);
+  const LineSequences s = lineSequences(p);
   PassiveBank& bank = passives();
-  const PassiveBank::Item series = bank.addRl3(f, t, r, l);
-  if (p.c1_F > 0.0) {
-    const Mat3 c = 0.5 * sequenceToPhase(p.c1_F, p.c0_F > 0.0 ? p.c0_F : p.c1_F);
+  const PassiveBank::Item series =
+      bank.addRl3(f, t, s.positive.r_ohm, s.positive.l_H, s.zero.r_ohm, s.zero.l_H);
+  if (s.positive.c_F > 0.0) {
+    const Mat3 c = 0.5 * sequenceToPhase(s.positive.c_F, s.zero.c_F);
     bank.addCapacitor3(f, kGround3, c);
     bank.addCapacitor3(t, kGround3, c);
   }
   return bank.probe(series);
+}
+
+LineSequences lineSequences(const LineParams& p) {
+  // Zero-sequence data left at 0 means uncoupled phases (Z0 = Z1).
+  const bool no_zero = p.r0_ohm == 0.0 && p.l0_H == 0.0;
+  LineSequences s;
+  s.positive = {p.r1_ohm, p.l1_H, p.c1_F};
+  s.zero = {no_zero ? p.r1_ohm : p.r0_ohm, no_zero ? p.l1_H : p.l0_H,
+            p.c0_F > 0.0 ? p.c0_F : p.c1_F};
+  return s;
+}
+
+LoadLeg loadLeg(const LoadParams& p) {
+  const double w = kTwoPi * p.f_Hz;
+  const double v = p.connection == LoadConnection::kDelta ? p.v_ll_rms_V
+                                                          : p.v_ll_rms_V / std::sqrt(3.0);
+  const double pp = p.p_W / 3.0, qp = p.q_var / 3.0;
+  LoadLeg leg;
+  if (p.arrangement == LoadArrangement::kParallel) {
+    if (pp > 0) leg.r_ohm = v * v / pp;
+    if (qp > 0) leg.l_H = v * v / qp / w;
+    if (qp < 0) leg.c_F = -qp / (w * v * v);
+  } else {
+    const double s2 = pp * pp + qp * qp;
+    const double r = v * v * pp / s2, x = v * v * qp / s2;
+    leg.r_ohm = r;
+    if (x >= 0)
+      leg.l_H = x / w;
+    else
+      leg.c_F = -1.0 / (w * x);
+  }
+  return leg;
 }
 
 void Network::addLoad(const std::string& name, const std::string& bus_name, const LoadParams& p) {
@@ -99,10 +120,8 @@ void Network::addLoad(const std::string& name, const std::string& bus_name, cons
   problems.throwIfAny();
 
   const Nodes3 ph = bus(bus_name).nodes;
-  const double w = kTwoPi * p.f_Hz;
   const bool delta = p.connection == LoadConnection::kDelta;
-  const double v = delta ? p.v_ll_rms_V : p.v_ll_rms_V / std::sqrt(3.0);
-  const double pp = p.p_W / 3.0, qp = p.q_var / 3.0;
+  const LoadLeg leg = loadLeg(p);
 
   Nodes3 to = kGround3;
   if (delta) {
@@ -118,23 +137,19 @@ void Network::addLoad(const std::string& name, const std::string& bus_name, cons
   for (int k = 0; k < 3; ++k) {
     const NodeId f = ph[k], t = to[k];
     if (p.arrangement == LoadArrangement::kParallel) {
-      if (pp > 0) bank.addRl(f, t, v * v / pp, 0.0);
-      if (qp > 0) bank.addRl(f, t, 0.0, v * v / qp / w);
-      if (qp < 0) bank.addCapacitor(f, t, -qp / (w * v * v));
+      if (leg.r_ohm > 0) bank.addRl(f, t, leg.r_ohm, 0.0);
+      if (leg.l_H > 0) bank.addRl(f, t, 0.0, leg.l_H);
+      if (leg.c_F > 0) bank.addCapacitor(f, t, leg.c_F);
+    } else if (leg.c_F == 0.0) {
+      bank.addRl(f, t, leg.r_ohm, leg.l_H);
+    } else if (leg.r_ohm > 0) {
+      static const char* kLeg[3] = {"a", "b", "c"};
+      static const char* kDeltaLeg[3] = {"ab", "bc", "ca"};
+      const NodeId mid = addNode(name + "." + (delta ? kDeltaLeg[k] : kLeg[k]) + ".m");
+      bank.addRl(f, mid, leg.r_ohm, 0.0);
+      bank.addCapacitor(mid, t, leg.c_F);
     } else {
-      const double s2 = pp * pp + qp * qp;
-      const double r = v * v * pp / s2, x = v * v * qp / s2;
-      if (x >= 0) {
-        bank.addRl(f, t, r, x / w);
-      } else if (r > 0) {
-        static const char* kLeg[3] = {"a", "b", "c"};
-        static const char* kDeltaLeg[3] = {"ab", "bc", "ca"};
-        const NodeId mid = addNode(name + "." + (delta ? kDeltaLeg[k] : kLeg[k]) + ".m");
-        bank.addRl(f, mid, r, 0.0);
-        bank.addCapacitor(mid, t, -1.0 / (w * x));
-      } else {
-        bank.addCapacitor(f, t, -1.0 / (w * x));
-      }
+      bank.addCapacitor(f, t, leg.c_F);
     }
   }
 }

@@ -3,8 +3,9 @@
 //
 // Builders turn three-phase data into the items of the network's one PassiveBank
 // (passive_bank.h), created at the first builder call that needs it, and into elements:
-//   line:   coupled series R-L from sequence data, Zs = (2 Z1 + Z0)/3, Zm = (Z0 - Z1)/3, and
-//           half the shunt capacitance matrix (Cs = (2 C1 + C0)/3, Cm = (C0 - C1)/3) at each end;
+//   line:   coupled series R-L from sequence data, Zs = (2 Z1 + Z0)/3, Zm = (Z0 - Z1)/3 (its
+//           companion computed per sequence, PassiveBank::addRl3), and half the shunt
+//           capacitance matrix (Cs = (2 C1 + C0)/3, Cm = (C0 - C1)/3) at each end;
 //   load:   constant impedance from P, Q at a nominal line-to-line voltage, series or parallel,
 //           star (grounded, through a neutral resistance, or floating) or delta;
 //   source: three-phase Thevenin source e_k = sqrt(2/3) V_ll sin(theta(t) + phi - k 2 pi/3)
@@ -29,9 +30,6 @@ using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 using Nodes3 = std::array<NodeId, 3>;
 constexpr Nodes3 kGround3{kGround, kGround, kGround};
-
-// Phase-domain matrix of a transposed three-phase element from its sequence values.
-Mat3 sequenceToPhase(double positive, double zero);
 
 struct Bus {
   std::string name;
@@ -59,6 +57,54 @@ struct LoadParams {
   LoadArrangement arrangement = LoadArrangement::kParallel;
   double neutral_r_ohm = 0.0;  // [ohm] star point to ground (grounded star only)
 };
+
+// One phase's leg of a load as the builder makes it (addLoad): parallel, a resistance r (if
+// p > 0), an inductance l (if q > 0) or a capacitance c (if q < 0) side by side; series, r in
+// series with l (q >= 0) or with c (q < 0). 0: no such item. Per phase of the star, or per
+// phase pair of the delta.
+struct LoadLeg {
+  double r_ohm = 0.0;
+  double l_H = 0.0;
+  double c_F = 0.0;
+};
+LoadLeg loadLeg(const LoadParams& p);
+
+// One sequence of a line as the builder makes it (addLine): series R-L and the shunt
+// capacitance of the whole line (half of it at each end). Zero-sequence series data left at 0
+// are the positive sequence's (uncoupled phases), as is a zero-sequence capacitance of 0.
+struct LineSequence {
+  double r_ohm = 0.0;
+  double l_H = 0.0;
+  double c_F = 0.0;
+};
+struct LineSequences {
+  LineSequence positive, zero;
+};
+LineSequences lineSequences(const LineParams& p);
+
+// The smallest companion impedance [ohm] (R + 2L/dt of a series R-L, dt/(2C) of a capacitor, a
+// switch's resistance) per volt of the peak phase voltage at its nodes, for which the solve
+// resolves the item's current (issue 12). A branch current is the voltage across the branch
+// times its conductance, and the solve gives the node voltages to a few 1e-16 of their size, so
+// through an impedance z next to a peak phase voltage V the current carries an error of about
+// 3e-16 V / z however accurate the rest is. The criterion is an error below 1e-5 A; measured
+// (tests/network/network_test.cpp, SourceCurrentErrorIsTheVoltageRoundingOverTheImpedance, a
+// 400 V source behind r feeding 55 A rms): the error is 1.7 to 2.9 times 1e-16 V / r from
+// r = 1e-3 to 1e-21 ohm (4.2e6 A at 1e-20 ohm), so 1e-5 A is reached at 2.9e-11 ohm per volt;
+// the bound, a factor 3.4 above, gives 2.1e-6 A (3.3e-8 ohm at 400 V, 9e-5 ohm at 1.1 MV: below
+// the default breaker's 1e-4 ohm at any grid voltage in use).
+inline constexpr double kMinImpedanceOhmPerVolt = 1e-10;
+
+// The largest ratio between a line's zero- and positive-sequence companion impedances (and
+// between its sequence capacitances) whose weaker sequence the phase-domain matrices still hold
+// (issue 12). Y = sequenceToPhase(Y1, Y0) stamps self (2 Y1 + Y0)/3 and mutual (Y0 - Y1)/3, and
+// the solve recovers the weaker sequence from their difference, to a few 1e-16 of the stronger.
+// The criterion is a relative error of 1e-6 in the weaker sequence's current; measured
+// (tests/network/network_test.cpp, SlgFaultCurrentErrorGrowsWithTheSequenceRatio, an SLG fault
+// behind a line with r0 = ratio r1): the error is up to 2.7e-16 times the ratio (1.2e-10 at 1e6,
+// 1.5e-6 at 1e10, 15 % at 1e15), so 1e-6 is reached at 4e9, a factor 4000 beyond the bound.
+// Real lines and cables have Z0/Z1 between about 1 and 10 and C0/C1 between 0.3 and 1.
+inline constexpr double kMaxSequenceRatio = 1e6;
 
 struct SourceParams {
   double v_ll_rms_V = 400.0;  // [V] line-to-line rms emf

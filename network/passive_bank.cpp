@@ -1,7 +1,5 @@
 #include "network/passive_bank.h"
 
-#include <Eigen/LU>
-
 #include "core/error.h"
 
 namespace mg::net {
@@ -46,28 +44,47 @@ inline void scatter3(double* rhs, const std::array<NodeId, 3>& f, const std::arr
   }
 }
 
+// The companion of one series R-L (R >= 0, L >= 0, not both 0) at the step dt, the arithmetic of
+// RlBranch<1> (so the conductances are the same to the bit): Y = 1 / (R + 2L/dt),
+// K_trap = Y (2L/dt - R), K_be = Y 2L/dt.
+struct RlCompanion {
+  double y, k_trap, k_be;
+};
+
+RlCompanion rlCompanion(double r_ohm, double l_H, double dt_s) {
+  MG_ASSERT(r_ohm >= 0.0 && l_H >= 0.0 && (r_ohm > 0.0 || l_H > 0.0));
+  const double y = PassiveBank::rlConductance(r_ohm, l_H, dt_s);
+  return {y, y * ((2.0 / dt_s) * l_H - r_ohm), y * ((2.0 / dt_s) * l_H)};
+}
+
 }  // namespace
 
+Eigen::Matrix3d sequenceToPhase(double positive, double zero) {
+  const double self = (2.0 * positive + zero) / 3.0;
+  const double mutual = (zero - positive) / 3.0;
+  Eigen::Matrix3d m;
+  m.setConstant(mutual);
+  m.diagonal().setConstant(self);
+  return m;
+}
+
 PassiveBank::Item PassiveBank::addRl(NodeId f, NodeId t, double r_ohm, double l_H) {
-  MG_ASSERT(r_ohm >= 0.0 && l_H >= 0.0 && (r_ohm > 0.0 || l_H > 0.0));
-  // The arithmetic of RlBranch<1>, so the conductances are the same to the bit.
-  const double z = r_ohm + (2.0 / dt_s_) * l_H;
-  const double y = 1.0 / z;
+  const RlCompanion c = rlCompanion(r_ohm, l_H, dt_s_);
   Item item;
   if (l_H == 0.0) {
     item = {Kind::kResistor, static_cast<int>(r_g_.size())};
     r_f_.push_back(f);
     r_t_.push_back(t);
-    r_g_.push_back(y);
+    r_g_.push_back(c.y);
     r_v_.push_back(0.0);
     r_i_.push_back(0.0);
   } else {
     item = {Kind::kRl, static_cast<int>(rl_y_.size())};
     rl_f_.push_back(f);
     rl_t_.push_back(t);
-    rl_y_.push_back(y);
-    rl_k_trap_.push_back(y * ((2.0 / dt_s_) * l_H - r_ohm));
-    rl_k_be_.push_back(y * ((2.0 / dt_s_) * l_H));
+    rl_y_.push_back(c.y);
+    rl_k_trap_.push_back(c.k_trap);
+    rl_k_be_.push_back(c.k_be);
     rl_l_.push_back(l_H);
     rl_v_.push_back(0.0);
     rl_i_.push_back(0.0);
@@ -83,7 +100,7 @@ PassiveBank::Item PassiveBank::addCapacitor(NodeId f, NodeId t, double c_F) {
   const Item item{Kind::kCapacitor, static_cast<int>(c_gc_.size())};
   c_f_.push_back(f);
   c_t_.push_back(t);
-  c_gc_.push_back((2.0 / dt_s_) * c_F);
+  c_gc_.push_back(capacitorConductance(c_F, dt_s_));
   c_c_.push_back(c_F);
   c_v_.push_back(0.0);
   c_i_.push_back(0.0);
@@ -94,22 +111,19 @@ PassiveBank::Item PassiveBank::addCapacitor(NodeId f, NodeId t, double c_F) {
 }
 
 PassiveBank::Item PassiveBank::addRl3(const std::array<NodeId, 3>& f,
-                                      const std::array<NodeId, 3>& t, const Eigen::Matrix3d& r_ohm,
-                                      const Eigen::Matrix3d& l_H) {
-  // The arithmetic of RlBranch<3>.
-  const Eigen::Matrix3d z = r_ohm + (2.0 / dt_s_) * l_H;
-  MG_ASSERT(z.determinant() > 0.0);
-  const Eigen::Matrix3d y = z.inverse();
-  const Eigen::Matrix3d k_trap = y * ((2.0 / dt_s_) * l_H - r_ohm);
-  const Eigen::Matrix3d k_be = y * ((2.0 / dt_s_) * l_H);
+                                      const std::array<NodeId, 3>& t, double r1_ohm, double l1_H,
+                                      double r0_ohm, double l0_H) {
+  // The companion of each sequence; the phase-domain matrices are functions of one symmetric
+  // circulant matrix, so Y (2L/dt - R) in the phases is the product of the sequence values.
+  const RlCompanion c1 = rlCompanion(r1_ohm, l1_H, dt_s_), c0 = rlCompanion(r0_ohm, l0_H, dt_s_);
   Rl3 b{};
   b.f = f;
   b.t = t;
-  copy3(y, b.y);
-  copy3(k_trap, b.k_trap);
-  copy3(k_be, b.k_be);
-  copy3(l_H, b.l);
-  b.algebraic = l_H.isZero(0.0);
+  copy3(sequenceToPhase(c1.y, c0.y), b.y);
+  copy3(sequenceToPhase(c1.k_trap, c0.k_trap), b.k_trap);
+  copy3(sequenceToPhase(c1.k_be, c0.k_be), b.k_be);
+  copy3(sequenceToPhase(l1_H, l0_H), b.l);
+  b.algebraic = l1_H == 0.0 && l0_H == 0.0;
   b.i = rl3_current_.emplace_back(std::array<double, 3>{0.0, 0.0, 0.0}).data();
   const Item item{Kind::kRl3, static_cast<int>(rl3_.size())};
   rl3_.push_back(b);

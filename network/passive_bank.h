@@ -10,8 +10,9 @@
 // with the same conductances stamped, in the order the items were added.
 //
 // Kinds, each in its own flat arrays (structure of arrays): scalar resistors, scalar R-L (pure L
-// or R+L), scalar capacitors, coupled three-phase R-L and three-phase capacitances, the 3x3
-// matrices as plain row-major double[9] with the products written out.
+// or R+L), scalar capacitors, coupled three-phase R-L (transposed: its companion from the two
+// sequences' scalar companions) and three-phase capacitances, the 3x3 matrices as plain
+// row-major double[9] with the products written out.
 //
 // Work split: update() computes the currents at t1 and, from them, the trapezoidal history of the
 // next interval, so stampRhs() in a trapezoidal interval only scatters J (serial, fixed order);
@@ -32,6 +33,11 @@
 #include "network/element.h"
 
 namespace mg::net {
+
+// Phase-domain matrix of a transposed three-phase element from its sequence values: self
+// (2 positive + zero) / 3, mutual (zero - positive) / 3; its eigenvalues are `positive` (twice)
+// and `zero` (on (1, 1, 1)).
+Eigen::Matrix3d sequenceToPhase(double positive, double zero);
 
 // The per-phase series current of a coupled three-phase R-L item [A], from f to t, at the last
 // solve. The addresses stay valid for the life of the bank (the recorder reads them every step).
@@ -67,12 +73,25 @@ class PassiveBank : public Element {
 
   PassiveBank(std::string name, double dt_s) : Element(std::move(name)), dt_s_(dt_s) {}
 
+  // The conductance an item stamps at the step dt (its companion): 1 / (R + 2L/dt) for a series
+  // R-L, 2C/dt for a capacitor. The validator bounds it (net::kMinImpedanceOhmPerVolt).
+  static double rlConductance(double r_ohm, double l_H, double dt_s) {
+    return 1.0 / (r_ohm + (2.0 / dt_s) * l_H);
+  }
+  static double capacitorConductance(double c_F, double dt_s) { return (2.0 / dt_s) * c_F; }
+
   // Scalar series R-L from f to t (R > 0 or L > 0): a resistor when L = 0.
   Item addRl(NodeId f, NodeId t, double r_ohm, double l_H);
   Item addCapacitor(NodeId f, NodeId t, double c_F);  // C > 0
-  // Coupled three-phase series R-L (R + 2L/dt positive definite) and N-port capacitance.
-  Item addRl3(const std::array<NodeId, 3>& f, const std::array<NodeId, 3>& t,
-              const Eigen::Matrix3d& r_ohm, const Eigen::Matrix3d& l_H);
+  // Coupled three-phase series R-L of a transposed element from its sequence data: positive
+  // r1, l1 and zero r0, l0 (R_k >= 0, L_k >= 0, R_k > 0 or L_k > 0 for each sequence). The
+  // companion is computed in the sequence domain, where it is diagonal, one scalar companion per
+  // sequence (Y_k = 1 / (R_k + 2 L_k/dt), ...), and taken to the phases by sequenceToPhase: no
+  // 3x3 inverse or determinant, so no cancellation between self and mutual terms can make Y
+  // indefinite or overflow however far apart the two sequences are (issue 12).
+  Item addRl3(const std::array<NodeId, 3>& f, const std::array<NodeId, 3>& t, double r1_ohm,
+              double l1_H, double r0_ohm, double l0_H);
+  // N-port capacitance (the Maxwell matrix c_F).
   Item addCapacitor3(const std::array<NodeId, 3>& f, const std::array<NodeId, 3>& t,
                      const Eigen::Matrix3d& c_F);
   LineProbe probe(Item rl3) const;

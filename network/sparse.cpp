@@ -112,10 +112,14 @@ void KluSolver::factor(const SparseMatrix& a) {
   numeric_ = klu_factor(const_cast<int*>(a.colPtr().data()), const_cast<int*>(a.rowIdx().data()),
                         const_cast<double*>(a.values().data()), symbolic_, &common_);
   if (!numeric_ || common_.status != KLU_OK) {
-    throw NumericalError(
+    const int col = common_.singular_col >= 0 && common_.singular_col < n_ ? common_.singular_col
+                                                                           : -1;
+    throw SingularMatrixError(
         "the network matrix is singular (a node without a path to ground through a conductance, "
-        "or a loop of ideal sources); KLU status " + std::to_string(common_.status) +
-        ", numerical rank " + std::to_string(common_.numerical_rank) + " of " + std::to_string(n_));
+        "or conductances so far apart that they round each other away); KLU status " +
+            std::to_string(common_.status) + ", numerical rank " +
+            std::to_string(common_.numerical_rank) + " of " + std::to_string(n_),
+        col);
   }
   ++factorizations_;
   extract();
@@ -128,8 +132,12 @@ void KluSolver::refactor(const SparseMatrix& a) {
                               const_cast<double*>(a.values().data()), symbolic_, numeric_, &common_);
   ++refactorizations_;
   if (!ok || common_.status != KLU_OK) {
-    throw NumericalError("KLU refactorisation failed (status " + std::to_string(common_.status) +
-                         "): the network matrix became singular after a topology change");
+    const int col = common_.singular_col >= 0 && common_.singular_col < n_ ? common_.singular_col
+                                                                           : -1;
+    throw SingularMatrixError("KLU refactorisation failed (status " +
+                                  std::to_string(common_.status) +
+                                  "): the network matrix became singular after a topology change",
+                              col);
   }
   extract();
 }

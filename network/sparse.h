@@ -7,11 +7,14 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
 
 #include <klu.h>
+
+#include "core/error.h"
 
 namespace mg::net {
 
@@ -107,6 +110,18 @@ class SparseMatrix {
 // scaling (and the final b = Q x when the permutations allow it) with the substitution. The
 // arithmetic is that of the per-block loops (solveBlocks()) on 1x1 blocks, operation for
 // operation, so the result is bit-identical to it.
+// The matrix is singular: `column` (a node id, 0-based) is the column of the matrix whose pivot
+// is zero (KLU's singular_col), -1 if KLU did not say. Callers name the node and its element.
+class SingularMatrixError : public NumericalError {
+ public:
+  SingularMatrixError(const std::string& message, int column)
+      : NumericalError(message), column_(column) {}
+  int column() const { return column_; }
+
+ private:
+  int column_;
+};
+
 class KluSolver {
  public:
   enum class SolveMethod {

@@ -1,8 +1,10 @@
 // Parameter checks shared by the sync controllers' makeCoeffs (internal to sync/).
 #pragma once
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <string>
 #include <string_view>
 
@@ -44,6 +46,13 @@ inline void requireRating(ProblemList& problems, std::string_view owner, const R
   requirePositive(problems, o + ".s_rated_VA", r.s_rated_VA);
   requirePositive(problems, o + ".f_nominal_Hz", r.f_nominal_Hz);
   requirePositive(problems, o + ".e_nominal_V", r.e_nominal_V);
+}
+
+// Whole samples of ts_s in duration_s, rounded up (a dwell): ceil(duration / ts - 1e-9), held
+// below 2^62 so the count converts to an int64 (a dwell of 1e30 s at 1e-30 s is never reached
+// either way; the conversion of a larger double would be undefined).
+inline std::int64_t samplesIn(double duration_s, double ts_s) {
+  return static_cast<std::int64_t>(std::min(std::ceil(duration_s / ts_s - 1e-9), 0x1p62));
 }
 
 }  // namespace mg::sync::detail

@@ -80,9 +80,15 @@ int OuterLoops::add(const OuterLoopParams& p) {
   }
   const double ts = params_.ts_s;
   u.meter = collect(problems, u.label, [&] { return makeCoeffs(p.meter, ts); });
-  u.droop = collect(problems, u.label, [&] { return makeCoeffs(p.droop, ts); });
-  u.vsm = collect(problems, u.label, [&] { return makeCoeffs(p.vsm, ts); });
+  // Only the mode in use must have valid parameters (a droop unit does not use the VSM's
+  // damping); setMode builds another mode's coefficients when the unit switches to it.
+  if (p.mode == OuterMode::kDroop)
+    u.droop = collect(problems, u.label, [&] { return makeCoeffs(p.droop, ts); });
+  if (p.mode == OuterMode::kVsm)
+    u.vsm = collect(problems, u.label, [&] { return makeCoeffs(p.vsm, ts); });
   u.iso = collect(problems, u.label, [&] { return makeCoeffs(IsochronousParams{}, ts); });
+  u.ready[static_cast<int>(p.mode)] = true;
+  u.ready[static_cast<int>(OuterMode::kIsochronous)] = true;
   detail::requirePositive(problems, u.label + "setpoints.f_Hz", p.setpoints.f_Hz);
   detail::requireNonNegative(problems, u.label + "setpoints.e_V", p.setpoints.e_V);
   problems.throwIfAny();
@@ -141,6 +147,12 @@ Rotor OuterLoops::rotorForMode(int k) const {
 void OuterLoops::setMode(int unit, OuterMode mode) {
   UnitState& st = states_[unit];
   if (st.mode == mode) return;
+  Unit& u = units_[unit];
+  if (!u.ready[static_cast<int>(mode)]) {  // InputError if that mode's parameters are invalid
+    if (mode == OuterMode::kDroop) u.droop = makeCoeffs(u.params.droop, params_.ts_s);
+    if (mode == OuterMode::kVsm) u.vsm = makeCoeffs(u.params.vsm, params_.ts_s);
+    u.ready[static_cast<int>(mode)] = true;
+  }
   const Rotor r = rotorForMode(unit);
   switch (mode) {
     case OuterMode::kDroop:

@@ -127,6 +127,8 @@ class OuterLoops : public net::Element {
   // Between steps (Network::schedule actions, cases):
   void setSetpoints(int unit, const Setpoints& sp) { states_[unit].setpoints = sp; }
   const Setpoints& setpoints(int unit) const { return states_[unit].setpoints; }
+  // Throws InputError if the new mode's parameters are invalid (only the first mode's are
+  // checked by add).
   void setMode(int unit, OuterMode mode);
   OuterMode mode(int unit) const { return states_[unit].mode; }
   // Off freezes the secondary offset at its present value (the integrator holds); on resumes.
@@ -159,6 +161,7 @@ class OuterLoops : public net::Element {
     DroopCoeffs droop;
     VsmCoeffs vsm;
     IsochronousCoeffs iso;
+    bool ready[3] = {};  // by OuterMode: its coefficients are built (add, setMode)
     Probe u[3], i[3];
   };
   struct UnitState {

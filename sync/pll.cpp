@@ -43,7 +43,7 @@ PllCoeffs makeCoeffs(const PllParams& p, double ts_s) {
   c.u_min_V = p.u_min_V;
   c.lock_threshold_rad = p.lock_threshold_rad;
   c.unlock_threshold_rad = p.unlock_threshold_rad;
-  c.dwell_samples = static_cast<std::int64_t>(std::ceil(p.lock_dwell_s / ts_s - 1e-9));
+  c.dwell_samples = detail::samplesIn(p.lock_dwell_s, ts_s);
   c.report = mg::makeCoeffs(lowPass1FromCutoff(p.report_cutoff_Hz), ts_s);
   return c;
 }

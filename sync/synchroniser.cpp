@@ -29,7 +29,7 @@ SynchroniserCoeffs makeCoeffs(const SynchroniserParams& p, double ts_s) {
   c.f_tol_Hz = p.f_tol_Hz;
   c.v_tol_V = p.v_tol_V;
   c.angle_tol_rad = p.angle_tol_rad;
-  c.dwell_samples = static_cast<std::int64_t>(std::ceil(p.dwell_s / ts_s - 1e-9));
+  c.dwell_samples = detail::samplesIn(p.dwell_s, ts_s);
   c.release_factor = std::exp(-ts_s / p.release_tau_s);
   return c;
 }

@@ -96,6 +96,64 @@ TEST(InverterParams, CrossFieldChecks) {
             std::string::npos);
 }
 
+// Issue 12: the filter's companion impedances at dt against net::kMinImpedanceOhmPerVolt times
+// the largest voltage (here v_dc = v_nominal = 290 V: 2.9e-8 ohm), the field named; the bound
+// moves with the voltage.
+TEST(InverterParams, FilterImpedancesTooSmallToResolveAreRefused) {
+  InverterParams p;
+  p.filter.l_f_H = 1.5e-14;  // 2 L / dt = 3e-8 ohm at dt = 1e-6
+  EXPECT_TRUE(problemsOf(p, 1e-6).empty());
+  p.filter.l_f_H = 1.4e-14;
+  auto items = problemsOf(p, 1e-6);
+  ASSERT_EQ(items.size(), 1u);
+  EXPECT_EQ(items[0].rfind("inverter 'inv1': filter.l_f_H = 1.4e-14 is invalid: must be such that "
+                           "the bridge branch's impedance at the network step, r_lf_ohm + 2 "
+                           "l_f_H / dt = 2.8e-08 ohm is at least 2.9e-08 ohm",
+                           0),
+            0u)
+      << items[0];
+  p.filter.r_lf_ohm = 1e-3;  // the ESR counts
+  EXPECT_TRUE(problemsOf(p, 1e-6).empty());
+  p = InverterParams{};
+  p.dc.v_dc_V = 1e6;  // the dc link sets the bound: 1e-4 ohm
+  p.filter.c_f_F = 0.004;  // dt / (2 C) = 1.25e-4 ohm
+  EXPECT_TRUE(problemsOf(p, 1e-6).empty());
+  p.filter.c_f_F = 0.006;  // 8.3e-5 ohm
+  items = problemsOf(p, 1e-6);
+  ASSERT_EQ(items.size(), 1u);
+  EXPECT_NE(items[0].find("filter.c_f_F = 0.006 is invalid"), std::string::npos) << items[0];
+  p = InverterParams{};
+  p.filter.l_coupling_H = 1e-20;
+  items = problemsOf(p, 1e-6);
+  ASSERT_EQ(items.size(), 1u);
+  EXPECT_NE(items[0].find("filter.l_coupling_H = 1e-20 is invalid"), std::string::npos);
+  // `ideal`: the reference behind kIdealSourceR_ohm, at most 1e-4 / (1e-10 sqrt 2) V rms.
+  p = InverterParams{};
+  p.fidelity = Fidelity::kIdeal;
+  p.reference.v_rms_V = 7e5;
+  EXPECT_TRUE(problemsOf(p, 1e-6).empty());
+  p.reference.v_rms_V = 7.1e5;
+  items = problemsOf(p, 1e-6);
+  ASSERT_GE(items.size(), 1u);
+  EXPECT_NE(items[0].find("reference.v_rms_V = 710000 is invalid: must be at most 707107 V for "
+                          "fidelity IDEAL"),
+            std::string::npos)
+      << items[0];
+}
+
+// The bank counts a decision interval in int steps: at most 1e9.
+TEST(InverterParams, DecisionIntervalOfAtMost1e9Steps) {
+  InverterParams p;
+  p.controller = ControllerKind::kSmc;
+  p.sampling.t_di_s = 1e3;
+  EXPECT_TRUE(problemsOf(p, 1e-6).empty());
+  p.sampling.t_di_s = 1.1e3;
+  const auto items = problemsOf(p, 1e-6);
+  ASSERT_EQ(items.size(), 1u);
+  EXPECT_EQ(items[0], "inverter 'inv1': sampling.t_di_s = 1100 is invalid: must be at most 1e+09 "
+                      "network steps (1000 s)");
+}
+
 TEST(InverterParams, SignalNamesAndColumns) {
   EXPECT_EQ(signalColumn("inv1", Signal::kUo, 0), "inv1_uo_a_V");
   EXPECT_EQ(signalColumn("inv1", Signal::kS, 2), "inv1_s_c_V_per_s");

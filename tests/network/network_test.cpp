@@ -433,5 +433,107 @@ TEST(Network, BadBuilderInputNamesElementAndField) {
   EXPECT_THROW(net.addBus("b"), InputError);
 }
 
+// The measurement behind kMinImpedanceOhmPerVolt: a 400 V source behind r (no inductance)
+// feeding a resistive load of 55 A rms. Its current is y (e - v) with the bus voltage v rounded to
+// about 1e-16 of itself, so the error is about 1e-16 e / r: printed per r, and checked to follow
+// that law, to stay within 1e-6 A at the bound r = kMinImpedanceOhmPerVolt * e_peak, and to be
+// far off at r = 1e-20 ohm (the case of issue 12: 8.4e6 A for 55 A).
+TEST(Network, SourceCurrentErrorIsTheVoltageRoundingOverTheImpedance) {
+  constexpr double kDt = 10e-6, r_load = 4.2;
+  const double e_peak = std::sqrt(2.0 / 3.0) * kVll;
+  auto worstError = [&](double r) {
+    Network net(kDt);
+    net.addBus("b1");
+    auto* src = net.addSource("g", "b1", SourceParams{kVll, kF, 0.0, r, 0.0});
+    net.addLoad("ld", "b1",
+                LoadParams{kVll * kVll / r_load, 0.0, kVll, kF, LoadConnection::kStarGrounded,
+                           LoadArrangement::kParallel, 0.0});
+    Solver solver(net);
+    double worst = 0.0;
+    for (int n = 0; n < 2000; ++n) {
+      solver.step();
+      const Vec3 e = src->emfAt(solver.t_s());
+      for (int k = 0; k < 3; ++k)
+        worst = std::max(worst, std::abs(src->current()[k] - e[k] / (r + r_load)));
+    }
+    return worst;
+  };
+  for (double r = 1e-3; r > 1e-21; r /= 10) {
+    const double worst = worstError(r);
+    std::printf("source r = %.0e ohm: max |i - e / (r + r_load)| = %.3g A (1e-16 e_peak / r = %.3g A)\n",
+                r, worst, 1e-16 * e_peak / r);
+    EXPECT_LT(worst, 10.0 * 1e-16 * e_peak / r + 1e-12) << "r = " << r;
+  }
+  const double r_min = kMinImpedanceOhmPerVolt * e_peak;
+  const double at_bound = worstError(r_min);
+  std::printf("source r = %.3g ohm (the bound): max error %.3g A\n", r_min, at_bound);
+  EXPECT_LT(at_bound, 1e-5 / 3);  // 1e-5 A with a factor 3 to spare
+  EXPECT_GT(worstError(1e-20), 1e3);
+}
+
+// The measurement behind kMaxSequenceRatio: an SLG fault (r_f) at the end of a resistive line
+// (r1, r0 = ratio r1) fed by a resistive source draws i_f = 3 e_a / (2 z1 + z0 + 3 r_f) with
+// z1 = r_s + r1, z0 = r_s + r0 (sequence networks in series). The zero sequence is the weaker
+// one; its admittance reaches the solve as the difference of the phase matrices' self and
+// mutual terms, to about 1e-16 of the positive sequence's, so the relative error grows as
+// 1e-16 ratio: printed per ratio, within 1e-9 at the bound, and wrong by more than 1 % at 1e15.
+TEST(Network, SlgFaultCurrentErrorGrowsWithTheSequenceRatio) {
+  constexpr double kDt = 10e-6, r_s = 0.05, r1 = 0.5, r_f = 1.0;
+  auto worstRelativeError = [&](double ratio) {
+    Network net(kDt);
+    net.addBus("b1");
+    net.addBus("b2");
+    auto* src = net.addSource("g", "b1", SourceParams{kVll, kF, 0.0, r_s, 0.0});
+    net.addLine("l", "b1", "b2", LineParams{r1, 0.0, ratio * r1, 0.0, 0.0, 0.0});
+    SwitchGroup* f = net.addFault("f", "b2", FaultParams{FaultParams::Kind::kSlg, "a", r_f, false});
+    f->command(true);
+    Solver solver(net);
+    double worst = 0.0, peak = 0.0;
+    for (int n = 0; n < 2000; ++n) {
+      solver.step();
+      const double i = 3.0 * src->emfAt(solver.t_s())[0] /
+                       (2.0 * (r_s + r1) + (r_s + ratio * r1) + 3.0 * r_f);
+      worst = std::max(worst, std::abs(f->poles[0]->current() - i));
+      peak = std::max(peak, std::abs(i));
+    }
+    return worst / peak;
+  };
+  for (double ratio = 1.0; ratio <= 1e17; ratio *= 10) {
+    const double e = worstRelativeError(ratio);
+    std::printf("r0 / r1 = %.0e: max |i_f - exact| / peak = %.3g\n", ratio, e);
+    EXPECT_LT(e, 100.0 * 1e-16 * ratio + 1e-13) << "ratio " << ratio;
+  }
+  EXPECT_LT(worstRelativeError(kMaxSequenceRatio), 1e-9);
+  EXPECT_GT(worstRelativeError(1e15), 0.01);
+}
+
+// A line whose sequences are far apart (r0 = 1e19 r1): in the phases Z's self and mutual terms
+// are equal to the last bit ((2 r1 + r0)/3 and (r0 - r1)/3), so a phase-domain inverse of Z is
+// singular (the determinant assertion of issue 12); per sequence each Y is exact. Balanced
+// resistive feeder: the phase currents are e / (r_source + r1 + r_load), the positive sequence.
+TEST(Network, LineWithSequencesFarApartCarriesThePositiveSequenceExactly) {
+  constexpr double kDt = 10e-6, r_src = 0.05, r1 = 2.0, r_load = 8.0;
+  for (const double r0 : {3.0 * r1, 1e19 * r1}) {
+    Network net(kDt);
+    net.addBus("b1");
+    net.addBus("b2");
+    auto* src = net.addSource("g", "b1", SourceParams{kVll, kF, 0.0, r_src, 0.0});
+    const LineProbe line = net.addLine("l", "b1", "b2", LineParams{r1, 0.0, r0, 0.0, 0.0, 0.0});
+    // A star-grounded resistive load of r_load per phase: P = 3 (V / sqrt3)^2 / r_load.
+    net.addLoad("ld", "b2",
+                LoadParams{kVll * kVll / r_load, 0.0, kVll, kF, LoadConnection::kStarGrounded,
+                           LoadArrangement::kParallel, 0.0});
+    Solver solver(net);
+    double worst = 0.0;
+    for (int n = 0; n < 200; ++n) {
+      solver.step();
+      const Vec3 e = src->emfAt(solver.t_s());
+      for (int k = 0; k < 3; ++k)
+        worst = std::max(worst, std::abs(line.current()[k] - e[k] / (r_src + r1 + r_load)));
+    }
+    EXPECT_LT(worst, 1e-12 * std::sqrt(2.0 / 3.0) * kVll / (r_src + r1 + r_load)) << "r0 = " << r0;
+  }
+}
+
 }  // namespace
 }  // namespace mg::net

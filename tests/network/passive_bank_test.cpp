@@ -198,7 +198,7 @@ std::vector<KindCase> kindCases() {
          const Nodes3 n = w.a->bus("b").nodes;
          auto* e = w.a->add(std::make_unique<RlBranch<3>>("x", n, kGround3, r3 * 20, l3, kDt));
          PassiveBank& bank = bankOf(*w.b);
-         const LineProbe p = bank.probe(bank.addRl3(n, kGround3, r3 * 20, l3));
+         const LineProbe p = bank.probe(bank.addRl3(n, kGround3, 6.0, 2e-3, 18.0, 6e-3));
          for (int k = 0; k < 3; ++k)
            w.probes.push_back(
                {[e, k] { return e->current()[k]; }, [p, k] { return *p.currentPtr(k); }});
@@ -209,7 +209,7 @@ std::vector<KindCase> kindCases() {
          auto* e =
              w.a->add(std::make_unique<RlBranch<3>>("x", n, kGround3, r3 * 20, Mat3::Zero(), kDt));
          PassiveBank& bank = bankOf(*w.b);
-         const auto item = bank.addRl3(n, kGround3, r3 * 20, Mat3::Zero());
+         const auto item = bank.addRl3(n, kGround3, 6.0, 0.0, 18.0, 0.0);
          for (int k = 0; k < 3; ++k)
            w.probes.push_back({[e, k] { return e->current()[k]; },
                                [&bank, item, k] { return bank.current(item, k); }});
@@ -402,7 +402,7 @@ TEST(PassiveBank, StoredEnergySumsAllItems) {
   const auto rl = bank.addRl(a, kGround, 2.0, 5e-3);
   const auto r = bank.addRl(b, kGround, 7.0, 0.0);
   const auto cap = bank.addCapacitor(c, kGround, 20e-6);
-  const auto rl3 = bank.addRl3(abc, kGround3, Mat3::Identity() * 3.0, l3);
+  const auto rl3 = bank.addRl3(abc, kGround3, 3.0, 1e-3, 3.0, 3e-3);
   const auto cap3 = bank.addCapacitor3(abc, kGround3, c3);
   auto* src = net.add(std::make_unique<ControlledSource<3>>(
       "src", kGround3, abc, Mat3::Identity() * 0.5, Mat3::Identity() * 1e-3, kDt));

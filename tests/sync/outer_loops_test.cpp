@@ -145,7 +145,8 @@ TEST(OuterLoops, ValidationNamesTheUnitAndListsEveryProblem) {
     FAIL();
   } catch (const InputError& e) {
     const auto& p = e.problems();
-    ASSERT_EQ(p.size(), 4u) << e.what();
+    // A droop unit: the VSM's inertia is not its parameter, so it is not a problem.
+    ASSERT_EQ(p.size(), 3u) << e.what();
     EXPECT_EQ(p[0], "outer loop of 'inv0': the inverter already has an outer loop (unit 0)");
     EXPECT_EQ(p[1],
               "outer loop of 'inv0': PowerMeterParams.cutoff_Hz = 0 is invalid: must be "
@@ -153,13 +154,32 @@ TEST(OuterLoops, ValidationNamesTheUnitAndListsEveryProblem) {
     EXPECT_EQ(p[2],
               "outer loop of 'inv0': DroopParams.p_droop_pct = -2 is invalid: must be "
               "finite and >= 0");
-    EXPECT_EQ(p[3],
-              "outer loop of 'inv0': VsmParams.inertia_H_s = 0 is invalid: must be finite "
-              "and > 0");
   }
   bad = u[1];
   bad.inverter = 7;
   EXPECT_THROW(loops.add(bad), InputError);
+}
+
+// Only the parameters of the mode in use are checked when a unit is added; switching to another
+// mode checks that mode's.
+TEST(OuterLoops, ParametersOfTheModeInUseAreCheckedAndSetModeChecksTheNewOnes) {
+  MicrogridRig rig(TargetKind::kIdealSource, 20e-6);
+  buildStar(rig, 2, 1000.0);
+  std::vector<OuterLoopParams> u = units(2);
+  u[0].vsm.inertia_H_s = 0.0;  // not used by a droop unit
+  OuterLoops& loops = rig.addOuterLoops(OuterLoopsParams{}, {u[0]});
+  try {
+    loops.setMode(0, OuterMode::kVsm);
+    FAIL() << "switched to a VSM with zero inertia";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()), "VsmParams.inertia_H_s = 0 is invalid: must be finite and > 0");
+  }
+  EXPECT_EQ(loops.mode(0), OuterMode::kDroop);
+  loops.setMode(0, OuterMode::kIsochronous);
+  EXPECT_EQ(loops.mode(0), OuterMode::kIsochronous);
+  u[1].mode = OuterMode::kVsm;
+  u[1].vsm.inertia_H_s = 0.0;
+  EXPECT_THROW(loops.add(u[1]), InputError);
 }
 
 // Mode changes keep the reference angle continuous: at every sample theta[n] = theta[n-1] +

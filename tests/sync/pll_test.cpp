@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <complex>
+#include <cstdint>
 #include <cstdio>
 
 #include <gtest/gtest.h>
@@ -171,6 +172,21 @@ TEST(Pll, LockDetectorDwellAndHysteresis) {
   EXPECT_TRUE(step(c, s, g.at(200 * kTs)).locked);
   g.theta0 = 0.3;
   EXPECT_FALSE(step(c, s, g.at(201 * kTs)).locked);
+}
+
+// A dwell longer than any run (1e30 s, within the case's range) never locks. Its sample count,
+// 1e34, does not fit an int64: converted unclamped it was undefined behaviour (on x86, INT64_MIN,
+// which locked at the first sample within the threshold).
+TEST(Pll, DwellBeyondAnyRunNeverLocks) {
+  PllParams p;
+  p.lock_dwell_s = 1e30;
+  const PllCoeffs c = makeCoeffs(p, kTs);
+  EXPECT_EQ(c.dwell_samples, std::int64_t{1} << 62);
+  PllState s = makePllState(c);
+  Grid g;  // aligned with the PLL from the first sample: error 0
+  bool locked = false;
+  for (int n = 0; n < 1000; ++n) locked = locked || step(c, s, g.at(n * kTs)).locked;
+  EXPECT_FALSE(locked);
 }
 
 TEST(Pll, WithoutVoltageHoldsItsFrequency) {

@@ -1,6 +1,7 @@
 #include "sync/synchroniser.h"
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 
 #include <gtest/gtest.h>
@@ -106,6 +107,23 @@ TEST(Synchroniser, ReleaseDecaysOffsetsAndStartResumesMatching) {
   for (; n < n_start + 40000 && !r.out.ready; ++n) r.sample(n);
   std::printf("[ measured ] ready again %.3f s after restart\n", (n - n_start) * kTs);
   EXPECT_TRUE(r.out.ready);
+}
+
+// A dwell of 1e30 s (1e34 samples, beyond int64) is held at 2^62 samples: never ready, where the
+// unclamped conversion was undefined (on x86 negative: ready at once).
+TEST(Synchroniser, DwellBeyondAnyRunIsNeverReached) {
+  SynchroniserParams p;
+  p.dwell_s = 1e30;
+  const SynchroniserCoeffs c = makeCoeffs(p, kTs);
+  EXPECT_EQ(c.dwell_samples, std::int64_t{1} << 62);
+  SyncRun r;
+  r.sc = c;
+  bool ready = false;
+  for (int n = 0; n < 30000; ++n) {
+    r.sample(n);
+    ready = ready || r.out.ready;
+  }
+  EXPECT_FALSE(ready);
 }
 
 TEST(Synchroniser, InvalidParametersAreAllReported) {
