@@ -11,6 +11,7 @@ option(MICROGRID_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
 option(MICROGRID_NATIVE "Tune for the build machine (-march=native); off keeps binaries portable" OFF)
 option(MICROGRID_SANITIZE "ASan + UBSan build (scripts/sanitize.sh, in build-asan/)" OFF)
 option(MICROGRID_FUZZ "libFuzzer targets in fuzz/ (clang; scripts/fuzz.sh, in build-fuzz/)" OFF)
+option(MICROGRID_TSAN "ThreadSanitizer build (scripts/tsan.sh, in build-tsan/)" OFF)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -23,6 +24,17 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG")
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -fno-fast-math)
 if(MICROGRID_NATIVE)
   add_compile_options(-march=native)
+endif()
+if(MICROGRID_TSAN AND (MICROGRID_SANITIZE OR MICROGRID_FUZZ))
+  # TSan's shadow memory and ASan's cannot share one process.
+  message(FATAL_ERROR "MICROGRID_TSAN cannot be combined with MICROGRID_SANITIZE or MICROGRID_FUZZ "
+                      "(ASan): use a separate build folder for each")
+endif()
+if(MICROGRID_TSAN)
+  # Every library instrumented; protobuf, KLU and the C++ runtime from Debian are not, so a race
+  # inside them is invisible and a report there would need an entry in tsan.supp.
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
 endif()
 if(MICROGRID_SANITIZE OR MICROGRID_FUZZ)
   # Every library instrumented; protobuf, KLU and the C++ runtime from Debian are not (fine).

@@ -1,6 +1,7 @@
 // The `microgrid` command: run, validate and sweep case files (cases/README.md).
-// Exit codes: 0 success, 1 a run failed, 2 invalid input (arguments, case or sweep files),
-// 130 / 143 interrupted by SIGINT / SIGTERM (128 + the signal, as shells report it).
+// Exit codes: 0 success, 1 a run failed (or an output could not be written), 2 invalid input
+// (arguments, case or sweep files), 130 / 143 / 129 interrupted by SIGINT / SIGTERM / SIGHUP
+// (128 + the signal, as shells report it).
 #include <atomic>
 #include <cmath>
 #include <csignal>
@@ -9,6 +10,7 @@
 #include <exception>
 #include <filesystem>
 #include <map>
+#include <new>
 #include <optional>
 #include <string>
 #include <thread>
@@ -19,6 +21,7 @@
 #include "cases/decouple.h"
 #include "cases/generate.h"
 #include "cases/sweep.h"
+#include "core/emergency.h"
 #include "core/error.h"
 
 namespace {
@@ -27,6 +30,8 @@ using mg::InputError;
 namespace mc = mg::cases;
 
 constexpr int kOk = 0, kRunFailed = 1, kInvalid = 2;
+// An input error lists at most this many problems (a huge file can have millions), then the count.
+constexpr std::size_t kMaxProblemsShown = 100;
 
 const char* const kUsage =
     R"(microgrid: EMT simulation of three-phase microgrids with grid-forming inverters.
@@ -92,8 +97,9 @@ Options:
 
 Exit status: 0 success, 1 a run failed or diverged (outputs so far are kept, summary.json says
 why), 2 invalid input (bad arguments, case or sweep file, an existing output folder; every
-problem found is listed), 130 / 143 interrupted by SIGINT (Ctrl-C) / SIGTERM: the run stops
-after the current step and keeps its outputs ("status": "interrupted"); a second Ctrl-C kills.
+problem found is listed, the first 100 of them), 130 / 143 / 129 interrupted by SIGINT (Ctrl-C) /
+SIGTERM / SIGHUP: the run stops after the current step and keeps its outputs ("status":
+"interrupted"); a second signal exits at once (waveforms.csv still ends at a complete row).
 )";
 
 struct Args {
@@ -162,20 +168,24 @@ Args parse(int argc, char** argv) {
   return a;
 }
 
-// SIGINT and SIGTERM set this flag, which the run loop polls every step (cases/build.h); the
-// handler resets itself, so a second Ctrl-C kills at once (outputs stay in DIR.tmp-<pid>).
+// SIGINT, SIGTERM and SIGHUP (a closed terminal) set this flag, which the run loop polls every
+// step (cases/build.h). A second one exits at once (outputs stay in DIR.tmp-<pid>), after cutting
+// every open waveforms.csv back to its last complete row (core/emergency.h).
 std::atomic<int> g_interrupt{0};
 static_assert(std::atomic<int>::is_always_lock_free);  // safe to store from a signal handler
 
-extern "C" void onInterrupt(int sig) { g_interrupt.store(sig); }
+extern "C" void onInterrupt(int sig) {
+  int none = 0;
+  if (!g_interrupt.compare_exchange_strong(none, sig)) mg::emergency::truncateAndExit(128 + sig);
+}
 
 const std::atomic<int>* catchInterrupts() {
   struct sigaction action {};
   action.sa_handler = onInterrupt;
   sigemptyset(&action.sa_mask);
-  action.sa_flags = SA_RESETHAND;
-  sigaction(SIGINT, &action, nullptr);
-  sigaction(SIGTERM, &action, nullptr);
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaddset(&action.sa_mask, sig);
+  action.sa_flags = 0;
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaction(sig, &action, nullptr);
   return &g_interrupt;
 }
 
@@ -231,12 +241,14 @@ int run(const Args& a) {
   options.interrupt = catchInterrupts();
   mc::Simulation sim(c);
   const mc::RunResult r = sim.run(options);
+  // As the user wrote it, unless the outputs stayed in the working folder.
+  const std::string where = r.in_work_dir ? r.out_dir : options.out_dir;
   if (r.exit_code != 0) {
     const bool stopped = r.exit_code > 128;
     std::fprintf(stderr, "microgrid run: %s: %s: %s\n", c.spec.metadata().name().c_str(),
                  stopped ? "stopped" : "failed", r.error.c_str());
     std::fprintf(stderr, "microgrid run: outputs so far are in %s (summary.json says why)\n",
-                 options.out_dir.c_str());
+                 where.c_str());
     return stopped ? r.exit_code : kRunFailed;
   }
   if (!a.quiet) {
@@ -244,7 +256,7 @@ int run(const Args& a) {
     const auto* rtf = r.summary.find("realtime_factor");
     std::printf("%s: ok, %g s simulated in %.3g s (%.3gx real time); outputs in %s\n",
                 c.spec.metadata().name().c_str(), c.spec.solver().t_end_s(), wall->number(),
-                rtf->number(), options.out_dir.c_str());
+                rtf->number(), where.c_str());
   }
   return kOk;
 }
@@ -385,8 +397,21 @@ int decouple(const Args& a) {
       throw InputError("option " + option + " expects a number >= 0, got '" + text + "'");
     return x;
   };
-  if (a.decouple.count("--from")) o.from_s = number("--from");
-  if (a.decouple.count("--switching-dt")) o.switching_dt_s = number("--switching-dt");
+  const double t_end = c.spec.solver().t_end_s();
+  if (a.decouple.count("--from")) {
+    o.from_s = number("--from");
+    if (!(o.from_s < t_end))
+      throw InputError("option --from " + a.decouple.at("--from") +
+                       ": must be before the case's end, solver.t_end_s = " +
+                       mc::formatNumber(t_end) + " s (nothing would be compared)");
+  }
+  if (a.decouple.count("--switching-dt")) {
+    o.switching_dt_s = positiveNumber(a.decouple.at("--switching-dt"), "--switching-dt");
+    if (!(o.switching_dt_s <= t_end))
+      throw InputError("option --switching-dt " + a.decouple.at("--switching-dt") +
+                       ": must be at most the case's solver.t_end_s = " +
+                       mc::formatNumber(t_end) + " s");
+  }
   if (a.decouple.count("--variants")) {
     std::string list = a.decouple.at("--variants");
     for (std::size_t p = 0; p <= list.size();) {
@@ -422,6 +447,9 @@ int help(const Args& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // A closed stdout (`microgrid run | head`) must not kill a good run with SIGPIPE: writes to it
+  // fail instead, and are not the run's outputs.
+  std::signal(SIGPIPE, SIG_IGN);
   try {
     const Args a = parse(argc, argv);
     if (a.help || a.command == "help") return help(a);
@@ -438,10 +466,20 @@ int main(int argc, char** argv) {
     throw InputError("unknown command '" + a.command +
                      "' (commands: run, validate, sweep, generate; see microgrid --help)");
   } catch (const InputError& e) {
-    for (const auto& p : e.problems()) std::fprintf(stderr, "%s\n", p.c_str());
-    if (e.problems().size() > 1)
-      std::fprintf(stderr, "microgrid: %zu problems found\n", e.problems().size());
+    const auto& problems = e.problems();
+    for (std::size_t k = 0; k < problems.size() && k < kMaxProblemsShown; ++k)
+      std::fprintf(stderr, "%s\n", problems[k].c_str());
+    if (problems.size() > kMaxProblemsShown)
+      std::fprintf(stderr, "microgrid: %zu problems found; the first %zu are shown\n",
+                   problems.size(), kMaxProblemsShown);
+    else if (problems.size() > 1)
+      std::fprintf(stderr, "microgrid: %zu problems found\n", problems.size());
     return kInvalid;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr,
+                 "microgrid: failed: out of memory (the case needs more memory than this machine "
+                 "has: fewer inverters, shorter metric windows or fewer probes need less)\n");
+    return kRunFailed;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "microgrid: failed: %s\n", e.what());
     return kRunFailed;

@@ -39,6 +39,10 @@ namespace {
 constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 // Above this the metric windows' in-memory samples would be a risk to the machine.
 constexpr double kMaxMetricBytes = 4.0 * 1024 * 1024 * 1024;
+// Reserved for summary.json when a run starts (outputs.h, reserveTextFile): the whole summary of
+// a case of a few dozen inverters and windows; a larger one falls back to its short form on a
+// full disk.
+constexpr std::size_t kSummaryReserveBytes = 64 * 1024;
 // Inverter states are checked against the divergence guard every this many steps (build.h).
 constexpr std::int64_t kStateCheckSteps = 16;
 
@@ -248,6 +252,11 @@ class Progress {
 }  // namespace
 
 struct Simulation::Impl {
+  // The element that owns network node `column` ("node b3.a of bus 'b3'"), and where it is in
+  // the case file, for a singular matrix.
+  std::string nodeLabel(int column) const;
+  std::string nodeWhere(int column, const SourceMap* sources) const;
+
   Case spec;
   std::vector<std::string> overrides;
   std::string origin;  // the case file, or "<default case>"
@@ -714,6 +723,46 @@ void Simulation::Impl::checkStates(double t_s) const {
   }
 }
 
+namespace {
+
+// The case list and index of the element named `name` (node names start with it: "b3.a").
+std::pair<const char*, int> elementOf(const Case& c, const std::string& name) {
+  auto find = [&](const auto& list) {
+    for (int i = 0; i < list.size(); ++i)
+      if (list.Get(i).name() == name) return i;
+    return -1;
+  };
+  if (int i = find(c.buses()); i >= 0) return {"buses", i};
+  if (int i = find(c.lines()); i >= 0) return {"lines", i};
+  if (int i = find(c.loads()); i >= 0) return {"loads", i};
+  if (int i = find(c.sources()); i >= 0) return {"sources", i};
+  if (int i = find(c.breakers()); i >= 0) return {"breakers", i};
+  if (int i = find(c.faults()); i >= 0) return {"faults", i};
+  if (int i = find(c.inverters()); i >= 0) return {"inverters", i};
+  return {nullptr, -1};
+}
+
+}  // namespace
+
+std::string Simulation::Impl::nodeLabel(int column) const {
+  if (column < 0 || !net || column >= net->nodeCount()) return "an unnamed node";
+  const std::string& node = net->nodeName(column);
+  const std::string element = node.substr(0, node.find('.'));
+  const auto [list, index] = elementOf(spec, element);
+  if (!list) return "node " + node;
+  std::string kind = list;
+  kind = kind == "buses" ? "bus" : kind.substr(0, kind.size() - 1);
+  return "node " + node + " of " + kind + " '" + element + "'";
+}
+
+std::string Simulation::Impl::nodeWhere(int column, const SourceMap* sources) const {
+  if (column < 0 || !net || column >= net->nodeCount() || !sources) return origin;
+  const std::string& node = net->nodeName(column);
+  const auto [list, index] = elementOf(spec, node.substr(0, node.find('.')));
+  if (!list) return origin;
+  return sources->where({{Case::descriptor()->FindFieldByName(list), index}});
+}
+
 Simulation::Simulation(const LoadedCase& loaded) : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   m.spec = loaded.spec;
@@ -728,6 +777,12 @@ Simulation::Simulation(const LoadedCase& loaded) : impl_(std::make_unique<Impl>(
   options.threads = m.spec.solver().threads();
   try {
     m.solver = std::make_unique<net::Solver>(*m.net, options);
+  } catch (const net::SingularMatrixError& e) {
+    throw InputError(m.nodeWhere(e.column(), &loaded.sources) +
+                     ": the network matrix cannot be factored at " + m.nodeLabel(e.column()) +
+                     " (" + e.what() +
+                     "): is every island tied to ground by something other than a switch, and "
+                     "are its impedances within a few orders of magnitude of each other?");
   } catch (const NumericalError& e) {
     throw InputError(m.origin + ": the network matrix cannot be factored (" + e.what() +
                      "): is every island tied to ground by something other than a switch?");
@@ -1002,15 +1057,37 @@ RunResult Simulation::run(const RunOptions& options) {
     commit.force = options.force;
   }
   const fs::path dir = commit.work;
-  if (write) writeTextFile((dir / "case.pbtxt").string(), printCase(m.spec, m.overrides, m.origin));
+  const std::string summary_path = (dir / "summary.json").string();
 
   RunResult result;
+  result.out_dir = commit.work;
   std::string status = "ok";
+  // summary.json first, with room reserved for the final one: a disk that fills up later still
+  // leaves a summary saying what happened (outputs.h). A killed process leaves this one.
+  bool can_run = true;
+  if (write) {
+    try {
+      Json start = Json::object();
+      start.set("case", m.spec.metadata().name());
+      start.set("status", "running");
+      start.set("note",
+                "written when the run started and replaced when it ends: a run that still says "
+                "running was killed (SIGKILL, a second Ctrl-C, power loss)");
+      reserveTextFile(summary_path, start.dump(), kSummaryReserveBytes);
+      writeTextFile((dir / "case.pbtxt").string(), printCase(m.spec, m.overrides, m.origin));
+    } catch (const OutputError& e) {
+      status = "failed";
+      result.exit_code = 1;
+      result.error = e.what();
+      can_run = false;
+    }
+  }
   Progress progress(!options.quiet, so.t_end_s());
   Recorder recorder;
   std::int64_t rows = 0;
   Json divergence;
   try {
+    if (!can_run) throw OutputError(result.error);
     for (const auto& c : m.channels) recorder.addChannel(c.column, c.source);
     recorder.setDecimation(so.record_every());
     if (csv) recorder.openCsv((dir / "waveforms.csv").string());
@@ -1031,13 +1108,21 @@ RunResult Simulation::run(const RunOptions& options) {
       status = "interrupted";
       result.exit_code = 128 + sig;
       result.error = std::string("interrupted by ") +
-                     (sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "a signal") +
+                     (sig == SIGINT    ? "SIGINT"
+                      : sig == SIGTERM ? "SIGTERM"
+                      : sig == SIGHUP  ? "SIGHUP"
+                                       : "a signal") +
                      " at t = " + formatNumber(m.solver->t_s()) + " s";
     }
   } catch (const std::exception& e) {
     status = "failed";
     result.exit_code = 1;
     result.error = e.what();
+    if (const auto* singular = dynamic_cast<const net::SingularMatrixError*>(&e))
+      result.error += " (at " + m.nodeLabel(singular->column()) + ")";
+    if (const auto* bad = dynamic_cast<const std::bad_alloc*>(&e))
+      result.error = std::string("out of memory during the run (") + bad->what() +
+                     "): fewer inverters, a shorter window or fewer probes need less";
     if (const auto* d = dynamic_cast<const DivergenceError*>(&e)) {
       status = "diverged";
       divergence = Json::object();
@@ -1049,13 +1134,25 @@ RunResult Simulation::run(const RunOptions& options) {
     try {
       recorder.close();
     } catch (const std::exception& e2) {
-      result.error += std::string("; and waveforms.csv: ") + e2.what();
+      if (result.error.find(e2.what()) == std::string::npos)  // not the same failure again
+        result.error += std::string("; and waveforms.csv: ") + e2.what();
     }
   }
   progress.finish();
   const double wall = progress.elapsed();
   rows = m.solver->clock().step / so.record_every() + 1;
 
+  // Messages name the folder the outputs will be in, not the working folder (if moving them
+  // fails, that failure says where they are).
+  auto shown = [&](std::string text) {
+    if (!write) return text;
+    const std::string target = commit.work.substr(0, commit.work.rfind(".tmp-"));
+    for (std::size_t p = 0; (p = text.find(commit.work, p)) != std::string::npos;
+         p += target.size())
+      text.replace(p, commit.work.size(), target);
+    return text;
+  };
+  result.error = shown(result.error);
   Json s = Json::object();
   s.set("case", m.spec.metadata().name());
   s.set("status", status);
@@ -1088,7 +1185,7 @@ RunResult Simulation::run(const RunOptions& options) {
   // A later failure keeps "diverged" or "interrupted", which say more, and their exit code.
   auto fail = [&](const std::string& what) {
     if (result.exit_code == 0) result.exit_code = 1;
-    result.error += (result.error.empty() ? "" : "; ") + what;
+    result.error += (result.error.empty() ? "" : "; ") + shown(what);
     if (status == "ok") s.set("status", "failed");
     s.set("error", result.error);
   };
@@ -1136,17 +1233,41 @@ RunResult Simulation::run(const RunOptions& options) {
     }
   }
   if (write) {
+    // The short form, if the whole summary does not fit in the space reserved on a full disk.
+    auto shortSummary = [&](const std::string& why) {
+      Json brief = Json::object();
+      brief.set("case", m.spec.metadata().name());
+      brief.set("status", s.find("status")->string());
+      brief.set("error", why);
+      brief.set("t_reached_s", m.solver->t_s());
+      brief.set("steps", m.solver->clock().step);
+      return brief.dump();
+    };
     try {
-      writeTextFile((dir / "summary.json").string(), s.dump());
+      const std::string note = replaceReservedFile(summary_path, s.dump(), shortSummary(
+          result.error.empty() ? "summary.json: the disk is full" : result.error));
+      if (!note.empty()) {
+        fail("summary.json: " + note);
+        replaceReservedFile(summary_path, s.dump(), shortSummary(result.error));
+      }
     } catch (const std::exception& e) {
       fail(e.what());
     }
     commit.done = true;
     try {
-      commitOutputDir(commit.work, commit.dir, commit.force);
+      result.out_dir = commitOutputDir(commit.work, commit.dir, commit.force);
     } catch (const std::exception& e) {
-      result.exit_code = result.exit_code == 0 ? 1 : result.exit_code;
+      // Never "ok" inside the working folder: its summary says why the outputs are there (this
+      // message names the working folder as it is).
+      result.in_work_dir = true;
+      if (result.exit_code == 0) result.exit_code = 1;
       result.error += (result.error.empty() ? "" : "; ") + std::string(e.what());
+      if (status == "ok") s.set("status", "failed");
+      s.set("error", result.error);
+      try {
+        replaceReservedFile(summary_path, s.dump(), shortSummary(result.error));
+      } catch (const std::exception&) {
+      }
     }
   }
   result.summary = std::move(s);

@@ -55,11 +55,14 @@ struct RunOptions {
 };
 
 struct RunResult {
-  // 0 ok, 1 the run failed or diverged, 128 + the signal number if interrupted (130 SIGINT,
-  // 143 SIGTERM). An InputError during build or from the output folder rule is thrown.
+  // 0 ok, 1 the run failed or diverged or an output could not be written (disk full), 128 + the
+  // signal number if interrupted (130 SIGINT, 143 SIGTERM, 129 SIGHUP). An InputError during
+  // build or from the output folder rule is thrown before anything runs.
   int exit_code = 0;
-  std::string error;  // why it failed
-  Json summary;       // what summary.json holds
+  std::string error;    // why it failed
+  Json summary;         // what summary.json holds
+  std::string out_dir;  // where the outputs are: DIR, or DIR.tmp-<pid> if they could not be moved
+  bool in_work_dir = false;  // they could not be moved to DIR
 };
 
 // The outer-loop signals P, Q, f, theta of every inverter with an outer loop, sampled at

@@ -1,8 +1,15 @@
 #include "cases/case_loader.h"
 
+#include <sys/stat.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
+#include <limits>
 #include <fstream>
 #include <map>
 #include <numbers>
@@ -10,11 +17,13 @@
 #include <sstream>
 
 #include <google/protobuf/io/tokenizer.h>
+#include <google/protobuf/io/zero_copy_stream_impl_lite.h>
 
 #include "cases/default_case.h"
 #include "cases/inverter_params.h"
 #include "cases/json.h"
 #include "cases/outer_loop_params.h"
+#include "cases/outputs.h"
 #include "core/error.h"
 #include "inverters/inverter.h"
 #include "network/element.h"
@@ -116,6 +125,15 @@ std::string withHint(const std::string& message, const pb::Descriptor* root) {
   }
   if (message.size() >= 5 && message.compare(message.size() - 5, 5, "got: ") == 0)
     return message + "end of file (is a '}' missing?)";
+  const std::string non_ascii = "Interpreting non ascii codepoint ";
+  if (message.rfind(non_ascii, 0) == 0) {
+    const int byte = std::atoi(message.c_str() + non_ascii.size());
+    char hex[8];
+    std::snprintf(hex, sizeof hex, "0x%02X", byte & 0xff);
+    return std::string("a non-ASCII character (byte ") + hex +
+           ") outside a quoted string or a comment: field names, enum names and numbers are "
+           "ASCII; text such as a description goes in double quotes";
+  }
   return message;
 }
 
@@ -159,18 +177,97 @@ class Collector : public pb::io::ErrorCollector {
 
 }  // namespace
 
+namespace {
+
+// The parser reads a number it cannot hold as 0 or inf without a word (1e-400 becomes 0): every
+// number token that strtod reads only with ERANGE is refused where it is.
+void checkNumberTokens(std::string_view text, const std::string& file,
+                       std::vector<std::string>& problems) {
+  pb::io::ArrayInputStream input(text.data(), static_cast<int>(text.size()));
+  struct Quiet : pb::io::ErrorCollector {
+    void AddError(int, pb::io::ColumnNumber, const std::string&) override {}
+  } quiet;
+  pb::io::Tokenizer tokens(&input, &quiet);
+  while (tokens.Next()) {
+    const auto& t = tokens.current();
+    if (t.type != pb::io::Tokenizer::TYPE_FLOAT && t.type != pb::io::Tokenizer::TYPE_INTEGER)
+      continue;
+    std::string number = t.text;
+    if (!number.empty() && (number.back() == 'f' || number.back() == 'F')) number.pop_back();
+    if (t.type == pb::io::Tokenizer::TYPE_INTEGER &&
+        number.find_first_of("xX") != std::string::npos)
+      continue;  // hexadecimal: the parser checks its range against the field
+    errno = 0;
+    char* end = nullptr;
+    (void)std::strtod(number.c_str(), &end);
+    if (errno == ERANGE)
+      problems.push_back(file + ":" + std::to_string(t.line + 1) + ":" +
+                         std::to_string(t.column + 1) + ": the number " + t.text +
+                         " is out of range (a value is 0 or between 1e-30 and 1e30 in magnitude)");
+  }
+}
+
+// proto3 enums are open: the parser takes any number for an enum field. Every enum value that is
+// not one of its enum's names is refused where it is, with the valid names.
+void checkEnums(const pb::Message& m, const pb::TextFormat::ParseInfoTree* tree,
+                const std::string& file, const std::string& prefix,
+                std::vector<std::string>& problems) {
+  const auto* r = m.GetReflection();
+  std::vector<const pb::FieldDescriptor*> fields;
+  r->ListFields(m, &fields);
+  for (const auto* f : fields) {
+    const int n = f->is_repeated() ? r->FieldSize(m, f) : 1;
+    for (int i = 0; i < n; ++i) {
+      const int index = f->is_repeated() ? i : -1;
+      const std::string name =
+          prefix + f->name() + (f->is_repeated() ? "[" + std::to_string(i) + "]" : "");
+      if (f->cpp_type() == pb::FieldDescriptor::CPPTYPE_MESSAGE) {
+        checkEnums(f->is_repeated() ? r->GetRepeatedMessage(m, f, i) : r->GetMessage(m, f),
+                   tree ? tree->GetTreeForNested(f, index) : nullptr, file, name + ".", problems);
+        continue;
+      }
+      if (f->cpp_type() != pb::FieldDescriptor::CPPTYPE_ENUM) continue;
+      const int v = f->is_repeated() ? r->GetRepeatedEnumValue(m, f, i) : r->GetEnumValue(m, f);
+      const auto* e = f->enum_type();
+      if (e->FindValueByNumber(v)) continue;
+      std::string where = file;
+      if (tree) {
+        const auto loc = tree->GetLocation(f, index);
+        if (loc.line >= 0)
+          where += ":" + std::to_string(loc.line + 1) + ":" + std::to_string(loc.column + 1);
+      }
+      std::string valid;
+      for (int k = 0; k < e->value_count(); ++k) valid += (k ? ", " : "") + e->value(k)->name();
+      problems.push_back(where + ": field " + name + " = " + std::to_string(v) +
+                         " is not one of its values; valid values: " + valid);
+    }
+  }
+}
+
+}  // namespace
+
 void parseTextProto(std::string_view text, const std::string& file, pb::Message& out,
                     pb::TextFormat::ParseInfoTree* tree) {
+  // A UTF-8 byte-order mark (some editors write one) is not text: skip it.
+  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
+  if (text.size() > static_cast<std::size_t>(std::numeric_limits<int>::max()))
+    throw InputError(file + ": the file is too large");
   Collector collector(file, text, out.GetDescriptor());
   pb::TextFormat::Parser parser;
   parser.RecordErrorsTo(&collector);
-  if (tree) parser.WriteLocationsTo(tree);
+  pb::TextFormat::ParseInfoTree own_tree;
+  if (!tree) tree = &own_tree;
+  parser.WriteLocationsTo(tree);
   const bool ok = parser.ParseFromString(std::string(text), &out);
   if (!ok || !collector.problems().empty()) {
     if (collector.problems().empty())
       collector.problems().push_back(file + ": cannot parse the file");
     throw InputError(collector.problems());
   }
+  std::vector<std::string> problems;
+  checkNumberTokens(text, file, problems);
+  checkEnums(out, tree, file, "", problems);
+  if (!problems.empty()) throw InputError(problems);
   // An empty file (or one of comments only) would otherwise be reported field by field, as if
   // the fields were wrong rather than missing.
   std::vector<const pb::FieldDescriptor*> fields;
@@ -540,6 +637,21 @@ class P {
 
 std::string num(double x) { return formatNumber(x); }
 
+// `s` with control characters as \xNN, for messages.
+std::string printable(const std::string& s) {
+  std::string out;
+  for (unsigned char c : s) {
+    if (c < 0x20 || c == 0x7f) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\x%02X", c);
+      out += hex;
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+  return out;
+}
+
 class Checker {
  public:
   Checker(const Case& c, const SourceMap& s) : c_(c), s_(s) {}
@@ -567,9 +679,15 @@ class Checker {
   void name(const P& el, const std::string& lbl, const char* kind, const std::string& n);
   void bus(const P& el, const std::string& lbl, const char* field, const std::string& b);
   void ranges(const pb::Message& m, FieldPath& path);
+  void metadata();
   void solver();
   void network();
   void connectivity();
+  void conditioning();
+  void threads();
+  void resolvable(const P& at, const std::string& lbl, const std::string& what, double z_ohm,
+                  double v_peak_V, const std::string& fix);
+  static std::string approx(double x);  // 4 significant digits, for derived values
   void inverters();
   void outerLoops();
   void events();
@@ -613,6 +731,15 @@ void Checker::bus(const P& el, const std::string& lbl, const char* field, const 
     add(el(field),
         lbl + ": field " + field + ": no bus '" + b + "' (buses: " + nameList(c_.buses()) + ")");
   }
+}
+
+void Checker::metadata() {
+  const std::string& n = c_.metadata().name();
+  if (const std::string why = outputNameProblem(n, false, 200); !why.empty())
+    add(P()("metadata")("name"),
+        "metadata: field name '" + printable(n) + "' " + why +
+            " (it names the output folder out/<name>; without metadata.name it is the case "
+            "file's name)");
 }
 
 void Checker::solver() {
@@ -849,6 +976,178 @@ void Checker::connectivity() {
   }
 }
 
+std::string Checker::approx(double x) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.4g", x);
+  return text;
+}
+
+// An item whose companion impedance z is below net::kMinImpedanceOhmPerVolt times the peak
+// phase voltage at its nodes has a current made of the node voltages' rounding.
+void Checker::resolvable(const P& at, const std::string& lbl, const std::string& what,
+                         double z_ohm, double v_peak_V, const std::string& fix) {
+  const double z_min = net::kMinImpedanceOhmPerVolt * v_peak_V;
+  if (!(z_ohm > 0) || !(v_peak_V > 0) || !(z_ohm < z_min)) return;  // 0, NaN: reported elsewhere
+  add(at, lbl + ": " + what + " is " + approx(z_ohm) + " ohm at the network step, below " +
+              approx(z_min) + " ohm, the smallest impedance whose current the solver resolves next to " +
+              approx(v_peak_V) + " V peak phase voltage (" + num(net::kMinImpedanceOhmPerVolt) +
+              " ohm per volt: the current is the voltage across the item over its impedance, and "
+              "with the node voltages exact to a few 1e-16 of their size its rounding error is "
+              "about 3e-16 V / z, 3e-6 A at the bound); " + fix);
+}
+
+// Values each in range that the models cannot compute to any accuracy (issue 12): an impedance
+// so small next to its voltage that its current drowns in the rounding of the node voltages
+// (net::kMinImpedanceOhmPerVolt), and a line whose zero and positive sequences are so far apart
+// that the weaker drowns in the rounding of the stronger in the phase-domain matrices
+// (net::kMaxSequenceRatio). The impedances are the companions the builders stamp (network.h
+// lineSequences and loadLeg, PassiveBank::rlConductance and capacitorConductance), from the case
+// values as cases/build.cpp passes them.
+void Checker::conditioning() {
+  const double dt = c_.solver().dt_s();
+  const double f = c_.f_nominal_hz();
+  if (!(dt > 0) || !(f > 0)) return;  // reported by solver()
+  const double w = 2.0 * std::numbers::pi * f;
+  const double peak_per_ll = std::sqrt(2.0 / 3.0);  // peak phase voltage per line-to-line rms
+  std::map<std::string, double> bus_peak;
+  for (const auto& b : c_.buses())
+    if (b.v_ll_rms_v() > 0) bus_peak[b.name()] = peak_per_ll * b.v_ll_rms_v();
+  auto peak = [&](const std::string& bus) {
+    const auto it = bus_peak.find(bus);
+    return it == bus_peak.end() ? 0.0 : it->second;
+  };
+  auto rl = [&](double r_ohm, double l_H) {
+    return 1.0 / net::PassiveBank::rlConductance(r_ohm, l_H, dt);
+  };
+  auto cap = [&](double c_F) { return 1.0 / net::PassiveBank::capacitorConductance(c_F, dt); };
+
+  std::map<std::string, const LineType*> types;
+  for (const auto& t : c_.line_types()) types[t.name()] = &t;
+  for (int i = 0; i < c_.lines_size(); ++i) {
+    const auto& l = c_.lines(i);
+    const P el = P()("lines", i);
+    const std::string lbl = label("line", "lines", i, l.name());
+    const LineType* t = nullptr;
+    if (!l.line_type().empty()) {
+      const auto it = types.find(l.line_type());
+      if (it == types.end()) continue;  // reported by network()
+      t = it->second;
+    }
+    // As cases/build.cpp makes the line's data: per km times the length, x / w.
+    auto get = [&](double (LineType::*tf)() const, double (Line::*lf)() const) {
+      return (t ? (t->*tf)() : (l.*lf)()) * l.length_km();
+    };
+    net::LineParams p;
+    p.r1_ohm = get(&LineType::r1_ohm_per_km, &Line::r1_ohm_per_km);
+    p.l1_H = get(&LineType::x1_ohm_per_km, &Line::x1_ohm_per_km) / w;
+    p.r0_ohm = get(&LineType::r0_ohm_per_km, &Line::r0_ohm_per_km);
+    p.l0_H = get(&LineType::x0_ohm_per_km, &Line::x0_ohm_per_km) / w;
+    p.c1_F = get(&LineType::c1_nf_per_km, &Line::c1_nf_per_km) * 1e-9;
+    p.c0_F = get(&LineType::c0_nf_per_km, &Line::c0_nf_per_km) * 1e-9;
+    if (!(p.r1_ohm >= 0 && p.l1_H >= 0 && p.r0_ohm >= 0 && p.l0_H >= 0 && p.c1_F >= 0 &&
+          p.c0_F >= 0 && (p.r1_ohm > 0 || p.l1_H > 0)))
+      continue;  // reported by network()
+    const net::LineSequences s = net::lineSequences(p);
+    const double v = std::max(peak(l.from()), peak(l.to()));
+    const P at = t ? el("line_type") : el("r1_ohm_per_km");
+    const double z1 = rl(s.positive.r_ohm, s.positive.l_H), z0 = rl(s.zero.r_ohm, s.zero.l_H);
+    resolvable(at, lbl, "its positive-sequence series impedance (r1 + x1 / (pi f dt_s)) times length_km", z1, v,
+               "raise r1_ohm_per_km, x1_ohm_per_km or length_km");
+    if (p.r0_ohm != 0 || p.l0_H != 0)  // else the zero sequence is the positive one
+      resolvable(at, lbl, "its zero-sequence series impedance (r0 + x0 / (pi f dt_s)) times length_km", z0, v,
+                 "raise r0_ohm_per_km, x0_ohm_per_km or length_km");
+    const double ratio = std::max(z0 / z1, z1 / z0);
+    if (ratio > net::kMaxSequenceRatio)
+      add(at, lbl + ": its zero- and positive-sequence series impedances at the network step (" +
+                  approx(z0) + " and " + approx(z1) + " ohm) are a factor " + approx(ratio) +
+                  " apart, more than " + num(net::kMaxSequenceRatio) +
+                  " (the phase matrices hold both sequences, so the weaker one would be lost in "
+                  "the rounding of the stronger; real lines and cables stay within a factor 100)");
+    if (s.positive.c_F > 0) {
+      // Half of the shunt capacitance at each end.
+      const P at_c = t ? el("line_type") : el("c1_nF_per_km");
+      resolvable(at_c, lbl, "the impedance of its positive-sequence shunt capacitance", cap(0.5 * s.positive.c_F), v,
+                 "lower c1_nF_per_km or length_km");
+      if (p.c0_F > 0)  // else the zero sequence is the positive one
+        resolvable(at_c, lbl, "the impedance of its zero-sequence shunt capacitance", cap(0.5 * s.zero.c_F), v,
+                   "lower c0_nF_per_km or length_km");
+      const double c_ratio = std::max(s.zero.c_F / s.positive.c_F, s.positive.c_F / s.zero.c_F);
+      if (c_ratio > net::kMaxSequenceRatio)
+        add(at_c, lbl + ": its zero- and positive-sequence shunt capacitances (" +
+                      approx(s.zero.c_F) + " and " + approx(s.positive.c_F) + " F) are a factor " +
+                      approx(c_ratio) + " apart, more than " + num(net::kMaxSequenceRatio) +
+                      " (the weaker sequence would be lost in the rounding of the stronger; real "
+                      "lines and cables stay within a factor 10)");
+    }
+  }
+  for (int i = 0; i < c_.loads_size(); ++i) {
+    const auto& l = c_.loads(i);
+    const P el = P()("loads", i);
+    const std::string lbl = label("load", "loads", i, l.name());
+    if (!(l.p_w() >= 0) || !(l.v_ll_rms_v() > 0) || (l.p_w() == 0 && l.q_var() == 0)) continue;
+    // As cases/build.cpp makes the load.
+    net::LoadParams p;
+    p.p_W = l.p_w();
+    p.q_var = l.q_var();
+    p.v_ll_rms_V = l.v_ll_rms_v();
+    p.f_Hz = f;
+    p.connection = l.connection() == Load::DELTA           ? net::LoadConnection::kDelta
+                   : l.connection() == Load::STAR_FLOATING ? net::LoadConnection::kStarFloating
+                                                           : net::LoadConnection::kStarGrounded;
+    p.arrangement = l.arrangement() == Load::SERIES ? net::LoadArrangement::kSeries
+                                                    : net::LoadArrangement::kParallel;
+    const net::LoadLeg leg = net::loadLeg(p);
+    const double v = std::max(peak(l.bus()), peak_per_ll * l.v_ll_rms_v());
+    const std::string fix = "lower p_W and q_var or raise v_ll_rms_V";
+    if (p.arrangement == net::LoadArrangement::kParallel) {
+      resolvable(el("p_W"), lbl, "its resistance per phase (from p_W at v_ll_rms_V)", leg.r_ohm, v, fix);
+      if (leg.l_H > 0)
+        resolvable(el("q_var"), lbl, "the impedance of its inductance per phase (from q_var at v_ll_rms_V)", rl(0.0, leg.l_H), v, fix);
+    } else if (leg.c_F == 0) {
+      resolvable(el("p_W"), lbl, "its series R-L impedance per phase (from p_W and q_var at v_ll_rms_V)", rl(leg.r_ohm, leg.l_H), v, fix);
+    } else {
+      resolvable(el("p_W"), lbl, "its resistance per phase (from p_W and q_var at v_ll_rms_V)", leg.r_ohm, v, fix);
+    }
+    if (leg.c_F > 0)
+      resolvable(el("q_var"), lbl, "the impedance of its capacitance per phase (from q_var at v_ll_rms_V)", cap(leg.c_F), v, fix);
+    if (l.neutral_r_ohm() > 0 && l.connection() == Load::STAR_GROUNDED)
+      resolvable(el("neutral_r_ohm"), lbl, "field neutral_r_ohm", l.neutral_r_ohm(), v,
+                 "raise neutral_r_ohm, or set 0 for a solidly grounded star");
+  }
+  for (int i = 0; i < c_.sources_size(); ++i) {
+    const auto& s = c_.sources(i);
+    if (!(s.r_ohm() >= 0) || !(s.l_h() >= 0)) continue;
+    const double v = std::max(peak(s.bus()), peak_per_ll * s.v_ll_rms_v());
+    resolvable(P()("sources", i)("r_ohm"), label("source", "sources", i, s.name()),
+               "its impedance r_ohm + 2 l_H / dt_s", rl(s.r_ohm(), s.l_h()), v,
+               "raise r_ohm or l_H");
+  }
+  for (int i = 0; i < c_.breakers_size(); ++i) {
+    const auto& b = c_.breakers(i);
+    resolvable(P()("breakers", i)("r_closed_ohm"), label("breaker", "breakers", i, b.name()),
+               "field r_closed_ohm", b.r_closed_ohm(), std::max(peak(b.from()), peak(b.to())),
+               "raise r_closed_ohm");
+  }
+  for (int i = 0; i < c_.faults_size(); ++i) {
+    const auto& f = c_.faults(i);
+    resolvable(P()("faults", i)("r_fault_ohm"), label("fault", "faults", i, f.name()),
+               "field r_fault_ohm", f.r_fault_ohm(), peak(f.bus()), "raise r_fault_ohm");
+  }
+}
+
+// The solver starts one worker thread per thread asked for (network/executor.h) the first time
+// work is split: tens of thousands fail to start (std::system_error, "Resource temporarily
+// unavailable", after the run has begun), and beyond the machine's cores they only spin.
+void Checker::threads() {
+  constexpr int kMaxThreads = 1024;
+  const int n = c_.solver().threads();
+  if (n > kMaxThreads)
+    add(P()("solver")("threads"), "solver: field threads = " + std::to_string(n) +
+                                      " is more than " + std::to_string(kMaxThreads) +
+                                      " (one worker thread each; more than the machine's cores "
+                                      "only wait for one another)");
+}
+
 void Checker::inverters() {
   for (int i = 0; i < c_.inverters_size(); ++i) {
     const auto& m = c_.inverters(i);
@@ -1025,6 +1324,11 @@ void Checker::windows() {
       add(el("t1_s"),
           lbl + ": field t1_s must be <= t_end_s = " + num(t_end) + " (got " + num(w.t1_s()) + ")");
     if (w.has_band_v()) positive(el, lbl, "band_V", w.band_v());
+    // RoCoF is the largest change of f over rocof_window_s inside the window (metrics.h); it is
+    // null for a window shorter than that or shorter than one step.
+    if (!(w.rocof_window_s() > 0))
+      add(el("rocof_window_s"),
+          lbl + ": field rocof_window_s must be > 0 (got " + num(w.rocof_window_s()) + ")");
     for (int k = 0; k < w.elements_size(); ++k) {
       const std::string& e = w.elements(k);
       if (!hasName(c_.buses(), e) && !hasName(c_.inverters(), e))
@@ -1047,10 +1351,10 @@ void Checker::comtrade() {
   if (ct.record_every() < 1)
     add(el("record_every"), "comtrade: field record_every must be >= 1 (got " +
                                 std::to_string(ct.record_every()) + ")");
-  if (ct.path().empty() || std::filesystem::path(ct.path()).is_absolute())
-    add(el("path"),
-        "comtrade: field path must be a file name relative to the output directory (got '" +
-            ct.path() + "')");
+  if (const std::string why = outputNameProblem(ct.path(), true, 1024); !why.empty())
+    add(el("path"), "comtrade: field path '" + printable(ct.path()) + "' " + why +
+                        " (it is a file name, or folders and a file name, inside the output "
+                        "folder)");
   if (ct.channels_size() == 0 && c_.probes_size() == 0)
     add(el("channels"), "comtrade: no channels and no probes to record");
   std::vector<std::pair<int, std::string>> problems;
@@ -1094,11 +1398,17 @@ std::vector<std::string> Checker::run() {
     FieldPath path;
     ranges(c_, path);
   }
+  // A value that is not finite or out of range would make every check that uses it (steps, event
+  // times against t_end_s, ...) report other fields falsely: report those values alone.
+  if (!problems_.empty()) return problems_;
+  metadata();
   solver();
   network();
   inverters();
   outerLoops();
   connectivity();
+  conditioning();
+  threads();
   events();
   windows();
   {
@@ -1125,8 +1435,27 @@ std::string printCase(const Case& spec, const std::vector<std::string>& override
   pb::TextFormat::Printer printer;
   printer.SetUseShortRepeatedPrimitives(false);
   printer.PrintToString(spec, &text);
-  std::string header = "# Case as run by microgrid: " + origin + "\n";
-  for (const auto& o : overrides) header += "#   --set " + o + "\n";
+  // Comment lines end at a newline: control characters in the origin or an override would end
+  // them early and break the file, so they are escaped (\n, \xNN).
+  auto comment = [](const std::string& text) {
+    std::string out;
+    for (unsigned char c : text) {
+      if (c == '\n') {
+        out += "\\n";
+      } else if (c == '\r') {
+        out += "\\r";
+      } else if (c < 0x20 || c == 0x7f) {
+        char hex[8];
+        std::snprintf(hex, sizeof hex, "\\x%02X", c);
+        out += hex;
+      } else {
+        out += static_cast<char>(c);
+      }
+    }
+    return out;
+  };
+  std::string header = "# Case as run by microgrid: " + comment(origin) + "\n";
+  for (const auto& o : overrides) header += "#   --set " + comment(o) + "\n";
   header += "# Defaults are filled in; `microgrid run` on this file repeats the run.\n";
   return header + text;
 }
@@ -1154,17 +1483,43 @@ LoadedCase loadCaseText(std::string_view text, const std::string& display_name,
   return out;
 }
 
+std::string readInputFile(const std::string& path, const std::string& what) {
+  // stat before open: opening a FIFO would block, and /dev/zero never ends.
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0)
+    throw InputError("cannot read " + what + " '" + path + "': " +
+                     (errno == ENOENT ? std::string("no such file") : std::strerror(errno)));
+  if (S_ISDIR(st.st_mode))
+    throw InputError("cannot read " + what + " '" + path + "': it is a folder, not a file");
+  if (!S_ISREG(st.st_mode))
+    throw InputError("cannot read " + what + " '" + path +
+                     "': it is not a regular file (a device, a pipe or a socket)");
+  auto tooLarge = [&](const std::string& size) {
+    return InputError("cannot read " + what + " '" + path + "': it is " + size +
+                      " bytes long, more than the " + std::to_string(kMaxInputBytes >> 20) +
+                      " MiB an input file may have (a generated 10000-inverter feeder is 3.7 MB)");
+  };
+  if (static_cast<std::uint64_t>(st.st_size) > kMaxInputBytes)
+    throw tooLarge(std::to_string(st.st_size));
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) throw InputError("cannot read " + what + " '" + path + "': " + std::strerror(errno));
+  std::string text;
+  char buffer[1 << 16];
+  std::size_t n = 0;
+  // Bounded even if the file grows while it is read.
+  while ((n = std::fread(buffer, 1, sizeof buffer, f)) > 0 && text.size() <= kMaxInputBytes)
+    text.append(buffer, n);
+  const bool failed = std::ferror(f) != 0;
+  std::fclose(f);
+  if (failed) throw InputError("cannot read " + what + " '" + path + "': read error");
+  if (text.size() > kMaxInputBytes) throw tooLarge("more than " + std::to_string(kMaxInputBytes));
+  return text;
+}
+
 LoadedCase loadCaseFile(const std::string& path, const std::vector<std::string>& overrides) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    throw InputError(
-        "cannot read case file '" + path + "': " +
-        (std::filesystem::exists(path) ? "permission denied or not a file" : "no such file"));
-  }
-  std::ostringstream text;
-  text << in.rdbuf();
+  const std::string text = readInputFile(path, "case file");
   LoadedCase c =
-      loadCaseText(text.str(), path, overrides, std::filesystem::path(path).stem().string());
+      loadCaseText(text, path, overrides, std::filesystem::path(path).stem().string());
   c.path = path;
   return c;
 }

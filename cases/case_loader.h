@@ -6,6 +6,7 @@
 //   case.pbtxt:14:3: line 'l3': field r1_ohm_per_km must be >= 0 (got -0.2)
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -52,6 +53,13 @@ void parseTextProto(std::string_view text, const std::string& file, google::prot
 // Parses case text; throws InputError "file:line:column: message" (1-based) on a syntax error,
 // an unknown field (listing the valid ones) or a bad enum value (listing the valid ones).
 Case parseCase(std::string_view text, SourceMap& sources);
+
+// Input files (cases, sweeps, shard tables) are regular files of at most this many bytes.
+constexpr std::uint64_t kMaxInputBytes = std::uint64_t{64} << 20;
+// The whole content of an input file; InputError naming `what` and `path` if it is missing, a
+// folder, not a regular file (a device such as /dev/zero, a pipe), larger than kMaxInputBytes,
+// or unreadable. Nothing is read from a file that is refused.
+std::string readInputFile(const std::string& path, const std::string& what);
 
 // Reads, parses, overrides, fills defaults and validates. Throws InputError with every problem.
 // `default_name` is the metadata.name used when the case gives none.

@@ -154,8 +154,17 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
                        formatNumber(r.loaded.spec.solver().dt_s()) + " s");
     runs.push_back(std::move(r));
   }
+  // The study's folder follows the output folder rule (outputs.h) before anything runs; its
+  // variant folders are run folders inside it, each checked again by its run.
+  if (!options.out_dir.empty()) checkOutputDir(options.out_dir, options.force);
   const fs::path dir = options.out_dir;
-  if (!options.out_dir.empty()) fs::create_directories(dir);
+  if (!options.out_dir.empty()) {
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    if (ec || !fs::is_directory(dir))
+      throw InputError("--out '" + options.out_dir + "': cannot create the folder (" +
+                       ec.message() + ")");
+  }
 
   std::atomic<std::size_t> next{0};
   std::mutex print;

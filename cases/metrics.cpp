@@ -174,6 +174,9 @@ namespace {
 // sample is sample `offset` of the record), by least squares; NaN with fewer than two cycles.
 double phaseSlope(std::span<const double> span, std::size_t offset, double dt_s, double f_ref_Hz) {
   const double per_cycle = 1.0 / (f_ref_Hz * dt_s);  // samples per cycle, not necessarily whole
+  // Under 2.5 samples a cycle (or a frequency <= 0, NaN) no cycle has the 3 samples needed below:
+  // returned here, before the cycle count, which would not fit a size_t (undefined behaviour).
+  if (!(per_cycle >= 2.5)) return kNaN;
   // A cycle of f_ref a few percent longer than the span's cycles of f0 still counts: the last
   // one is then a little short.
   const auto cycles =

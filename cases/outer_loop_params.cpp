@@ -311,8 +311,13 @@ std::vector<OuterLoopProblem> validateOuterLoops(const Case& c) {
     const sync::Rating rating = toRating(m, c.f_nominal_hz());
     if (!(rating.s_rated_VA > 0)) continue;
     collect(out, i, "outer_loop", who, [&] { sync::makeCoeffs(toPowerMeterParams(o.meter()), ts); });
-    collect(out, i, "outer_loop", who, [&] { sync::makeCoeffs(toDroopParams(o.droop(), rating), ts); });
-    collect(out, i, "outer_loop", who, [&] { sync::makeCoeffs(toVsmParams(o.vsm(), rating), ts); });
+    // Only the parameters of the mode in use (a DROOP unit does not use vsm.damping_pu).
+    if (o.mode() == OuterLoop::DROOP)
+      collect(out, i, "outer_loop", who,
+              [&] { sync::makeCoeffs(toDroopParams(o.droop(), rating), ts); });
+    if (o.mode() == OuterLoop::VSM)
+      collect(out, i, "outer_loop", who,
+              [&] { sync::makeCoeffs(toVsmParams(o.vsm(), rating), ts); });
     if (!(o.setpoints().f_hz() > 0))
       add("setpoints.f_Hz", "= " + formatNumber(o.setpoints().f_hz()) + " is invalid: must be > 0");
     if (!(o.setpoints().e_v() >= 0))

@@ -1,6 +1,7 @@
 // Output files of a run: text files, the COMTRADE record, gnuplot PNGs.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -11,24 +12,53 @@
 namespace mg::cases {
 
 // Writes the whole file (to a temporary name, then renamed, so it is never half written).
-// Throws InputError naming the path on failure.
+// Throws OutputError naming the path and the reason (disk full, ...) on failure.
 void writeTextFile(const std::string& path, const std::string& text);
 
-// Output folders (`run --out DIR`, and each case folder of a sweep). The rule:
-//  - DIR must not exist, or be an empty folder; a non-empty DIR is refused (InputError) unless
-//    `force`, and even then only if it holds a previous run's case.pbtxt or is a sweep folder
-//    holding case_* folders (so --force never wipes a folder microgrid did not write);
-//  - the run writes into the sibling DIR.tmp-<pid> and renames it to DIR when it ends, whether
-//    it ended ok, failed, diverged or was interrupted: outputs are always found at DIR. Only a
-//    killed process (SIGKILL, power loss) leaves DIR.tmp-<pid> behind.
+// summary.json is written when a run starts, padded with spaces to `reserve_bytes` (JSON allows
+// trailing white space), so a disk that fills up during the run cannot leave it without one.
+// Throws OutputError.
+void reserveTextFile(const std::string& path, const std::string& text, std::size_t reserve_bytes);
+// Replaces a reserved file with `text`: atomically (writeTextFile) when the disk has room; if not,
+// in place inside the reserved bytes; if `text` does not fit there, `short_text` in place. Returns
+// "" when `text` was written atomically, else what happened (for the run's error). Throws
+// OutputError only if nothing could be written.
+std::string replaceReservedFile(const std::string& path, const std::string& text,
+                                const std::string& short_text);
+
+// Output folders (`run --out DIR`, `decouple --out DIR`, and each case folder of a sweep).
+// The rule, checked before anything is created or removed:
+//  - DIR is resolved in full: made absolute, `.` and `..` applied, and symbolic links followed on
+//    the part that exists. A DIR that is the current folder or one above it is refused, however it
+//    is spelled (`nosuch/..`, a link to `..`). A link as DIR (or in it) is followed: the outputs go
+//    into its target and the link stays; a link whose target does not exist is refused.
+//  - DIR must not exist, or be an empty folder. A non-empty DIR is refused unless `force`, and
+//    even then only if everything in it is something microgrid writes: case.pbtxt, summary.json,
+//    waveforms.csv, decoupling.csv, sweep.csv, sweep_shard_I_of_N.csv, plots/ (its PNGs,
+//    plots.gp, gnuplot.log), the COMTRADE files its case.pbtxt names, the case_* and variant
+//    folders of sweeps and decouple studies (each by the same rule), and the *.tmp files of those.
+//    Anything else is refused by name, and nothing is removed.
+//  - DIR (or the folder that would hold it) must be writable, and a DIR to replace must not be a
+//    mount point, so a folder that cannot be replaced is refused before the run, not after it.
+//  - The run writes into the sibling DIR.tmp-<pid> and renames it to DIR when it ends, whether it
+//    ended ok, failed, diverged or was interrupted: outputs are always found at DIR. Only a killed
+//    process (SIGKILL, a second Ctrl-C, power loss) leaves DIR.tmp-<pid> behind.
 // Throws InputError if `dir` may not be written (the message says what to do).
 void checkOutputDir(const std::string& dir, bool force);
 // Checks `dir`, then creates and returns its working folder DIR.tmp-<pid> (a stale one of the
-// same name, left by a killed process with this pid, is removed first).
+// same name, left by a killed process with this pid, is removed first). InputError as above;
+// OutputError if the folder cannot be created for want of space.
 std::string beginOutputDir(const std::string& dir, bool force);
-// Moves the working folder to `dir` (removing `dir` first if `force`, or if it is empty).
-// Throws InputError naming both folders if that fails; the outputs then stay in `work`.
-void commitOutputDir(const std::string& work, const std::string& dir, bool force);
+// Moves the working folder to `dir` (replacing an empty `dir`, or with `force` a microgrid one,
+// which is removed only after the new outputs are in place) and returns where the outputs are.
+// Throws OutputError naming both folders if that fails; the outputs then stay in `work`.
+std::string commitOutputDir(const std::string& work, const std::string& dir, bool force);
+
+// A name from the case or sweep that becomes a file or folder name inside an output folder
+// (metadata.name, a sweep's name, each part of comtrade.path): empty if `name` is a plain name,
+// else why not (absolute, `..`, `.`, a hidden name, a separator, a control character, too long).
+// `allow_slash`: `name` may be a relative path of such names.
+std::string outputNameProblem(const std::string& name, bool allow_slash, std::size_t max_bytes);
 
 // One analog channel of a COMTRADE record: values are in the channel's unit.
 struct ComtradeAnalog {

@@ -44,6 +44,15 @@ std::optional<double> parseDouble(const std::string& s) {
   return x;
 }
 
+// A number that strtod reads whole but cannot hold (1e-400, 1e-320, 1e400).
+bool isOutOfRangeNumber(const std::string& s) {
+  if (s.empty() || std::isspace(static_cast<unsigned char>(s[0]))) return false;
+  char* end = nullptr;
+  errno = 0;
+  (void)std::strtod(s.c_str(), &end);
+  return end == s.c_str() + s.size() && errno == ERANGE;
+}
+
 std::optional<long long> parseInteger(const std::string& s) {
   if (s.empty() || std::isspace(static_cast<unsigned char>(s[0]))) return std::nullopt;
   char* end = nullptr;
@@ -202,6 +211,9 @@ FieldPath applyOverride(pb::Message& root, std::string_view assignment) {
       case CppType::CPPTYPE_DOUBLE:
       case CppType::CPPTYPE_FLOAT: {
         const auto x = parseDouble(value);
+        if (!x && isOutOfRangeNumber(value))
+          fail("field " + shown + " = " + value +
+               " is out of range (a value is 0 or between 1e-30 and 1e30 in magnitude)");
         if (!x) bad("a number");
         if (f->cpp_type() == CppType::CPPTYPE_DOUBLE) {
           if (append)
@@ -294,7 +306,9 @@ FieldPath applyOverride(pb::Message& root, std::string_view assignment) {
         for (int k = 0; k < e->value_count() && !v; ++k)
           if (equalNoCase(e->value(k)->name(), value)) v = e->value(k);
         if (!v) {
-          if (auto n = parseInteger(value)) v = e->FindValueByNumber(static_cast<int>(*n));
+          if (auto n = parseInteger(value);
+              n && *n >= std::numeric_limits<int>::min() && *n <= std::numeric_limits<int>::max())
+            v = e->FindValueByNumber(static_cast<int>(*n));
         }
         if (!v) bad("one of " + enumList(e));
         if (append)

@@ -25,12 +25,7 @@ namespace fs = std::filesystem;
 namespace {
 
 std::string readFile(const std::string& path, const std::string& what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in)
-    throw InputError("cannot read " + what + " '" + path + "': no such file or not readable");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
+  return readInputFile(path, what);
 }
 
 std::string csvCell(const std::string& s) {
@@ -84,6 +79,10 @@ LoadedSweep loadSweep(const std::string& path) {
       problems.add(path + ": field base_case: " + e.what());
     }
   }
+  if (!s.name().empty())
+    if (const std::string why = outputNameProblem(s.name(), false, 200); !why.empty())
+      problems.add(path + ": field name '" + s.name() + "' " + why +
+                   " (it names the output folder out/<name>)");
   if (s.axes_size() == 0) problems.add(path + ": no axes: a sweep needs at least one axis");
   std::set<std::string> paths;
   std::vector<std::vector<std::string>> values;
@@ -101,6 +100,10 @@ LoadedSweep loadSweep(const std::string& path) {
       if (r.count() < 1) {
         problems.add(lbl + ": range: field count must be >= 1 (got " + std::to_string(r.count()) +
                      ")");
+      } else if (static_cast<std::uint64_t>(r.count()) > kMaxSweepCases) {
+        problems.add(lbl + ": range: field count = " + std::to_string(r.count()) +
+                     " is more than a sweep may have cases (" + std::to_string(kMaxSweepCases) +
+                     ")");
       } else {
         for (int k = 0; k < r.count(); ++k)
           v.push_back(formatNumber(
@@ -113,13 +116,23 @@ LoadedSweep loadSweep(const std::string& path) {
   }
   for (int i = 0; i < s.metrics_size(); ++i)
     if (s.metrics(i).empty()) problems.add(path + ": metrics[" + std::to_string(i) + "] is empty");
+  // The grid's size, counted before any case is built, without overflow: stop at the cap.
+  std::uint64_t total = 1;
+  bool over = false;
+  std::string sizes;
+  for (const auto& v : values) {
+    sizes += (sizes.empty() ? "" : " x ") + std::to_string(v.size());
+    if (v.empty()) continue;
+    if (total > kMaxSweepCases / v.size()) over = true;
+    if (!over) total *= v.size();
+  }
+  if (over || total > kMaxSweepCases)
+    problems.add(path + ": the grid has " + sizes + " cases, more than a sweep may have (" +
+                 std::to_string(kMaxSweepCases) +
+                 "): split it into several sweeps, or shard it and merge");
   problems.throwIfAny();
 
   // Cartesian product, last axis fastest.
-  std::size_t total = 1;
-  for (const auto& v : values) total *= v.size();
-  if (total > 1000000)
-    throw InputError(path + ": the grid has " + std::to_string(total) + " cases (at most 1000000)");
   for (std::size_t k = 0; k < total; ++k) {
     SweepCase c;
     c.index = static_cast<int>(k);
@@ -154,15 +167,13 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
   const int grid = static_cast<int>(sweep.grid.size());
   const std::string default_name = fs::path(sweep.base_path).stem().string();
 
-  // Every case is checked before any runs, so a typo costs nothing.
-  std::vector<LoadedCase> loaded;
-  loaded.reserve(cases.size());
+  // Every case is checked before any runs, so a typo costs nothing. Each is loaded again when it
+  // runs rather than kept: a grid of a large base case would not fit in memory.
   std::vector<std::string> problems;
   int bad_cases = 0;
   for (const auto& c : cases) {
     try {
-      loaded.push_back(loadCaseText(sweep.base_text, sweep.base_path, c.overrides, default_name));
-      loaded.back().path = sweep.base_path;
+      (void)loadCaseText(sweep.base_text, sweep.base_path, c.overrides, default_name);
     } catch (const InputError& e) {
       if (bad_cases++ == 0) {
         problems.push_back(sweep.path + ": " + caseDirName(c.index, grid) + " is invalid:");
@@ -214,7 +225,10 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
           run_options.quiet = true;
           run_options.force = options.force;
           run_options.interrupt = options.interrupt;
-          Simulation sim(loaded[i]);
+          LoadedCase loaded =
+              loadCaseText(sweep.base_text, sweep.base_path, c.overrides, default_name);
+          loaded.path = sweep.base_path;
+          Simulation sim(loaded);
           r = sim.run(run_options);
           const Json* st = r.summary.find("status");
           status = st ? st->string() : "failed";
@@ -266,7 +280,7 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
   // Written whole or not at all (a temporary file renamed): a killed sweep leaves no half table.
   try {
     writeTextFile((fs::path(options.out_dir) / file).string(), csv);
-  } catch (const InputError& e) {
+  } catch (const OutputError& e) {
     std::fprintf(stderr, "microgrid sweep: %s\n", e.what());
     return 1;
   }
@@ -274,33 +288,136 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
   return std::any_of(codes.begin(), codes.end(), [](int c) { return c != 0; }) ? 1 : 0;
 }
 
-int mergeSweep(const LoadedSweep& sweep, const std::string& out_dir) {
-  const std::string want_header = header(sweep);
-  std::map<int, std::string> rows;
-  std::vector<std::string> problems;
-  int files = 0;
-  std::error_code ec;
-  for (const auto& entry : fs::directory_iterator(out_dir, ec)) {
-    const std::string name = entry.path().filename().string();
-    if (name.rfind("sweep_shard_", 0) != 0 || entry.path().extension() != ".csv") continue;
-    ++files;
-    std::ifstream in(entry.path());
-    std::string line;
-    std::getline(in, line);
-    if (line + "\n" != want_header) {
-      problems.push_back(name + ": its header differs from this sweep's columns");
-      continue;
-    }
-    while (std::getline(in, line)) {
-      if (line.empty()) continue;
-      const int k = std::stoi(line.substr(0, line.find(',')));
-      if (!rows.emplace(k, line + "\n").second)
-        problems.push_back(name + ": case " + std::to_string(k) + " appears twice");
+namespace {
+
+// The cells of one CSV row as csvCell writes them (quoted cells with doubled quotes); false if the
+// quoting is broken.
+bool splitCsvRow(const std::string& line, std::vector<std::string>& cells) {
+  cells.clear();
+  std::string cell;
+  bool quoted = false, was_quoted = false;
+  for (std::size_t k = 0; k < line.size(); ++k) {
+    const char c = line[k];
+    if (quoted) {
+      if (c != '"') {
+        cell += c;
+      } else if (k + 1 < line.size() && line[k + 1] == '"') {
+        cell += '"';
+        ++k;
+      } else {
+        quoted = false;
+      }
+    } else if (c == ',') {
+      cells.push_back(std::move(cell));
+      cell.clear();
+      was_quoted = false;
+    } else if (c == '"' && cell.empty() && !was_quoted) {
+      quoted = was_quoted = true;
+    } else if (c == '"' || was_quoted) {
+      return false;  // a quote inside an unquoted cell, or text after a closing quote
+    } else {
+      cell += c;
     }
   }
-  if (ec) throw InputError("--out '" + out_dir + "': " + ec.message());
-  if (files == 0) throw InputError("--merge: no sweep_shard_*_of_*.csv in '" + out_dir + "'");
+  if (quoted) return false;
+  cells.push_back(std::move(cell));
+  return true;
+}
+
+}  // namespace
+
+int mergeSweep(const LoadedSweep& sweep, const std::string& out_dir) {
+  const std::string want_header = header(sweep);
+  std::vector<std::string> header_cells;
+  splitCsvRow(want_header.substr(0, want_header.size() - 1), header_cells);
+  const std::size_t n_axes = static_cast<std::size_t>(sweep.spec.axes_size());
+  const std::size_t status_col = 2 + n_axes;
   const int grid = static_cast<int>(sweep.grid.size());
+  static const std::set<std::string> kStatuses = {"ok",      "failed",  "diverged",
+                                                  "invalid", "not_run", "interrupted"};
+  std::map<int, std::string> rows;
+  std::map<int, std::string> seen_at;  // case -> file:line, for duplicates
+  std::vector<std::string> problems;   // malformed tables: input errors
+  std::vector<std::string> failures;   // cases missing or given twice
+  int files = 0;
+  std::error_code ec;
+  std::vector<fs::path> shard_files;
+  for (fs::directory_iterator it(out_dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.rfind("sweep_shard_", 0) == 0 && it->path().extension() == ".csv")
+      shard_files.push_back(it->path());
+  }
+  if (ec) throw InputError("--out '" + out_dir + "': " + ec.message());
+  std::sort(shard_files.begin(), shard_files.end());
+  std::vector<std::string> cells;
+  for (const auto& file : shard_files) {
+    ++files;
+    const std::string shown = file.string();
+    const std::string text = readInputFile(shown, "shard table");
+    std::size_t start = 0;
+    int line_no = 0;
+    while (start < text.size()) {
+      const std::size_t nl = text.find('\n', start);
+      if (nl == std::string::npos) {
+        problems.push_back(shown + ":" + std::to_string(line_no + 1) +
+                           ": the last row has no line end (the table was cut short)");
+        break;
+      }
+      const std::string line = text.substr(start, nl - start);
+      start = nl + 1;
+      const std::string where = shown + ":" + std::to_string(++line_no);
+      if (line_no == 1) {
+        if (line + "\n" != want_header)
+          problems.push_back(where + ": the header differs from this sweep's columns (" +
+                             want_header.substr(0, want_header.size() - 1) + ")");
+        continue;
+      }
+      if (!splitCsvRow(line, cells)) {
+        problems.push_back(where + ": the row's quoting is broken");
+        continue;
+      }
+      if (cells.size() != header_cells.size()) {
+        problems.push_back(where + ": the row has " + std::to_string(cells.size()) +
+                           " columns, the header " + std::to_string(header_cells.size()));
+        continue;
+      }
+      const std::string& index = cells[0];
+      const bool digits =
+          !index.empty() && index.size() <= 9 &&
+          std::all_of(index.begin(), index.end(), [](char c) { return c >= '0' && c <= '9'; });
+      const int k = digits ? std::stoi(index) : -1;
+      if (!digits || k >= grid) {
+        problems.push_back(where + ": column case is '" + index + "', not a case of the grid (0 to " +
+                           std::to_string(grid - 1) + ")");
+        continue;
+      }
+      std::string wrong;
+      if (cells[1] != caseDirName(k, grid))
+        wrong = "column dir is '" + cells[1] + "', case " + index + "'s folder is " +
+                caseDirName(k, grid);
+      for (std::size_t a = 0; a < n_axes && wrong.empty(); ++a)
+        if (cells[2 + a] != sweep.grid[static_cast<std::size_t>(k)].values[a])
+          wrong = "column " + sweep.spec.axes(static_cast<int>(a)).path() + " is '" +
+                  cells[2 + a] + "', case " + index + " of this sweep has '" +
+                  sweep.grid[static_cast<std::size_t>(k)].values[a] + "'";
+      if (wrong.empty() && !kStatuses.count(cells[status_col]))
+        wrong = "column status is '" + cells[status_col] + "', not a status microgrid writes";
+      if (!wrong.empty()) {
+        problems.push_back(where + ": " + wrong + " (is the table from another sweep?)");
+        continue;
+      }
+      if (!rows.emplace(k, line + "\n").second) {
+        failures.push_back(where + ": case " + index + " appears twice (also " + seen_at[k] + ")");
+        continue;
+      }
+      seen_at[k] = where;
+    }
+  }
+  if (files == 0) throw InputError("--merge: no sweep_shard_*_of_*.csv in '" + out_dir + "'");
+  if (!problems.empty()) {
+    problems.push_back("--merge: nothing was written (" + out_dir + "/sweep.csv)");
+    throw InputError(problems);
+  }
   std::string missing;
   int n_missing = 0;
   for (int k = 0; k < grid; ++k) {
@@ -308,21 +425,24 @@ int mergeSweep(const LoadedSweep& sweep, const std::string& out_dir) {
     if (n_missing++ < 20) missing += (missing.empty() ? "" : ", ") + std::to_string(k);
   }
   if (n_missing)
-    problems.push_back(std::to_string(n_missing) + " case(s) missing: " + missing +
+    failures.push_back(std::to_string(n_missing) + " case(s) missing: " + missing +
                        (n_missing > 20 ? ", ..." : ""));
-  for (const auto& [k, r] : rows)
-    if (k < 0 || k >= grid) problems.push_back("case " + std::to_string(k) + " is not in the grid");
+  if (!failures.empty()) {
+    for (const auto& p : failures)
+      std::fprintf(stderr, "microgrid sweep --merge: %s\n", p.c_str());
+    std::fprintf(stderr, "microgrid sweep --merge: nothing was written (%s/sweep.csv)\n",
+                 out_dir.c_str());
+    return 1;
+  }
   std::string csv = want_header;
   for (const auto& [k, r] : rows) csv += r;
-  bool written = true;
   try {
     writeTextFile((fs::path(out_dir) / "sweep.csv").string(), csv);
-  } catch (const InputError& e) {
-    problems.push_back(e.what());
-    written = false;
+  } catch (const OutputError& e) {
+    std::fprintf(stderr, "microgrid sweep --merge: %s\n", e.what());
+    return 1;
   }
-  for (const auto& p : problems) std::fprintf(stderr, "microgrid sweep --merge: %s\n", p.c_str());
-  return problems.empty() && written ? 0 : 1;
+  return 0;
 }
 
 }  // namespace mg::cases

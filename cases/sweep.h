@@ -8,6 +8,7 @@
 #pragma once
 
 #include <atomic>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -29,7 +30,11 @@ struct LoadedSweep {
   std::vector<SweepCase> grid;
 };
 
-// Reads and checks the sweep file and its base case (every problem: InputError).
+// A sweep has at most this many cases (each is validated before any runs).
+constexpr std::uint64_t kMaxSweepCases = 100000;
+
+// Reads and checks the sweep file and its base case (every problem: InputError). The grid's size
+// is counted (overflow-safe) before any case is built, and refused above kMaxSweepCases.
 LoadedSweep loadSweep(const std::string& path);
 
 // Every case of shard `shard` of `shards` (0 <= shard < shards), in grid order.

@@ -2,7 +2,8 @@
 // fill defaults, validate) and, when valid, the network build (Simulation's constructor, which
 // factors the matrix but runs nothing). InputError is the expected answer to bad input; any
 // other exception, a crash, a sanitizer report, a hang (-timeout) or runaway memory
-// (-rss_limit_mb) is a finding.
+// (-rss_limit_mb) is a finding. The custom mutator (text_mutator.h) writes extreme numbers and
+// numbers for enum names; scripts/fuzz.sh passes the dictionary fuzz/case.dict.
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
@@ -13,6 +14,7 @@
 #include "cases/build.h"
 #include "cases/case_loader.h"
 #include "core/error.h"
+#include "fuzz/text_mutator.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
@@ -31,4 +33,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     std::abort();
   }
   return 0;
+}
+
+extern "C" std::size_t LLVMFuzzerCustomMutator(std::uint8_t* data, std::size_t size,
+                                               std::size_t max_size, unsigned seed) {
+  return mg::fuzz::mutateText(data, size, max_size, seed);
 }

@@ -1,5 +1,6 @@
 # Drives the built `microgrid` binary, as users and scripts do.
-add_executable(app_tests cli_test.cpp invalid_inputs_test.cpp generate_cli_test.cpp)
+add_executable(app_tests cli_test.cpp invalid_inputs_test.cpp generate_cli_test.cpp
+  sweep_interrupt_test.cpp)
 target_link_libraries(app_tests PRIVATE mg_cases GTest::gtest_main)
 target_include_directories(app_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_compile_definitions(app_tests PRIVATE

@@ -11,6 +11,8 @@ namespace {
 namespace fs = std::filesystem;
 
 const std::string kDemo = std::string(MG_SOURCE_DIR) + "/cases/network_demo.pbtxt";
+const std::string kSharing =
+    std::string(MG_SOURCE_DIR) + "/cases/microgrid/two_inverter_sharing.pbtxt";
 
 TEST(Cli, Help) {
   TempDir dir;
@@ -48,7 +50,18 @@ TEST(Cli, BadArguments) {
       {{"sweep"}, "sweep takes one sweep file (see microgrid --help)"},
       {{"sweep", "s.pbtxt", "--set", "a=1"}, "option --set does not apply to 'sweep'"},
       {{"sweep", "missing.pbtxt"},
-       "cannot read sweep file 'missing.pbtxt': no such file or not readable"},
+       "cannot read sweep file 'missing.pbtxt': no such file"},
+      {{"validate", "/dev/zero"},
+       "cannot read case file '/dev/zero': it is not a regular file (a device, a pipe or a socket)"},
+      {{"validate", "."}, "cannot read case file '.': it is a folder, not a file"},
+      {{"sweep", "/dev/null"},
+       "cannot read sweep file '/dev/null': it is not a regular file (a device, a pipe or a socket)"},
+      // Option errors name the option, not the case file.
+      {{"decouple", kSharing, "--switching-dt", "0"},
+       "option --switching-dt expects a number > 0, got '0'"},
+      {{"decouple", kSharing, "--from", "5"},
+       "option --from 5: must be before the case's end, solver.t_end_s = 2 s (nothing would be "
+       "compared)"},
   };
   for (const auto& c : cases) {
     const Result r = microgrid(c.args, dir.path());
@@ -287,6 +300,76 @@ TEST(Cli, SweepWithAnInvalidCaseRunsNothing) {
   EXPECT_NE(r.err.find("  --set 'loads[ld1].p_W=-1': load 'ld1': field p_W must be >= 0 (got -1)"),
             std::string::npos);
   EXPECT_FALSE(fs::exists(dir.file("o/case_0000")));
+}
+
+// Every problem of a huge file is counted, the first 100 printed.
+TEST(Cli, ProblemListIsBoundedToTheFirstHundred) {
+  TempDir dir;
+  std::string text = R"(solver { dt_s: 1e-5 t_end_s: 0.02 }
+buses { name: "b1" v_ll_rms_V: 400 }
+sources { name: "g" bus: "b1" l_H: 1e-4 }
+)";
+  for (int k = 0; k < 250; ++k)
+    text += "loads { name: \"ld" + std::to_string(k) + "\" bus: \"b1\" p_W: -1 }\n";
+  spit(dir.file("many.pbtxt"), text);
+  const Result r = microgrid({"validate", "many.pbtxt"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  const auto err = lines(r.err);
+  ASSERT_EQ(err.size(), 101u);
+  EXPECT_EQ(err[0], "many.pbtxt:4:31: load 'ld0': field p_W must be >= 0 (got -1)");
+  EXPECT_EQ(err[99], "many.pbtxt:103:32: load 'ld99': field p_W must be >= 0 (got -1)");
+  EXPECT_EQ(err[100], "microgrid: 250 problems found; the first 100 are shown");
+}
+
+// A non-finite value is reported alone: the checks that use it (steps, event times) would
+// otherwise blame other fields.
+TEST(Cli, NonFiniteOverrideIsReportedAloneWithoutFalseErrors) {
+  TempDir dir;
+  const Result r = microgrid({"validate", kSharing, "--set", "solver.dt_s=-nan"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.err, "--set 'solver.dt_s=-nan': solver.dt_s must be finite (got -nan)\n");
+}
+
+// The case.pbtxt written with the outputs reruns, whatever the --set values held.
+TEST(Cli, CaseAsRunRerunsWithControlCharactersInOverrides) {
+  TempDir dir;
+  Result r = microgrid({"run", kDemo, "--out", "a", "--quiet", "--set",
+                        "metadata.description=two\nlines\tand a tab"},
+                       dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = microgrid({"run", "a/case.pbtxt", "--out", "b", "--quiet"}, dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  // The same run: the waveforms are identical.
+  EXPECT_EQ(slurp(dir.file("a/waveforms.csv")), slurp(dir.file("b/waveforms.csv")));
+}
+
+// A UTF-8 byte-order mark at the start of a case file is skipped, and positions stay right.
+TEST(Cli, ByteOrderMarkIsSkipped) {
+  TempDir dir;
+  spit(dir.file("bom.pbtxt"), "\xEF\xBB\xBF" + slurp(kDemo));
+  Result r = microgrid({"validate", "bom.pbtxt"}, dir.path());
+  EXPECT_EQ(r.code, 0) << r.err;
+  spit(dir.file("bom_bad.pbtxt"), "\xEF\xBB\xBF" "solver { dt_s: -1 t_end_s: 1 }\n" "buses { }\n");
+  r = microgrid({"validate", "bom_bad.pbtxt"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(lines(r.err)[0], "bom_bad.pbtxt:1:10: solver: field dt_s must be > 0 (got -1)");
+}
+
+// Only the parameters of the outer-loop mode in use are validated: a droop unit at a 0.1 s
+// period is valid although the VSM's default damping would not be at that period.
+TEST(Cli, DroopUnitsAreNotRefusedForVsmParameters) {
+  TempDir dir;
+  const Result r = microgrid({"validate", kSharing, "--set", "inverters[0].outer_loop.period_s=0.1",
+                              "--set", "inverters[1].outer_loop.period_s=0.1"},
+                             dir.path());
+  EXPECT_EQ(r.code, 0) << r.err;
+  const Result vsm = microgrid({"validate", kSharing, "--set", "inverters[0].outer_loop.period_s=0.1",
+                                "--set", "inverters[1].outer_loop.period_s=0.1", "--set",
+                                "inverters[0].outer_loop.mode=VSM"},
+                               dir.path());
+  EXPECT_EQ(vsm.code, 2) << vsm.err;
+  ASSERT_FALSE(vsm.err.empty());
+  EXPECT_NE(lines(vsm.err)[0].find("outer_loop.vsm."), std::string::npos) << vsm.err;
 }
 
 }  // namespace

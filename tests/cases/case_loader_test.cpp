@@ -184,5 +184,131 @@ TEST(CaseLoader, ProbesExpandAndParse) {
   EXPECT_EQ(p[2].phase, 1);
 }
 
+// Issue 12: an impedance so small next to its voltage that the solver cannot resolve its current
+// (net::kMinImpedanceOhmPerVolt) is refused at the element's field, whichever element makes it.
+// kSmall's buses are 400 V: the bound is 1e-10 * sqrt(2/3) * 400 = 3.266e-8 ohm.
+TEST(CaseLoader, ImpedancesTooSmallToResolveAreRefusedAtTheirField) {
+  const std::string base = kSmall;  // 6 lines; an added element is on line 7
+  struct Probe {
+    std::string text, where, says;
+  };
+  const std::vector<Probe> cases = {
+      {"sources { name: \"g2\" bus: \"b2\" r_ohm: 1e-20 }\n", "case.pbtxt:7:32: source 'g2': ",
+       "its impedance r_ohm + 2 l_H / dt_s is 1e-20 ohm at the network step, below 3.266e-08 ohm"},
+      {"breakers { name: \"k\" from: \"b1\" to: \"b2\" r_closed_ohm: 1e-25 }\n",
+       "case.pbtxt:7:42: breaker 'k': ", "field r_closed_ohm is 1e-25 ohm"},
+      {"faults { name: \"f\" bus: \"b2\" kind: LL r_fault_ohm: 1e-28 }\n",
+       "case.pbtxt:7:39: fault 'f': ", "field r_fault_ohm is 1e-28 ohm"},
+      {"lines { name: \"l2\" from: \"b1\" to: \"b2\" length_km: 1e-3 r1_ohm_per_km: 1e-27 }\n",
+       "case.pbtxt:7:56: line 'l2': ",
+       "its positive-sequence series impedance (r1 + x1 / (pi f dt_s)) times length_km is 1e-30"},
+      {"lines { name: \"l2\" from: \"b1\" to: \"b2\" length_km: 1 r1_ohm_per_km: 1 c1_nF_per_km: "
+       "1e21 }\n",
+       "case.pbtxt:7:70: line 'l2': ", "the impedance of its positive-sequence shunt capacitance is 1e-17 ohm"},
+      {"loads { name: \"ld2\" bus: \"b2\" p_W: 1e30 }\n", "case.pbtxt:7:31: load 'ld2': ",
+       "its resistance per phase (from p_W at v_ll_rms_V) is 1.6e-25 ohm"},
+      {"loads { name: \"ld2\" bus: \"b2\" p_W: 1 q_var: 1e30 arrangement: SERIES }\n",
+       "case.pbtxt:7:31: load 'ld2': ", "its series R-L impedance per phase"},
+      {"loads { name: \"ld2\" bus: \"b2\" q_var: -1e25 connection: DELTA }\n",
+       "case.pbtxt:7:31: load 'ld2': ", "the impedance of its capacitance per phase (from q_var at v_ll_rms_V) is 7.54e-23 ohm"},
+      {"loads { name: \"ld2\" bus: \"b2\" p_W: 1 neutral_r_ohm: 1e-20 }\n",
+       "case.pbtxt:7:38: load 'ld2': ", "field neutral_r_ohm is 1e-20 ohm"},
+  };
+  for (const auto& c : cases) {
+    const auto p = problemsOf(base + c.text);
+    ASSERT_EQ(p.size(), 1u) << c.text << (p.empty() ? "" : p[0]);
+    EXPECT_EQ(p[0].rfind(c.where + c.says, 0), 0u) << p[0];
+  }
+}
+
+// The bound itself, on both sides, for a resistive source (its current is the case of issue 12:
+// 8.4e6 A for 55 A at r_ohm = 1e-20), and scaled with the voltage.
+TEST(CaseLoader, ImpedanceBoundIsPerVoltOfThePeakPhaseVoltage) {
+  const std::string src = std::string(kSmall) + "sources { name: \"g2\" bus: \"b2\" r_ohm: ";
+  EXPECT_TRUE(problemsOf(src + "3.3e-8 }\n").empty());
+  EXPECT_EQ(problemsOf(src + "3.2e-8 }\n").size(), 1u);
+  // At 400 kV the bound is 1000 times higher.
+  const std::vector<std::string> kv400 = {"buses[b1].v_ll_rms_V=4e5", "buses[b2].v_ll_rms_V=4e5"};
+  EXPECT_TRUE(problemsOf(src + "3.3e-5 }\n", kv400).empty());
+  EXPECT_EQ(problemsOf(src + "3.2e-5 }\n", kv400).size(), 1u);
+  // An inductance counts as 2 L / dt_s.
+  EXPECT_TRUE(problemsOf(src + "0 l_H: 1.7e-13 }\n").empty());
+  EXPECT_EQ(problemsOf(src + "0 l_H: 1.6e-13 }\n").size(), 1u);
+}
+
+// A line whose sequences are far apart (issue 12: r0, x0 of 1e19 ohm/km abort at the phase-domain
+// determinant) is refused beyond net::kMaxSequenceRatio, for its series impedances and its
+// capacitances, in either direction.
+TEST(CaseLoader, LineSequencesTooFarApartAreRefused) {
+  const std::string line = "lines { name: \"l2\" from: \"b1\" to: \"b2\" length_km: 1 ";
+  auto problems = [&](const std::string& data) { return problemsOf(kSmall + line + data + " }\n"); };
+  EXPECT_TRUE(problems("r1_ohm_per_km: 1 r0_ohm_per_km: 9e5").empty());
+  EXPECT_TRUE(problems("r1_ohm_per_km: 9e5 r0_ohm_per_km: 1").empty());
+  for (const char* data : {"r1_ohm_per_km: 1 r0_ohm_per_km: 1.1e6",
+                           "r1_ohm_per_km: 1.1e6 r0_ohm_per_km: 1",
+                           "r1_ohm_per_km: 0.2 x1_ohm_per_km: 0.1 r0_ohm_per_km: 1e19 x0_ohm_per_km: 1e19"}) {
+    const auto p = problems(data);
+    ASSERT_EQ(p.size(), 1u) << data;
+    EXPECT_EQ(p[0].rfind("case.pbtxt:7:53: line 'l2': its zero- and positive-sequence series "
+                         "impedances at the network step (", 0), 0u) << p[0];
+    EXPECT_NE(p[0].find("more than 1000000"), std::string::npos) << p[0];
+  }
+  EXPECT_TRUE(problems("r1_ohm_per_km: 1 c1_nF_per_km: 100 c0_nF_per_km: 1e-4").empty());
+  const auto p = problems("r1_ohm_per_km: 1 c1_nF_per_km: 100 c0_nF_per_km: 1e-5");
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_EQ(p[0].rfind("case.pbtxt:7:70: line 'l2': its zero- and positive-sequence shunt "
+                       "capacitances (1e-14 and 1e-07 F) are a factor 1e+07 apart", 0), 0u) << p[0];
+  // Through a line type, the problem points at the line's line_type.
+  const auto t = problemsOf(std::string(kSmall) +
+                            "line_types { name: \"t\" r1_ohm_per_km: 1 r0_ohm_per_km: 1e7 }\n" + line +
+                            "line_type: \"t\" }\n");
+  ASSERT_EQ(t.size(), 1u);
+  EXPECT_EQ(t[0].rfind("case.pbtxt:8:53: line 'l2': its zero- and positive-sequence", 0), 0u) << t[0];
+}
+
+// The inverter's filter branches against the same bound (inv::validate): their currents feed the
+// controllers.
+TEST(CaseLoader, InverterFilterImpedancesTooSmallToResolveAreRefused) {
+  const std::string inv = std::string(kSmall) + "inverters { name: \"inv1\" bus: \"b2\" ";
+  // v_dc 290 V: the bound is 2.9e-8 ohm; 2 l_f / dt_s at dt_s = 1e-5.
+  EXPECT_TRUE(problemsOf(inv + "filter { l_f_H: 1.5e-13 } }\n").empty());
+  const auto p = problemsOf(inv + "filter { l_f_H: 1.4e-13 } }\n");
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_EQ(p[0],
+            "case.pbtxt:7:45: inverter 'inv1': filter.l_f_H = 1.4e-13 is invalid: must be such "
+            "that the bridge branch's impedance at the network step, r_lf_ohm + 2 l_f_H / dt = "
+            "2.8e-08 ohm is at least 2.9e-08 ohm, 1e-10 ohm per volt of the inverter's largest "
+            "voltage, 290 V (dc link or reference peak): its current's rounding error is about "
+            "3e-16 V / z, 3e-6 A at the bound");
+  for (const auto& [text, field] : std::vector<std::pair<std::string, std::string>>{
+           {"filter { c_f_F: 1e12 }", "filter.c_f_F = 1e+12 is invalid"},
+           {"filter { r_coupling_ohm: 1e-20 }", "filter.r_coupling_ohm = 1e-20 is invalid"},
+           {"filter { l_coupling_H: 1e-20 }", "filter.l_coupling_H = 1e-20 is invalid"},
+           {"fidelity: IDEAL reference { v_rms_V: 1e6 }",
+            "reference.v_rms_V = 1000000 is invalid: must be at most 707107 V for fidelity IDEAL"}}) {
+    const auto q = problemsOf(inv + text + " }\n");
+    ASSERT_GE(q.size(), 1u) << text;
+    EXPECT_NE(q[0].find("inverter 'inv1': " + field), std::string::npos) << q[0];
+  }
+}
+
+TEST(CaseLoader, DecisionIntervalOfMoreThan1e9StepsIsRefused) {
+  const std::string inv = std::string(kSmall) +
+                          "inverters { name: \"inv1\" bus: \"b2\" controller: SMC sampling { t_di_s: ";
+  const std::vector<std::string> long_run = {"solver.t_end_s=2e4"};
+  EXPECT_TRUE(problemsOf(inv + "1e4 } }\n", long_run).empty());
+  const auto p = problemsOf(inv + "1.1e4 } }\n", long_run);
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_EQ(p[0].rfind("case.pbtxt:7:63: inverter 'inv1': sampling.t_di_s = 11000 is invalid: "
+                       "must be at most 1e+09 network steps (10000 s)", 0), 0u) << p[0];
+}
+
+TEST(CaseLoader, MoreThan1024ThreadsAreRefused) {
+  EXPECT_TRUE(problemsOf(kSmall, {"solver.threads=1024"}).empty());
+  const auto p = problemsOf(kSmall, {"solver.threads=1025"});
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_EQ(p[0].rfind("--set 'solver.threads=1025': solver: field threads = 1025 is more than 1024", 0), 0u) << p[0];
+}
+
 }  // namespace
 }  // namespace mg::cases

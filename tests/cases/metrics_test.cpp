@@ -124,6 +124,12 @@ TEST(Metrics, FrequencyFromTheFundamentalPhaseDrift) {
   }
   EXPECT_TRUE(std::isnan(
       fundamentalFrequency(sampled(30000, [](double t) { return std::sin(314 * t); }), kDt, kF)));
+  // A reference frequency far above the sampling rate (an inverter's reference.f_Hz may be up to
+  // 1e30) or not positive has no cycle to measure: NaN, with no cycle count converted from a
+  // double beyond size_t (undefined behaviour, which scripts/sanitize.sh reports).
+  const auto x = sampled(30000, [](double t) { return std::sin(2 * kPi * kF * t); });
+  for (double f0 : {1e30, 1.0 / (2.4 * kDt), -50.0, 0.0})
+    EXPECT_TRUE(std::isnan(fundamentalFrequency(x, kDt, f0))) << f0;
 }
 
 TEST(Metrics, BusWindowRmsOverWholeCyclesPeakOverAll) {

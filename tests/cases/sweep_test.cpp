@@ -84,7 +84,7 @@ TEST(Sweep, ProblemsInTheSweepFile) {
     ASSERT_EQ(p.size(), 4u);
     const std::string f = dir.file("s.pbtxt");
     EXPECT_EQ(p[0], f + ": field base_case: cannot read base case '" + dir.file("missing.pbtxt") +
-                        "': no such file or not readable");
+                        "': no such file");
     EXPECT_EQ(p[1], f + ": axes[0]: field path must be set (a --set path)");
     EXPECT_EQ(p[2], f + ": axes[0]: no values (give values or a range)");
     EXPECT_EQ(p[3], f + ": axes[1]: give values or range, not both");
@@ -132,6 +132,114 @@ TEST(Sweep, RunsShardsAndMergesThem) {
   // A missing shard is reported.
   std::filesystem::remove(dir.file("sharded/sweep_shard_1_of_2.csv"));
   EXPECT_EQ(mergeSweep(s, dir.file("sharded")), 1);
+}
+
+// The grid is counted before any case is built, without overflow, and refused above the cap.
+TEST(Sweep, HugeGridsAreRefusedBeforeAnyCaseIsBuilt) {
+  TempDir dir;
+  auto problemsOf = [&](const std::string& axes) {
+    spit(dir.file("s.pbtxt"), sweepText(axes));
+    try {
+      loadSweep(dir.file("s.pbtxt"));
+    } catch (const InputError& e) {
+      return e.problems();
+    }
+    return std::vector<std::string>{"no InputError"};
+  };
+  const std::string f = dir.file("s.pbtxt");
+  auto p = problemsOf("axes { path: \"loads[ld1].p_W\" range { from: 1 to: 2 count: 2147483647 } }\n");
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_EQ(p[0], f + ": axes[0]: range: field count = 2147483647 is more than a sweep may have "
+                      "cases (100000)");
+  std::string four;
+  for (const char* path : {"loads[ld1].p_W", "loads[ld1].q_var", "faults[f1].r_fault_ohm",
+                           "solver.voltage_limit_pu"})
+    four += "axes { path: \"" + std::string(path) + "\" range { from: 1 to: 2 count: 65536 } }\n";
+  p = problemsOf(four);  // 2^64 cases: would count as 0 in 64-bit arithmetic
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_EQ(p[0], f + ": the grid has 65536 x 65536 x 65536 x 65536 cases, more than a sweep may "
+                      "have (100000): split it into several sweeps, or shard it and merge");
+  p = problemsOf("axes { path: \"loads[ld1].p_W\" range { from: 1 to: 2 count: 400 } }\n"
+                 "axes { path: \"loads[ld1].q_var\" range { from: 1 to: 2 count: 400 } }\n");
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_EQ(p[0].substr(p[0].find(": the grid")), ": the grid has 400 x 400 cases, more than a "
+                                                   "sweep may have (100000): split it into "
+                                                   "several sweeps, or shard it and merge");
+  // Its name becomes out/<name>: a plain name only.
+  spit(dir.file("s.pbtxt"), "name: \"../../x\"\n" + sweepText("axes { path: \"loads[ld1].p_W\" "
+                                                               "values: \"1\" }\n").substr(10));
+  try {
+    loadSweep(dir.file("s.pbtxt"));
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.problems()[0], f + ": field name '../../x' holds a '/' (it must be a plain name, "
+                                   "not a path) (it names the output folder out/<name>)");
+  }
+}
+
+// --merge checks every row of every shard table against the sweep's grid and writes nothing
+// when one is wrong.
+TEST(Sweep, MergeChecksEveryRowAndWritesNothingWhenOneIsWrong) {
+  TempDir dir;
+  spit(dir.file("s.pbtxt"), sweepText("axes { path: \"loads[ld1].p_W\" values: \"10000\" values: "
+                                      "\"20000\" values: \"30000\" }\n"));
+  const LoadedSweep s = loadSweep(dir.file("s.pbtxt"));
+  ASSERT_EQ(runSweep(s, {dir.file("sh"), 0, 2, 1, true}), 0);
+  ASSERT_EQ(runSweep(s, {dir.file("sh"), 1, 2, 1, true}), 0);
+  const std::string shard0 = dir.file("sh/sweep_shard_0_of_2.csv");
+  const std::string good = slurp(shard0);
+  const std::string header = good.substr(0, good.find('\n') + 1);
+  const std::string row0 = good.substr(header.size(), good.find('\n', header.size()) + 1 - header.size());
+  const std::string rest = good.substr(header.size() + row0.size());
+  auto replaceFirst = [](std::string text, const std::string& from, const std::string& to) {
+    text.replace(text.find(from), from.size(), to);
+    return text;
+  };
+  struct Bad {
+    std::string table, problem;
+  };
+  const std::vector<Bad> bad = {
+      {header + replaceFirst(row0, "0,case_0000", "x,case_0000") + rest,
+       shard0 + ":2: column case is 'x', not a case of the grid (0 to 2)"},
+      {header + replaceFirst(row0, "0,case_0000", "7,case_0007") + rest,
+       shard0 + ":2: column case is '7', not a case of the grid (0 to 2)"},
+      {header + replaceFirst(row0, ",10000,", ",15000,") + rest,
+       shard0 + ":2: column loads[ld1].p_W is '15000', case 0 of this sweep has '10000' (is the "
+                "table from another sweep?)"},
+      {header + replaceFirst(row0, "0,case_0000", "0,case_0002") + rest,
+       shard0 + ":2: column dir is 'case_0002', case 0's folder is case_0000 (is the table from "
+                "another sweep?)"},
+      {header + replaceFirst(row0, ",ok,", ",fine,") + rest,
+       shard0 + ":2: column status is 'fine', not a status microgrid writes (is the table from "
+                "another sweep?)"},
+      {header + replaceFirst(row0, "\n", ",1\n") + rest,
+       shard0 + ":2: the row has 7 columns, the header 6"},
+      {header + replaceFirst(row0, "case_0000", "\"case_0000") + rest,
+       shard0 + ":2: the row's quoting is broken"},
+      {good.substr(0, good.size() - 1),
+       shard0 + ":3: the last row has no line end (the table was cut short)"},
+  };
+  for (const auto& b : bad) {
+    spit(shard0, b.table);
+    std::filesystem::remove(dir.file("sh/sweep.csv"));
+    try {
+      mergeSweep(s, dir.file("sh"));
+      ADD_FAILURE() << "merged: " << b.problem;
+    } catch (const InputError& e) {
+      ASSERT_GE(e.problems().size(), 2u);
+      EXPECT_EQ(e.problems()[0], b.problem);
+      EXPECT_EQ(e.problems().back(),
+                "--merge: nothing was written (" + dir.file("sh") + "/sweep.csv)");
+    }
+    EXPECT_FALSE(std::filesystem::exists(dir.file("sh/sweep.csv"))) << b.problem;
+  }
+  // A case given twice or missing: a failed merge (exit 1), nothing written either.
+  spit(shard0, good + row0);
+  EXPECT_EQ(mergeSweep(s, dir.file("sh")), 1);
+  EXPECT_FALSE(std::filesystem::exists(dir.file("sh/sweep.csv")));
+  spit(shard0, good);
+  EXPECT_EQ(mergeSweep(s, dir.file("sh")), 0);
+  EXPECT_TRUE(std::filesystem::exists(dir.file("sh/sweep.csv")));
 }
 
 TEST(Sweep, CaseDirectoryNames) {

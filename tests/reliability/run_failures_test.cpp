@@ -168,23 +168,41 @@ TEST(OutputFolder, NonEmptyFolderNeedsForceAndForceReplacesOnlyARunsFolder) {
             std::string::npos)
       << r.err;
 
-  spit(dir.file("empty/note.txt"), "mine");
+  // A run's own outputs are replaced.
+  const std::string first = slurp(dir.file("empty/summary.json"));
   r = microgrid({"run", "case.pbtxt", "--out", "empty", "--quiet", "--force"}, dir.path());
   EXPECT_EQ(r.code, 0) << r.err;
-  EXPECT_FALSE(fs::exists(dir.file("empty/note.txt")));  // replaced as a whole
+  EXPECT_NE(slurp(dir.file("empty/summary.json")), first);  // a new run (its wall time differs)
+  EXPECT_TRUE(fs::exists(dir.file("empty/waveforms.csv")));
+
+  // A file of the user's in it: refused, nothing removed (output_safety_test.cpp has more).
+  spit(dir.file("empty/note.txt"), "mine");
+  r = microgrid({"run", "case.pbtxt", "--out", "empty", "--quiet", "--force"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.err,
+            "--out 'empty': --force replaces only what microgrid writes, and the folder also holds "
+            "note.txt: move them away or choose another --out\n");
+  EXPECT_EQ(slurp(dir.file("empty/note.txt")), "mine");
   EXPECT_TRUE(fs::exists(dir.file("empty/waveforms.csv")));
 
   fs::create_directories(dir.file("notes"));
   spit(dir.file("notes/thesis.tex"), "precious");
   r = microgrid({"run", "case.pbtxt", "--out", "notes", "--quiet", "--force"}, dir.path());
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("--force replaces only a folder microgrid wrote"), std::string::npos)
-      << r.err;
   EXPECT_EQ(slurp(dir.file("notes/thesis.tex")), "precious");
+  // Only microgrid's kind of files, but none that marks a run: not a folder microgrid wrote.
+  fs::create_directories(dir.file("csvs"));
+  spit(dir.file("csvs/waveforms.csv"), "t_s\n");
+  r = microgrid({"run", "case.pbtxt", "--out", "csvs", "--quiet", "--force"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.err,
+            "--out 'csvs': --force replaces only a folder microgrid wrote (holding case.pbtxt, a "
+            "sweep's case_* folders or a decouple study's decoupling.csv), and this one is not: "
+            "choose another --out\n");
 
   r = microgrid({"run", "case.pbtxt", "--out", ".", "--quiet", "--force"}, dir.path());
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("--force would replace the current folder"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.rfind("--out '.': is the current folder or one above it (", 0), 0u) << r.err;
   EXPECT_FALSE(anyTmpSibling(dir.path()));
 }
 

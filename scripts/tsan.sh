@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Builds with ThreadSanitizer (MICROGRID_TSAN, into build-tsan/) and runs the threaded tests under
+# it: those that start a second thread (the solver's fork-join pool, sweeps and decouple studies
+# on several jobs) and the signal tests. Any report fails its test: halt_on_error makes the
+# process exit 66, which fails an in-process test and, for the tests that drive the microgrid
+# binary (also built with TSan), its exit-code check. Extra arguments go to ctest (e.g. -V).
+# Only the test programs are built (and microgrid, which the CLI tests drive; no benchmarks).
+# No suppressions: nothing reported so far, and a report inside an uninstrumented Debian library
+# (protobuf, KLU, libstdc++) would need one, with a comment, in a file named here.
+# TSan needs the kernel's mmap randomisation at most 28 bits (Debian 12's default); where it
+# says "unexpected memory mapping", run as `setarch -R scripts/tsan.sh`.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMICROGRID_TSAN=ON \
+  -DMICROGRID_BUILD_BENCHMARKS=OFF >/dev/null
+cmake --build build-tsan -j"$(nproc)" --target network_tests inverters_tests sync_tests \
+  cases_tests app_tests reliability_tests
+
+# The threaded tests, by exact ctest name, and what each runs on more than one thread.
+tests=(
+  # network/executor: chunks on 2 and 3 threads (3 on 2 cores: the yield path), n < threads.
+  Executor.CoversEveryIndexOnceInStaticChunks
+  # 5000 fork-joins back to back, then a worker parked on the futex and woken again.
+  Executor.ManyForkJoinsAndWakeUpAfterParking
+  # The lines' and loads' chunked update (2151 items) on 2 and 3 threads, across refactors.
+  PassiveBank.BitIdenticalForAnyThreadCount
+  # The bank's beginStep and update chunks forced parallel, 10 inverters on 2 and 3 threads.
+  inverters.InverterBank.BitIdenticalForOneTwoAndThreeThreads
+  # 300 inverters on 2 and 3 threads with adaptive threads on (switching to the serial
+  # executor and back while the workers park); the allocation counter read from every thread.
+  inverters.InverterBank.BitIdenticalOn300InvertersAndNoAllocationInParallel
+  # The rhs by node: nodes summed by the thread owning them, straddling ones by stampRhs.
+  inverters.InverterBank.RhsByNodeBitIdenticalWithBusesAcrossChunkBoundaries
+  # The outer loops' units on the executor, then the bank, in the same steps; 2 threads.
+  sync.OuterLoops.BitIdenticalForAnyThreadCount
+  # runSweep in this process on 2 jobs: worker threads, the atomic `next`, the `log` mutex.
+  Sweep.RunsShardsAndMergesThem
+  # runDecouple in this process: 5 variants on 2 jobs.
+  Decouple.WritesEveryVariantAndIdealAgainstItselfIsZero
+  # microgrid run --threads 2 on 300 inverters: the whole run loop (recorder, metrics).
+  GenerateCli.OneAndTwoThreadsGiveIdenticalSummaryAndWaveforms
+  # microgrid sweep --jobs 2; the shards on the default jobs (one per core).
+  Cli.SweepAndShardsCoverTheGridOnce
+  # microgrid sweep --jobs 2, again with --force.
+  OutputFolder.SweepCaseFoldersFollowTheSameRule
+  # SIGINT during a sweep on 2 jobs: the signal flag read by two run loops and the workers.
+  SweepInterrupt.TwoJobsStopTheirRunningCasesAndStartNoMore
+  # SIGINT during a run: the handler against the run loop's poll (SIGTERM takes the same path).
+  Interruption.SigintStopsAtTheNextStepKeepsOutputsExits130
+)
+# A renamed or removed test would otherwise drop out of the run without a word.
+listed=$(ctest --test-dir build-tsan -N)
+for t in "${tests[@]}"; do
+  grep -qE "^ *Test +#[0-9]+: ${t//./\\.}\$" <<<"$listed" ||
+    { echo "tsan.sh: no test named $t (renamed? update the list)" >&2; exit 1; }
+done
+regex="^($(IFS='|'; echo "${tests[*]//./\\.}"))\$"
+export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1"
+ctest --test-dir build-tsan --output-on-failure -j"$(nproc)" --timeout 600 -R "$regex" "$@"

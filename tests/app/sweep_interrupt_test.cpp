@@ -1,0 +1,82 @@
+// A sweep interrupted while two jobs run: SIGINT stops both running cases at their next step
+// (rows "interrupted", exit 130) and no further case starts (rows "not_run"), README "When a run
+// fails". Under scripts/tsan.sh this is the test of the signal flag read by two run loops at once
+// and by the sweep's workers.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "tests/app/cli.h"
+
+namespace mg::app::testing {
+namespace {
+
+// 1e7 steps a case: minutes of wall time, so no case ends before the signal.
+const std::string kLong = R"(metadata { name: "long" } solver { dt_s: 1e-5 t_end_s: 100 }
+buses { name: "b1" v_ll_rms_V: 400 }
+buses { name: "b2" v_ll_rms_V: 400 }
+sources { name: "g" bus: "b1" l_H: 1e-4 }
+lines { name: "l1" from: "b1" to: "b2" length_km: 1 r1_ohm_per_km: 0.2 x1_ohm_per_km: 0.1 }
+loads { name: "ld" bus: "b2" p_W: 1000 }
+probes: "bus:b2:v"
+)";
+
+// Starts `microgrid args...` in `dir`, sends `sig` after about 1 s, returns the exit code.
+int startAndSignal(const TempDir& dir, const std::vector<std::string>& args, int sig) {
+  std::vector<char*> argv{const_cast<char*>(MICROGRID_BIN)};
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    if (chdir(dir.path().c_str()) != 0) _exit(120);
+    if (!freopen(".stderr", "w", stderr)) _exit(121);
+    execv(MICROGRID_BIN, argv.data());
+    _exit(127);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  kill(pid, sig);
+  int status = 0;
+  const auto start = std::chrono::steady_clock::now();
+  while (waitpid(pid, &status, WNOHANG) == 0) {
+    if (std::chrono::steady_clock::now() - start > std::chrono::seconds(60)) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &status, 0);
+      ADD_FAILURE() << "the sweep did not stop within 60 s of the signal";
+      return -1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -100 - WTERMSIG(status);
+}
+
+TEST(SweepInterrupt, TwoJobsStopTheirRunningCasesAndStartNoMore) {
+  TempDir dir;
+  spit(dir.file("case.pbtxt"), kLong);
+  spit(dir.file("sweep.pbtxt"), R"(name: "s" base_case: "case.pbtxt"
+axes { path: "loads[ld].p_W" values: "1000" values: "2000" values: "3000" values: "4000" }
+metrics: "steps")");
+  const int code = startAndSignal(
+      dir, {"sweep", "sweep.pbtxt", "--out", "sw", "--quiet", "--jobs", "2"}, SIGINT);
+  EXPECT_EQ(code, 130) << slurp(dir.file(".stderr"));
+  const auto rows = lines(slurp(dir.file("sw/sweep.csv")));
+  ASSERT_EQ(rows.size(), 5u) << slurp(dir.file(".stderr"));
+  // Cases 0 and 1 were running on the two jobs; 2 and 3 could start only after one ended.
+  EXPECT_EQ(rows[1].rfind("0,case_0000,1000,interrupted,", 0), 0u) << rows[1];
+  EXPECT_EQ(rows[2].rfind("1,case_0001,2000,interrupted,", 0), 0u) << rows[2];
+  EXPECT_EQ(rows[3].rfind("2,case_0002,3000,not_run,", 0), 0u) << rows[3];
+  EXPECT_EQ(rows[4].rfind("3,case_0003,4000,not_run,", 0), 0u) << rows[4];
+  for (const char* c : {"sw/case_0000/summary.json", "sw/case_0001/summary.json"}) {
+    const std::string s = slurp(dir.file(c));
+    EXPECT_NE(s.find("\"status\": \"interrupted\""), std::string::npos) << c << ": " << s;
+    EXPECT_NE(s.find("interrupted by SIGINT"), std::string::npos) << c << ": " << s;
+  }
+}
+
+}  // namespace
+}  // namespace mg::app::testing
