@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <climits>
 #include <csignal>
 #include <cmath>
 #include <cstdio>
@@ -43,6 +44,9 @@ constexpr double kMaxMetricBytes = 4.0 * 1024 * 1024 * 1024;
 // a case of a few dozen inverters and windows; a larger one falls back to its short form on a
 // full disk.
 constexpr std::size_t kSummaryReserveBytes = 64 * 1024;
+// The longest path of a plot inside an output folder: "plots/<element>_<quantity>.png" with
+// names of at most 64 characters, and the files beside it.
+constexpr std::size_t kLongestPlotPath = 160;
 // Inverter states are checked against the divergence guard every this many steps (build.h).
 constexpr std::int64_t kStateCheckSteps = 16;
 
@@ -1052,6 +1056,17 @@ RunResult Simulation::run(const RunOptions& options) {
     }
   } commit;
   if (write) {
+    // Every path the run will write must fit PATH_MAX, or it would fail after the run: the
+    // working folder (DIR.tmp-<pid>) and the longest name inside it (COMTRADE, plots).
+    const std::size_t inside =
+        std::max<std::size_t>(m.spec.has_comtrade() ? m.spec.comtrade().path().size() + 8 : 0,
+                              kLongestPlotPath);
+    const std::size_t longest = resolvedOutputDir(options.out_dir).size() + 16 + 1 + inside;
+    if (longest >= PATH_MAX)
+      throw InputError("--out '" + options.out_dir + "': the outputs' paths would be up to " +
+                       std::to_string(longest) + " bytes long, more than the system's " +
+                       std::to_string(PATH_MAX - 1) +
+                       ": choose a shorter --out (or a shorter comtrade.path)");
     commit.work = beginOutputDir(options.out_dir, options.force);
     commit.dir = options.out_dir;
     commit.force = options.force;

@@ -277,6 +277,8 @@ std::string outputNameProblem(const std::string& name, bool allow_slash, std::si
   return "";
 }
 
+std::string resolvedOutputDir(const std::string& dir) { return resolveOutputDir(dir).string(); }
+
 void checkOutputDir(const std::string& dir, bool force) {
   const fs::path p = resolveOutputDir(dir);
   std::error_code ec;

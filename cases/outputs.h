@@ -45,6 +45,8 @@ std::string replaceReservedFile(const std::string& path, const std::string& text
 //    process (SIGKILL, a second Ctrl-C, power loss) leaves DIR.tmp-<pid> behind.
 // Throws InputError if `dir` may not be written (the message says what to do).
 void checkOutputDir(const std::string& dir, bool force);
+// The absolute folder `dir` names, resolved as checkOutputDir does (InputError if refused).
+std::string resolvedOutputDir(const std::string& dir);
 // Checks `dir`, then creates and returns its working folder DIR.tmp-<pid> (a stale one of the
 // same name, left by a killed process with this pid, is removed first). InputError as above;
 // OutputError if the folder cannot be created for want of space.

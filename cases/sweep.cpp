@@ -85,6 +85,23 @@ LoadedSweep loadSweep(const std::string& path) {
                    " (it names the output folder out/<name>)");
   if (s.axes_size() == 0) problems.add(path + ": no axes: a sweep needs at least one axis");
   std::set<std::string> paths;
+  // The grid's size, counted from the axes' sizes before any value is built, without overflow:
+  // stop at the cap.
+  std::uint64_t total = 1;
+  bool over = false;
+  std::string sizes;
+  for (const auto& a : s.axes()) {
+    const std::uint64_t n = a.has_range() ? static_cast<std::uint64_t>(std::max(a.range().count(), 0))
+                                          : static_cast<std::uint64_t>(a.values_size());
+    sizes += (sizes.empty() ? "" : " x ") + std::to_string(n);
+    if (n == 0) continue;  // reported below
+    if (total > kMaxSweepCases / n) over = true;
+    if (!over) total *= n;
+  }
+  if (over || total > kMaxSweepCases)
+    problems.add(path + ": the grid has " + sizes + " cases, more than a sweep may have (" +
+                 std::to_string(kMaxSweepCases) +
+                 "): split it into several sweeps, or shard it and merge");
   std::vector<std::vector<std::string>> values;
   for (int i = 0; i < s.axes_size(); ++i) {
     const auto& a = s.axes(i);
@@ -100,11 +117,7 @@ LoadedSweep loadSweep(const std::string& path) {
       if (r.count() < 1) {
         problems.add(lbl + ": range: field count must be >= 1 (got " + std::to_string(r.count()) +
                      ")");
-      } else if (static_cast<std::uint64_t>(r.count()) > kMaxSweepCases) {
-        problems.add(lbl + ": range: field count = " + std::to_string(r.count()) +
-                     " is more than a sweep may have cases (" + std::to_string(kMaxSweepCases) +
-                     ")");
-      } else {
+      } else if (!over && total <= kMaxSweepCases) {
         for (int k = 0; k < r.count(); ++k)
           v.push_back(formatNumber(
               r.count() == 1 ? r.from() : r.from() + (r.to() - r.from()) * k / (r.count() - 1)));
@@ -116,20 +129,6 @@ LoadedSweep loadSweep(const std::string& path) {
   }
   for (int i = 0; i < s.metrics_size(); ++i)
     if (s.metrics(i).empty()) problems.add(path + ": metrics[" + std::to_string(i) + "] is empty");
-  // The grid's size, counted before any case is built, without overflow: stop at the cap.
-  std::uint64_t total = 1;
-  bool over = false;
-  std::string sizes;
-  for (const auto& v : values) {
-    sizes += (sizes.empty() ? "" : " x ") + std::to_string(v.size());
-    if (v.empty()) continue;
-    if (total > kMaxSweepCases / v.size()) over = true;
-    if (!over) total *= v.size();
-  }
-  if (over || total > kMaxSweepCases)
-    problems.add(path + ": the grid has " + sizes + " cases, more than a sweep may have (" +
-                 std::to_string(kMaxSweepCases) +
-                 "): split it into several sweeps, or shard it and merge");
   problems.throwIfAny();
 
   // Cartesian product, last axis fastest.

@@ -149,8 +149,8 @@ TEST(Sweep, HugeGridsAreRefusedBeforeAnyCaseIsBuilt) {
   const std::string f = dir.file("s.pbtxt");
   auto p = problemsOf("axes { path: \"loads[ld1].p_W\" range { from: 1 to: 2 count: 2147483647 } }\n");
   ASSERT_EQ(p.size(), 1u);
-  EXPECT_EQ(p[0], f + ": axes[0]: range: field count = 2147483647 is more than a sweep may have "
-                      "cases (100000)");
+  EXPECT_EQ(p[0], f + ": the grid has 2147483647 cases, more than a sweep may have (100000): "
+                      "split it into several sweeps, or shard it and merge");
   std::string four;
   for (const char* path : {"loads[ld1].p_W", "loads[ld1].q_var", "faults[f1].r_fault_ohm",
                            "solver.voltage_limit_pu"})
