@@ -1436,26 +1436,9 @@ std::string printCase(const Case& spec, const std::vector<std::string>& override
   printer.SetUseShortRepeatedPrimitives(false);
   printer.PrintToString(spec, &text);
   // Comment lines end at a newline: control characters in the origin or an override would end
-  // them early and break the file, so they are escaped (\n, \xNN).
-  auto comment = [](const std::string& text) {
-    std::string out;
-    for (unsigned char c : text) {
-      if (c == '\n') {
-        out += "\\n";
-      } else if (c == '\r') {
-        out += "\\r";
-      } else if (c < 0x20 || c == 0x7f) {
-        char hex[8];
-        std::snprintf(hex, sizeof hex, "\\x%02X", c);
-        out += hex;
-      } else {
-        out += static_cast<char>(c);
-      }
-    }
-    return out;
-  };
-  std::string header = "# Case as run by microgrid: " + comment(origin) + "\n";
-  for (const auto& o : overrides) header += "#   --set " + comment(o) + "\n";
+  // them early and break the file, so they are written as \xNN.
+  std::string header = "# Case as run by microgrid: " + printable(origin) + "\n";
+  for (const auto& o : overrides) header += "#   --set " + printable(o) + "\n";
   header += "# Defaults are filled in; `microgrid run` on this file repeats the run.\n";
   return header + text;
 }

@@ -1,9 +1,13 @@
 // Runs the microgrid binary and captures its exit code, stdout and stderr.
 #pragma once
 
+#include <signal.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
+#include <chrono>
 #include <cstdlib>
+#include <thread>
 #include <string>
 #include <vector>
 
@@ -38,6 +42,42 @@ inline Result microgrid(const std::vector<std::string>& args, const std::string&
   r.out = slurp(out);
   r.err = slurp(err);
   return r;
+}
+
+// Starts `microgrid args...` in `cwd` (stderr to cwd/.stderr), sends each of `signals` after
+// about `delay`, `gap` apart, and returns the exit code (-100 - the signal if it was killed). A
+// process still running 60 s after the signals is killed and fails the test.
+inline int runAndSignal(const std::string& cwd, const std::vector<std::string>& args,
+                        const std::vector<int>& signals,
+                        std::chrono::milliseconds delay = std::chrono::milliseconds(1000),
+                        std::chrono::microseconds gap = std::chrono::microseconds(0)) {
+  std::vector<char*> argv{const_cast<char*>(MICROGRID_BIN)};
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    if (chdir(cwd.c_str()) != 0) _exit(120);
+    if (!freopen(".stderr", "w", stderr)) _exit(121);
+    execv(MICROGRID_BIN, argv.data());
+    _exit(127);
+  }
+  std::this_thread::sleep_for(delay);
+  for (int sig : signals) {
+    kill(pid, sig);
+    std::this_thread::sleep_for(gap);
+  }
+  int status = 0;
+  const auto start = std::chrono::steady_clock::now();
+  while (waitpid(pid, &status, WNOHANG) == 0) {
+    if (std::chrono::steady_clock::now() - start > std::chrono::seconds(60)) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &status, 0);
+      ADD_FAILURE() << "microgrid did not stop within 60 s of the signals";
+      return -1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -100 - WTERMSIG(status);
 }
 
 inline std::vector<std::string> lines(const std::string& text) {

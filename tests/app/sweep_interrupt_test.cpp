@@ -27,42 +27,14 @@ loads { name: "ld" bus: "b2" p_W: 1000 }
 probes: "bus:b2:v"
 )";
 
-// Starts `microgrid args...` in `dir`, sends `sig` after about 1 s, returns the exit code.
-int startAndSignal(const TempDir& dir, const std::vector<std::string>& args, int sig) {
-  std::vector<char*> argv{const_cast<char*>(MICROGRID_BIN)};
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  const pid_t pid = fork();
-  if (pid == 0) {
-    if (chdir(dir.path().c_str()) != 0) _exit(120);
-    if (!freopen(".stderr", "w", stderr)) _exit(121);
-    execv(MICROGRID_BIN, argv.data());
-    _exit(127);
-  }
-  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
-  kill(pid, sig);
-  int status = 0;
-  const auto start = std::chrono::steady_clock::now();
-  while (waitpid(pid, &status, WNOHANG) == 0) {
-    if (std::chrono::steady_clock::now() - start > std::chrono::seconds(60)) {
-      kill(pid, SIGKILL);
-      waitpid(pid, &status, 0);
-      ADD_FAILURE() << "the sweep did not stop within 60 s of the signal";
-      return -1;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -100 - WTERMSIG(status);
-}
-
 TEST(SweepInterrupt, TwoJobsStopTheirRunningCasesAndStartNoMore) {
   TempDir dir;
   spit(dir.file("case.pbtxt"), kLong);
   spit(dir.file("sweep.pbtxt"), R"(name: "s" base_case: "case.pbtxt"
 axes { path: "loads[ld].p_W" values: "1000" values: "2000" values: "3000" values: "4000" }
 metrics: "steps")");
-  const int code = startAndSignal(
-      dir, {"sweep", "sweep.pbtxt", "--out", "sw", "--quiet", "--jobs", "2"}, SIGINT);
+  const int code = runAndSignal(
+      dir.path(), {"sweep", "sweep.pbtxt", "--out", "sw", "--quiet", "--jobs", "2"}, {SIGINT});
   EXPECT_EQ(code, 130) << slurp(dir.file(".stderr"));
   const auto rows = lines(slurp(dir.file("sw/sweep.csv")));
   ASSERT_EQ(rows.size(), 5u) << slurp(dir.file(".stderr"));

@@ -16,28 +16,12 @@
 #include <thread>
 
 #include "tests/app/cli.h"
+#include "tests/reliability/grid.h"
 
 namespace mg::app::testing {
 namespace {
 
 namespace fs = std::filesystem;
-
-const std::string kGrid = R"(
-buses { name: "b1" v_ll_rms_V: 400 }
-buses { name: "b2" v_ll_rms_V: 400 }
-sources { name: "g" bus: "b1" l_H: 1e-4 }
-lines { name: "l1" from: "b1" to: "b2" length_km: 1 r1_ohm_per_km: 0.2 x1_ohm_per_km: 0.1 }
-loads { name: "ld" bus: "b2" p_W: 1000 }
-probes: "bus:b2:v"
-probes: "bus:b1:v"
-probes: "line:l1:i"
-)";
-const std::string kShort =
-    R"(metadata { name: "short" } solver { dt_s: 1e-5 t_end_s: 0.01 })" + kGrid;
-// About 25 s of wall time and about 100 bytes a row: long enough to be interrupted, and enough
-// rows to fill a small disk.
-const std::string kLong =
-    R"(metadata { name: "long" } solver { dt_s: 1e-5 t_end_s: 100 })" + kGrid;
 
 // Every regular file under `dir`, relative, with its content.
 std::map<std::string, std::string> tree(const fs::path& dir) {
@@ -228,41 +212,17 @@ TEST(OutputSafety, ForceOntoAReadOnlyFolderIsRefusedBeforeTheRun) {
   EXPECT_EQ(r.code, 2) << r.err;
 }
 
-// Starts `microgrid run` on the long case in `dir`, sends the signals after about 1 s (`gap`
-// apart), returns the exit code (-100 - signal if killed).
-int runAndSignal(const TempDir& dir, const std::vector<int>& signals,
-                 std::chrono::microseconds gap) {
+// `microgrid run` on the long case in `dir`, with `signals` sent after about 1 s.
+int runLongAndSignal(const TempDir& dir, const std::vector<int>& signals,
+                     std::chrono::microseconds gap) {
   spit(dir.file("case.pbtxt"), kLong);
-  const pid_t pid = fork();
-  if (pid == 0) {
-    if (chdir(dir.path().c_str()) != 0) _exit(120);
-    if (!freopen(".stderr", "w", stderr)) _exit(121);
-    execl(MICROGRID_BIN, MICROGRID_BIN, "run", "case.pbtxt", "--out", "out", "--quiet",
-          static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
-  for (int sig : signals) {
-    kill(pid, sig);
-    std::this_thread::sleep_for(gap);
-  }
-  int status = 0;
-  const auto start = std::chrono::steady_clock::now();
-  while (waitpid(pid, &status, WNOHANG) == 0) {
-    if (std::chrono::steady_clock::now() - start > std::chrono::seconds(60)) {
-      kill(pid, SIGKILL);
-      waitpid(pid, &status, 0);
-      ADD_FAILURE() << "the run did not stop within 60 s of the signals";
-      return -1;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -100 - WTERMSIG(status);
+  return runAndSignal(dir.path(), {"run", "case.pbtxt", "--out", "out", "--quiet"}, signals,
+                      std::chrono::milliseconds(1000), gap);
 }
 
 TEST(OutputSafety, SighupIsHandledLikeSigtermExits129) {
   TempDir dir;
-  EXPECT_EQ(runAndSignal(dir, {SIGHUP}, std::chrono::microseconds(0)), 129)
+  EXPECT_EQ(runLongAndSignal(dir, {SIGHUP}, std::chrono::microseconds(0)), 129)
       << slurp(dir.file(".stderr"));
   const std::string s = slurp(dir.file("out/summary.json"));
   EXPECT_NE(s.find("\"status\": \"interrupted\""), std::string::npos) << s;
@@ -275,7 +235,7 @@ TEST(OutputSafety, SecondSigintStillLeavesWholeRows) {
   // outputs are written: either way every waveforms.csv ends at a whole row.
   for (int gap_us : {0, 200, 2000}) {
     TempDir dir;
-    const int code = runAndSignal(dir, {SIGINT, SIGINT}, std::chrono::microseconds(gap_us));
+    const int code = runLongAndSignal(dir, {SIGINT, SIGINT}, std::chrono::microseconds(gap_us));
     EXPECT_EQ(code, 130) << slurp(dir.file(".stderr"));
     bool found = false;
     for (const auto& e : fs::directory_iterator(dir.path())) {

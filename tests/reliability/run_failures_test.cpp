@@ -13,29 +13,17 @@
 #include <thread>
 
 #include "tests/app/cli.h"
+#include "tests/reliability/grid.h"
 
 namespace mg::app::testing {
 namespace {
 
 namespace fs = std::filesystem;
 
-const std::string kGrid = R"(
-buses { name: "b1" v_ll_rms_V: 400 }
-buses { name: "b2" v_ll_rms_V: 400 }
-sources { name: "g" bus: "b1" l_H: 1e-4 }
-lines { name: "l1" from: "b1" to: "b2" length_km: 1 r1_ohm_per_km: 0.2 x1_ohm_per_km: 0.1 }
-loads { name: "ld" bus: "b2" p_W: 1000 }
-probes: "bus:b2:v"
-)";
-
 // The source steps to twice its voltage at 0.02 s, beyond voltage_limit_pu = 1.2.
 const std::string kDiverges =
     R"(metadata { name: "diverges" } solver { dt_s: 1e-5 t_end_s: 0.05 voltage_limit_pu: 1.2 })" +
     kGrid + R"(events { t_s: 0.02 source { source: "g" v_ll_rms_V: 800 } })";
-
-// About 25 s of wall time: long enough to be interrupted.
-const std::string kLong =
-    R"(metadata { name: "long" } solver { dt_s: 1e-5 t_end_s: 100 record_every: 1 })" + kGrid;
 
 double number(const std::string& json, const std::string& key) {
   std::smatch m;
@@ -98,31 +86,10 @@ events { t_s: 0.02 dc_step { inverter: "inv1" v_dc_V: 5000 } })");
   EXPECT_LT(number(s, "t_s"), 0.02 + 17e-5);  // checked every 16 steps
 }
 
-// Starts `microgrid run` on the long case, sends `sig` after about 1 s, returns the exit code.
-int runAndSignal(const TempDir& dir, int sig) {
+// `microgrid run` on the long case, `sig` sent after about 1 s; the exit code.
+int runLongAndSignal(const TempDir& dir, int sig) {
   spit(dir.file("case.pbtxt"), kLong);
-  const pid_t pid = fork();
-  if (pid == 0) {
-    if (chdir(dir.path().c_str()) != 0) _exit(120);
-    if (!freopen(".stderr", "w", stderr)) _exit(121);
-    execl(MICROGRID_BIN, MICROGRID_BIN, "run", "case.pbtxt", "--out", "out", "--quiet",
-          static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
-  kill(pid, sig);
-  int status = 0;
-  const auto start = std::chrono::steady_clock::now();
-  while (waitpid(pid, &status, WNOHANG) == 0) {
-    if (std::chrono::steady_clock::now() - start > std::chrono::seconds(60)) {
-      kill(pid, SIGKILL);
-      waitpid(pid, &status, 0);
-      ADD_FAILURE() << "the run did not stop within 60 s of the signal";
-      return -1;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -100 - WTERMSIG(status);
+  return runAndSignal(dir.path(), {"run", "case.pbtxt", "--out", "out", "--quiet"}, {sig});
 }
 
 void expectInterrupted(const TempDir& dir, const char* signal_name) {
@@ -140,18 +107,15 @@ void expectInterrupted(const TempDir& dir, const char* signal_name) {
 
 TEST(Interruption, SigintStopsAtTheNextStepKeepsOutputsExits130) {
   TempDir dir;
-  EXPECT_EQ(runAndSignal(dir, SIGINT), 130) << slurp(dir.file(".stderr"));
+  EXPECT_EQ(runLongAndSignal(dir, SIGINT), 130) << slurp(dir.file(".stderr"));
   expectInterrupted(dir, "SIGINT");
 }
 
 TEST(Interruption, SigtermStopsAtTheNextStepKeepsOutputsExits143) {
   TempDir dir;
-  EXPECT_EQ(runAndSignal(dir, SIGTERM), 143) << slurp(dir.file(".stderr"));
+  EXPECT_EQ(runLongAndSignal(dir, SIGTERM), 143) << slurp(dir.file(".stderr"));
   expectInterrupted(dir, "SIGTERM");
 }
-
-const std::string kShort =
-    R"(metadata { name: "short" } solver { dt_s: 1e-5 t_end_s: 0.01 })" + kGrid;
 
 TEST(OutputFolder, NonEmptyFolderNeedsForceAndForceReplacesOnlyARunsFolder) {
   TempDir dir;
