@@ -13,19 +13,12 @@
 #include <vector>
 
 #include "tests/app/cli.h"
+#include "tests/reliability/grid.h"
 
 namespace mg::app::testing {
 namespace {
 
-// 1e7 steps a case: minutes of wall time, so no case ends before the signal.
-const std::string kLong = R"(metadata { name: "long" } solver { dt_s: 1e-5 t_end_s: 100 }
-buses { name: "b1" v_ll_rms_V: 400 }
-buses { name: "b2" v_ll_rms_V: 400 }
-sources { name: "g" bus: "b1" l_H: 1e-4 }
-lines { name: "l1" from: "b1" to: "b2" length_km: 1 r1_ohm_per_km: 0.2 x1_ohm_per_km: 0.1 }
-loads { name: "ld" bus: "b2" p_W: 1000 }
-probes: "bus:b2:v"
-)";
+// kLong (tests/reliability/grid.h): 1e7 steps a case, so no case ends before the signal.
 
 TEST(SweepInterrupt, TwoJobsStopTheirRunningCasesAndStartNoMore) {
   TempDir dir;
