@@ -20,6 +20,7 @@
 #include "cases/case_loader.h"
 #include "cases/decouple.h"
 #include "cases/generate.h"
+#include "cases/outputs.h"
 #include "cases/sweep.h"
 #include "core/emergency.h"
 #include "core/error.h"
@@ -306,6 +307,11 @@ int sweep(const Args& a) {
   const std::string name = sw.spec.name().empty()
                                ? std::filesystem::path(a.positional[0]).stem().string()
                                : sw.spec.name();
+  if (!a.out)
+    if (const std::string why = mc::outputNameProblem(name, false, 200); !why.empty())
+      throw InputError(a.positional[0] + ": the sweep's name '" + name + "' " + why +
+                       " (without name: in the sweep file it is the file's name, and it names the "
+                       "output folder out/<name>): set name: or --out");
   const std::string out = a.out ? *a.out : "out/" + name;
   if (a.merge) {
     if (a.shard || a.jobs) throw InputError("--merge takes no --shard or --jobs");

@@ -302,6 +302,20 @@ TEST(Cli, SweepWithAnInvalidCaseRunsNothing) {
   EXPECT_FALSE(fs::exists(dir.file("o/case_0000")));
 }
 
+// Names from files become folder names only if they are plain names (README, the output folder
+// rule): a sweep file named .hidden.pbtxt without name: would write out/.hidden.
+TEST(Cli, SweepNamedAfterAHiddenFileIsRefused) {
+  TempDir dir;
+  spit(dir.file(".hidden.pbtxt"), "base_case: \"" + kDemo + "\"\naxes { path: \"solver.dt_s\" values: \"1e-5\" }\n");
+  const Result r = microgrid({"sweep", ".hidden.pbtxt"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.err,
+            ".hidden.pbtxt: the sweep's name '.hidden' makes a hidden name ('.hidden' starts with "
+            "'.') (without name: in the sweep file it is the file's name, and it names the output "
+            "folder out/<name>): set name: or --out\n");
+  EXPECT_FALSE(fs::exists(dir.file("out")));
+}
+
 // Every problem of a huge file is counted, the first 100 printed.
 TEST(Cli, ProblemListIsBoundedToTheFirstHundred) {
   TempDir dir;
