@@ -104,6 +104,24 @@ TEST(LinearSystem, SingularNetworkIsReported) {
   EXPECT_THROW(sys.initialise(), NumericalError);
 }
 
+// The error names the column (node) KLU found without a pivot, so the caller can name the node,
+// its element and where it is in the case file.
+TEST(LinearSystem, SingularNetworkNamesTheColumnWithoutAPivot) {
+  LinearSystem sys;
+  // Nodes 0 and 2 are grounded; 1 and 3 float together.
+  MatrixStamper& g = sys.matrix().beginRecord();
+  g.conductance(0, -1, 1.0);
+  g.conductance(2, -1, 2.0);
+  g.conductance(1, 3, 1.0);
+  sys.matrix().build(4);
+  try {
+    sys.initialise();
+    FAIL() << "factored a singular matrix";
+  } catch (const SingularMatrixError& e) {
+    EXPECT_TRUE(e.column() == 1 || e.column() == 3) << e.column();
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The fast solve (repacked klu_extract factors) against klu_solve.
 
