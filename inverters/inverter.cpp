@@ -249,6 +249,13 @@ void validate(const InverterParams& p, double dt_s, ProblemList& problems) {
                    p.controller == ControllerKind::kPi;
   if (pwm && positive(p.pwm.f_carrier_Hz)) {
     const double half = 0.5 / p.pwm.f_carrier_Hz;
+    // The bank counts a half carrier period in int steps too (the regular-sampled latch).
+    require(problems, half / dt_s <= kMaxStepsPerSample, inv, "pwm.f_carrier_Hz",
+            p.pwm.f_carrier_Hz,
+            ">= 1 / (2 * " + pretty(kMaxStepsPerSample) + " dt) = " +
+                pretty(0.5 / (kMaxStepsPerSample * dt_s)) +
+                " Hz (a half carrier period of at most " + pretty(kMaxStepsPerSample) +
+                " network steps)");
     require(problems, t_di <= half * (1.0 + 1e-9), inv, "pwm.f_carrier_Hz", p.pwm.f_carrier_Hz,
             "<= 1 / (2 t_di) = " + pretty(0.5 / t_di) +
                 " Hz (the modulating signal is updated at least twice per carrier period)");

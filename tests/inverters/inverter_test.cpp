@@ -152,6 +152,18 @@ TEST(InverterParams, DecisionIntervalOfAtMost1e9Steps) {
   ASSERT_EQ(items.size(), 1u);
   EXPECT_EQ(items[0], "inverter 'inv1': sampling.t_di_s = 1100 is invalid: must be at most 1e+09 "
                       "network steps (1000 s)");
+  // A PWM controller's half carrier period likewise (its regular-sampled latch): at 1e-30 Hz it
+  // was 5e35 steps, clamped to 2^30 by the bank while its PI loops used 5e29 s.
+  p = InverterParams{};
+  p.controller = ControllerKind::kPi;
+  p.pwm.regular_sampled = false;
+  p.pwm.f_carrier_Hz = 5e-4;  // half period 1e3 s = 1e9 steps
+  EXPECT_TRUE(problemsOf(p, 1e-6).empty());
+  p.pwm.f_carrier_Hz = 1e-30;
+  const auto pwm = problemsOf(p, 1e-6);
+  ASSERT_EQ(pwm.size(), 1u);
+  EXPECT_EQ(pwm[0], "inverter 'inv1': pwm.f_carrier_Hz = 1e-30 is invalid: must be >= 1 / (2 * "
+                    "1e+09 dt) = 0.0005 Hz (a half carrier period of at most 1e+09 network steps)");
 }
 
 TEST(InverterParams, SignalNamesAndColumns) {
