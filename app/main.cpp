@@ -3,6 +3,7 @@
 // (arguments, case or sweep files), 130 / 143 / 129 interrupted by SIGINT / SIGTERM / SIGHUP
 // (128 + the signal, as shells report it).
 #include <atomic>
+#include <cerrno>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
@@ -190,13 +191,25 @@ const std::atomic<int>* catchInterrupts() {
   return &g_interrupt;
 }
 
-int positiveInt(const std::string& text, const std::string& option) {
+// A whole number in [1, most]; the bounds keep a small command line from asking for unbounded
+// threads (--jobs, --threads) or output (--inverters).
+int positiveInt(const std::string& text, const std::string& option, long most = 1000000) {
   char* end = nullptr;
+  errno = 0;
   const long n = std::strtol(text.c_str(), &end, 10);
-  if (text.empty() || *end != '\0' || n < 1 || n > 1000000)
+  if (text.empty() || *end != '\0' || errno == ERANGE || n < 1)
     throw InputError("option " + option + " expects a whole number >= 1, got '" + text + "'");
+  if (n > most)
+    throw InputError("option " + option + " " + text + " is more than " + std::to_string(most) +
+                     ", the most it takes");
   return static_cast<int>(n);
 }
+
+// Threads (of a run) and cases run at once (by a sweep or a study): far more than any machine's
+// cores.
+constexpr long kMaxJobs = 1024;
+// Inverters of a generated feeder: ten times the largest scale case (its text is about 37 MB).
+constexpr long kMaxGeneratedInverters = 100000;
 
 void reject(const Args& a, bool shard, bool jobs, bool out, bool threads, bool plot, bool merge,
             bool sets) {
@@ -229,7 +242,7 @@ int run(const Args& a) {
     throw InputError("run takes at most one case file, got " + std::to_string(a.positional.size()));
   std::vector<std::string> sets = a.sets;
   if (a.threads)
-    sets.push_back("solver.threads=" + std::to_string(positiveInt(*a.threads, "--threads")));
+    sets.push_back("solver.threads=" + std::to_string(positiveInt(*a.threads, "--threads", kMaxJobs)));
   const std::optional<std::string> path =
       a.positional.empty() ? std::nullopt : std::optional(a.positional[0]);
   const mc::LoadedCase c = load(path, sets);
@@ -303,6 +316,8 @@ int sweep(const Args& a) {
   reject(a, true, true, true, false, false, true, false);
   if (a.positional.size() != 1)
     throw InputError("sweep takes one sweep file (see microgrid --help)");
+  // Options first: their errors name the option, whatever the file holds.
+  const int jobs = a.jobs ? positiveInt(*a.jobs, "--jobs", kMaxJobs) : 0;
   const mc::LoadedSweep sw = mc::loadSweep(a.positional[0]);
   const std::string name = sw.spec.name().empty()
                                ? std::filesystem::path(a.positional[0]).stem().string()
@@ -343,7 +358,7 @@ int sweep(const Args& a) {
     options.shards = static_cast<int>(n);
   }
   const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
-  options.jobs = a.jobs ? positiveInt(*a.jobs, "--jobs") : static_cast<int>(cores);
+  options.jobs = a.jobs ? jobs : static_cast<int>(cores);
   const int code = mc::runSweep(sw, options);
   if (!a.quiet) {
     const auto n = mc::shardCases(sw, options.shard, options.shards).size();
@@ -373,7 +388,7 @@ int generate(const Args& a) {
     throw InputError("generate radial needs --inverters N");
   mc::RadialOptions o;
   for (const auto& [option, text] : a.generator) {
-    if (option == "--inverters") o.inverters = positiveInt(text, option);
+    if (option == "--inverters") o.inverters = positiveInt(text, option, kMaxGeneratedInverters);
     if (option == "--per-bus") o.inverters_per_bus = positiveInt(text, option);
     if (option == "--seed") o.seed = static_cast<std::uint64_t>(positiveInt(text, option));
     if (option == "--fidelity") o.fidelity = text;
@@ -394,7 +409,7 @@ int decouple(const Args& a) {
   o.out_dir = a.out ? *a.out : "out/" + c.spec.metadata().name() + "_decouple";
   o.quiet = a.quiet;
   o.force = a.force;
-  if (a.jobs) o.jobs = positiveInt(*a.jobs, "--jobs");
+  if (a.jobs) o.jobs = positiveInt(*a.jobs, "--jobs", kMaxJobs);
   auto number = [&](const std::string& option) {
     const std::string& text = a.decouple.at(option);
     char* end = nullptr;

@@ -56,6 +56,15 @@ TEST(Cli, BadArguments) {
       {{"validate", "."}, "cannot read case file '.': it is a folder, not a file"},
       {{"sweep", "/dev/null"},
        "cannot read sweep file '/dev/null': it is not a regular file (a device, a pipe or a socket)"},
+      // Bounded: a small command line cannot ask for unbounded threads or output.
+      {{"sweep", "s.pbtxt", "--jobs", "100000"},
+       "option --jobs 100000 is more than 1024, the most it takes"},
+      {{"run", kDemo, "--threads", "5000"},
+       "option --threads 5000 is more than 1024, the most it takes"},
+      {{"generate", "radial", "--inverters", "1000000"},
+       "option --inverters 1000000 is more than 100000, the most it takes"},
+      {{"run", kDemo, "--threads", "99999999999999999999"},
+       "option --threads expects a whole number >= 1, got '99999999999999999999'"},
       // Option errors name the option, not the case file.
       {{"decouple", kSharing, "--switching-dt", "0"},
        "option --switching-dt expects a number > 0, got '0'"},
