@@ -11,7 +11,9 @@
 # says "unexpected memory mapping", run as `setarch -R scripts/tsan.sh`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMICROGRID_TSAN=ON \
+# -O1 -g1: line tables are all a report needs; they compile in about half the time of -O2 -g.
+cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DMICROGRID_TSAN=ON \
   -DMICROGRID_BUILD_BENCHMARKS=OFF >/dev/null
 cmake --build build-tsan -j"$(nproc)" --target network_tests inverters_tests sync_tests \
   cases_tests app_tests reliability_tests
