@@ -31,8 +31,9 @@ if(MICROGRID_TSAN AND (MICROGRID_SANITIZE OR MICROGRID_FUZZ))
                       "(ASan): use a separate build folder for each")
 endif()
 if(MICROGRID_TSAN)
-  # Every library instrumented; protobuf, KLU and the C++ runtime from Debian are not, so a race
-  # inside them is invisible and a report there would need an entry in tsan.supp.
+  # Every library instrumented; protobuf, KLU and the C++ runtime from Debian are not: their own
+  # accesses go unchecked, and synchronisation TSan cannot see inside them would need a
+  # suppression (scripts/tsan.sh says where).
   add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
   add_link_options(-fsanitize=thread)
 endif()

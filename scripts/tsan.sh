@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
 # Builds with ThreadSanitizer (MICROGRID_TSAN, into build-tsan/) and runs the threaded tests under
 # it: those that start a second thread (the solver's fork-join pool, sweeps and decouple studies
-# on several jobs) and the signal tests. Any report fails its test: halt_on_error makes the
-# process exit 66, which fails an in-process test and, for the tests that drive the microgrid
-# binary (also built with TSan), its exit-code check. Extra arguments go to ctest (e.g. -V).
-# Only the test programs are built (and microgrid, which the CLI tests drive; no benchmarks).
-# No suppressions: nothing reported so far, and a report inside an uninstrumented Debian library
-# (protobuf, KLU, libstdc++) would need one, with a comment, in a file named here.
+# on several jobs) and the signal tests. Any report fails: halt_on_error makes the process exit
+# 66, which fails an in-process test and, for the tests that drive the microgrid binary (also
+# built with TSan), its exit-code check; the script also fails if any report file was written.
+# Extra arguments go to ctest (e.g. -V, --repeat until-fail:5). Only the test programs are
+# built (and microgrid, which the CLI tests drive; no benchmarks): on 2 cores about 8 min from
+# scratch, then the tests about 20 s.
+# No suppression file: no report so far has needed one. A report inside an uninstrumented Debian
+# library (protobuf, KLU, libstdc++) would get an entry, with a comment, in a tsan.supp passed
+# as suppressions= below; a race in our code is fixed, never suppressed.
 # TSan needs the kernel's mmap randomisation at most 28 bits (Debian 12's default); where it
 # says "unexpected memory mapping", run as `setarch -R scripts/tsan.sh`.
 set -euo pipefail
@@ -20,7 +23,7 @@ cmake --build build-tsan -j"$(nproc)" --target network_tests inverters_tests syn
 
 # The threaded tests, by exact ctest name, and what each runs on more than one thread.
 tests=(
-  # network/executor: chunks on 2 and 3 threads (3 on 2 cores: the yield path), n < threads.
+  # network/executor: chunks on 2 and 3 threads (3 on 2 cores: a worker descheduled), n < threads.
   Executor.CoversEveryIndexOnceInStaticChunks
   # 5000 fork-joins back to back, then a worker parked on the futex and woken again.
   Executor.ManyForkJoinsAndWakeUpAfterParking
@@ -57,5 +60,17 @@ for t in "${tests[@]}"; do
     { echo "tsan.sh: no test named $t (renamed? update the list)" >&2; exit 1; }
 done
 regex="^($(IFS='|'; echo "${tests[*]//./\\.}"))\$"
-export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1"
-ctest --test-dir build-tsan --output-on-failure -j"$(nproc)" --timeout 600 -R "$regex" "$@"
+# Reports also go to files (log_path, one per process): a report in a microgrid process whose
+# exit code some test did not check still fails this script.
+reports=build-tsan/tsan-reports
+rm -rf "$reports" && mkdir -p "$reports"
+export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:log_path=$PWD/$reports/tsan"
+status=0
+ctest --test-dir build-tsan --output-on-failure -j"$(nproc)" --timeout 600 -R "$regex" "$@" ||
+  status=$?
+if compgen -G "$reports/tsan.*" >/dev/null; then
+  cat "$reports"/tsan.*
+  echo "tsan.sh: ThreadSanitizer reports above (files in $reports/)" >&2
+  exit 1
+fi
+exit "$status"
