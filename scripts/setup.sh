@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages the project needs. Idempotent: installs only what is missing.
 set -euo pipefail
+# build-essential also brings gcc's sanitizer runtimes (libasan8, libubsan1, libtsan2, through
+# libgcc-12-dev): scripts/sanitize.sh and scripts/tsan.sh need nothing more.
 packages=(build-essential cmake libeigen3-dev libsuitesparse-dev libprotobuf-dev protobuf-compiler
           libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox
           clang libclang-rt-14-dev)  # clang: scripts/fuzz.sh (libFuzzer, ASan, UBSan)
