@@ -39,7 +39,13 @@ int open(int fd, std::int64_t complete_bytes) {
 
 void close(int slot) {
   if (slot < 0) return;
+  // As a write: once the process is exiting the file stays open (truncateAndExit cuts it), and
+  // otherwise the slot is free before the caller closes the descriptor, which another open may
+  // then reuse: truncateAndExit, which re-reads the slot after waiting for this thread, never
+  // cuts that other file.
+  beginWrite(slot);
   g_slots[slot].fd.store(-1);
+  g_slots[slot].writer.store(0);
 }
 
 void beginWrite(int slot) {
@@ -63,16 +69,18 @@ void truncateAndExit(int code) {
   g_exiting.store(1);
   const long self = threadId();
   for (Slot& s : g_slots) {
-    const int fd = s.fd.load();
-    if (fd < 0) continue;
-    // A write in progress on another thread finishes first (at most about 2 s, so a stuck disk
-    // cannot hold the exit); one interrupted on this thread is not in progress.
+    if (s.fd.load() < 0) continue;
+    // A write (or close) in progress on another thread finishes first (at most about 2 s, so a
+    // stuck disk cannot hold the exit); one interrupted on this thread is not in progress.
     for (int k = 0; k < 2000; ++k) {
       const long w = s.writer.load();
       if (w == 0 || w == self) break;
       const timespec ms{0, 1000000};
       ::nanosleep(&ms, nullptr);
     }
+    // Read again after the wait: a close that finished meanwhile freed the slot.
+    const int fd = s.fd.load();
+    if (fd < 0) continue;
     (void)!::ftruncate(fd, static_cast<off_t>(s.complete.load()));
   }
   ::_exit(code);

@@ -20,6 +20,8 @@ constexpr int kSlots = 256;
 // Registers `fd` whose first `complete_bytes` are whole rows; returns its slot, or -1 when every
 // slot is taken (the file is then written unprotected).
 int open(int fd, std::int64_t complete_bytes);
+// Before the caller closes the descriptor. Never returns if the process is exiting (the file then
+// stays open for truncateAndExit).
 void close(int slot);
 // Before a write to the slot's file. Never returns if the process is exiting.
 void beginWrite(int slot);
