@@ -299,6 +299,13 @@ std::vector<OuterLoopProblem> validateOuterLoops(const Case& c) {
         add("period_s", "= " + formatNumber(ts) + " is invalid: must be a whole multiple of "
                                                    "solver.dt_s (" + formatNumber(dt) + ")");
     }
+    // The loops count their period in int64 steps (core/tasks.h): 1e30 s at 1e-6 s did not fit
+    // (llround's overflow) and was refused at the build as "a period of -9223372036854775808
+    // steps". t_end_s / dt_s is at most 1e11 (Checker), so a period within the run fits.
+    const double t_end = c.solver().t_end_s();
+    if (t_end > 0 && ts > t_end)
+      add("period_s", "= " + formatNumber(ts) + " is invalid: must be at most solver.t_end_s (" +
+                          formatNumber(t_end) + ")");
     if (period_owner.empty()) {
       period = ts;
       period_owner = m.name();

@@ -92,6 +92,28 @@ TEST(OuterLoopSchema, ValidationNamesTheElementAndField) {
   }
 }
 
+// A period beyond the run (1e30 s, within the case's range) is refused at its field: its step
+// count did not fit an int64, and the build said "a period of -9223372036854775808 steps".
+TEST(OuterLoopSchema, PeriodLongerThanTheRunIsRefusedAtItsField) {
+  std::string text = twoInverterCase("IDEAL", 0.3);
+  EXPECT_NO_THROW(loadCaseText(text, "two.pbtxt", {}, "two"));
+  for (const auto& [period, shown] : std::vector<std::pair<std::string, std::string>>{
+           {"1e30", "1e+30"}, {"0.30002", "0.30002"}}) {
+    try {
+      loadCaseText(text, "two.pbtxt",
+                   {"inverters[inv1].outer_loop.period_s=" + period,
+                    "inverters[inv2].outer_loop.period_s=" + period},
+                   "two");
+      FAIL() << "accepted " << period;
+    } catch (const InputError& e) {
+      ASSERT_EQ(e.problems().size(), 2u) << e.what();
+      EXPECT_EQ(e.problems()[0], "--set 'inverters[inv1].outer_loop.period_s=" + period +
+                                     "': inverter 'inv1': outer_loop.period_s = " + shown +
+                                     " is invalid: must be at most solver.t_end_s (0.3)");
+    }
+  }
+}
+
 // The droop case shares power within 1 % and matches the phasor solution of the droop
 // equations (tests/sync/phasor_droop.h) within 0.2 % of S_n in P and Q and 1e-4 Hz in f.
 TEST(OuterLoopCase, DroopSharingMatchesAnalyticDroopEquations) {
