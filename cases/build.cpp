@@ -315,23 +315,12 @@ struct Simulation::Impl {
 void Simulation::Impl::buildNetwork() {
   net = std::make_unique<net::Network>(dt);
   for (const auto& b : spec.buses()) net->addBus(b.name());
-  const double w = 2.0 * std::numbers::pi * spec.f_nominal_hz();
-
   std::map<std::string, const LineType*> types;
   for (const auto& t : spec.line_types()) types[t.name()] = &t;
   for (const auto& l : spec.lines()) {
     const LineType* t = l.line_type().empty() ? nullptr : types.at(l.line_type());
-    auto get = [&](double (LineType::*tf)() const, double (Line::*lf)() const) {
-      return (t ? (t->*tf)() : (l.*lf)()) * l.length_km();
-    };
-    net::LineParams p;
-    p.r1_ohm = get(&LineType::r1_ohm_per_km, &Line::r1_ohm_per_km);
-    p.l1_H = get(&LineType::x1_ohm_per_km, &Line::x1_ohm_per_km) / w;
-    p.r0_ohm = get(&LineType::r0_ohm_per_km, &Line::r0_ohm_per_km);
-    p.l0_H = get(&LineType::x0_ohm_per_km, &Line::x0_ohm_per_km) / w;
-    p.c1_F = get(&LineType::c1_nf_per_km, &Line::c1_nf_per_km) * 1e-9;
-    p.c0_F = get(&LineType::c0_nf_per_km, &Line::c0_nf_per_km) * 1e-9;
-    lines[l.name()] = net->addLine(l.name(), l.from(), l.to(), p);
+    lines[l.name()] = net->addLine(l.name(), l.from(), l.to(),
+                                   toLineParams(l, t, spec.f_nominal_hz()));
   }
 
   // A load gets a breaker in front when it is switched, starts off, or its current is probed.

@@ -412,6 +412,21 @@ void fillDefaults(Case& c, const std::string& default_name) {
 // Names prefix output columns and COMTRADE channels: long enough for any real name.
 constexpr std::size_t kMaxNameLength = 64;
 
+net::LineParams toLineParams(const Line& l, const LineType* t, double f_nominal_Hz) {
+  const double w = 2.0 * std::numbers::pi * f_nominal_Hz;
+  auto get = [&](double (LineType::*tf)() const, double (Line::*lf)() const) {
+    return (t ? (t->*tf)() : (l.*lf)()) * l.length_km();
+  };
+  net::LineParams p;
+  p.r1_ohm = get(&LineType::r1_ohm_per_km, &Line::r1_ohm_per_km);
+  p.l1_H = get(&LineType::x1_ohm_per_km, &Line::x1_ohm_per_km) / w;
+  p.r0_ohm = get(&LineType::r0_ohm_per_km, &Line::r0_ohm_per_km);
+  p.l0_H = get(&LineType::x0_ohm_per_km, &Line::x0_ohm_per_km) / w;
+  p.c1_F = get(&LineType::c1_nf_per_km, &Line::c1_nf_per_km) * 1e-9;
+  p.c0_F = get(&LineType::c0_nf_per_km, &Line::c0_nf_per_km) * 1e-9;
+  return p;
+}
+
 bool validElementName(std::string_view name) {
   if (name.empty()) return false;
   return std::all_of(name.begin(), name.end(), [](char ch) {
@@ -1007,7 +1022,6 @@ void Checker::conditioning() {
   const double dt = c_.solver().dt_s();
   const double f = c_.f_nominal_hz();
   if (!(dt > 0) || !(f > 0)) return;  // reported by solver()
-  const double w = 2.0 * std::numbers::pi * f;
   const double peak_per_ll = std::sqrt(2.0 / 3.0);  // peak phase voltage per line-to-line rms
   std::map<std::string, double> bus_peak;
   for (const auto& b : c_.buses())
@@ -1033,17 +1047,7 @@ void Checker::conditioning() {
       if (it == types.end()) continue;  // reported by network()
       t = it->second;
     }
-    // As cases/build.cpp makes the line's data: per km times the length, x / w.
-    auto get = [&](double (LineType::*tf)() const, double (Line::*lf)() const) {
-      return (t ? (t->*tf)() : (l.*lf)()) * l.length_km();
-    };
-    net::LineParams p;
-    p.r1_ohm = get(&LineType::r1_ohm_per_km, &Line::r1_ohm_per_km);
-    p.l1_H = get(&LineType::x1_ohm_per_km, &Line::x1_ohm_per_km) / w;
-    p.r0_ohm = get(&LineType::r0_ohm_per_km, &Line::r0_ohm_per_km);
-    p.l0_H = get(&LineType::x0_ohm_per_km, &Line::x0_ohm_per_km) / w;
-    p.c1_F = get(&LineType::c1_nf_per_km, &Line::c1_nf_per_km) * 1e-9;
-    p.c0_F = get(&LineType::c0_nf_per_km, &Line::c0_nf_per_km) * 1e-9;
+    const net::LineParams p = toLineParams(l, t, f);  // as cases/build.cpp builds it
     if (!(p.r1_ohm >= 0 && p.l1_H >= 0 && p.r0_ohm >= 0 && p.l0_H >= 0 && p.c1_F >= 0 &&
           p.c0_F >= 0 && (p.r1_ohm > 0 || p.l1_H > 0)))
       continue;  // reported by network()

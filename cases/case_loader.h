@@ -16,6 +16,7 @@
 
 #include "cases/case.pb.h"
 #include "cases/overrides.h"
+#include "network/network.h"
 
 namespace mg::cases {
 
@@ -91,6 +92,10 @@ struct ProbeSpec {
 std::vector<ProbeSpec> parseProbes(const Case& spec,
                                    const google::protobuf::RepeatedPtrField<std::string>& probes,
                                    const std::string& label, std::vector<std::string>* problems);
+
+// A line's data as the network takes it (the builder and the validator both use it): its own
+// or its line type's per-km data times length_km, x over 2 pi f_nominal_Hz, nF as F.
+net::LineParams toLineParams(const Line& line, const LineType* type, double f_nominal_Hz);
 
 // True for names of letters, digits and '_' (they prefix output column names).
 bool validElementName(std::string_view name);

@@ -155,9 +155,11 @@ TEST(SweepSeeds, NameShippedBaseCasesAndIncludeEveryShippedSweep) {
     EXPECT_TRUE(shipped.count(s.base_case())) << e.path() << ": " << s.base_case();
     seeds.insert(slurp(e.path()));
   }
-  for (const auto& e : fs::recursive_directory_iterator(kSource / "cases"))
-    if (e.path().filename().string().find("_sweep.pbtxt") != std::string::npos)
+  for (const auto& e : fs::recursive_directory_iterator(kSource / "cases")) {
+    if (e.path().filename().string().find("_sweep.pbtxt") != std::string::npos) {
       EXPECT_TRUE(seeds.count(slurp(e.path()))) << e.path() << " is not in fuzz/sweep_corpus";
+    }
+  }
 }
 
 }  // namespace
