@@ -1021,6 +1021,52 @@ Json Simulation::Impl::metricsJson() const {
 // ---------------------------------------------------------------------------------------------
 // Run
 
+namespace {
+
+// Every path a run writes must fit PATH_MAX, or it would fail after the run: the working folder
+// (DIR.tmp-<pid>) and the longest name inside it (COMTRADE, plots). InputError before anything.
+void checkOutputPathLengths(const Case& spec, const std::string& out_dir) {
+  const std::size_t inside = std::max<std::size_t>(
+      spec.has_comtrade() ? spec.comtrade().path().size() + 8 : 0, kLongestPlotPath);
+  const std::size_t longest = resolvedOutputDir(out_dir).size() + 16 + 1 + inside;
+  if (longest >= PATH_MAX)
+    throw InputError("--out '" + out_dir + "': the outputs' paths would be up to " +
+                     std::to_string(longest) + " bytes long, more than the system's " +
+                     std::to_string(PATH_MAX - 1) +
+                     ": choose a shorter --out (or a shorter comtrade.path)");
+}
+
+// summary.json first, with room reserved for the final one (outputs.h), so a disk that fills up
+// later still leaves a summary saying what happened; a killed process leaves this one.
+void reserveSummary(const std::string& path, const std::string& case_name) {
+  Json start = Json::object();
+  start.set("case", case_name);
+  start.set("status", "running");
+  start.set("note",
+            "written when the run started and replaced when it ends: a run that still says "
+            "running was killed (SIGKILL, a second Ctrl-C, power loss)");
+  reserveTextFile(path, start.dump(), kSummaryReserveBytes);
+}
+
+// The summary's short form, for a full disk where the whole one does not fit the reservation.
+std::string shortSummary(const Json& s, const std::string& why) {
+  Json brief = Json::object();
+  for (const char* key : {"case", "status", "t_reached_s", "steps"}) brief.set(key, *s.find(key));
+  brief.set("error", why);
+  return brief.dump();
+}
+
+// `text` naming the folder the outputs will be in instead of their working folder `work`.
+std::string inFinalFolder(std::string text, const std::string& work) {
+  if (work.empty()) return text;
+  const std::string target = work.substr(0, work.rfind(".tmp-"));
+  for (std::size_t p = 0; (p = text.find(work, p)) != std::string::npos; p += target.size())
+    text.replace(p, work.size(), target);
+  return text;
+}
+
+}  // namespace
+
 RunResult Simulation::run(const RunOptions& options) {
   Impl& m = *impl_;
   MG_ASSERT(!m.ran);  // a Simulation runs once: build another for another run
@@ -1045,17 +1091,7 @@ RunResult Simulation::run(const RunOptions& options) {
     }
   } commit;
   if (write) {
-    // Every path the run will write must fit PATH_MAX, or it would fail after the run: the
-    // working folder (DIR.tmp-<pid>) and the longest name inside it (COMTRADE, plots).
-    const std::size_t inside =
-        std::max<std::size_t>(m.spec.has_comtrade() ? m.spec.comtrade().path().size() + 8 : 0,
-                              kLongestPlotPath);
-    const std::size_t longest = resolvedOutputDir(options.out_dir).size() + 16 + 1 + inside;
-    if (longest >= PATH_MAX)
-      throw InputError("--out '" + options.out_dir + "': the outputs' paths would be up to " +
-                       std::to_string(longest) + " bytes long, more than the system's " +
-                       std::to_string(PATH_MAX - 1) +
-                       ": choose a shorter --out (or a shorter comtrade.path)");
+    checkOutputPathLengths(m.spec, options.out_dir);
     commit.work = beginOutputDir(options.out_dir, options.force);
     commit.dir = options.out_dir;
     commit.force = options.force;
@@ -1066,18 +1102,10 @@ RunResult Simulation::run(const RunOptions& options) {
   RunResult result;
   result.out_dir = commit.work;
   std::string status = "ok";
-  // summary.json first, with room reserved for the final one: a disk that fills up later still
-  // leaves a summary saying what happened (outputs.h). A killed process leaves this one.
   bool can_run = true;
   if (write) {
     try {
-      Json start = Json::object();
-      start.set("case", m.spec.metadata().name());
-      start.set("status", "running");
-      start.set("note",
-                "written when the run started and replaced when it ends: a run that still says "
-                "running was killed (SIGKILL, a second Ctrl-C, power loss)");
-      reserveTextFile(summary_path, start.dump(), kSummaryReserveBytes);
+      reserveSummary(summary_path, m.spec.metadata().name());
       writeTextFile((dir / "case.pbtxt").string(), printCase(m.spec, m.overrides, m.origin));
     } catch (const OutputError& e) {
       status = "failed";
@@ -1148,15 +1176,7 @@ RunResult Simulation::run(const RunOptions& options) {
 
   // Messages name the folder the outputs will be in, not the working folder (if moving them
   // fails, that failure says where they are).
-  auto shown = [&](std::string text) {
-    if (!write) return text;
-    const std::string target = commit.work.substr(0, commit.work.rfind(".tmp-"));
-    for (std::size_t p = 0; (p = text.find(commit.work, p)) != std::string::npos;
-         p += target.size())
-      text.replace(p, commit.work.size(), target);
-    return text;
-  };
-  result.error = shown(result.error);
+  result.error = inFinalFolder(result.error, commit.work);
   Json s = Json::object();
   s.set("case", m.spec.metadata().name());
   s.set("status", status);
@@ -1189,7 +1209,7 @@ RunResult Simulation::run(const RunOptions& options) {
   // A later failure keeps "diverged" or "interrupted", which say more, and their exit code.
   auto fail = [&](const std::string& what) {
     if (result.exit_code == 0) result.exit_code = 1;
-    result.error += (result.error.empty() ? "" : "; ") + shown(what);
+    result.error += (result.error.empty() ? "" : "; ") + inFinalFolder(what, commit.work);
     if (status == "ok") s.set("status", "failed");
     s.set("error", result.error);
   };
@@ -1237,22 +1257,12 @@ RunResult Simulation::run(const RunOptions& options) {
     }
   }
   if (write) {
-    // The short form, if the whole summary does not fit in the space reserved on a full disk.
-    auto shortSummary = [&](const std::string& why) {
-      Json brief = Json::object();
-      brief.set("case", m.spec.metadata().name());
-      brief.set("status", s.find("status")->string());
-      brief.set("error", why);
-      brief.set("t_reached_s", m.solver->t_s());
-      brief.set("steps", m.solver->clock().step);
-      return brief.dump();
-    };
     try {
       const std::string note = replaceReservedFile(summary_path, s.dump(), shortSummary(
-          result.error.empty() ? "summary.json: the disk is full" : result.error));
-      if (!note.empty()) {
+          s, result.error.empty() ? "summary.json: the disk is full" : result.error));
+      if (!note.empty()) {  // written in place: again, saying so
         fail("summary.json: " + note);
-        replaceReservedFile(summary_path, s.dump(), shortSummary(result.error));
+        replaceReservedFile(summary_path, s.dump(), shortSummary(s, result.error));
       }
     } catch (const std::exception& e) {
       fail(e.what());
@@ -1269,7 +1279,7 @@ RunResult Simulation::run(const RunOptions& options) {
       if (status == "ok") s.set("status", "failed");
       s.set("error", result.error);
       try {
-        replaceReservedFile(summary_path, s.dump(), shortSummary(result.error));
+        replaceReservedFile(summary_path, s.dump(), shortSummary(s, result.error));
       } catch (const std::exception&) {
       }
     }

@@ -5,11 +5,9 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <mutex>
 #include <set>
-#include <sstream>
 #include <thread>
 
 #include "cases/build.h"
@@ -23,10 +21,6 @@ namespace mg::cases {
 namespace fs = std::filesystem;
 
 namespace {
-
-std::string readFile(const std::string& path, const std::string& what) {
-  return readInputFile(path, what);
-}
 
 std::string csvCell(const std::string& s) {
   if (s.find_first_of(",\"\n") == std::string::npos) return s;
@@ -64,7 +58,7 @@ std::string caseDirName(int index, int grid_size) {
 LoadedSweep loadSweep(const std::string& path) {
   LoadedSweep out;
   out.path = path;
-  parseTextProto(readFile(path, "sweep file"), path, out.spec);
+  parseTextProto(readInputFile(path, "sweep file"), path, out.spec);
   ProblemList problems;
   const auto& s = out.spec;
   if (s.base_case().empty()) {
@@ -74,7 +68,7 @@ LoadedSweep loadSweep(const std::string& path) {
     if (base.is_relative()) base = fs::path(path).parent_path() / base;
     out.base_path = base.lexically_normal().string();
     try {
-      out.base_text = readFile(out.base_path, "base case");
+      out.base_text = readInputFile(out.base_path, "base case");
     } catch (const InputError& e) {
       problems.add(path + ": field base_case: " + e.what());
     }
