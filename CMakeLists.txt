@@ -52,6 +52,8 @@ endif()
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(KLU REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)  # Debian nlohmann-json3-dev (CMake config)
+find_package(CLI11 2.1 REQUIRED)           # Debian libcli11-dev (CMake config)
 
 add_subdirectory(core)
 add_subdirectory(network)

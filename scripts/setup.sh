@@ -5,7 +5,9 @@ set -euo pipefail
 # libgcc-12-dev): scripts/sanitize.sh and scripts/tsan.sh need nothing more.
 packages=(build-essential cmake libeigen3-dev libsuitesparse-dev libprotobuf-dev protobuf-compiler
           libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox
-          clang libclang-rt-14-dev)  # clang: scripts/fuzz.sh (libFuzzer, ASan, UBSan)
+          nlohmann-json3-dev libcli11-dev  # summary.json (ordered_json), the CLI's options
+          clang libclang-rt-14-dev         # clang: scripts/fuzz.sh (libFuzzer, ASan, UBSan)
+          clang-format clang-tidy)         # scripts/format.sh, scripts/tidy.sh
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
