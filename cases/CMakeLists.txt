@@ -25,6 +25,9 @@ add_library(mg_cases STATIC
   overrides.cpp
   metrics.cpp
   build.cpp
+  run.cpp
+  summary.cpp
+  records.cpp
   outputs.cpp
   sweep.cpp
   inverter_params.cpp

@@ -29,6 +29,8 @@
 
 namespace mg::cases {
 
+struct Model;  // cases/model.h
+
 struct NetworkSummary {
   int buses = 0, lines = 0, loads = 0, sources = 0, breakers = 0, faults = 0, inverters = 0;
   int elements = 0;  // primitive network elements (a line with shunt capacitance is three)
@@ -94,8 +96,7 @@ class Simulation {
   const OuterTrace& outerTrace() const;
 
  private:
-  struct Impl;
-  std::unique_ptr<Impl> impl_;
+  std::unique_ptr<Model> model_;
 };
 
 // Loads, builds and runs: what `microgrid run` does. Throws InputError for invalid input.

@@ -1,0 +1,119 @@
+// The built model of a case (internal to cases/): what Simulation's constructor builds
+// (cases/build.cpp) and what the run loop (cases/run.cpp), the summary (cases/summary.cpp) and
+// the records (cases/records.cpp) read.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "cases/build.h"
+#include "cases/window_tap.h"
+#include "inverters/inverter_bank.h"
+#include "network/network.h"
+#include "network/solver.h"
+#include "sync/inverter_bank_target.h"
+#include "sync/outer_loops.h"
+
+namespace mg::cases {
+
+// Above this the metric windows' in-memory samples (or the COMTRADE record) would be a risk to
+// the machine.
+inline constexpr double kMaxMetricBytes = 4.0 * 1024 * 1024 * 1024;
+
+// A recorded signal: waveforms.csv column and where its value lives.
+struct Channel {
+  std::string column;  // <element>_<quantity>_<phase>_<unit>
+  const double* source = nullptr;
+  std::string element, quantity, phase, unit;
+  std::string group;  // plot: one PNG per probe group
+};
+
+struct WindowPlan {
+  const Window* spec = nullptr;
+  Tap tap;
+  struct BusTap {
+    int bus = 0;  // index in the case
+    std::array<int, 3> v_peak{}, v_sum{};
+  };
+  struct InverterTap {
+    int inv = 0;  // index in the bank and the case
+    std::array<int, 3> uo{};                            // series
+    std::array<int, 3> e{};                             // reductions (Tap::error)
+    std::array<int, 3> i_f_peak{}, margin_min{};
+    int p = 0, q = 0;  // sums
+    int f_outer = -1;  // the outer loop's f (series), if it has one
+    std::array<std::int64_t, 3> transitions_at_t0{}, transitions{};
+  };
+  std::vector<BusTap> buses;
+  std::vector<InverterTap> inverters;
+};
+
+// The built model of one case: the network with its elements, the solver, the probes resolved to
+// typed pointers, the metric windows and the COMTRADE buffers.
+struct Model {
+  Case spec;
+  std::vector<std::string> overrides;
+  std::string origin;  // the case file, or "<default case>"
+  double dt = 0.0;
+  std::int64_t last_step = 0;
+  bool ran = false;
+
+  // The outer loops' target refers to the bank; it outlives the network that owns both.
+  std::unique_ptr<sync::InverterBankTarget> outer_target;
+  std::unique_ptr<net::Network> net;
+  std::unique_ptr<net::Solver> solver;
+  inv::InverterBank* bank = nullptr;
+  sync::OuterLoops* outer = nullptr;  // null without outer loops
+  OuterTrace trace;
+  std::int64_t trace_every = 0;  // steps; 0: no trace
+  std::vector<int> trace_units;  // outer-loop unit of each traced inverter, resolved once
+  std::map<std::string, net::ThreePhaseSource*> sources;
+  std::map<std::string, net::LineProbe> lines;
+  std::map<std::string, net::SwitchGroup*> breakers, faults, load_switches;
+
+  std::vector<Channel> channels;
+  std::vector<WindowPlan> windows;
+  struct StateNominal {
+    double i_A, vdc_V;  // [A] filter current, [V] dc link
+    std::array<const double*, 3> i_f;  // the signals checked, resolved once
+    const double* vdc;
+  };
+  std::vector<StateNominal> state_nominals;  // per inverter, for checkStates
+
+  // COMTRADE: channels in memory at their own rate, and the switch states.
+  std::vector<Channel> ct_channels;
+  std::int64_t ct_every = 1;
+  std::vector<double> ct_times;
+  std::vector<std::vector<double>> ct_values;
+  std::vector<std::pair<std::string, net::SwitchGroup*>> ct_switches;
+  std::vector<std::vector<std::uint8_t>> ct_status;
+
+  // Build (cases/build.cpp).
+  void build(const LoadedCase& loaded);
+  void buildNetwork();
+  void buildOuterLoops(std::unique_ptr<inv::InverterBank>& bank_owner);
+  void scheduleEvents();
+  void buildSolver(const SourceMap& sources);
+  std::vector<Channel> resolve(const std::vector<ProbeSpec>& probes) const;
+  void planWindows();
+  void nominalStates();
+  void planComtrade();
+  // The element that owns network node `column` ("node b3.a of bus 'b3'"), and where it is in
+  // the case file, for a singular matrix.
+  std::string nodeLabel(int column) const;
+  std::string nodeWhere(int column, const SourceMap* sources) const;
+
+  // Run (cases/run.cpp).
+  void sample(std::int64_t n);
+  void checkStates(double t_s) const;
+
+  // Summary (cases/summary.cpp): the windows' metrics, for the steps reached so far.
+  Json metricsJson() const;
+};
+
+}  // namespace mg::cases

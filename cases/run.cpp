@@ -1,0 +1,369 @@
+// The run loop (build.h): steps to t_end or an interrupt, sampling the recorder, the metric
+// windows and the divergence guard; then the outputs in order (summary.json from
+// cases/summary.cpp, the COMTRADE record and the plots from cases/records.cpp) and the output
+// folder committed (cases/outputs.h), whatever happened before.
+#include <unistd.h>
+
+#include <chrono>
+#include <climits>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <new>
+#include <string>
+
+#include "cases/build.h"
+#include "cases/model.h"
+#include "cases/outputs.h"
+#include "cases/records.h"
+#include "cases/summary.h"
+#include "core/error.h"
+#include "core/recorder.h"
+
+namespace mg::cases {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// The longest path of a plot inside an output folder: "plots/<element>_<quantity>.png" with
+// names of at most 64 characters, and the files beside it.
+constexpr std::size_t kLongestPlotPath = 160;
+// Inverter states are checked against the divergence guard every this many steps (build.h).
+constexpr std::int64_t kStateCheckSteps = 16;
+
+// Progress on stderr: simulated time, percent, real-time factor, ETA. Silent for runs that end
+// within about 2 s of wall time.
+class Progress {
+ public:
+  Progress(bool enabled, double t_end_s)
+      : enabled_(enabled),
+        t_end_(t_end_s),
+        tty_(isatty(fileno(stderr)) != 0),
+        start_(std::chrono::steady_clock::now()) {}
+  double elapsed() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+  void update(double t_s) {
+    if (!enabled_) return;
+    const double wall = elapsed();
+    if (wall < 1.0 || t_s <= 0) return;
+    const double eta = wall * (t_end_ - t_s) / t_s;
+    if (!shown_ && wall + eta < 2.0) return;
+    if (shown_ && wall - last_ < (tty_ ? 0.5 : 5.0)) return;
+    last_ = wall;
+    shown_ = true;
+    char eta_text[32];
+    const long e = std::lround(eta);
+    if (e >= 3600)
+      std::snprintf(eta_text, sizeof eta_text, "%ld:%02ld:%02ld", e / 3600, e / 60 % 60, e % 60);
+    else if (e >= 60)
+      std::snprintf(eta_text, sizeof eta_text, "%ld:%02ld", e / 60, e % 60);
+    else
+      std::snprintf(eta_text, sizeof eta_text, "%ld s", e);
+    std::fprintf(stderr, "%st = %.4f s of %g s (%.1f%%), %.3gx real time, ETA %s%s",
+                 tty_ ? "\r" : "", t_s, t_end_, 100.0 * t_s / t_end_, t_s / wall, eta_text,
+                 tty_ ? "   " : "\n");
+    std::fflush(stderr);
+  }
+  void finish() {
+    if (enabled_ && shown_ && tty_) std::fputc('\n', stderr);
+  }
+
+ private:
+  bool enabled_;
+  double t_end_;
+  bool tty_;
+  std::chrono::steady_clock::time_point start_;
+  bool shown_ = false;
+  double last_ = 0.0;
+};
+
+// Every path a run writes must fit PATH_MAX, or it would fail after the run: the working folder
+// (DIR.tmp-<pid>) and the longest name inside it (COMTRADE, plots). InputError before anything.
+void checkOutputPathLengths(const Case& spec, const std::string& out_dir) {
+  const std::size_t inside = std::max<std::size_t>(
+      spec.has_comtrade() ? spec.comtrade().path().size() + 8 : 0, kLongestPlotPath);
+  const std::size_t longest = resolvedOutputDir(out_dir).size() + 16 + 1 + inside;
+  if (longest >= PATH_MAX)
+    throw InputError("--out '" + out_dir + "': the outputs' paths would be up to " +
+                     std::to_string(longest) + " bytes long, more than the system's " +
+                     std::to_string(PATH_MAX - 1) +
+                     ": choose a shorter --out (or a shorter comtrade.path)");
+}
+
+// `text` naming the folder the outputs will be in instead of their working folder `work`.
+std::string inFinalFolder(std::string text, const std::string& work) {
+  if (work.empty()) return text;
+  const std::string target = work.substr(0, work.rfind(".tmp-"));
+  for (std::size_t p = 0; (p = text.find(work, p)) != std::string::npos; p += target.size())
+    text.replace(p, work.size(), target);
+  return text;
+}
+
+// Outputs go to DIR.tmp-<pid>, renamed to DIR however the run ends (cases/outputs.h).
+struct OutputCommit {
+  std::string work, dir;
+  bool force = false, done = false;
+  ~OutputCommit() {
+    if (done || work.empty()) return;
+    try {
+      commitOutputDir(work, dir, force);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "microgrid: %s\n", e.what());
+    }
+  }
+};
+
+// How the stepping ended: "ok", "failed", "diverged" (with its diagnosis) or "interrupted".
+struct Ending {
+  std::string status = "ok";
+  Json divergence;
+};
+
+std::string signalText(int sig) {
+  return sig == SIGINT    ? "SIGINT"
+         : sig == SIGTERM ? "SIGTERM"
+         : sig == SIGHUP  ? "SIGHUP"
+                          : "a signal";
+}
+
+// summary.json reserved first and case.pbtxt beside it; false (the result says why) when they
+// cannot be written, and then nothing runs.
+bool startOutputs(const Model& m, const fs::path& dir, RunResult& result, Ending& end) {
+  try {
+    reserveSummary((dir / "summary.json").string(), m.spec.metadata().name());
+    writeTextFile((dir / "case.pbtxt").string(), printCase(m.spec, m.overrides, m.origin));
+    return true;
+  } catch (const OutputError& e) {
+    end.status = "failed";
+    result.exit_code = 1;
+    result.error = e.what();
+    return false;
+  }
+}
+
+// The failure `e` that ended the stepping, as the result's error and the ending's status.
+void recordFailure(const Model& m, const std::exception& e, RunResult& result, Ending& end) {
+  end.status = "failed";
+  result.exit_code = 1;
+  result.error = e.what();
+  if (const auto* singular = dynamic_cast<const net::SingularMatrixError*>(&e))
+    result.error += " (at " + m.nodeLabel(singular->column()) + ")";
+  if (const auto* bad = dynamic_cast<const std::bad_alloc*>(&e))
+    result.error = std::string("out of memory during the run (") + bad->what() +
+                   "): fewer inverters, a shorter window or fewer probes need less";
+  if (const auto* d = dynamic_cast<const DivergenceError*>(&e)) {
+    end.status = "diverged";
+    end.divergence = Json::object();
+    end.divergence.set("t_s", d->t_s());
+    end.divergence.set("where", d->where());
+    end.divergence.set("quantity", d->quantity());
+    end.divergence.set("value", Json::numberOrNull(d->value()));
+  }
+}
+
+// Steps from t = 0 to t_end, or until an interrupt, writing `csv_path` (if not empty) as it goes.
+void stepToEnd(Model& m, const RunOptions& options, bool can_run, const std::string& csv_path,
+               Progress& progress, RunResult& result, Ending& end) {
+  const auto& so = m.spec.solver();
+  Recorder recorder;
+  try {
+    if (!can_run) throw OutputError(result.error);
+    for (const auto& c : m.channels) recorder.addChannel(c.column, c.source);
+    recorder.setDecimation(so.record_every());
+    if (!csv_path.empty()) recorder.openCsv(csv_path);
+    recorder.sample(0, 0.0);
+    m.sample(0);
+    while (m.solver->clock().step < m.last_step) {
+      if (options.interrupt && options.interrupt->load(std::memory_order_relaxed) != 0) break;
+      m.solver->step();
+      const std::int64_t n = m.solver->clock().step;
+      if (n % kStateCheckSteps == 0 || n == m.last_step) m.checkStates(m.solver->t_s());
+      recorder.sample(n, m.solver->t_s());
+      m.sample(n);
+      if ((n & 1023) == 0) progress.update(m.solver->t_s());
+    }
+    recorder.close();
+    if (m.solver->clock().step < m.last_step && options.interrupt) {
+      const int sig = options.interrupt->load();
+      end.status = "interrupted";
+      result.exit_code = 128 + sig;
+      result.error = "interrupted by " + signalText(sig) + " at t = " +
+                     formatNumber(m.solver->t_s()) + " s";
+    }
+  } catch (const std::exception& e) {
+    recordFailure(m, e, result, end);
+    try {
+      recorder.close();
+    } catch (const std::exception& e2) {
+      if (result.error.find(e2.what()) == std::string::npos)  // not the same failure again
+        result.error += std::string("; and waveforms.csv: ") + e2.what();
+    }
+  }
+}
+
+// The final summary.json in place of the reserved one, then the folder moved to DIR. Never "ok"
+// inside the working folder: its summary says why the outputs are there.
+void finishOutputs(OutputCommit& commit, Json& s, RunResult& result, const std::string& status,
+                   const std::function<void(const std::string&)>& fail) {
+  const std::string summary_path = (fs::path(commit.work) / "summary.json").string();
+  try {
+    const std::string note = replaceReservedFile(summary_path, s.dump(), shortSummary(
+        s, result.error.empty() ? "summary.json: the disk is full" : result.error));
+    if (!note.empty()) {  // written in place: again, saying so
+      fail("summary.json: " + note);
+      replaceReservedFile(summary_path, s.dump(), shortSummary(s, result.error));
+    }
+  } catch (const std::exception& e) {
+    fail(e.what());
+  }
+  commit.done = true;
+  try {
+    result.out_dir = commitOutputDir(commit.work, commit.dir, commit.force);
+  } catch (const std::exception& e) {
+    // This message names the working folder as it is.
+    result.in_work_dir = true;
+    if (result.exit_code == 0) result.exit_code = 1;
+    result.error += (result.error.empty() ? "" : "; ") + std::string(e.what());
+    if (status == "ok") s.set("status", "failed");
+    s.set("error", result.error);
+    try {
+      replaceReservedFile(summary_path, s.dump(), shortSummary(s, result.error));
+    } catch (const std::exception&) {
+    }
+  }
+}
+
+}  // namespace
+
+void Model::sample(std::int64_t n) {
+  if (trace_every > 0 && n % trace_every == 0) {
+    trace.t_s.push_back(static_cast<double>(n) * dt);
+    for (std::size_t i = 0; i < trace.values.size(); ++i) {
+      const int unit = trace_units[i];
+      static constexpr sync::OuterSignal kFrom[] = {sync::OuterSignal::kP, sync::OuterSignal::kQ,
+                                                    sync::OuterSignal::kF,
+                                                    sync::OuterSignal::kTheta};
+      for (int s = 0; s < OuterTrace::kCount; ++s)
+        trace.values[i][s].push_back(*outer->signal(unit, kFrom[s]));
+    }
+  }
+  for (auto& w : windows) {
+    w.tap.sample(n);
+    if (n == w.tap.n0 || n == w.tap.n1) {
+      for (auto& t : w.inverters) {
+        for (int k = 0; k < 3; ++k) {
+          const std::int64_t c = bank->transitions(t.inv, k);
+          if (n == w.tap.n0) t.transitions_at_t0[k] = c;
+          if (n == w.tap.n1) t.transitions[k] = c - t.transitions_at_t0[k];
+        }
+      }
+    }
+  }
+  if (!ct_channels.empty() && n % ct_every == 0) {
+    ct_times.push_back(static_cast<double>(n) * dt);
+    for (std::size_t i = 0; i < ct_channels.size(); ++i)
+      ct_values[i].push_back(*ct_channels[i].source);
+    for (std::size_t i = 0; i < ct_switches.size(); ++i)
+      ct_status[i].push_back(ct_switches[i].second->poles.front()->closed() ? 1 : 0);
+  }
+}
+
+// The inverter half of the divergence guard (build.h): NaN, Inf, or beyond voltage_limit_pu
+// times the nominal. Read-only, between steps, so the engine stays free of it.
+void Model::checkStates(double t_s) const {
+  if (!bank) return;
+  const double multiple = spec.solver().voltage_limit_pu();
+  auto where = [&](int i) { return "inverter '" + bank->params(i).name + "'"; };
+  for (int i = 0; i < bank->size(); ++i) {
+    const StateNominal& nominal = state_nominals[static_cast<std::size_t>(i)];
+    const double i_nominal_A = nominal.i_A;
+    for (int k = 0; k < 3; ++k) {
+      const double v = *nominal.i_f[k];
+      if (!std::isfinite(v) || (i_nominal_A > 0 && std::abs(v) > multiple * i_nominal_A))
+        throw DivergenceError(t_s, where(i),
+                              std::string("filter current i_f,") + "abc"[k] + " [A] (limit " +
+                                  formatNumber(multiple * i_nominal_A) + ")",
+                              v);
+    }
+    const double vdc_nominal_V = nominal.vdc_V;
+    const double vdc = *nominal.vdc;
+    if (!std::isfinite(vdc) || (vdc_nominal_V > 0 && std::abs(vdc) > multiple * vdc_nominal_V))
+      throw DivergenceError(t_s, where(i),
+                            "dc-link voltage v_dc [V] (limit " +
+                                formatNumber(multiple * vdc_nominal_V) + ")",
+                            vdc);
+  }
+}
+
+
+RunResult Simulation::run(const RunOptions& options) {
+  Model& m = *model_;
+  MG_ASSERT(!m.ran);  // a Simulation runs once: build another for another run
+  m.ran = true;
+  const auto& so = m.spec.solver();
+  const bool write = !options.out_dir.empty();
+  const bool plot = options.plot || m.spec.outputs().plot();
+  const bool csv = write && m.spec.outputs().waveforms_csv();
+  if (plot && write && !csv)
+    throw InputError("--plot draws from waveforms.csv: set outputs { waveforms_csv: true }");
+  OutputCommit commit;
+  if (write) {
+    checkOutputPathLengths(m.spec, options.out_dir);
+    commit.work = beginOutputDir(options.out_dir, options.force);
+    commit.dir = options.out_dir;
+    commit.force = options.force;
+  }
+  const fs::path dir = commit.work;
+  RunResult result;
+  result.out_dir = commit.work;
+  Ending end;
+  const bool can_run = !write || startOutputs(m, dir, result, end);
+  Progress progress(!options.quiet, so.t_end_s());
+  stepToEnd(m, options, can_run, csv ? (dir / "waveforms.csv").string() : "", progress, result,
+            end);
+  progress.finish();
+  const double wall = progress.elapsed();
+  const std::int64_t rows = m.solver->clock().step / so.record_every() + 1;
+
+  // Messages name the folder the outputs will be in, not the working folder (if moving them
+  // fails, that failure says where they are).
+  result.error = inFinalFolder(result.error, commit.work);
+  bool metrics_ok = true;
+  Json s = runSummary(m, end.status, result.error, end.divergence, wall, &metrics_ok);
+  if (!metrics_ok) result.exit_code = 1;
+  // A later failure keeps "diverged" or "interrupted", which say more, and their exit code.
+  auto fail = [&](const std::string& what) {
+    if (result.exit_code == 0) result.exit_code = 1;
+    result.error += (result.error.empty() ? "" : "; ") + inFinalFolder(what, commit.work);
+    if (end.status == "ok") s.set("status", "failed");
+    s.set("error", result.error);
+  };
+  if (write && m.spec.has_comtrade()) {
+    try {
+      s.set("comtrade", writeComtradeRecord(m, dir));
+    } catch (const std::exception& e) {
+      fail(std::string("comtrade: ") + e.what());
+    }
+  }
+  if (write && plot && !m.channels.empty()) {
+    try {
+      s.set("plots", writePlots(m, dir, rows));
+    } catch (const std::exception& e) {
+      fail(e.what());
+    }
+  }
+  if (write) finishOutputs(commit, s, result, end.status, fail);
+  result.summary = std::move(s);
+  return result;
+}
+
+RunResult runCase(const LoadedCase& loaded, const RunOptions& options) {
+  Simulation sim(loaded);
+  return sim.run(options);
+}
+
+}  // namespace mg::cases

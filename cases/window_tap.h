@@ -1,0 +1,148 @@
+// A metric window's buffers (internal to cases/): the series the window's metrics need whole and
+// the running reductions of the signals they only reduce (cases/metrics.h).
+#pragma once
+
+#include <sys/mman.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <cstdlib>
+#include <new>
+#include <span>
+#include <utility>
+#include <vector>
+
+#include "cases/metrics.h"
+
+namespace mg::cases {
+
+// One window [n0, n1] (steps): the series the metrics need whole (kept in memory), and the
+// running reductions (metrics::RunningBank) of the signals the metrics only reduce, which give bit
+// for bit what the batch metrics give on the whole series. A reduction may start `from` steps into
+// the window (the line span, which the window's length fixes).
+// A step's samples of the series go into a row of a small block (contiguous writes, a copy per run
+// of consecutive sources); every kBlockRows steps the block is transposed into the series, each
+// one contiguous ([series][sample]), so a step touches a few cache lines instead of one page per
+// series.
+class Tap {
+ public:
+  std::int64_t n0 = 0, n1 = 0;
+
+  std::int64_t length() const { return std::max<std::int64_t>(0, n1 - n0 + 1); }
+  int add(const double* p) {
+    series_sources_.push_back(p);
+    return static_cast<int>(series_sources_.size()) - 1;
+  }
+  int addPeak(const double* p) { return bank_.addPeak(p); }
+  int addMinimum(const double* p) { return bank_.addMinimum(p); }
+  int addSum(const double* p, std::int64_t from) { return bank_.addSum(p, from); }
+  // All the reductions of an inverter's e over the window: peak and settle over all of it, sum of
+  // squares (rms) and, if `fundamental`, the fundamental of f_Hz from `from` on. One read of e.
+  int addError(const double* p, std::int64_t from, double band, bool fundamental, double f_Hz) {
+    return bank_.addError(p, from, band, fundamental, f_Hz);
+  }
+  void setDt(double dt_s) { bank_.setDt(dt_s); }
+  // Series kept whole (one double per step each); the reductions hold a few doubles apiece.
+  std::size_t seriesCount() const { return series_sources_.size(); }
+
+  // Allocates everything sample() writes (it never allocates).
+  void reserve() {
+    series_runs_ =
+        metrics::SourceRuns(series_sources_, std::vector<int>(series_sources_.size(), 0));
+    series_.allocate(series_sources_.size() * static_cast<std::size_t>(length()));
+    block_.assign(series_sources_.size() * kBlockRows, 0.0);
+    bank_.reserve();
+  }
+  void sample(std::int64_t n) {
+    if (n < n0 || n > n1) return;
+    double* row = block_.data() + static_cast<std::size_t>(rows_) * series_sources_.size();
+    for (const metrics::SourceRuns::Run& r : series_runs_.runs()) {
+      if (r.base != nullptr) {
+        std::copy_n(r.base, r.count, row + r.first);
+      } else {
+        const double* const* p = series_runs_.gathered() + r.first;
+        for (std::size_t k = 0; k < r.count; ++k) row[r.first + k] = *p[k];
+      }
+    }
+    bank_.sample(n - n0);
+    ++rows_;
+    if (rows_ == kBlockRows || n == n1) flush();
+  }
+  // Complete once the step n1 is sampled.
+  std::span<const double> span(int i) const {
+    return {series_.data() + series_runs_.slot(i) * static_cast<std::size_t>(length()), stored_};
+  }
+  metrics::RunningPeak peak(int i) const { return bank_.peak(i); }
+  metrics::RunningMinimum minimum(int i) const { return bank_.minimum(i); }
+  metrics::RunningSum sum(int i) const { return bank_.sum(i); }
+  metrics::RunningError error(int i) const { return bank_.error(i); }
+
+ private:
+  static constexpr int kBlockRows = 32;
+
+  // Uninitialised doubles on large pages where the system offers them: a long window is
+  // gigabytes, and 4 KiB pages would cost one fault and one TLB entry each.
+  class Buffer {
+   public:
+    Buffer() = default;
+    Buffer(const Buffer&) = delete;
+    Buffer& operator=(const Buffer&) = delete;
+    Buffer(Buffer&& o) noexcept : data_(std::exchange(o.data_, nullptr)) {}
+    Buffer& operator=(Buffer&&) = delete;
+    ~Buffer() { std::free(data_); }
+    void allocate(std::size_t n) {
+      std::free(data_);
+      data_ = nullptr;
+      if (n == 0) return;
+      constexpr std::size_t kAlign = std::size_t{2} << 20;
+      const std::size_t bytes = (n * sizeof(double) + kAlign - 1) / kAlign * kAlign;
+      data_ = static_cast<double*>(std::aligned_alloc(kAlign, bytes));
+      if (data_ == nullptr) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+      madvise(data_, bytes, MADV_HUGEPAGE);  // advice only: a refusal leaves 4 KiB pages
+#endif
+    }
+    const double* data() const { return data_; }
+    double* data() { return data_; }
+
+   private:
+    double* data_ = nullptr;
+  };
+
+  // Slot i of the block's rows to series i from stored_ on, four series per pass (four loads of
+  // a row's neighbouring doubles, four stores into four series).
+  void flush() {
+    const std::size_t count = series_sources_.size();
+    const auto len = static_cast<std::size_t>(length());
+    const std::size_t rows = static_cast<std::size_t>(rows_);
+    const double* block = block_.data();
+    std::size_t i = 0;
+    for (; i + 4 <= count; i += 4) {
+      double* to = series_.data() + i * len + stored_;
+      for (std::size_t r = 0; r < rows; ++r) {
+        const double* from = block + r * count + i;
+        to[r] = from[0];
+        to[len + r] = from[1];
+        to[2 * len + r] = from[2];
+        to[3 * len + r] = from[3];
+      }
+    }
+    for (; i < count; ++i) {
+      double* to = series_.data() + i * len + stored_;
+      for (std::size_t r = 0; r < rows; ++r) to[r] = block[r * count + i];
+    }
+    stored_ += rows;
+    rows_ = 0;
+  }
+
+  std::vector<const double*> series_sources_;
+  metrics::SourceRuns series_runs_;  // series slots: the rows of the block, the series of series_
+  Buffer series_;              // [series][sample]
+  std::vector<double> block_;  // [row][series], the last rows_ steps not yet in series_
+  int rows_ = 0;
+  std::size_t stored_ = 0;  // samples per series in series_
+  metrics::RunningBank bank_;
+};
+
+
+}  // namespace mg::cases
