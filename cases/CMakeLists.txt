@@ -22,6 +22,19 @@ configure_file(default_case.h.in ${CMAKE_BINARY_DIR}/generated/cases/default_cas
 add_library(mg_cases STATIC
   json.cpp
   case_loader.cpp
+  checker.cpp
+  validate.cpp
+  kinds.cpp
+  kinds/bus.cpp
+  kinds/line.cpp
+  kinds/load.cpp
+  kinds/source.cpp
+  kinds/breaker.cpp
+  kinds/fault.cpp
+  kinds/inverter.cpp
+  kinds/outer_loop.cpp
+  kinds/event.cpp
+  kinds/window.cpp
   overrides.cpp
   metrics.cpp
   build.cpp

@@ -80,11 +80,13 @@ std::vector<std::string> validate(const Case& spec, const SourceMap& sources);
 std::string printCase(const Case& spec, const std::vector<std::string>& overrides,
                       const std::string& origin);
 
+struct ProbeKind;  // cases/kinds.h
+
 // A probe "<kind>:<element>:<quantity>[:<phase>]" (case.proto, Case.probes).
 struct ProbeSpec {
-  std::string kind;  // bus, line, source, breaker, load, fault, inv
+  const ProbeKind* kind = nullptr;  // its descriptor (cases/kinds.h): bus, line, ..., inv, outer
   std::string element;
-  std::string quantity;  // v, i, or an inverter signal name
+  std::string quantity;  // v, i, or an inverter or outer-loop signal name
   int phase = -1;        // 0, 1, 2 for a, b, c; -1: all phases
 };
 // Expands the shorthands ("all_buses", ...) and parses each probe; problems name the probe

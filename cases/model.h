@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <numbers>
 #include <string>
 #include <utility>
 #include <vector>
@@ -20,6 +21,8 @@
 #include "sync/outer_loops.h"
 
 namespace mg::cases {
+
+inline constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 
 // Above this the metric windows' in-memory samples (or the COMTRADE record) would be a risk to
 // the machine.
@@ -93,14 +96,14 @@ struct Model {
   std::vector<std::pair<std::string, net::SwitchGroup*>> ct_switches;
   std::vector<std::vector<std::uint8_t>> ct_status;
 
-  // Build (cases/build.cpp).
+  // Build (cases/build.cpp): each element kind's build (cases/kinds.h) in registry order.
   void build(const LoadedCase& loaded);
   void buildNetwork();
-  void buildOuterLoops(std::unique_ptr<inv::InverterBank>& bank_owner);
-  void scheduleEvents();
+  void buildOuterLoops(std::unique_ptr<inv::InverterBank>& bank_owner);  // kinds/outer_loop.cpp
+  void scheduleEvents();                                                 // kinds/event.cpp
   void buildSolver(const SourceMap& sources);
-  std::vector<Channel> resolve(const std::vector<ProbeSpec>& probes) const;
-  void planWindows();
+  std::vector<Channel> resolve(const std::vector<ProbeSpec>& probes) const;  // cases/kinds.cpp
+  void planWindows();                                                        // kinds/window.cpp
   void nominalStates();
   void planComtrade();
   // The element that owns network node `column` ("node b3.a of bus 'b3'"), and where it is in

@@ -1,4 +1,5 @@
 #include "cases/case_loader.h"
+#include "cases/kinds.h"
 
 #include <gtest/gtest.h>
 
@@ -178,9 +179,9 @@ TEST(CaseLoader, ProbesExpandAndParse) {
                    "case.pbtxt", {}, "x");
   const auto p = parseProbes(c.spec, c.spec.probes(), "probes", nullptr);
   ASSERT_EQ(p.size(), 3u);
-  EXPECT_EQ(p[0].kind, "bus");
+  EXPECT_STREQ(p[0].kind->name, "bus");
   EXPECT_EQ(p[1].element, "b2");
-  EXPECT_EQ(p[2].kind, "line");
+  EXPECT_STREQ(p[2].kind->name, "line");
   EXPECT_EQ(p[2].phase, 1);
 }
 

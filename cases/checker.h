@@ -1,0 +1,119 @@
+// Validation's shared tools (internal to cases/): field paths built by name, the list of
+// problems each with its file:line:col (or --set), and the checks every element kind uses.
+// Each kind's own rules live with its descriptor (cases/kinds/); the rules of the case as a whole
+// (solver, connectivity, probes, COMTRADE, number ranges) in cases/validate.cpp.
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "cases/case_loader.h"
+
+namespace mg::cases {
+
+// Names prefix output columns and COMTRADE channels: long enough for any real name.
+inline constexpr std::size_t kMaxNameLength = 64;
+
+// "a, b, c" (at most 12, then "..."), or "none".
+template <class List>
+std::string nameList(const List& list) {
+  std::string s;
+  int n = 0;
+  for (const auto& e : list) {
+    if (++n > 12) {
+      s += ", ...";
+      break;
+    }
+    s += (s.empty() ? "" : ", ") + e.name();
+  }
+  return s.empty() ? "none" : s;
+}
+
+std::string nameList(const std::vector<std::string>& names);
+
+template <class List>
+bool hasName(const List& list, const std::string& name) {
+  return std::any_of(list.begin(), list.end(), [&](const auto& e) { return e.name() == name; });
+}
+
+std::vector<std::string> split(const std::string& s, char sep);
+std::string num(double x);  // formatNumber
+// `s` with control characters as \xNN, for messages.
+std::string printable(const std::string& s);
+
+// A field path built by name from the top of the case: P()("lines", 2)("r1_ohm_per_km").
+class P {
+ public:
+  P();
+  P operator()(const char* name, int index = -1) const;
+  const FieldPath& path() const { return path_; }
+
+ private:
+  FieldPath path_;
+  const google::protobuf::Descriptor* d_;
+};
+
+class Checker {
+ public:
+  Checker(const Case& c, const SourceMap& s);
+  // Every problem, in the order of the case's parts (cases/validate.cpp).
+  std::vector<std::string> run();
+
+  const Case& spec() const { return c_; }
+  void add(const P& at, const std::string& message) {
+    problems_.push_back(sources().where(at.path()) + ": " + message);
+  }
+  const SourceMap& sources() const { return s_; }
+
+  // "<what> '<name>'", or "<list>[i]" when the element has no name.
+  static std::string label(const char* what, const char* list, int i, const std::string& name) {
+    return name.empty() ? std::string(list) + "[" + std::to_string(i) + "]"
+                        : std::string(what) + " '" + name + "'";
+  }
+  void positive(const P& el, const std::string& lbl, const char* field, double v);
+  void nonNegative(const P& el, const std::string& lbl, const char* field, double v);
+  void finite(const P& el, const std::string& lbl, const char* field, double v);
+  // A unique element name of letters, digits and '_' (every kind shares one name space).
+  void name(const P& el, const std::string& lbl, const char* kind, const std::string& n);
+  // Field `field` names an existing bus.
+  void bus(const P& el, const std::string& lbl, const char* field, const std::string& b);
+  // The kind of the element named `n` (after name() saw it), or nullptr.
+  const std::string* kindOf(const std::string& n) const {
+    const auto it = names_.find(n);
+    return it == names_.end() ? nullptr : &it->second.first;
+  }
+
+  // Conditioning (issue 12): values each in range that the models cannot compute to any
+  // accuracy. An item whose companion impedance z_ohm at the network step (as the builders stamp
+  // it: network.h lineSequences and loadLeg, PassiveBank::rlConductance and
+  // capacitorConductance) is below net::kMinImpedanceOhmPerVolt times v_peak_V has a current made
+  // of the node voltages' rounding; each kind's condition() calls this for its impedances.
+  void resolvable(const P& at, const std::string& lbl, const std::string& what, double z_ohm,
+                  double v_peak_V, const std::string& fix);
+  static std::string approx(double x);  // 4 significant digits, for derived values
+  // The peak phase voltage of bus `bus` (0 if unknown), and the companion impedances at dt_s.
+  double busPeak(const std::string& bus) const;
+  double rlImpedance(double r_ohm, double l_H) const;
+  double capacitorImpedance(double c_F) const;
+
+ private:
+  void ranges(const google::protobuf::Message& m, FieldPath& path);
+  void metadata();
+  void solver();
+  void connectivity();
+  void threads();
+  void probes();
+  void comtrade();
+
+  const Case& c_;
+  const SourceMap& s_;
+  std::vector<std::string> problems_;
+  std::map<std::string, std::pair<std::string, std::string>> names_;  // name -> (kind, where)
+  std::map<std::string, double> bus_peak_;                             // for busPeak
+};
+
+}  // namespace mg::cases

@@ -1,0 +1,112 @@
+// Windows: the time spans whose metrics summary.json reports (cases/metrics.h), each over the buses
+// and inverters it lists (all by default). Their taps (cases/window_tap.h) record, at every step
+// inside the window, exactly the signals the metrics need.
+#include <cmath>
+#include <set>
+
+#include "cases/checker.h"
+#include "cases/kinds.h"
+#include "cases/model.h"
+
+namespace mg::cases {
+
+void validateWindows(Checker& c) {
+  const Case& s = c.spec();
+  const double t_end = s.solver().t_end_s();
+  const double half_step = 0.5 * std::max(s.solver().dt_s(), 0.0);
+  std::set<std::string> seen;
+  for (int i = 0; i < s.windows_size(); ++i) {
+    const auto& w = s.windows(i);
+    const P el = P()("windows", i);
+    const std::string lbl = Checker::label("window", "windows", i, w.name());
+    if (w.name().empty())
+      c.add(el, lbl + ": field name must be set");
+    else if (!seen.insert(w.name()).second)
+      c.add(el("name"), lbl + ": field name is already used by another window");
+    if (!(w.t0_s() >= 0))
+      c.add(el("t0_s"), lbl + ": field t0_s must be >= 0 (got " + num(w.t0_s()) + ")");
+    if (!(w.t1_s() > w.t0_s()))
+      c.add(el("t1_s"),
+          lbl + ": field t1_s must be > t0_s = " + num(w.t0_s()) + " (got " + num(w.t1_s()) + ")");
+    else if (w.t1_s() > t_end + half_step)
+      c.add(el("t1_s"),
+          lbl + ": field t1_s must be <= t_end_s = " + num(t_end) + " (got " + num(w.t1_s()) + ")");
+    if (w.has_band_v()) c.positive(el, lbl, "band_V", w.band_v());
+    // RoCoF is the largest change of f over rocof_window_s inside the window (metrics.h); it is
+    // null for a window shorter than that or shorter than one step.
+    if (!(w.rocof_window_s() > 0))
+      c.add(el("rocof_window_s"),
+          lbl + ": field rocof_window_s must be > 0 (got " + num(w.rocof_window_s()) + ")");
+    for (int k = 0; k < w.elements_size(); ++k) {
+      const std::string& e = w.elements(k);
+      if (!hasName(s.buses(), e) && !hasName(s.inverters(), e))
+        c.add(el("elements", k), lbl + ": field elements: '" + e + "' is not a bus or an inverter");
+    }
+  }
+}
+
+void Model::planWindows() {
+  double bytes = 0.0;
+  for (const auto& w : spec.windows()) {
+    WindowPlan plan;
+    plan.spec = &w;
+    plan.tap.n0 = std::llround(w.t0_s() / dt);
+    plan.tap.n1 = std::min(std::llround(w.t1_s() / dt), static_cast<long long>(last_step));
+    plan.tap.setDt(dt);
+    const auto length = static_cast<std::size_t>(plan.tap.length());
+    // Where the metrics' line span (the last whole cycles) starts, or 0 (whole window) without one.
+    auto lineFrom = [&](double f_Hz) {
+      const std::size_t m = metrics::lineSpanSamples(length, dt, f_Hz);
+      return static_cast<std::int64_t>(m > 0 ? length - m : 0);
+    };
+    const std::set<std::string> only(w.elements().begin(), w.elements().end());
+    auto wanted = [&](const std::string& n) { return only.empty() || only.count(n) > 0; };
+    // The memory bound counts the series kept whole (u_o, 3 per inverter, and the outer loop's f);
+    // everything else is reduced as it comes.
+    for (int b = 0; b < spec.buses_size(); ++b) {
+      if (!wanted(spec.buses(b).name())) continue;
+      WindowPlan::BusTap t;
+      t.bus = b;
+      const auto& nodes = net->bus(spec.buses(b).name()).nodes;
+      const std::int64_t from = lineFrom(spec.f_nominal_hz());
+      for (int k = 0; k < 3; ++k) {
+        const double* v = solver->voltagePtr(nodes[k]);
+        t.v_peak[k] = plan.tap.addPeak(v);
+        t.v_sum[k] = plan.tap.addSum(v, from);
+      }
+      plan.buses.push_back(t);
+    }
+    const double band = w.has_band_v() ? w.band_v() : metrics::kNaN;
+    for (int i = 0; i < spec.inverters_size(); ++i) {
+      if (!wanted(spec.inverters(i).name())) continue;
+      WindowPlan::InverterTap t;
+      t.inv = i;
+      const double f_line = bank->params(i).reference.f_Hz;
+      const std::size_t line = metrics::lineSpanSamples(length, dt, f_line);
+      const std::int64_t from = lineFrom(f_line);
+      for (int k = 0; k < 3; ++k) {
+        t.uo[k] = plan.tap.add(bank->signal(i, inv::Signal::kUo, k));
+        t.e[k] = plan.tap.addError(bank->signal(i, inv::Signal::kE, k), from, band, line > 0,
+                                   f_line);
+        t.i_f_peak[k] = plan.tap.addPeak(bank->signal(i, inv::Signal::kIf, k));
+        t.margin_min[k] = plan.tap.addMinimum(bank->signal(i, inv::Signal::kMargin, k));
+      }
+      t.p = plan.tap.addSum(bank->signal(i, inv::Signal::kP), from);
+      t.q = plan.tap.addSum(bank->signal(i, inv::Signal::kQ), from);
+      if (outer && outer->unitOf(i) >= 0)
+        t.f_outer = plan.tap.add(outer->signal(outer->unitOf(i), sync::OuterSignal::kF));
+      plan.inverters.push_back(t);
+    }
+    bytes += 8.0 * static_cast<double>(plan.tap.seriesCount()) * static_cast<double>(length);
+    windows.push_back(std::move(plan));
+  }
+  if (bytes > kMaxMetricBytes) {
+    throw InputError(
+        "windows: the metric windows would hold " + formatNumber(std::round(bytes / 1e8) / 10) +
+        " GB of full-rate samples (at most 4 GiB): shorten them or list fewer elements in their "
+        "`elements`");
+  }
+  for (auto& w : windows) w.tap.reserve();
+}
+
+}  // namespace mg::cases

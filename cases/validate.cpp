@@ -1,0 +1,239 @@
+// The rules of a case as a whole (checker.h): number ranges, metadata, the solver, that every
+// island is grounded, threads, probes and COMTRADE; and the order in which the element kinds'
+// own rules (cases/kinds/) run between them.
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "cases/checker.h"
+#include "cases/kinds.h"
+#include "cases/outputs.h"
+#include "core/error.h"
+
+namespace mg::cases {
+
+namespace pb = google::protobuf;
+
+void Checker::metadata() {
+  const std::string& n = c_.metadata().name();
+  if (const std::string why = outputNameProblem(n, false, 200); !why.empty())
+    add(P()("metadata")("name"),
+        "metadata: field name '" + printable(n) + "' " + why +
+            " (it names the output folder out/<name>; without metadata.name it is the case "
+            "file's name)");
+}
+
+void Checker::solver() {
+  const P s = P()("solver");
+  const auto& v = c_.solver();
+  if (!(v.dt_s() > 0)) add(s("dt_s"), "solver: field dt_s must be > 0 (got " + num(v.dt_s()) + ")");
+  if (!(v.t_end_s() > 0))
+    add(s("t_end_s"), "solver: field t_end_s must be > 0 (got " + num(v.t_end_s()) + ")");
+  if (v.dt_s() > 0 && v.t_end_s() > 0 && v.dt_s() > v.t_end_s())
+    add(s("dt_s"),
+        "solver: field dt_s = " + num(v.dt_s()) + " is longer than t_end_s = " + num(v.t_end_s()));
+  if (v.dt_s() > 0 && v.t_end_s() / v.dt_s() > 1e11)
+    add(s("t_end_s"),
+        "solver: t_end_s / dt_s = " + num(v.t_end_s() / v.dt_s()) + " steps is more than 1e11");
+  if (v.record_every() < 1)
+    add(s("record_every"),
+        "solver: field record_every must be >= 1 (got " + std::to_string(v.record_every()) + ")");
+  if (!(v.voltage_limit_pu() > 1))
+    add(s("voltage_limit_pu"),
+        "solver: field voltage_limit_pu must be > 1 (got " + num(v.voltage_limit_pu()) + ")");
+  if (v.threads() < 1)
+    add(s("threads"),
+        "solver: field threads must be >= 1 (got " + std::to_string(v.threads()) + ")");
+  if (!(c_.f_nominal_hz() > 0))
+    add(P()("f_nominal_Hz"),
+        "case: field f_nominal_Hz must be > 0 (got " + num(c_.f_nominal_hz()) + ")");
+}
+
+// Every island of buses needs a path to ground, or the nodal matrix is singular.
+void Checker::connectivity() {
+  std::map<std::string, int> index;
+  for (const auto& b : c_.buses())
+    if (!b.name().empty()) index.emplace(b.name(), static_cast<int>(index.size()));
+  const int n = static_cast<int>(index.size());
+  if (n == 0) return;
+  std::vector<int> parent(n);
+  for (int i = 0; i < n; ++i) parent[i] = i;
+  auto find = [&](int x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  auto id = [&](const std::string& b) {
+    auto it = index.find(b);
+    return it == index.end() ? -1 : it->second;
+  };
+  auto join = [&](const std::string& a, const std::string& b) {
+    const int x = id(a), y = id(b);
+    if (x >= 0 && y >= 0) parent[find(x)] = find(y);
+  };
+  std::vector<bool> grounded(n, false), touched(n, false);
+  auto ground = [&](const std::string& b) {
+    if (id(b) >= 0) grounded[id(b)] = touched[id(b)] = true;
+  };
+  auto touch = [&](const std::string& b) {
+    if (id(b) >= 0) touched[id(b)] = true;
+  };
+  std::map<std::string, bool> type_shunt;
+  for (const auto& t : c_.line_types()) type_shunt[t.name()] = t.c1_nf_per_km() > 0;
+  for (const auto& l : c_.lines()) {
+    join(l.from(), l.to());
+    touch(l.from());
+    touch(l.to());
+    const bool shunt = l.line_type().empty() ? l.c1_nf_per_km() > 0 : type_shunt[l.line_type()];
+    if (shunt) {
+      ground(l.from());
+      ground(l.to());
+    }
+  }
+  for (const auto& b : c_.breakers()) {
+    join(b.from(), b.to());
+    touch(b.from());
+    touch(b.to());
+  }
+  for (const auto& l : c_.loads()) {
+    if (l.connection() == Load::STAR_GROUNDED)
+      ground(l.bus());
+    else
+      touch(l.bus());
+  }
+  for (const auto& s : c_.sources()) ground(s.bus());
+  for (const auto& i : c_.inverters()) ground(i.bus());
+  for (const auto& f : c_.faults()) touch(f.bus());
+  std::map<int, bool> island_grounded;
+  for (int i = 0; i < n; ++i) island_grounded[find(i)] = island_grounded[find(i)] || grounded[i];
+  std::map<int, std::vector<std::string>> floating;
+  for (int i = 0; i < c_.buses_size(); ++i) {
+    const auto& b = c_.buses(i);
+    const int k = id(b.name());
+    if (k < 0) continue;
+    if (!touched[k]) {
+      add(P()("buses", i),
+          "bus '" + b.name() +
+              "' is connected to nothing (its rows of the nodal matrix would be empty)");
+    } else if (!island_grounded[find(k)]) {
+      floating[find(k)].push_back(b.name());
+    }
+  }
+  for (const auto& island : floating) {
+    const std::vector<std::string>& buses = island.second;
+    const std::string& first = buses.front();
+    std::string list;
+    for (const auto& b : buses) list += (list.empty() ? "'" : ", '") + b + "'";
+    add(P()("buses",
+            static_cast<int>(std::find_if(c_.buses().begin(), c_.buses().end(),
+                                          [&](const Bus& b) { return b.name() == first; }) -
+                             c_.buses().begin())),
+        (buses.size() == 1 ? "bus " : "buses ") + list + (buses.size() == 1 ? " has" : " have") +
+            " no path to ground (add a source, an inverter, a grounded load or line capacitance)");
+  }
+}
+
+// The solver starts one worker thread per thread asked for (network/executor.h) the first time
+// work is split: tens of thousands fail to start (std::system_error, "Resource temporarily
+// unavailable", after the run has begun), and beyond the machine's cores they only spin.
+void Checker::threads() {
+  constexpr int kMaxThreads = 1024;
+  const int n = c_.solver().threads();
+  if (n > kMaxThreads)
+    add(P()("solver")("threads"), "solver: field threads = " + std::to_string(n) +
+                                      " is more than " + std::to_string(kMaxThreads) +
+                                      " (one worker thread each; more than the machine's cores "
+                                      "only wait for one another)");
+}
+
+void Checker::probes() {
+  std::vector<std::pair<int, std::string>> problems;
+  parseProbeList(c_, c_.probes(), "probes", &problems);
+  for (const auto& [k, p] : problems) add(P()("probes", k), p);
+}
+
+void Checker::comtrade() {
+  if (!c_.has_comtrade()) return;
+  const auto& ct = c_.comtrade();
+  const P el = P()("comtrade");
+  if (ct.revision() != 1999 && ct.revision() != 2013)
+    add(el("revision"), "comtrade: field revision must be 1999 or 2013 (got " +
+                            std::to_string(ct.revision()) + ")");
+  if (ct.revision() == 1999 &&
+      (ct.format() == Comtrade::BINARY32 || ct.format() == Comtrade::FLOAT32))
+    add(el("format"), "comtrade: field format " + Comtrade::Format_Name(ct.format()) +
+                          " needs revision 2013 (1999 knows ASCII and BINARY)");
+  if (ct.record_every() < 1)
+    add(el("record_every"), "comtrade: field record_every must be >= 1 (got " +
+                                std::to_string(ct.record_every()) + ")");
+  if (const std::string why = outputNameProblem(ct.path(), true, 1024); !why.empty())
+    add(el("path"), "comtrade: field path '" + printable(ct.path()) + "' " + why +
+                        " (it is a file name, or folders and a file name, inside the output "
+                        "folder)");
+  if (ct.channels_size() == 0 && c_.probes_size() == 0)
+    add(el("channels"), "comtrade: no channels and no probes to record");
+  std::vector<std::pair<int, std::string>> problems;
+  parseProbeList(c_, ct.channels(), "comtrade.channels", &problems);
+  for (const auto& [k, p] : problems) add(el("channels", k), p);
+}
+
+// Every number of the case: finite, and 0 or within [1e-30, 1e30] in magnitude, so no product
+// or determinant of them over- or underflows into an assertion or a silent Inf in the matrix.
+void Checker::ranges(const pb::Message& m, FieldPath& path) {
+  std::vector<const pb::FieldDescriptor*> fields;
+  const auto* r = m.GetReflection();
+  r->ListFields(m, &fields);
+  for (const auto* f : fields) {
+    const int n = f->is_repeated() ? r->FieldSize(m, f) : 1;
+    for (int i = 0; i < n; ++i) {
+      path.push_back({f, f->is_repeated() ? i : -1});
+      if (f->cpp_type() == pb::FieldDescriptor::CPPTYPE_MESSAGE) {
+        ranges(f->is_repeated() ? r->GetRepeatedMessage(m, f, i) : r->GetMessage(m, f), path);
+      } else if (f->cpp_type() == pb::FieldDescriptor::CPPTYPE_DOUBLE ||
+                 f->cpp_type() == pb::FieldDescriptor::CPPTYPE_FLOAT) {
+        const double v =
+            f->cpp_type() == pb::FieldDescriptor::CPPTYPE_DOUBLE
+                ? (f->is_repeated() ? r->GetRepeatedDouble(m, f, i) : r->GetDouble(m, f))
+                : (f->is_repeated() ? r->GetRepeatedFloat(m, f, i) : r->GetFloat(m, f));
+        if (!std::isfinite(v))
+          problems_.push_back(sources().where(path) + ": " + pathText(path) + " must be finite (got " +
+                              num(v) + ")");
+        else if (v != 0 && (std::abs(v) < 1e-30 || std::abs(v) > 1e30))
+          problems_.push_back(sources().where(path) + ": " + pathText(path) + " = " + num(v) +
+                              " is out of range (a value is 0 or between 1e-30 and 1e30 in "
+                              "magnitude)");
+      }
+      path.pop_back();
+    }
+  }
+}
+
+std::vector<std::string> Checker::run() {
+  {
+    FieldPath path;
+    ranges(c_, path);
+  }
+  // A value that is not finite or out of range would make every check that uses it (steps, event
+  // times against t_end_s, ...) report other fields falsely: report those values alone.
+  if (!problems_.empty()) return problems_;
+  metadata();
+  solver();
+  for (const ElementKind* k : elementKinds())
+    if (k->validate) k->validate(*this);
+  connectivity();
+  // Conditioning needs the network step and the frequency (reported by solver() if invalid).
+  if (c_.solver().dt_s() > 0 && c_.f_nominal_hz() > 0)
+    for (const ElementKind* k : elementKinds())
+      if (k->condition) k->condition(*this);
+  threads();
+  validateEvents(*this);
+  validateWindows(*this);
+  probes();
+  comtrade();
+  return problems_;
+}
+
+std::vector<std::string> validate(const Case& spec, const SourceMap& sources) {
+  return Checker(spec, sources).run();
+}
+
+}  // namespace mg::cases
