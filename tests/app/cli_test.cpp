@@ -25,9 +25,16 @@ TEST(Cli, Help) {
                           "Exit status: 0 success, 1 a run failed"})
       EXPECT_NE(r.out.find(s), std::string::npos) << s;
   }
-  EXPECT_EQ(microgrid({"run", "--help"}, dir.path()).code, 0);
+  for (const char* command : {"run", "validate", "sweep", "decouple", "help"}) {
+    const Result r = microgrid({command, "--help"}, dir.path());
+    EXPECT_EQ(r.code, 0) << command;
+    EXPECT_NE(r.out.find(std::string("Usage: microgrid ") + command), std::string::npos) << r.out;
+    EXPECT_EQ(r.err, "");
+  }
 }
 
+// Through the binary: exit 2 and the whole message (cli_parse_test.cpp has every kind of usage
+// error; these are the ones that reach the case and sweep files too).
 TEST(Cli, BadArguments) {
   TempDir dir;
   struct Case {
@@ -35,22 +42,31 @@ TEST(Cli, BadArguments) {
     std::string message;
   };
   const std::vector<Case> cases = {
-      {{}, "microgrid: no command given"},
       {{"frobnicate"},
-       "unknown command 'frobnicate' (commands: run, validate, sweep, generate; see microgrid --help)"},
-      {{"run", "--fast"}, "unknown option '--fast' (see microgrid --help)"},
-      {{"run", kDemo, "--out"}, "option --out needs a value (see microgrid --help)"},
-      {{"run", kDemo, "--threads", "0"}, "option --threads expects a whole number >= 1, got '0'"},
-      {{"run", kDemo, "--threads=two"}, "option --threads expects a whole number >= 1, got 'two'"},
-      {{"run", kDemo, kDemo}, "run takes at most one case file, got 2"},
-      {{"run", kDemo, "--shard", "0/2"}, "option --shard does not apply to 'run'"},
-      {{"validate"}, "validate takes one case file (see microgrid --help)"},
-      {{"validate", kDemo, "--plot"}, "option --plot does not apply to 'validate'"},
+       "unknown command 'frobnicate' (commands: run, validate, sweep, generate, decouple, help; "
+       "see microgrid --help)"},
+      {{"run", "--fast"}, "unknown option '--fast' for 'run' (see microgrid run --help)"},
+      {{"run", kDemo, "--out"}, "--out: 1 required DIR missing (see microgrid run --help)"},
+      {{"run", kDemo, "--threads", "0"},
+       "--threads: expects a whole number >= 1, got '0' (see microgrid run --help)"},
+      {{"run", kDemo, "--threads=two"},
+       "--threads: expects a whole number >= 1, got 'two' (see microgrid run --help)"},
+      {{"run", kDemo, kDemo}, "run takes at most one case file, got 2 (see microgrid run --help)"},
+      {{"run", kDemo, "--shard", "0/2"},
+       "option --shard does not apply to 'run' (it is an option of 'sweep'; see microgrid run "
+       "--help)"},
+      {{"run", kDemo, "--out", "a", "--out", "b"},
+       "option --out is given 2 times; it takes one value (see microgrid run --help)"},
+      {{"validate"}, "validate takes one case file, got 0 (see microgrid validate --help)"},
+      {{"validate", kDemo, "--plot"},
+       "option --plot does not apply to 'validate' (it is an option of 'run'; see microgrid "
+       "validate --help)"},
       {{"validate", "missing.pbtxt"}, "cannot read case file 'missing.pbtxt': no such file"},
-      {{"sweep"}, "sweep takes one sweep file (see microgrid --help)"},
-      {{"sweep", "s.pbtxt", "--set", "a=1"}, "option --set does not apply to 'sweep'"},
-      {{"sweep", "missing.pbtxt"},
-       "cannot read sweep file 'missing.pbtxt': no such file"},
+      {{"sweep"}, "sweep takes one sweep file, got 0 (see microgrid sweep --help)"},
+      {{"sweep", "s.pbtxt", "--set", "a=1"},
+       "option --set does not apply to 'sweep' (it is an option of 'run', 'validate', "
+       "'decouple'; see microgrid sweep --help)"},
+      {{"sweep", "missing.pbtxt"}, "cannot read sweep file 'missing.pbtxt': no such file"},
       {{"validate", "/dev/zero"},
        "cannot read case file '/dev/zero': it is not a regular file (a device, a pipe or a socket)"},
       {{"validate", "."}, "cannot read case file '.': it is a folder, not a file"},
@@ -58,26 +74,50 @@ TEST(Cli, BadArguments) {
        "cannot read sweep file '/dev/null': it is not a regular file (a device, a pipe or a socket)"},
       // Bounded: a small command line cannot ask for unbounded threads or output.
       {{"sweep", "s.pbtxt", "--jobs", "100000"},
-       "option --jobs 100000 is more than 1024, the most it takes"},
+       "--jobs: 100000 is more than 1024, the most it takes (see microgrid sweep --help)"},
       {{"run", kDemo, "--threads", "5000"},
-       "option --threads 5000 is more than 1024, the most it takes"},
+       "--threads: 5000 is more than 1024, the most it takes (see microgrid run --help)"},
       {{"generate", "radial", "--inverters", "1000000"},
-       "option --inverters 1000000 is more than 100000, the most it takes"},
+       "--inverters: 1000000 is more than 100000, the most it takes (see microgrid generate "
+       "radial --help)"},
       {{"run", kDemo, "--threads", "99999999999999999999"},
-       "option --threads expects a whole number >= 1, got '99999999999999999999'"},
+       "--threads: expects a whole number >= 1, got '99999999999999999999' (see microgrid run "
+       "--help)"},
       // Option errors name the option, not the case file.
       {{"decouple", kSharing, "--switching-dt", "0"},
-       "option --switching-dt expects a number > 0, got '0'"},
+       "--switching-dt: expects a number > 0, got '0' (see microgrid decouple --help)"},
       {{"decouple", kSharing, "--from", "5"},
        "option --from 5: must be before the case's end, solver.t_end_s = 2 s (nothing would be "
        "compared)"},
+      {{"decouple", kSharing, "--switching-dt", "3"},
+       "option --switching-dt 3: must be at most the case's solver.t_end_s = 2 s"},
   };
   for (const auto& c : cases) {
     const Result r = microgrid(c.args, dir.path());
     EXPECT_EQ(r.code, 2) << c.message;
-    EXPECT_NE(r.err.find(c.message), std::string::npos)
-        << "want: " << c.message << "\ngot: " << r.err;
+    EXPECT_EQ(lines(r.err), std::vector<std::string>{c.message});
+    EXPECT_EQ(r.out, "") << c.message;
   }
+  // No command: the usage on stderr, then why.
+  const Result none = microgrid({}, dir.path());
+  EXPECT_EQ(none.code, 2);
+  EXPECT_EQ(none.err.rfind("microgrid: EMT simulation", 0), 0u) << none.err;
+  ASSERT_FALSE(lines(none.err).empty());
+  EXPECT_EQ(lines(none.err).back(), "microgrid: no command given");
+}
+
+// --threads 010 is ten threads (CLI11 alone would read it as octal 8).
+TEST(Cli, ThreadsAreReadInDecimal) {
+  TempDir dir;
+  spit(dir.file("c.pbtxt"), R"(solver { dt_s: 1e-5 t_end_s: 0.002 }
+buses { name: "b1" v_ll_rms_V: 400 }
+sources { name: "g" bus: "b1" l_H: 1e-4 }
+loads { name: "ld" bus: "b1" p_W: 1000 }
+)");
+  const Result r =
+      microgrid({"run", "c.pbtxt", "--out", "o", "--quiet", "--threads", "010"}, dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(slurp(dir.file("o/case.pbtxt")).find("\n  threads: 10\n"), std::string::npos);
 }
 
 TEST(Cli, RunDefaultCase) {
@@ -288,14 +328,14 @@ TEST(Cli, SweepShardArguments) {
   for (const char* bad : {"4/4", "-1/4", "1/0", "a/b", "1", "1/2/3"}) {
     const Result r = microgrid({"sweep", sweep, "--shard", bad}, dir.path());
     EXPECT_EQ(r.code, 2) << bad;
-    EXPECT_NE(r.err.find("option --shard expects I/N with 0 <= I < N (I is 0-based), got '" +
-                         std::string(bad) + "'"),
-              std::string::npos)
-        << r.err;
+    EXPECT_EQ(lines(r.err),
+              std::vector<std::string>{"--shard: expects I/N with 0 <= I < N (I is 0-based), got '" +
+                                       std::string(bad) + "' (see microgrid sweep --help)"});
   }
   const Result jobs = microgrid({"sweep", sweep, "--jobs", "0"}, dir.path());
   EXPECT_EQ(jobs.code, 2);
-  EXPECT_NE(jobs.err.find("option --jobs expects a whole number >= 1, got '0'"), std::string::npos);
+  EXPECT_EQ(lines(jobs.err), std::vector<std::string>{"--jobs: expects a whole number >= 1, got "
+                                                      "'0' (see microgrid sweep --help)"});
 }
 
 TEST(Cli, SweepWithAnInvalidCaseRunsNothing) {

@@ -66,19 +66,24 @@ TEST(GenerateCli, OneAndTwoThreadsGiveIdenticalSummaryAndWaveforms) {
 
 TEST(GenerateCli, BadOptionsExitTwoWithTheirMessage) {
   TempDir dir;
-  Result r = microgrid({"generate", "radial"}, dir.path());
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("generate radial needs --inverters N"), std::string::npos) << r.err;
-  r = microgrid({"generate", "mesh", "--inverters", "3"}, dir.path());
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("generate takes one generator name: radial"), std::string::npos) << r.err;
-  r = microgrid({"generate", "radial", "--inverters", "3", "--fidelity", "FAST"}, dir.path());
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("--fidelity must be SWITCHING, AVERAGED or IDEAL (got 'FAST')"),
-            std::string::npos) << r.err;
-  r = microgrid({"run", "--inverters", "3"}, dir.path());
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("option --inverters applies only to 'generate'"), std::string::npos) << r.err;
+  const std::vector<std::pair<std::vector<std::string>, std::string>> bad = {
+      {{"generate", "radial"}, "--inverters is required (see microgrid generate radial --help)"},
+      {{"generate", "mesh", "--inverters", "3"},
+       "generate takes one generator name: radial, got 'mesh' (see microgrid generate --help)"},
+      {{"generate", "radial", "--inverters", "3", "--fidelity", "FAST"},
+       "generate radial: --fidelity must be SWITCHING, AVERAGED or IDEAL (got 'FAST')"},
+      {{"generate", "radial", "--inverters", "3", "--outer", "ISOCHRONOUS"},
+       "generate radial: --outer must be DROOP, VSM or NONE (got 'ISOCHRONOUS')"},
+      {{"run", "--inverters", "3"},
+       "option --inverters does not apply to 'run' (it is an option of 'generate radial'; see "
+       "microgrid run --help)"},
+  };
+  for (const auto& [args, message] : bad) {
+    const Result r = microgrid(args, dir.path());
+    EXPECT_EQ(r.code, 2) << message;
+    EXPECT_EQ(lines(r.err), std::vector<std::string>{message});
+    EXPECT_EQ(r.out, "") << message;
+  }
 }
 
 }  // namespace
