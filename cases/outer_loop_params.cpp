@@ -1,6 +1,7 @@
 #include "cases/outer_loop_params.h"
 
 #include <cmath>
+#include <functional>
 #include <map>
 #include <numbers>
 #include <set>
@@ -275,91 +276,121 @@ void fillOuterLoopDefaults(Case& c) {
   }
 }
 
+namespace {
+
+// The one rate of every outer loop: the first unit's period, and whose it is ("" before any).
+struct SharedPeriod {
+  double period_s = 0.0;
+  std::string owner;
+};
+
+// outer_loop.period_s: finite, > 0, a whole multiple of dt, within the run, the same for every
+// unit. False if it is not finite and > 0 (nothing else can be checked against it).
+bool checkPeriod(const Case& c, const Inverter& m, SharedPeriod& shared,
+                 const std::function<void(const std::string&, const std::string&)>& add) {
+  const double ts = m.outer_loop().period_s();
+  if (!(ts > 0) || !std::isfinite(ts)) {
+    add("period_s", "= " + formatNumber(ts) + " is invalid: must be finite and > 0");
+    return false;
+  }
+  const double dt = c.solver().dt_s();
+  if (dt > 0) {
+    const double ratio = ts / dt;
+    if (std::abs(ratio - std::round(ratio)) > 1e-9 * ratio || std::round(ratio) < 1)
+      add("period_s", "= " + formatNumber(ts) + " is invalid: must be a whole multiple of "
+                                                 "solver.dt_s (" + formatNumber(dt) + ")");
+  }
+  // The loops count their period in int64 steps (core/tasks.h): 1e30 s at 1e-6 s did not fit
+  // (llround's overflow) and was refused at the build as "a period of -9223372036854775808
+  // steps". t_end_s / dt_s is at most 1e11 (Checker), so a period within the run fits.
+  const double t_end = c.solver().t_end_s();
+  if (t_end > 0 && ts > t_end)
+    add("period_s", "= " + formatNumber(ts) + " is invalid: must be at most solver.t_end_s (" +
+                        formatNumber(t_end) + ")");
+  if (shared.owner.empty()) {
+    shared.period_s = ts;
+    shared.owner = m.name();
+  } else if (ts != shared.period_s) {
+    add("period_s", "= " + formatNumber(ts) + " is invalid: every outer loop runs at one rate; '" +
+                        shared.owner + "' has " + formatNumber(shared.period_s) + " s");
+  }
+  return true;
+}
+
+// Inverter i's outer loop: its period, rating, the parameters of the mode in use (a DROOP unit
+// does not use vsm.damping_pu) and its setpoints.
+void checkOuterLoop(const Case& c, int i, SharedPeriod& shared,
+                    std::vector<OuterLoopProblem>& out) {
+  const auto& m = c.inverters(i);
+  const auto& o = m.outer_loop();
+  const std::string who = "inverter '" + m.name() + "'";
+  auto add = [&](const std::string& field, const std::string& text) {
+    out.push_back({i, "outer_loop", field, who + ": outer_loop." + field + " " + text});
+  };
+  if (!checkPeriod(c, m, shared, add)) return;
+  const double ts = o.period_s();
+  if (!(o.s_rated_va() > 0))
+    add("s_rated_VA", "= " + formatNumber(o.s_rated_va()) + " is invalid: must be > 0");
+  const sync::Rating rating = toRating(m, c.f_nominal_hz());
+  if (!(rating.s_rated_VA > 0)) return;
+  collect(out, i, "outer_loop", who, [&] { sync::makeCoeffs(toPowerMeterParams(o.meter()), ts); });
+  if (o.mode() == OuterLoop::DROOP)
+    collect(out, i, "outer_loop", who,
+            [&] { sync::makeCoeffs(toDroopParams(o.droop(), rating), ts); });
+  if (o.mode() == OuterLoop::VSM)
+    collect(out, i, "outer_loop", who, [&] { sync::makeCoeffs(toVsmParams(o.vsm(), rating), ts); });
+  if (!(o.setpoints().f_hz() > 0))
+    add("setpoints.f_Hz", "= " + formatNumber(o.setpoints().f_hz()) + " is invalid: must be > 0");
+  if (!(o.setpoints().e_v() >= 0))
+    add("setpoints.e_V", "= " + formatNumber(o.setpoints().e_v()) + " is invalid: must be >= 0");
+}
+
+// Secondary control and the PCC synchroniser act through the units' outer loops.
+void needOuterLoop(const SharedPeriod& shared, const std::string& block,
+                   std::vector<OuterLoopProblem>& out) {
+  if (shared.owner.empty())
+    out.push_back({-1, block, "",
+                   block + ": needs at least one inverter with an outer loop (outer_loop.mode "
+                           "DROOP, VSM or ISOCHRONOUS)"});
+}
+
+// pcc.breaker names a breaker, and pcc.grid_bus is one of its ends.
+void checkPccBreaker(const Case& c, std::vector<OuterLoopProblem>& out) {
+  const auto& p = c.pcc();
+  const Breaker* brk = nullptr;
+  std::string names;
+  for (const auto& b : c.breakers()) {
+    names += (names.empty() ? "" : ", ") + b.name();
+    if (b.name() == p.breaker()) brk = &b;
+  }
+  if (brk == nullptr) {
+    out.push_back({-1, "pcc", "breaker",
+                   "pcc: field breaker: no breaker '" + p.breaker() + "' (breakers: " +
+                       (names.empty() ? "none" : names) + ")"});
+  } else if (p.grid_bus() != brk->from() && p.grid_bus() != brk->to()) {
+    out.push_back({-1, "pcc", "grid_bus",
+                   "pcc: field grid_bus: '" + p.grid_bus() + "' is not an end of breaker '" +
+                       brk->name() + "' (" + brk->from() + ", " + brk->to() + ")"});
+  }
+}
+
+}  // namespace
+
 std::vector<OuterLoopProblem> validateOuterLoops(const Case& c) {
   std::vector<OuterLoopProblem> out;
-  const double dt = c.solver().dt_s();
-  double period = 0.0;
-  std::string period_owner;
-  for (int i = 0; i < c.inverters_size(); ++i) {
-    const auto& m = c.inverters(i);
-    if (!hasOuterLoop(m)) continue;
-    const auto& o = m.outer_loop();
-    const std::string who = "inverter '" + m.name() + "'";
-    auto add = [&](const std::string& field, const std::string& text) {
-      out.push_back({i, "outer_loop", field, who + ": outer_loop." + field + " " + text});
-    };
-    const double ts = o.period_s();
-    if (!(ts > 0) || !std::isfinite(ts)) {
-      add("period_s", "= " + formatNumber(ts) + " is invalid: must be finite and > 0");
-      continue;
-    }
-    if (dt > 0) {
-      const double ratio = ts / dt;
-      if (std::abs(ratio - std::round(ratio)) > 1e-9 * ratio || std::round(ratio) < 1)
-        add("period_s", "= " + formatNumber(ts) + " is invalid: must be a whole multiple of "
-                                                   "solver.dt_s (" + formatNumber(dt) + ")");
-    }
-    // The loops count their period in int64 steps (core/tasks.h): 1e30 s at 1e-6 s did not fit
-    // (llround's overflow) and was refused at the build as "a period of -9223372036854775808
-    // steps". t_end_s / dt_s is at most 1e11 (Checker), so a period within the run fits.
-    const double t_end = c.solver().t_end_s();
-    if (t_end > 0 && ts > t_end)
-      add("period_s", "= " + formatNumber(ts) + " is invalid: must be at most solver.t_end_s (" +
-                          formatNumber(t_end) + ")");
-    if (period_owner.empty()) {
-      period = ts;
-      period_owner = m.name();
-    } else if (ts != period) {
-      add("period_s", "= " + formatNumber(ts) + " is invalid: every outer loop runs at one rate; '" +
-                          period_owner + "' has " + formatNumber(period) + " s");
-    }
-    if (!(o.s_rated_va() > 0))
-      add("s_rated_VA", "= " + formatNumber(o.s_rated_va()) + " is invalid: must be > 0");
-    const sync::Rating rating = toRating(m, c.f_nominal_hz());
-    if (!(rating.s_rated_VA > 0)) continue;
-    collect(out, i, "outer_loop", who, [&] { sync::makeCoeffs(toPowerMeterParams(o.meter()), ts); });
-    // Only the parameters of the mode in use (a DROOP unit does not use vsm.damping_pu).
-    if (o.mode() == OuterLoop::DROOP)
-      collect(out, i, "outer_loop", who,
-              [&] { sync::makeCoeffs(toDroopParams(o.droop(), rating), ts); });
-    if (o.mode() == OuterLoop::VSM)
-      collect(out, i, "outer_loop", who,
-              [&] { sync::makeCoeffs(toVsmParams(o.vsm(), rating), ts); });
-    if (!(o.setpoints().f_hz() > 0))
-      add("setpoints.f_Hz", "= " + formatNumber(o.setpoints().f_hz()) + " is invalid: must be > 0");
-    if (!(o.setpoints().e_v() >= 0))
-      add("setpoints.e_V", "= " + formatNumber(o.setpoints().e_v()) + " is invalid: must be >= 0");
-  }
-  const double ts = period > 0 ? period : sync::OuterLoopsParams{}.ts_s;
+  SharedPeriod shared;
+  for (int i = 0; i < c.inverters_size(); ++i)
+    if (hasOuterLoop(c.inverters(i))) checkOuterLoop(c, i, shared, out);
+  const double ts = shared.period_s > 0 ? shared.period_s : sync::OuterLoopsParams{}.ts_s;
   if (c.has_secondary()) {
-    if (period_owner.empty())
-      out.push_back({-1, "secondary", "",
-                     "secondary: needs at least one inverter with an outer loop (outer_loop.mode "
-                     "DROOP, VSM or ISOCHRONOUS)"});
+    needOuterLoop(shared, "secondary", out);
     collect(out, -1, "secondary", "secondary",
             [&] { sync::makeCoeffs(toSecondaryParams(c.secondary(), c.f_nominal_hz()), ts); });
   }
   if (c.has_pcc()) {
     const auto& p = c.pcc();
-    if (period_owner.empty())
-      out.push_back({-1, "pcc", "",
-                     "pcc: needs at least one inverter with an outer loop (outer_loop.mode DROOP, "
-                     "VSM or ISOCHRONOUS)"});
-    const Breaker* brk = nullptr;
-    std::string names;
-    for (const auto& b : c.breakers()) {
-      names += (names.empty() ? "" : ", ") + b.name();
-      if (b.name() == p.breaker()) brk = &b;
-    }
-    if (brk == nullptr) {
-      out.push_back({-1, "pcc", "breaker",
-                     "pcc: field breaker: no breaker '" + p.breaker() + "' (breakers: " +
-                         (names.empty() ? "none" : names) + ")"});
-    } else if (p.grid_bus() != brk->from() && p.grid_bus() != brk->to()) {
-      out.push_back({-1, "pcc", "grid_bus",
-                     "pcc: field grid_bus: '" + p.grid_bus() + "' is not an end of breaker '" +
-                         brk->name() + "' (" + brk->from() + ", " + brk->to() + ")"});
-    }
+    needOuterLoop(shared, "pcc", out);
+    checkPccBreaker(c, out);
     collect(out, -1, "pcc", "pcc",
             [&] { sync::makeCoeffs(toPllParams(p.pll(), c.f_nominal_hz()), ts); });
     collect(out, -1, "pcc", "pcc", [&] { sync::makeCoeffs(toSynchroniserParams(p.synchroniser()), ts); });
