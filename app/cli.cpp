@@ -87,8 +87,7 @@ const char* const kQuietHelp = "No progress or summary lines; errors still go to
 
 // `--out --force` is a missing value, not the folder '--force'.
 std::string notAnOption(const std::string& s) {
-  return s.size() > 2 && s.rfind("--", 0) == 0 ? "needs a value, and '" + s + "' is an option"
-                                               : "";
+  return s.size() > 2 && s.rfind("--", 0) == 0 ? "needs a value, and '" + s + "' is an option" : "";
 }
 
 // A whole number in [1, most], rewritten in decimal (CLI11 would read "010" as octal). The bounds
@@ -103,8 +102,7 @@ CLI::Validator wholeNumber(long most) {
         const long n = std::strtol(s.c_str(), &end, 10);
         if (s.empty() || *end != '\0' || errno == ERANGE || n < 1)
           return "expects a whole number >= 1, got '" + s + "'";
-        if (n > most)
-          return s + " is more than " + std::to_string(most) + ", the most it takes";
+        if (n > most) return s + " is more than " + std::to_string(most) + ", the most it takes";
         s = std::to_string(n);
         return "";
       },
@@ -174,8 +172,7 @@ std::optional<Shard> parseShard(const std::string& s) {
 CLI::Validator shardSpec() {
   return CLI::Validator(
       [](std::string& s) -> std::string {
-        return parseShard(s) ? ""
-                             : "expects I/N with 0 <= I < N (I is 0-based), got '" + s + "'";
+        return parseShard(s) ? "" : "expects I/N with 0 <= I < N (I is 0-based), got '" + s + "'";
       },
       "", "shard");
 }
@@ -228,8 +225,9 @@ CLI::Option* flag(CLI::App* app, const std::string& names, bool& target, const s
 // "Cases run at once, 1 to 1024 (default 2)." and the lines of `more`.
 std::string bounded(const std::string& help, long most, const std::string& fallback,
                     const std::string& more = "") {
-  return help + ", 1 to " + std::to_string(most) + (fallback.empty() ? "" : " (default " + fallback + ")") +
-         "." + (more.empty() ? "" : "\n" + more);
+  return help + ", 1 to " + std::to_string(most) +
+         (fallback.empty() ? "" : " (default " + fallback + ")") + "." +
+         (more.empty() ? "" : "\n" + more);
 }
 
 // --set, repeatable; one PATH=VALUE per --set (not the arguments that follow).
@@ -271,22 +269,22 @@ void declareSweep(CLI::App* sweep, SweepArgs& a) {
   option(sweep, "--out", a.out, "DIR", "Output folder (default out/<sweep name>).", folder());
   flag(sweep, "--force", a.force, kForceHelp);
   sweep
-          ->add_option_function<std::string>(
-              "--shard",
-              [&a](const std::string& s) {
-                const Shard shard = *parseShard(s);
-                a.shard = static_cast<int>(shard.i);
-                a.shards = static_cast<int>(shard.n);
-              },
-              "Runs only the cases k with k mod N = I (I is 0-based, 0 <= I < N), e.g.\n"
-              "--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT; writes\n"
-              "sweep_shard_I_of_N.csv instead of sweep.csv.")
-          ->type_name("I/N")
-          ->check(text())
-          ->check(shardSpec())
-          ->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+      ->add_option_function<std::string>(
+          "--shard",
+          [&a](const std::string& s) {
+            const Shard shard = *parseShard(s);
+            a.shard = static_cast<int>(shard.i);
+            a.shards = static_cast<int>(shard.n);
+          },
+          "Runs only the cases k with k mod N = I (I is 0-based, 0 <= I < N), e.g.\n"
+          "--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT; writes\n"
+          "sweep_shard_I_of_N.csv instead of sweep.csv.")
+      ->type_name("I/N")
+      ->check(text())
+      ->check(shardSpec())
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   option(sweep, "--jobs", a.jobs, "N",
-      bounded("Cases run at once", kMaxJobs, "the number of cores"), wholeNumber(kMaxJobs));
+         bounded("Cases run at once", kMaxJobs, "the number of cores"), wholeNumber(kMaxJobs));
   flag(sweep, "--merge", a.merge,
        "Joins the shards' CSV files in DIR into sweep.csv, checking that they\n"
        "cover the grid exactly once (takes no --shard, --jobs or --force).");
@@ -294,15 +292,15 @@ void declareSweep(CLI::App* sweep, SweepArgs& a) {
 }
 
 void declareRadial(CLI::App* radial, cases::RadialOptions& o) {
-  option(radial, "--inverters", o.inverters, "N", bounded("Inverters of the feeder", kMaxGeneratedInverters, ""),
+  option(radial, "--inverters", o.inverters, "N",
+         bounded("Inverters of the feeder", kMaxGeneratedInverters, ""),
          wholeNumber(kMaxGeneratedInverters))
       ->required();
   option(radial, "--seed", o.seed, "S",
          bounded("Seed of the lengths and loads", kMaxWholeNumber, "1"),
          wholeNumber(kMaxWholeNumber));
   option(radial, "--per-bus", o.inverters_per_bus, "K",
-         bounded("Inverters per feeder bus", kMaxWholeNumber, "5"),
-         wholeNumber(kMaxWholeNumber));
+         bounded("Inverters per feeder bus", kMaxWholeNumber, "5"), wholeNumber(kMaxWholeNumber));
   option(radial, "--fidelity", o.fidelity, "F",
          "Every inverter's bridge: SWITCHING (default), AVERAGED or IDEAL.", text());
   option(radial, "--dt", o.dt_s, "S", "Network step [s], > 0 (default 2e-6).", number(false));
@@ -422,12 +420,13 @@ void refuseExtras(const CLI::App& root, const CLI::App& app, const std::string& 
       std::string owners;
       commandsWith(root, name, "", owners);
       const std::string of = owners.empty() ? "" : "it is an option of " + owners;
-      if (command.empty())
+      if (!owners.empty() && command.empty())
         throw InputError("option " + name + " comes before the command" + seeHelp(command, of));
       if (!owners.empty())
         throw InputError("option " + name + " does not apply to '" + command + "'" +
                          seeHelp(command, of));
-      throw InputError("unknown option '" + extra + "' for '" + command + "'" + seeHelp(command));
+      throw InputError("unknown option '" + extra + "'" +
+                       (command.empty() ? "" : " for '" + command + "'") + seeHelp(command));
     }
     if (command.empty())
       throw InputError("unknown command '" + extra + "' (commands: " + commandList(root) +
@@ -467,8 +466,8 @@ void checkFiles(const std::vector<std::string>& files, std::size_t least, std::s
 
 std::string helpOf(const Program& p) {
   if (p.help_topics.size() > 1)
-    throw InputError("help takes at most one command, got " +
-                     std::to_string(p.help_topics.size()) + seeHelp(""));
+    throw InputError("help takes at most one command, got " + std::to_string(p.help_topics.size()) +
+                     seeHelp(""));
   if (p.help_topics.empty()) return usage();
   const std::string& topic = p.help_topics[0];
   for (const CLI::App* sub : p.app.get_subcommands({}))
@@ -488,8 +487,7 @@ void finish(Program& p) {
   }
   const CLI::App* command = chain.empty() ? nullptr : chain.back();
   CommandLine& line = p.line;
-  if (command == nullptr)
-    throw InputError(usage() + "\nmicrogrid: no command given");
+  if (command == nullptr) throw InputError(usage() + "\nmicrogrid: no command given");
   if (command == p.help) {
     line.command = Command::kHelp;
     line.help = helpOf(p);

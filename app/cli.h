@@ -41,7 +41,7 @@ struct ValidateArgs {
 struct SweepArgs {
   std::vector<std::string> files;  // exactly one
   std::optional<std::string> out;
-  std::optional<int> jobs;  // [1, kMaxJobs]
+  std::optional<int> jobs;           // [1, kMaxJobs]
   std::optional<int> shard, shards;  // --shard I/N: 0 <= I < N
   bool merge = false, force = false, quiet = false;
 };

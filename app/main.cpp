@@ -180,7 +180,10 @@ int sweep(const app::SweepArgs& a) {
   if (!a.quiet) {
     const auto n = mc::shardCases(sw, options.shard, options.shards).size();
     std::printf("%s: %zu case%s %s; results in %s/%s\n", name.c_str(), n, n == 1 ? "" : "s",
-                code == 0 ? "ok" : code > 128 ? "run, INTERRUPTED" : "run, some FAILED", out.c_str(),
+                code == 0    ? "ok"
+                : code > 128 ? "run, INTERRUPTED"
+                             : "run, some FAILED",
+                out.c_str(),
                 options.shards == 1 ? "sweep.csv"
                                     : ("sweep_shard_" + std::to_string(options.shard) + "_of_" +
                                        std::to_string(options.shards) + ".csv")
@@ -213,8 +216,8 @@ mc::DecoupleOptions decoupleOptions(const app::DecoupleArgs& a, const mc::Loaded
     o.switching_dt_s = *a.switching_dt_s;
     if (!(o.switching_dt_s <= t_end))
       throw InputError("option --switching-dt " + mc::formatNumber(o.switching_dt_s) +
-                       ": must be at most the case's solver.t_end_s = " +
-                       mc::formatNumber(t_end) + " s");
+                       ": must be at most the case's solver.t_end_s = " + mc::formatNumber(t_end) +
+                       " s");
   }
   o.only = a.variants;
   return o;

@@ -148,7 +148,8 @@ Case generateRadial(const RadialOptions& o) {
   for (int b = 0; b < buses; ++b) {
     addBusAndSegment(c, b, draws);
     const int here = std::min(o.inverters_per_bus, o.inverters - placed);
-    for (int n = 0; n < here; ++n, ++placed) addInverter(c, o, k, placed, "b" + std::to_string(b), draws);
+    for (int n = 0; n < here; ++n, ++placed)
+      addInverter(c, o, k, placed, "b" + std::to_string(b), draws);
     addLoad(c, b, here, draws);
   }
   addWindowAndProbes(c, o, k);

@@ -19,10 +19,14 @@ constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 // "outer_loop.droop.p_droop_pct". Returns the field below the block and the rest of the text.
 std::pair<std::string, std::string> caseField(const std::string& problem) {
   static const std::pair<const char*, const char*> kPrefix[] = {
-      {"DroopParams.rating.", "s_rated_VA"}, {"VsmParams.rating.", "s_rated_VA"},
-      {"DroopParams.", "droop."},            {"VsmParams.", "vsm."},
-      {"PowerMeterParams.", "meter."},       {"SecondaryParams.", ""},
-      {"PllParams.", "pll."},                {"SynchroniserParams.", "synchroniser."},
+      {"DroopParams.rating.", "s_rated_VA"},
+      {"VsmParams.rating.", "s_rated_VA"},
+      {"DroopParams.", "droop."},
+      {"VsmParams.", "vsm."},
+      {"PowerMeterParams.", "meter."},
+      {"SecondaryParams.", ""},
+      {"PllParams.", "pll."},
+      {"SynchroniserParams.", "synchroniser."},
   };
   const auto eq = problem.find(" = ");
   if (eq == std::string::npos) return {"", problem};
@@ -205,8 +209,7 @@ void fillOuterLoopDefaults(Case& c) {
     if (!m.has_outer_loop()) continue;
     auto* o = m.mutable_outer_loop();
     if (!o->has_period_s()) o->set_period_s(loops.ts_s);
-    if (!o->has_s_rated_va())
-      o->set_s_rated_va(std::hypot(m.rating().p_w(), m.rating().q_var()));
+    if (!o->has_s_rated_va()) o->set_s_rated_va(std::hypot(m.rating().p_w(), m.rating().q_var()));
     auto* me = o->mutable_meter();
     if (!me->has_cutoff_hz()) me->set_cutoff_hz(meter.cutoff_Hz);
     if (!me->has_prewarp()) me->set_prewarp(meter.prewarp);
@@ -297,8 +300,10 @@ bool checkPeriod(const Case& c, const Inverter& m, SharedPeriod& shared,
   if (dt > 0) {
     const double ratio = ts / dt;
     if (std::abs(ratio - std::round(ratio)) > 1e-9 * ratio || std::round(ratio) < 1)
-      add("period_s", "= " + formatNumber(ts) + " is invalid: must be a whole multiple of "
-                                                 "solver.dt_s (" + formatNumber(dt) + ")");
+      add("period_s", "= " + formatNumber(ts) +
+                          " is invalid: must be a whole multiple of "
+                          "solver.dt_s (" +
+                          formatNumber(dt) + ")");
   }
   // The loops count their period in int64 steps (core/tasks.h): 1e30 s at 1e-6 s did not fit
   // (llround's overflow) and was refused at the build as "a period of -9223372036854775808
@@ -365,8 +370,8 @@ void checkPccBreaker(const Case& c, std::vector<OuterLoopProblem>& out) {
   }
   if (brk == nullptr) {
     out.push_back({-1, "pcc", "breaker",
-                   "pcc: field breaker: no breaker '" + p.breaker() + "' (breakers: " +
-                       (names.empty() ? "none" : names) + ")"});
+                   "pcc: field breaker: no breaker '" + p.breaker() +
+                       "' (breakers: " + (names.empty() ? "none" : names) + ")"});
   } else if (p.grid_bus() != brk->from() && p.grid_bus() != brk->to()) {
     out.push_back({-1, "pcc", "grid_bus",
                    "pcc: field grid_bus: '" + p.grid_bus() + "' is not an end of breaker '" +
@@ -393,7 +398,8 @@ std::vector<OuterLoopProblem> validateOuterLoops(const Case& c) {
     checkPccBreaker(c, out);
     collect(out, -1, "pcc", "pcc",
             [&] { sync::makeCoeffs(toPllParams(p.pll(), c.f_nominal_hz()), ts); });
-    collect(out, -1, "pcc", "pcc", [&] { sync::makeCoeffs(toSynchroniserParams(p.synchroniser()), ts); });
+    collect(out, -1, "pcc", "pcc",
+            [&] { sync::makeCoeffs(toSynchroniserParams(p.synchroniser()), ts); });
   }
   return out;
 }

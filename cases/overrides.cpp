@@ -170,7 +170,8 @@ int selectElement(const Assignment& a, const pb::Message& msg, const pb::FieldDe
                                                                      : ""));
   const int size = msg.GetReflection()->FieldSize(msg, f);
   if (seg.selector == "+") {
-    if (is_message) a.fail("[+] appends to lists of values only; " + here + " is a list of messages");
+    if (is_message)
+      a.fail("[+] appends to lists of values only; " + here + " is a list of messages");
     return size;
   }
   if (auto k = parseInteger(seg.selector)) {
@@ -232,8 +233,8 @@ void setFloating(const Setting& s) {
     store<double>(s.t, *x, &Reflection::AddDouble, &Reflection::SetRepeatedDouble,
                   &Reflection::SetDouble);
   else
-    store<float>(s.t, static_cast<float>(*x), &Reflection::AddFloat,
-                 &Reflection::SetRepeatedFloat, &Reflection::SetFloat);
+    store<float>(s.t, static_cast<float>(*x), &Reflection::AddFloat, &Reflection::SetRepeatedFloat,
+                 &Reflection::SetFloat);
 }
 
 void setSigned(const Setting& s) {

@@ -102,7 +102,8 @@ TEST(CliParse, HelpOfEveryCommand) {
     EXPECT_EQ(l.help, usage()) << args[0];
   }
   const std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>> commands = {
-      {{"run"}, {"--out DIR", "--force", "--threads N", "--set PATH=VALUE", "--plot", "-q,--quiet"}},
+      {{"run"},
+       {"--out DIR", "--force", "--threads N", "--set PATH=VALUE", "--plot", "-q,--quiet"}},
       {{"validate"}, {"--set PATH=VALUE"}},
       {{"sweep"}, {"--out DIR", "--force", "--shard I/N", "--jobs N", "--merge", "-q,--quiet"}},
       {{"generate", "radial"},
@@ -124,7 +125,9 @@ TEST(CliParse, HelpOfEveryCommand) {
           << l.help;
       for (const auto& o : options) EXPECT_NE(l.help.find("  " + o), std::string::npos) << o;
     }
-    if (command.size() == 1) EXPECT_EQ(parse({"help", command[0]}).help, parse({command[0], "-h"}).help);
+    if (command.size() == 1) {
+      EXPECT_EQ(parse({"help", command[0]}).help, parse({command[0], "-h"}).help);
+    }
   }
 }
 
@@ -142,14 +145,17 @@ TEST(CliParse, EveryUsageErrorNamesTheOptionOrCommand) {
       {{"--quiet", "run"},
        "option --quiet comes before the command (it is an option of 'run', 'sweep', 'decouple'; "
        "see microgrid --help)"},
-      {{"--frob"}, "option --frob comes before the command (see microgrid --help)"},
+      {{"--frob"}, "unknown option '--frob' (see microgrid --help)"},
       // Unknown options, per command.
       {{"run", "--fast"}, "unknown option '--fast' for 'run' (see microgrid run --help)"},
-      {{"validate", "c", "-x"}, "unknown option '-x' for 'validate' (see microgrid validate --help)"},
-      {{"sweep", "s", "--fast=1"}, "unknown option '--fast=1' for 'sweep' (see microgrid sweep --help)"},
+      {{"validate", "c", "-x"},
+       "unknown option '-x' for 'validate' (see microgrid validate --help)"},
+      {{"sweep", "s", "--fast=1"},
+       "unknown option '--fast=1' for 'sweep' (see microgrid sweep --help)"},
       {{"generate", "radial", "--inverters", "1", "--fast"},
        "unknown option '--fast' for 'generate radial' (see microgrid generate radial --help)"},
-      {{"decouple", "c", "--fast"}, "unknown option '--fast' for 'decouple' (see microgrid decouple --help)"},
+      {{"decouple", "c", "--fast"},
+       "unknown option '--fast' for 'decouple' (see microgrid decouple --help)"},
       {{"run", "--", "c"}, "unknown option '--' for 'run' (see microgrid run --help)"},
       // Options of another command.
       {{"run", "--shard", "0/2"},
@@ -170,7 +176,8 @@ TEST(CliParse, EveryUsageErrorNamesTheOptionOrCommand) {
       // Missing values: at the end, or followed by another option.
       {{"run", "--out"}, "--out: 1 required DIR missing (see microgrid run --help)"},
       {{"run", "--out="}, "--out: 1 required DIR missing (see microgrid run --help)"},
-      {{"validate", "c", "--set"}, "--set: 1 required PATH=VALUE missing (see microgrid validate --help)"},
+      {{"validate", "c", "--set"},
+       "--set: 1 required PATH=VALUE missing (see microgrid validate --help)"},
       {{"sweep", "s", "--jobs"}, "--jobs: 1 required N missing (see microgrid sweep --help)"},
       {{"generate", "radial", "--inverters"},
        "--inverters: 1 required N missing (see microgrid generate radial --help)"},
@@ -226,7 +233,8 @@ TEST(CliParse, EveryUsageErrorNamesTheOptionOrCommand) {
        "option --out is given 2 times; it takes one value (see microgrid run --help)"},
       {{"run", "--threads", "1", "--threads=2"},
        "option --threads is given 2 times; it takes one value (see microgrid run --help)"},
-      {{"run", "-q", "--quiet"}, "option --quiet is given 2 times; it takes one (see microgrid run --help)"},
+      {{"run", "-q", "--quiet"},
+       "option --quiet is given 2 times; it takes one (see microgrid run --help)"},
       {{"sweep", "s", "--shard", "0/2", "--shard", "1/2"},
        "option --shard is given 2 times; it takes one value (see microgrid sweep --help)"},
       {{"generate", "radial", "--inverters", "1", "--inverters", "2"},

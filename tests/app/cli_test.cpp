@@ -68,10 +68,12 @@ TEST(Cli, BadArguments) {
        "'decouple'; see microgrid sweep --help)"},
       {{"sweep", "missing.pbtxt"}, "cannot read sweep file 'missing.pbtxt': no such file"},
       {{"validate", "/dev/zero"},
-       "cannot read case file '/dev/zero': it is not a regular file (a device, a pipe or a socket)"},
+       "cannot read case file '/dev/zero': it is not a regular file (a device, a pipe or a "
+       "socket)"},
       {{"validate", "."}, "cannot read case file '.': it is a folder, not a file"},
       {{"sweep", "/dev/null"},
-       "cannot read sweep file '/dev/null': it is not a regular file (a device, a pipe or a socket)"},
+       "cannot read sweep file '/dev/null': it is not a regular file (a device, a pipe or a "
+       "socket)"},
       // Bounded: a small command line cannot ask for unbounded threads or output.
       {{"sweep", "s.pbtxt", "--jobs", "100000"},
        "--jobs: 100000 is more than 1024, the most it takes (see microgrid sweep --help)"},
@@ -328,9 +330,9 @@ TEST(Cli, SweepShardArguments) {
   for (const char* bad : {"4/4", "-1/4", "1/0", "a/b", "1", "1/2/3"}) {
     const Result r = microgrid({"sweep", sweep, "--shard", bad}, dir.path());
     EXPECT_EQ(r.code, 2) << bad;
-    EXPECT_EQ(lines(r.err),
-              std::vector<std::string>{"--shard: expects I/N with 0 <= I < N (I is 0-based), got '" +
-                                       std::string(bad) + "' (see microgrid sweep --help)"});
+    EXPECT_EQ(lines(r.err), std::vector<std::string>{
+                                "--shard: expects I/N with 0 <= I < N (I is 0-based), got '" +
+                                std::string(bad) + "' (see microgrid sweep --help)"});
   }
   const Result jobs = microgrid({"sweep", sweep, "--jobs", "0"}, dir.path());
   EXPECT_EQ(jobs.code, 2);
@@ -355,7 +357,8 @@ TEST(Cli, SweepWithAnInvalidCaseRunsNothing) {
 // rule): a sweep file named .hidden.pbtxt without name: would write out/.hidden.
 TEST(Cli, SweepNamedAfterAHiddenFileIsRefused) {
   TempDir dir;
-  spit(dir.file(".hidden.pbtxt"), "base_case: \"" + kDemo + "\"\naxes { path: \"solver.dt_s\" values: \"1e-5\" }\n");
+  spit(dir.file(".hidden.pbtxt"),
+       "base_case: \"" + kDemo + "\"\naxes { path: \"solver.dt_s\" values: \"1e-5\" }\n");
   const Result r = microgrid({"sweep", ".hidden.pbtxt"}, dir.path());
   EXPECT_EQ(r.code, 2);
   EXPECT_EQ(r.err,
@@ -412,7 +415,10 @@ TEST(Cli, ByteOrderMarkIsSkipped) {
   spit(dir.file("bom.pbtxt"), "\xEF\xBB\xBF" + slurp(kDemo));
   Result r = microgrid({"validate", "bom.pbtxt"}, dir.path());
   EXPECT_EQ(r.code, 0) << r.err;
-  spit(dir.file("bom_bad.pbtxt"), "\xEF\xBB\xBF" "solver { dt_s: -1 t_end_s: 1 }\n" "buses { }\n");
+  spit(dir.file("bom_bad.pbtxt"),
+       "\xEF\xBB\xBF"
+       "solver { dt_s: -1 t_end_s: 1 }\n"
+       "buses { }\n");
   r = microgrid({"validate", "bom_bad.pbtxt"}, dir.path());
   EXPECT_EQ(r.code, 2);
   EXPECT_EQ(lines(r.err)[0], "bom_bad.pbtxt:1:10: solver: field dt_s must be > 0 (got -1)");
@@ -426,10 +432,10 @@ TEST(Cli, DroopUnitsAreNotRefusedForVsmParameters) {
                               "--set", "inverters[1].outer_loop.period_s=0.1"},
                              dir.path());
   EXPECT_EQ(r.code, 0) << r.err;
-  const Result vsm = microgrid({"validate", kSharing, "--set", "inverters[0].outer_loop.period_s=0.1",
-                                "--set", "inverters[1].outer_loop.period_s=0.1", "--set",
-                                "inverters[0].outer_loop.mode=VSM"},
-                               dir.path());
+  const Result vsm = microgrid(
+      {"validate", kSharing, "--set", "inverters[0].outer_loop.period_s=0.1", "--set",
+       "inverters[1].outer_loop.period_s=0.1", "--set", "inverters[0].outer_loop.mode=VSM"},
+      dir.path());
   EXPECT_EQ(vsm.code, 2) << vsm.err;
   ASSERT_FALSE(vsm.err.empty());
   EXPECT_NE(lines(vsm.err)[0].find("outer_loop.vsm."), std::string::npos) << vsm.err;

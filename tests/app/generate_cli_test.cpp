@@ -10,14 +10,16 @@ namespace {
 
 TEST(GenerateCli, PrintsACaseThatValidatesAndRuns) {
   TempDir dir;
-  const Result g = microgrid({"generate", "radial", "--inverters", "7", "--seed", "4",
-                              "--per-bus", "3", "--t-end", "0.02"}, dir.path());
+  const Result g = microgrid({"generate", "radial", "--inverters", "7", "--seed", "4", "--per-bus",
+                              "3", "--t-end", "0.02"},
+                             dir.path());
   ASSERT_EQ(g.code, 0) << g.err;
   spit(dir.path() + "/r7.pbtxt", g.out);
   const Result v = microgrid({"validate", "r7.pbtxt"}, dir.path());
   ASSERT_EQ(v.code, 0) << v.err;
   EXPECT_NE(v.out.find("3 buses, 2 lines, 3 loads, 0 sources, 0 breakers, 0 faults, 7 inverters"),
-            std::string::npos) << v.out;
+            std::string::npos)
+      << v.out;
   const Result r = microgrid({"run", "r7.pbtxt", "--out", "o", "--quiet"}, dir.path());
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(slurp(dir.path() + "/o/summary.json").find("\"status\": \"ok\""), std::string::npos);
@@ -44,8 +46,8 @@ std::string withoutRunLines(const std::string& summary) {
 // window covers half the run.
 TEST(GenerateCli, OneAndTwoThreadsGiveIdenticalSummaryAndWaveforms) {
   TempDir dir;
-  const Result g = microgrid({"generate", "radial", "--inverters", "300", "--seed", "2",
-                              "--t-end", "0.004"}, dir.path());
+  const Result g = microgrid(
+      {"generate", "radial", "--inverters", "300", "--seed", "2", "--t-end", "0.004"}, dir.path());
   ASSERT_EQ(g.code, 0) << g.err;
   spit(dir.path() + "/r300.pbtxt", g.out);
   for (const char* threads : {"1", "2"}) {
