@@ -10,14 +10,16 @@ namespace {
 
 TEST(GenerateCli, PrintsACaseThatValidatesAndRuns) {
   TempDir dir;
-  const Result g = microgrid({"generate", "radial", "--inverters", "7", "--seed", "4",
-                              "--per-bus", "3", "--t-end", "0.02"}, dir.path());
+  const Result g = microgrid({"generate", "radial", "--inverters", "7", "--seed", "4", "--per-bus",
+                              "3", "--t-end", "0.02"},
+                             dir.path());
   ASSERT_EQ(g.code, 0) << g.err;
   spit(dir.path() + "/r7.pbtxt", g.out);
   const Result v = microgrid({"validate", "r7.pbtxt"}, dir.path());
   ASSERT_EQ(v.code, 0) << v.err;
   EXPECT_NE(v.out.find("3 buses, 2 lines, 3 loads, 0 sources, 0 breakers, 0 faults, 7 inverters"),
-            std::string::npos) << v.out;
+            std::string::npos)
+      << v.out;
   const Result r = microgrid({"run", "r7.pbtxt", "--out", "o", "--quiet"}, dir.path());
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(slurp(dir.path() + "/o/summary.json").find("\"status\": \"ok\""), std::string::npos);
@@ -44,8 +46,8 @@ std::string withoutRunLines(const std::string& summary) {
 // window covers half the run.
 TEST(GenerateCli, OneAndTwoThreadsGiveIdenticalSummaryAndWaveforms) {
   TempDir dir;
-  const Result g = microgrid({"generate", "radial", "--inverters", "300", "--seed", "2",
-                              "--t-end", "0.004"}, dir.path());
+  const Result g = microgrid(
+      {"generate", "radial", "--inverters", "300", "--seed", "2", "--t-end", "0.004"}, dir.path());
   ASSERT_EQ(g.code, 0) << g.err;
   spit(dir.path() + "/r300.pbtxt", g.out);
   for (const char* threads : {"1", "2"}) {
@@ -66,19 +68,24 @@ TEST(GenerateCli, OneAndTwoThreadsGiveIdenticalSummaryAndWaveforms) {
 
 TEST(GenerateCli, BadOptionsExitTwoWithTheirMessage) {
   TempDir dir;
-  Result r = microgrid({"generate", "radial"}, dir.path());
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("generate radial needs --inverters N"), std::string::npos) << r.err;
-  r = microgrid({"generate", "mesh", "--inverters", "3"}, dir.path());
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("generate takes one generator name: radial"), std::string::npos) << r.err;
-  r = microgrid({"generate", "radial", "--inverters", "3", "--fidelity", "FAST"}, dir.path());
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("--fidelity must be SWITCHING, AVERAGED or IDEAL (got 'FAST')"),
-            std::string::npos) << r.err;
-  r = microgrid({"run", "--inverters", "3"}, dir.path());
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("option --inverters applies only to 'generate'"), std::string::npos) << r.err;
+  const std::vector<std::pair<std::vector<std::string>, std::string>> bad = {
+      {{"generate", "radial"}, "--inverters is required (see microgrid generate radial --help)"},
+      {{"generate", "mesh", "--inverters", "3"},
+       "generate takes one generator name: radial, got 'mesh' (see microgrid generate --help)"},
+      {{"generate", "radial", "--inverters", "3", "--fidelity", "FAST"},
+       "generate radial: --fidelity must be SWITCHING, AVERAGED or IDEAL (got 'FAST')"},
+      {{"generate", "radial", "--inverters", "3", "--outer", "ISOCHRONOUS"},
+       "generate radial: --outer must be DROOP, VSM or NONE (got 'ISOCHRONOUS')"},
+      {{"run", "--inverters", "3"},
+       "option --inverters does not apply to 'run' (it is an option of 'generate radial'; see "
+       "microgrid run --help)"},
+  };
+  for (const auto& [args, message] : bad) {
+    const Result r = microgrid(args, dir.path());
+    EXPECT_EQ(r.code, 2) << message;
+    EXPECT_EQ(lines(r.err), std::vector<std::string>{message});
+    EXPECT_EQ(r.out, "") << message;
+  }
 }
 
 }  // namespace
