@@ -266,11 +266,11 @@ int run(const Args& a) {
     return stopped ? r.exit_code : kRunFailed;
   }
   if (!a.quiet) {
-    const auto* wall = r.summary.find("wall_s");
-    const auto* rtf = r.summary.find("realtime_factor");
+    const double wall = r.summary.at("wall_s").get<double>();
+    const double rtf = r.summary.at("realtime_factor").get<double>();
     std::printf("%s: ok, %g s simulated in %.3g s (%.3gx real time); outputs in %s\n",
-                c.spec.metadata().name().c_str(), c.spec.solver().t_end_s(), wall->number(),
-                rtf->number(), where.c_str());
+                c.spec.metadata().name().c_str(), c.spec.solver().t_end_s(), wall,
+                rtf, where.c_str());
   }
   return kOk;
 }
@@ -449,12 +449,12 @@ int decouple(const Args& a) {
   }
   const mc::DecoupleResult r = mc::runDecouple(c, o);
   if (!a.quiet) {
-    const mc::Json* block = r.summary.find("decoupling");
+    const mc::Json* closest =
+        mc::at(r.summary, "decoupling.closest_switching_inner_loop", nullptr);
     std::printf("%s: decoupling %s; closest switching inner loop %s; results in %s/summary.json\n",
                 c.spec.metadata().name().c_str(), r.exit_code == 0 ? "ok" : "FAILED (see summary)",
-                block && !block->find("closest_switching_inner_loop")->isNull()
-                    ? block->find("closest_switching_inner_loop")->string().c_str()
-                    : "-",
+                closest && closest->is_string() ? closest->get_ref<const std::string&>().c_str()
+                                                : "-",
                 o.out_dir.c_str());
   }
   return r.exit_code == 0 ? kOk : kRunFailed;

@@ -36,4 +36,5 @@ add_library(mg_cases STATIC
   decouple.cpp
 )
 target_include_directories(mg_cases PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
-target_link_libraries(mg_cases PUBLIC mg_cases_proto mg_sync mg_inverters mg_network)
+target_link_libraries(mg_cases PUBLIC mg_cases_proto mg_sync mg_inverters mg_network
+  nlohmann_json::nlohmann_json)

@@ -214,15 +214,15 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
   double closest_score = 0.0;
   for (const auto& r : runs) {
     Json j = Json::object();
-    j.set("name", r.variant.name);
-    j.set("fidelity", Inverter::Fidelity_Name(r.loaded.spec.inverters(0).fidelity()));
-    j.set("controller", Inverter::Controller_Name(r.loaded.spec.inverters(0).controller()));
-    j.set("dt_s", r.loaded.spec.solver().dt_s());
-    j.set("t_di_s", r.loaded.spec.inverters(0).sampling().t_di_s());
-    j.set("status", r.error.empty() ? "ok" : "failed");
-    if (!r.error.empty()) j.set("error", r.error);
-    j.set("wall_s", r.wall_s);
-    if (!options.out_dir.empty()) j.set("run", r.variant.name);
+    j["name"] = r.variant.name;
+    j["fidelity"] = Inverter::Fidelity_Name(r.loaded.spec.inverters(0).fidelity());
+    j["controller"] = Inverter::Controller_Name(r.loaded.spec.inverters(0).controller());
+    j["dt_s"] = r.loaded.spec.solver().dt_s();
+    j["t_di_s"] = r.loaded.spec.inverters(0).sampling().t_di_s();
+    j["status"] = r.error.empty() ? "ok" : "failed";
+    if (!r.error.empty()) j["error"] = r.error;
+    j["wall_s"] = r.wall_s;
+    if (!options.out_dir.empty()) j["run"] = r.variant.name;
     Json invs = Json::array();
     double worst[5] = {0, 0, 0, 0, 0};
     const bool usable = ref.error.empty() && r.trace.t_s.size() > 0;
@@ -232,26 +232,26 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
           outerDeviation(ref.trace, r.trace, static_cast<int>(i), ref.trace.s_rated_VA[i],
                          droopRange(m, base.spec.f_nominal_hz()), options.from_s);
       Json ij = Json::object();
-      ij.set("name", ref.trace.inverters[i]);
-      ij.set("p_nrmsd", Json::numberOrNull(d.p_nrmsd));
-      ij.set("q_nrmsd", Json::numberOrNull(d.q_nrmsd));
-      ij.set("f_nrmsd", Json::numberOrNull(d.f_nrmsd));
-      ij.set("f_rmsd_Hz", Json::numberOrNull(d.f_rmsd_Hz));
-      ij.set("theta_rmsd_deg", Json::numberOrNull(d.theta_rmsd_deg));
-      invs.push(std::move(ij));
+      ij["name"] = ref.trace.inverters[i];
+      ij["p_nrmsd"] = numberOrNull(d.p_nrmsd);
+      ij["q_nrmsd"] = numberOrNull(d.q_nrmsd);
+      ij["f_nrmsd"] = numberOrNull(d.f_nrmsd);
+      ij["f_rmsd_Hz"] = numberOrNull(d.f_rmsd_Hz);
+      ij["theta_rmsd_deg"] = numberOrNull(d.theta_rmsd_deg);
+      invs.push_back(std::move(ij));
       const double v[5] = {d.p_nrmsd, d.q_nrmsd, d.f_nrmsd, d.f_rmsd_Hz, d.theta_rmsd_deg};
       for (int s = 0; s < 5; ++s)
         if (std::isfinite(v[s])) worst[s] = std::max(worst[s], v[s]);
     }
-    j.set("inverters", std::move(invs));
+    j["inverters"] = std::move(invs);
     Json mx = Json::object();
-    mx.set("p_nrmsd", worst[0]);
-    mx.set("q_nrmsd", worst[1]);
-    mx.set("f_nrmsd", worst[2]);
-    mx.set("f_rmsd_Hz", worst[3]);
-    mx.set("theta_rmsd_deg", worst[4]);
-    j.set("max", std::move(mx));
-    variants.push(std::move(j));
+    mx["p_nrmsd"] = worst[0];
+    mx["q_nrmsd"] = worst[1];
+    mx["f_nrmsd"] = worst[2];
+    mx["f_rmsd_Hz"] = worst[3];
+    mx["theta_rmsd_deg"] = worst[4];
+    j["max"] = std::move(mx);
+    variants.push_back(std::move(j));
     // Closest inner loop: smallest sum of the worst normalised P and Q deviations among the
     // switching variants (the ones with a real inner loop).
     if (usable && r.error.empty() && r.variant.fidelity == Inverter::SWITCHING) {
@@ -265,21 +265,21 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
   }
 
   Json block = Json::object();
-  block.set("reference", "ideal");
-  block.set("trace_period_s", period);
-  block.set("from_s", options.from_s);
-  block.set("t_end_s", base.spec.solver().t_end_s());
-  block.set("definitions",
-            "p_nrmsd, q_nrmsd: rms deviation from the ideal run / S_n; f_nrmsd: rms(f - f_ideal) "
-            "/ (p_droop_pct/100 f_n), or f_n/D for VSM; theta_rmsd_deg: rms of the wrapped "
-            "angle difference; 'max' over the inverters");
-  block.set("variants", std::move(variants));
-  block.set("closest_switching_inner_loop", closest.empty() ? Json() : Json(closest));
+  block["reference"] = "ideal";
+  block["trace_period_s"] = period;
+  block["from_s"] = options.from_s;
+  block["t_end_s"] = base.spec.solver().t_end_s();
+  block["definitions"] =
+      "p_nrmsd, q_nrmsd: rms deviation from the ideal run / S_n; f_nrmsd: rms(f - f_ideal) "
+      "/ (p_droop_pct/100 f_n), or f_n/D for VSM; theta_rmsd_deg: rms of the wrapped "
+      "angle difference; 'max' over the inverters";
+  block["variants"] = std::move(variants);
+  block["closest_switching_inner_loop"] = closest.empty() ? Json() : Json(closest);
 
   Json s = Json::object();
-  s.set("case", base.spec.metadata().name());
-  s.set("status", out.exit_code == 0 ? "ok" : "failed");
-  s.set("decoupling", std::move(block));
+  s["case"] = base.spec.metadata().name();
+  s["status"] = out.exit_code == 0 ? "ok" : "failed";
+  s["decoupling"] = std::move(block);
 
   if (!options.out_dir.empty()) {
     // decoupling.csv: t_s, then P, Q, f of each variant and inverter on the reference's grid.
@@ -323,13 +323,13 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
         const auto files = makePlots((dir / "decoupling.csv").string(),
                                      static_cast<std::int64_t>(n), (dir / "plots").string(), groups);
         Json list = Json::array();
-        for (const auto& f : files) list.push(fs::relative(f, dir).string());
-        s.set("plots", std::move(list));
+        for (const auto& f : files) list.push_back(fs::relative(f, dir).string());
+        s["plots"] = std::move(list);
       } catch (const std::exception& e) {
-        s.set("plots_error", std::string(e.what()));
+        s["plots_error"] = std::string(e.what());
       }
     }
-    writeTextFile((dir / "summary.json").string(), s.dump());
+    writeTextFile((dir / "summary.json").string(), jsonText(s));
   }
   out.summary = std::move(s);
   return out;

@@ -2,7 +2,9 @@
 
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <limits>
 
 #include "core/error.h"
 
@@ -18,31 +20,7 @@ std::string formatNumber(double x) {
   return std::string(buf, r.ptr);
 }
 
-Json Json::numberOrNull(double x) { return std::isfinite(x) ? Json(x) : Json(); }
-
-Json& Json::push(Json value) {
-  MG_ASSERT(type_ == Type::kArray);
-  items_.push_back(std::move(value));
-  return items_.back();
-}
-
-Json& Json::set(const std::string& key, Json value) {
-  MG_ASSERT(type_ == Type::kObject);
-  for (auto& [k, v] : members_) {
-    if (k == key) {
-      v = std::move(value);
-      return v;
-    }
-  }
-  members_.emplace_back(key, std::move(value));
-  return members_.back().second;
-}
-
-const Json* Json::find(std::string_view key) const {
-  for (const auto& [k, v] : members_)
-    if (k == key) return &v;
-  return nullptr;
-}
+Json numberOrNull(double x) { return std::isfinite(x) ? Json(x) : Json(); }
 
 namespace {
 
@@ -78,87 +56,126 @@ void writeString(std::string& out, const std::string& s) {
   out += '"';
 }
 
-bool isScalarArray(const std::vector<Json>& items) {
-  for (const auto& i : items)
-    if (i.type() == Json::Type::kArray || i.type() == Json::Type::kObject) return false;
+// The text of a number as the summaries have always had it: every number, integer or not,
+// through formatNumber of its double value.
+std::string numberText(const Json& j) {
+  double x = 0.0;
+  if (j.is_number_integer() && !j.is_number_unsigned())
+    x = static_cast<double>(j.get<std::int64_t>());
+  else if (j.is_number_unsigned())
+    x = static_cast<double>(j.get<std::uint64_t>());
+  else
+    x = j.get<double>();
+  return std::isfinite(x) ? formatNumber(x) : "";
+}
+
+bool isScalarArray(const Json& array) {
+  for (const auto& item : array)
+    if (item.is_structured()) return false;
   return true;
+}
+
+void writeValue(std::string& out, const Json& j, int indent);
+
+// Every element or member on its own line, indented by two more than `indent`.
+template <typename WriteOne>
+void writeLines(std::string& out, std::size_t n, int indent, char open, char close,
+                const WriteOne& one) {
+  out += open;
+  out += '\n';
+  const std::string pad(static_cast<std::size_t>(indent + 2), ' ');
+  for (std::size_t i = 0; i < n; ++i) {
+    out += pad;
+    one(i);
+    out += i + 1 < n ? ",\n" : "\n";
+  }
+  out += std::string(static_cast<std::size_t>(indent), ' ');
+  out += close;
+}
+
+void writeArray(std::string& out, const Json& j, int indent) {
+  if (j.empty()) {
+    out += "[]";
+  } else if (isScalarArray(j)) {  // [a, b, c] on one line: per-phase triples
+    out += '[';
+    for (std::size_t i = 0; i < j.size(); ++i) {
+      if (i) out += ", ";
+      writeValue(out, j[i], indent);
+    }
+    out += ']';
+  } else {
+    writeLines(out, j.size(), indent, '[', ']',
+               [&](std::size_t i) { writeValue(out, j[i], indent + 2); });
+  }
+}
+
+void writeObject(std::string& out, const Json& j, int indent) {
+  if (j.empty()) {
+    out += "{}";
+    return;
+  }
+  auto it = j.begin();
+  writeLines(out, j.size(), indent, '{', '}', [&](std::size_t) {
+    writeString(out, it.key());
+    out += ": ";
+    writeValue(out, it.value(), indent + 2);
+    ++it;
+  });
+}
+
+void writeValue(std::string& out, const Json& j, int indent) {
+  switch (j.type()) {
+    case Json::value_t::null:
+      out += "null";
+      break;
+    case Json::value_t::boolean:
+      out += j.get<bool>() ? "true" : "false";
+      break;
+    case Json::value_t::number_integer:
+    case Json::value_t::number_unsigned:
+    case Json::value_t::number_float: {
+      const std::string text = numberText(j);
+      out += text.empty() ? "null" : text;
+      break;
+    }
+    case Json::value_t::string:
+      writeString(out, j.get_ref<const std::string&>());
+      break;
+    case Json::value_t::array:
+      writeArray(out, j, indent);
+      break;
+    case Json::value_t::object:
+      writeObject(out, j, indent);
+      break;
+    case Json::value_t::binary:
+    case Json::value_t::discarded:
+      MG_ASSERT(!"a summary holds no binary or discarded JSON value");
+  }
 }
 
 }  // namespace
 
-void Json::write(std::string& out, int indent) const {
-  const std::string pad(static_cast<std::size_t>(indent + 2), ' ');
-  const std::string close_pad(static_cast<std::size_t>(indent), ' ');
-  switch (type_) {
-    case Type::kNull:
-      out += "null";
-      break;
-    case Type::kBool:
-      out += bool_ ? "true" : "false";
-      break;
-    case Type::kNumber:
-      out += std::isfinite(number_) ? formatNumber(number_) : "null";
-      break;
-    case Type::kString:
-      writeString(out, string_);
-      break;
-    case Type::kArray:
-      if (items_.empty()) {
-        out += "[]";
-      } else if (isScalarArray(items_)) {  // [a, b, c] on one line: per-phase triples
-        out += '[';
-        for (std::size_t i = 0; i < items_.size(); ++i) {
-          if (i) out += ", ";
-          items_[i].write(out, indent);
-        }
-        out += ']';
-      } else {
-        out += "[\n";
-        for (std::size_t i = 0; i < items_.size(); ++i) {
-          out += pad;
-          items_[i].write(out, indent + 2);
-          out += i + 1 < items_.size() ? ",\n" : "\n";
-        }
-        out += close_pad + "]";
-      }
-      break;
-    case Type::kObject:
-      if (members_.empty()) {
-        out += "{}";
-        break;
-      }
-      out += "{\n";
-      for (std::size_t i = 0; i < members_.size(); ++i) {
-        out += pad;
-        writeString(out, members_[i].first);
-        out += ": ";
-        members_[i].second.write(out, indent + 2);
-        out += i + 1 < members_.size() ? ",\n" : "\n";
-      }
-      out += close_pad + "}";
-      break;
-  }
-}
-
-std::string Json::dump() const {
+std::string jsonText(const Json& value) {
   std::string out;
-  write(out, 0);
+  writeValue(out, value, 0);
   out += '\n';
   return out;
 }
 
-std::string Json::scalarText() const {
-  switch (type_) {
-    case Type::kNull:
+std::string scalarText(const Json& value) {
+  switch (value.type()) {
+    case Json::value_t::null:
       return "";
-    case Type::kBool:
-      return bool_ ? "true" : "false";
-    case Type::kNumber:
-      return std::isfinite(number_) ? formatNumber(number_) : "";
-    case Type::kString:
-      return string_;
+    case Json::value_t::boolean:
+      return value.get<bool>() ? "true" : "false";
+    case Json::value_t::number_integer:
+    case Json::value_t::number_unsigned:
+    case Json::value_t::number_float:
+      return numberText(value);
+    case Json::value_t::string:
+      return value.get<std::string>();
     default:
-      return dump();
+      return jsonText(value);
   }
 }
 
@@ -166,24 +183,45 @@ namespace {
 
 std::string listKeys(const Json& j) {
   std::string s;
-  for (const auto& [k, v] : j.members()) s += (s.empty() ? "" : ", ") + k;
+  for (const auto& [k, v] : j.items()) s += (s.empty() ? "" : ", ") + k;
   return s.empty() ? "(none)" : s;
+}
+
+// The string `key` of an object, or nullptr.
+const std::string* stringField(const Json& item, const char* key) {
+  const auto it = item.find(key);
+  return it != item.end() && it->is_string() ? &it->get_ref<const std::string&>() : nullptr;
 }
 
 std::string listNames(const Json& j) {
   std::string s;
-  for (const auto& item : j.items()) {
-    const Json* n = item.find("name");
-    if (!n) n = item.find("phase");
-    if (n && n->type() == Json::Type::kString) s += (s.empty() ? "" : ", ") + n->string();
+  for (const auto& item : j) {
+    const std::string* n = stringField(item, "name");
+    if (!n && !item.contains("name")) n = stringField(item, "phase");
+    if (n) s += (s.empty() ? "" : ", ") + *n;
   }
   return s;
 }
 
+// The element of `list` that [sel] names: its "name" or "phase" is sel, or sel is key=value.
+const Json* selectByValue(const Json& list, const std::string& sel) {
+  const std::size_t eq = sel.find('=');
+  const std::string key = eq == std::string::npos ? "" : sel.substr(0, eq);
+  const std::string value = eq == std::string::npos ? sel : sel.substr(eq + 1);
+  for (const auto& item : list) {
+    for (const char* k : {"name", "phase"}) {
+      if (!key.empty() && key != k) continue;
+      const std::string* n = stringField(item, key.empty() ? k : key.c_str());
+      if (n && *n == value) return &item;
+    }
+  }
+  return nullptr;
+}
+
 }  // namespace
 
-const Json* Json::at(std::string_view path, std::string* error) const {
-  const Json* cur = this;
+const Json* at(const Json& root, std::string_view path, std::string* error) {
+  const Json* cur = &root;
   std::string done;  // the part of the path resolved so far, for messages
   std::size_t i = 0;
   auto fail = [&](const std::string& what) -> const Json* {
@@ -197,33 +235,18 @@ const Json* Json::at(std::string_view path, std::string* error) const {
       if (close == std::string_view::npos) return fail("missing ']'");
       const std::string sel(path.substr(i + 1, close - i - 1));
       i = close + 1;
-      if (cur->type() != Type::kArray)
-        return fail((done.empty() ? "the top" : done) + " is not a list");
+      if (!cur->is_array()) return fail((done.empty() ? "the top" : done) + " is not a list");
       const Json* next = nullptr;
-      const bool numeric = !sel.empty() && sel.find_first_not_of("0123456789") == std::string::npos;
-      if (numeric) {
-        const std::size_t k = std::stoul(sel);
-        if (k >= cur->items_.size())
-          return fail(done + " has " + std::to_string(cur->items_.size()) + " elements, no [" +
-                      sel + "]");
-        next = &cur->items_[k];
-      } else {
-        const std::size_t eq = sel.find('=');
-        const std::string key = eq == std::string::npos ? "" : sel.substr(0, eq);
-        const std::string value = eq == std::string::npos ? sel : sel.substr(eq + 1);
-        for (const auto& item : cur->items_) {
-          for (const char* k : {"name", "phase"}) {
-            if (!key.empty() && key != k) continue;
-            const Json* n = item.find(key.empty() ? k : key);
-            if (n && n->type() == Type::kString && n->string() == value) {
-              next = &item;
-              break;
-            }
-          }
-          if (next) break;
-        }
-        if (!next)
-          return fail(done + " has no element [" + sel + "] (it has: " + listNames(*cur) + ")");
+      if (!sel.empty() && sel.find_first_not_of("0123456789") == std::string::npos) {
+        // An index too large for size_t is as absent as any other past the end.
+        std::size_t k = std::numeric_limits<std::size_t>::max();
+        std::from_chars(sel.data(), sel.data() + sel.size(), k);
+        if (k >= cur->size())
+          return fail(done + " has " + std::to_string(cur->size()) + " elements, no [" + sel +
+                      "]");
+        next = &(*cur)[k];
+      } else if (!(next = selectByValue(*cur, sel))) {
+        return fail(done + " has no element [" + sel + "] (it has: " + listNames(*cur) + ")");
       }
       done += "[" + sel + "]";
       cur = next;
@@ -234,13 +257,13 @@ const Json* Json::at(std::string_view path, std::string* error) const {
         path.substr(i, end == std::string_view::npos ? std::string_view::npos : end - i));
     i = end == std::string_view::npos ? path.size() : end;
     if (key.empty()) return fail("empty key after '" + done + "'");
-    if (cur->type() != Type::kObject) return fail(done + " has no fields");
-    const Json* next = cur->find(key);
-    if (!next)
+    if (!cur->is_object()) return fail(done + " has no fields");
+    const auto next = cur->find(key);
+    if (next == cur->end())
       return fail("no '" + key + "' in " + (done.empty() ? "the summary" : done) +
                   " (it has: " + listKeys(*cur) + ")");
     done += (done.empty() ? "" : ".") + key;
-    cur = next;
+    cur = &*next;
   }
   return cur;
 }

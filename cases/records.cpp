@@ -45,7 +45,7 @@ Json writePlots(const Model& m, const fs::path& dir, std::int64_t rows) {
   const auto files =
       makePlots((dir / "waveforms.csv").string(), rows, (dir / "plots").string(), groups);
   Json list = Json::array();
-  for (const auto& f : files) list.push(fs::relative(f, dir).string());
+  for (const auto& f : files) list.push_back(fs::relative(f, dir).string());
   return list;
 }
 

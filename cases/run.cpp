@@ -158,10 +158,10 @@ void recordFailure(const Model& m, const std::exception& e, RunResult& result, E
   if (const auto* d = dynamic_cast<const DivergenceError*>(&e)) {
     end.status = "diverged";
     end.divergence = Json::object();
-    end.divergence.set("t_s", d->t_s());
-    end.divergence.set("where", d->where());
-    end.divergence.set("quantity", d->quantity());
-    end.divergence.set("value", Json::numberOrNull(d->value()));
+    end.divergence["t_s"] = d->t_s();
+    end.divergence["where"] = d->where();
+    end.divergence["quantity"] = d->quantity();
+    end.divergence["value"] = numberOrNull(d->value());
   }
 }
 
@@ -211,11 +211,11 @@ void finishOutputs(OutputCommit& commit, Json& s, RunResult& result, const std::
                    const std::function<void(const std::string&)>& fail) {
   const std::string summary_path = (fs::path(commit.work) / "summary.json").string();
   try {
-    const std::string note = replaceReservedFile(summary_path, s.dump(), shortSummary(
+    const std::string note = replaceReservedFile(summary_path, jsonText(s), shortSummary(
         s, result.error.empty() ? "summary.json: the disk is full" : result.error));
     if (!note.empty()) {  // written in place: again, saying so
       fail("summary.json: " + note);
-      replaceReservedFile(summary_path, s.dump(), shortSummary(s, result.error));
+      replaceReservedFile(summary_path, jsonText(s), shortSummary(s, result.error));
     }
   } catch (const std::exception& e) {
     fail(e.what());
@@ -228,10 +228,10 @@ void finishOutputs(OutputCommit& commit, Json& s, RunResult& result, const std::
     result.in_work_dir = true;
     if (result.exit_code == 0) result.exit_code = 1;
     result.error += (result.error.empty() ? "" : "; ") + std::string(e.what());
-    if (status == "ok") s.set("status", "failed");
-    s.set("error", result.error);
+    if (status == "ok") s["status"] = "failed";
+    s["error"] = result.error;
     try {
-      replaceReservedFile(summary_path, s.dump(), shortSummary(s, result.error));
+      replaceReservedFile(summary_path, jsonText(s), shortSummary(s, result.error));
     } catch (const std::exception&) {
     }
   }
@@ -339,19 +339,19 @@ RunResult Simulation::run(const RunOptions& options) {
   auto fail = [&](const std::string& what) {
     if (result.exit_code == 0) result.exit_code = 1;
     result.error += (result.error.empty() ? "" : "; ") + inFinalFolder(what, commit.work);
-    if (end.status == "ok") s.set("status", "failed");
-    s.set("error", result.error);
+    if (end.status == "ok") s["status"] = "failed";
+    s["error"] = result.error;
   };
   if (write && m.spec.has_comtrade()) {
     try {
-      s.set("comtrade", writeComtradeRecord(m, dir));
+      s["comtrade"] = writeComtradeRecord(m, dir);
     } catch (const std::exception& e) {
       fail(std::string("comtrade: ") + e.what());
     }
   }
   if (write && plot && !m.channels.empty()) {
     try {
-      s.set("plots", writePlots(m, dir, rows));
+      s["plots"] = writePlots(m, dir, rows);
     } catch (const std::exception& e) {
       fail(e.what());
     }

@@ -21,7 +21,7 @@ constexpr std::size_t kSummaryReserveBytes = 64 * 1024;
 
 Json triple(const std::array<double, 3>& x) {
   Json list = Json::array();
-  for (double v : x) list.push(Json::numberOrNull(v));
+  for (double v : x) list.push_back(numberOrNull(v));
   return list;
 }
 
@@ -33,9 +33,9 @@ Json busWindowJson(const WindowPlan& w, const WindowPlan::BusTap& t) {
     r.v_peak_V[k] = w.tap.peak(t.v_peak[k]).value();
   }
   Json j = Json::object();
-  j.set("name", w.spec->name());
-  j.set("v_rms_V", triple(r.v_rms_V));
-  j.set("v_peak_V", triple(r.v_peak_V));
+  j["name"] = w.spec->name();
+  j["v_rms_V"] = triple(r.v_rms_V);
+  j["v_peak_V"] = triple(r.v_peak_V);
   return j;
 }
 
@@ -43,15 +43,15 @@ Json busesJson(const Model& m, std::int64_t reached) {
   Json buses = Json::array();
   for (int b = 0; b < m.spec.buses_size(); ++b) {
     Json bus = Json::object();
-    bus.set("name", m.spec.buses(b).name());
+    bus["name"] = m.spec.buses(b).name();
     Json list = Json::array();
     for (const auto& w : m.windows) {
       if (w.tap.n1 > reached) continue;
       for (const auto& t : w.buses)
-        if (t.bus == b) list.push(busWindowJson(w, t));
+        if (t.bus == b) list.push_back(busWindowJson(w, t));
     }
-    bus.set("windows", std::move(list));
-    buses.push(std::move(bus));
+    bus["windows"] = std::move(list);
+    buses.push_back(std::move(bus));
   }
   return buses;
 }
@@ -92,15 +92,15 @@ Json phasesJson(const metrics::InverterWindow& r) {
   for (int k = 0; k < 3; ++k) {
     const auto& ph = r.phases[k];
     Json pj = Json::object();
-    pj.set("phase", std::string(1, "abc"[k]));
-    pj.set("e_rms_V", Json::numberOrNull(ph.e_rms_V));
-    pj.set("e_peak_V", Json::numberOrNull(ph.e_peak_V));
-    pj.set("e_line_V", Json::numberOrNull(ph.e_line_V));
-    pj.set("thd_pct", Json::numberOrNull(ph.thd_pct));
-    pj.set("fsw_Hz", Json::numberOrNull(ph.fsw_Hz));
-    pj.set("precision_margin_min_V", Json::numberOrNull(ph.precision_margin_min_V));
-    pj.set("settle_s", Json::numberOrNull(ph.settle_s));
-    phases.push(std::move(pj));
+    pj["phase"] = std::string(1, "abc"[k]);
+    pj["e_rms_V"] = numberOrNull(ph.e_rms_V);
+    pj["e_peak_V"] = numberOrNull(ph.e_peak_V);
+    pj["e_line_V"] = numberOrNull(ph.e_line_V);
+    pj["thd_pct"] = numberOrNull(ph.thd_pct);
+    pj["fsw_Hz"] = numberOrNull(ph.fsw_Hz);
+    pj["precision_margin_min_V"] = numberOrNull(ph.precision_margin_min_V);
+    pj["settle_s"] = numberOrNull(ph.settle_s);
+    phases.push_back(std::move(pj));
   }
   return phases;
 }
@@ -117,22 +117,22 @@ Json inverterWindowJson(const Model& m, int i, const WindowPlan& w,
                         const WindowPlan::InverterTap& t, SharingByWindow& sharing) {
   const metrics::InverterWindow r = inverterWindow(m, w, t);
   Json wj = Json::object();
-  wj.set("name", w.spec->name());
-  wj.set("t0_s", w.spec->t0_s());
-  wj.set("t1_s", w.spec->t1_s());
-  wj.set("phases", phasesJson(r));
-  wj.set("p_W", Json::numberOrNull(r.p_W));
-  wj.set("q_var", Json::numberOrNull(r.q_var));
-  wj.set("f_Hz", Json::numberOrNull(r.f_Hz));
-  wj.set("i_peak_A", Json::numberOrNull(r.i_peak_A));
+  wj["name"] = w.spec->name();
+  wj["t0_s"] = w.spec->t0_s();
+  wj["t1_s"] = w.spec->t1_s();
+  wj["phases"] = phasesJson(r);
+  wj["p_W"] = numberOrNull(r.p_W);
+  wj["q_var"] = numberOrNull(r.q_var);
+  wj["f_Hz"] = numberOrNull(r.f_Hz);
+  wj["i_peak_A"] = numberOrNull(r.i_peak_A);
   if (t.f_outer < 0) return wj;
   const double s_n = m.spec.inverters(i).outer_loop().s_rated_va();
-  wj.set("p_pu", Json::numberOrNull(r.p_W / s_n));
-  wj.set("q_pu", Json::numberOrNull(r.q_var / s_n));
-  wj.set("f_nadir_Hz", Json::numberOrNull(r.f_nadir_Hz));
-  wj.set("f_nadir_t_s", Json::numberOrNull(r.f_nadir_t_s));
-  wj.set("rocof_Hz_per_s", Json::numberOrNull(r.rocof_Hz_per_s));
-  wj.set("rocof_window_s", w.spec->rocof_window_s());
+  wj["p_pu"] = numberOrNull(r.p_W / s_n);
+  wj["q_pu"] = numberOrNull(r.q_var / s_n);
+  wj["f_nadir_Hz"] = numberOrNull(r.f_nadir_Hz);
+  wj["f_nadir_t_s"] = numberOrNull(r.f_nadir_t_s);
+  wj["rocof_Hz_per_s"] = numberOrNull(r.rocof_Hz_per_s);
+  wj["rocof_window_s"] = w.spec->rocof_window_s();
   if (m.spec.inverters(i).outer_loop().mode() != OuterLoop::ISOCHRONOUS) {
     auto& sh = sharing[w.spec->name()];
     sh.names.push_back(m.bank->params(i).name);
@@ -148,18 +148,18 @@ Json invertersJson(const Model& m, std::int64_t reached, SharingByWindow& sharin
   for (int i = 0; i < m.spec.inverters_size(); ++i) {
     const auto& p = m.bank->params(i);
     Json j = Json::object();
-    j.set("name", p.name);
-    j.set("controller", inv::toString(p.controller));
-    j.set("fidelity", inv::toString(p.fidelity));
-    j.set("vdc_min_precision_V", Json::numberOrNull(m.bank->predictedMinVdc(i)));
+    j["name"] = p.name;
+    j["controller"] = inv::toString(p.controller);
+    j["fidelity"] = inv::toString(p.fidelity);
+    j["vdc_min_precision_V"] = numberOrNull(m.bank->predictedMinVdc(i));
     Json list = Json::array();
     for (const auto& w : m.windows) {
       if (w.tap.n1 > reached) continue;
       for (const auto& t : w.inverters)
-        if (t.inv == i) list.push(inverterWindowJson(m, i, w, t, sharing));
+        if (t.inv == i) list.push_back(inverterWindowJson(m, i, w, t, sharing));
     }
-    j.set("windows", std::move(list));
-    inverters.push(std::move(j));
+    j["windows"] = std::move(list);
+    inverters.push_back(std::move(j));
   }
   return inverters;
 }
@@ -170,13 +170,13 @@ Json sharingJson(const Model& m, const SharingByWindow& sharing) {
     auto it = sharing.find(w.spec->name());
     if (it == sharing.end() || it->second.names.size() < 2) continue;
     Json j = Json::object();
-    j.set("window", w.spec->name());
+    j["window"] = w.spec->name();
     Json names = Json::array();
-    for (const auto& n : it->second.names) names.push(n);
-    j.set("inverters", std::move(names));
-    j.set("p_error", Json::numberOrNull(metrics::sharingError(it->second.p, it->second.s)));
-    j.set("q_error", Json::numberOrNull(metrics::sharingError(it->second.q, it->second.s)));
-    sharing_list.push(std::move(j));
+    for (const auto& n : it->second.names) names.push_back(n);
+    j["inverters"] = std::move(names);
+    j["p_error"] = numberOrNull(metrics::sharingError(it->second.p, it->second.s));
+    j["q_error"] = numberOrNull(metrics::sharingError(it->second.q, it->second.s));
+    sharing_list.push_back(std::move(j));
   }
   return sharing_list;
 }
@@ -188,9 +188,9 @@ Json Model::metricsJson() const {
   const std::int64_t reached = solver->clock().step;
   SharingByWindow sharing;
   Json out = Json::object();
-  out.set("inverters", invertersJson(*this, reached, sharing));
-  out.set("buses", busesJson(*this, reached));
-  out.set("sharing", sharingJson(*this, sharing));
+  out["inverters"] = invertersJson(*this, reached, sharing);
+  out["buses"] = busesJson(*this, reached);
+  out["sharing"] = sharingJson(*this, sharing);
   return out;
 }
 
@@ -198,32 +198,32 @@ Json runSummary(const Model& m, const std::string& status, const std::string& er
                 const Json& divergence, double wall_s, bool* metrics_ok) {
   const auto& so = m.spec.solver();
   Json s = Json::object();
-  s.set("case", m.spec.metadata().name());
-  s.set("status", status);
-  if (!error.empty()) s.set("error", error);
-  if (!divergence.isNull()) s.set("divergence", divergence);
-  s.set("dt_s", so.dt_s());
-  s.set("t_end_s", so.t_end_s());
-  s.set("t_reached_s", m.solver->t_s());
-  s.set("steps", m.solver->clock().step);
-  s.set("wall_s", wall_s);
-  s.set("realtime_factor", wall_s > 0 ? m.solver->t_s() / wall_s : 0.0);
-  s.set("threads", so.threads());
-  s.set("factorizations", m.solver->factorizations());
-  s.set("refactorizations", m.solver->refactorizations());
-  s.set("topology_changes", m.solver->topologyChanges());
+  s["case"] = m.spec.metadata().name();
+  s["status"] = status;
+  if (!error.empty()) s["error"] = error;
+  if (!divergence.is_null()) s["divergence"] = divergence;
+  s["dt_s"] = so.dt_s();
+  s["t_end_s"] = so.t_end_s();
+  s["t_reached_s"] = m.solver->t_s();
+  s["steps"] = m.solver->clock().step;
+  s["wall_s"] = wall_s;
+  s["realtime_factor"] = wall_s > 0 ? m.solver->t_s() / wall_s : 0.0;
+  s["threads"] = so.threads();
+  s["factorizations"] = m.solver->factorizations();
+  s["refactorizations"] = m.solver->refactorizations();
+  s["topology_changes"] = m.solver->topologyChanges();
   Json overrides = Json::array();
-  for (const auto& o : m.overrides) overrides.push(o);
-  s.set("overrides", std::move(overrides));
+  for (const auto& o : m.overrides) overrides.push_back(o);
+  s["overrides"] = std::move(overrides);
   *metrics_ok = true;
   try {
     Json metrics = m.metricsJson();
-    s.set("inverters", *metrics.find("inverters"));
-    s.set("buses", *metrics.find("buses"));
-    if (!metrics.find("sharing")->items().empty()) s.set("sharing", *metrics.find("sharing"));
+    s["inverters"] = std::move(metrics["inverters"]);
+    s["buses"] = std::move(metrics["buses"]);
+    if (!metrics["sharing"].empty()) s["sharing"] = std::move(metrics["sharing"]);
   } catch (const std::exception& e) {
-    s.set("status", "failed");
-    s.set("error", std::string("metrics: ") + e.what());
+    s["status"] = "failed";
+    s["error"] = std::string("metrics: ") + e.what();
     *metrics_ok = false;
   }
   return s;
@@ -231,19 +231,19 @@ Json runSummary(const Model& m, const std::string& status, const std::string& er
 
 void reserveSummary(const std::string& path, const std::string& case_name) {
   Json start = Json::object();
-  start.set("case", case_name);
-  start.set("status", "running");
-  start.set("note",
-            "written when the run started and replaced when it ends: a run that still says "
-            "running was killed (SIGKILL, a second Ctrl-C, power loss)");
-  reserveTextFile(path, start.dump(), kSummaryReserveBytes);
+  start["case"] = case_name;
+  start["status"] = "running";
+  start["note"] =
+      "written when the run started and replaced when it ends: a run that still says "
+      "running was killed (SIGKILL, a second Ctrl-C, power loss)";
+  reserveTextFile(path, jsonText(start), kSummaryReserveBytes);
 }
 
 std::string shortSummary(const Json& s, const std::string& why) {
   Json brief = Json::object();
-  for (const char* key : {"case", "status", "t_reached_s", "steps"}) brief.set(key, *s.find(key));
-  brief.set("error", why);
-  return brief.dump();
+  for (const char* key : {"case", "status", "t_reached_s", "steps"}) brief[key] = s.at(key);
+  brief["error"] = why;
+  return jsonText(brief);
 }
 
 }  // namespace mg::cases

@@ -223,8 +223,8 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
           loaded.path = sweep.base_path;
           Simulation sim(loaded);
           r = sim.run(run_options);
-          const Json* st = r.summary.find("status");
-          status = st ? st->string() : "failed";
+          const auto st = r.summary.find("status");
+          status = st != r.summary.end() ? st->get<std::string>() : "failed";
         }
       } catch (const InputError& e) {
         status = "invalid";
@@ -241,12 +241,12 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
       std::lock_guard<std::mutex> lock(log);
       for (const auto& m : metrics) {
         std::string why;
-        const Json* v = r.summary.type() == Json::Type::kObject ? r.summary.at(m, &why) : nullptr;
+        const Json* v = r.summary.is_object() ? at(r.summary, m, &why) : nullptr;
         if (v)
           found_metrics.insert(m);
         else
           missing_metrics.emplace(m, why);
-        row += "," + csvCell(v ? v->scalarText() : "");
+        row += "," + csvCell(v ? scalarText(*v) : "");
       }
       rows[i] = row + "\n";
       codes[i] = r.exit_code;

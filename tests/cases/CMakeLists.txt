@@ -8,6 +8,7 @@ add_executable(cases_tests
   generate_test.cpp
   outer_loop_test.cpp
 )
-target_link_libraries(cases_tests PRIVATE mg_cases mg_test_support GTest::gtest_main)
+target_link_libraries(cases_tests PRIVATE mg_cases mg_test_support nlohmann_json::nlohmann_json
+  GTest::gtest_main)
 target_compile_definitions(cases_tests PRIVATE MG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(cases_tests DISCOVERY_TIMEOUT 60)

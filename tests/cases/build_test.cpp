@@ -47,10 +47,11 @@ std::string feeder(const std::string& extra) {
 
 double busRms(const Json& summary, const std::string& bus, const std::string& window, int phase) {
   std::string error;
-  const Json* v = summary.at(
-      "buses[" + bus + "].windows[" + window + "].v_rms_V[" + std::to_string(phase) + "]", &error);
+  const Json* v = at(
+      summary, "buses[" + bus + "].windows[" + window + "].v_rms_V[" + std::to_string(phase) + "]",
+      &error);
   EXPECT_NE(v, nullptr) << error;
-  return v ? v->number() : NAN;
+  return v ? v->get<double>() : NAN;
 }
 
 TEST(Build, NetworkSummaryOfTheDemo) {
@@ -70,17 +71,17 @@ TEST(Build, SummaryHasTheDocumentedKeysInOrder) {
   const RunResult r = runCase(loadCaseFile(kDemo, {}), {"", true, false});
   ASSERT_EQ(r.exit_code, 0) << r.error;
   std::vector<std::string> keys;
-  for (const auto& [k, v] : r.summary.members()) keys.push_back(k);
+  for (auto it = r.summary.begin(); it != r.summary.end(); ++it) keys.push_back(it.key());
   const std::vector<std::string> want = {"case",           "status",           "dt_s",
                                          "t_end_s",        "t_reached_s",      "steps",
                                          "wall_s",         "realtime_factor",  "threads",
                                          "factorizations", "refactorizations", "topology_changes",
                                          "overrides",      "inverters",        "buses"};
   EXPECT_EQ(keys, want);
-  EXPECT_EQ(r.summary.find("status")->string(), "ok");
-  EXPECT_EQ(r.summary.find("steps")->number(), 16000);
-  EXPECT_EQ(r.summary.find("factorizations")->number(), 1);
-  EXPECT_EQ(r.summary.find("refactorizations")->number(), 2);  // fault applied, cleared
+  EXPECT_EQ(r.summary.at("status").get<std::string>(), "ok");
+  EXPECT_EQ(r.summary.at("steps").get<std::int64_t>(), 16000);
+  EXPECT_EQ(r.summary.at("factorizations").get<double>(), 1);
+  EXPECT_EQ(r.summary.at("refactorizations").get<double>(), 2);  // fault applied, cleared
   // The SLG fault on phase a depresses phase a at b2 during the fault window only.
   EXPECT_LT(busRms(r.summary, "b2", "fault", 0), 0.9 * busRms(r.summary, "b2", "prefault", 0));
   EXPECT_NEAR(busRms(r.summary, "b2", "postfault", 0), busRms(r.summary, "b2", "prefault", 0),
@@ -127,9 +128,9 @@ probes: "fault:f:i"
                 {"", true, false});
     ASSERT_EQ(r.exit_code, 0) << kind << ": " << r.error;
     // Each pole clears at its own current zero: one topology change per distinct instant.
-    EXPECT_GE(r.summary.find("topology_changes")->number(), 2) << kind;
-    EXPECT_EQ(r.summary.find("refactorizations")->number(),
-              r.summary.find("topology_changes")->number())
+    EXPECT_GE(r.summary.at("topology_changes").get<double>(), 2) << kind;
+    EXPECT_EQ(r.summary.at("refactorizations").get<double>(),
+              r.summary.at("topology_changes").get<double>())
         << kind;
     EXPECT_LT(busRms(r.summary, "b1", "w3", 0), busRms(r.summary, "b1", "w1", 0) * 0.97)
         << kind;  // 380 V
@@ -146,7 +147,10 @@ TEST(Build, OutputsInTheDirectory) {
             "t_s,b2_v_a_V,b2_v_b_V,b2_v_c_V,src_i_a_A,src_i_b_A,src_i_c_A,f1_i_ag_A");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'),
             1 + 16000 / 10 + 1);  // header, t = 0, every 10th
-  EXPECT_NE(slurp(dir.file("summary.json")).find("\"status\": \"ok\""), std::string::npos);
+  const Json summary = Json::parse(slurp(dir.file("summary.json")));
+  EXPECT_EQ(summary.at("status").get<std::string>(), "ok");
+  EXPECT_EQ(summary.at("steps").get<double>(), 16000);
+  EXPECT_EQ(jsonText(summary), jsonText(r.summary));  // the file holds what the run returned
   const std::string as_run = slurp(dir.file("case.pbtxt"));
   EXPECT_NE(as_run.find("#   --set solver.record_every=10"), std::string::npos);
   EXPECT_NE(as_run.find("record_every: 10"), std::string::npos);
@@ -162,13 +166,19 @@ TEST(Build, FailedRunKeepsItsOutputs) {
               {dir.path(), true, false});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(r.error.rfind("diverged at t = 0.07", 0), 0u) << r.error;
-  const std::string summary = slurp(dir.file("summary.json"));
-  EXPECT_NE(summary.find("\"status\": \"diverged\""), std::string::npos);
-  EXPECT_NE(summary.find("\"divergence\": {"), std::string::npos);
-  EXPECT_NE(summary.find("\"quantity\": \"voltage [V]\""), std::string::npos);
-  EXPECT_NE(summary.find("\"name\": \"prefault\""),
-            std::string::npos);  // the windows it got through
-  EXPECT_EQ(summary.find("\"name\": \"postfault\""), std::string::npos);
+  const Json summary = Json::parse(slurp(dir.file("summary.json")));
+  EXPECT_EQ(summary.at("status").get<std::string>(), "diverged");
+  const Json& divergence = summary.at("divergence");
+  EXPECT_EQ(divergence.at("quantity").get<std::string>(), "voltage [V]");
+  EXPECT_GE(divergence.at("t_s").get<double>(), 0.07);
+  EXPECT_LT(divergence.at("t_s").get<double>(), 0.0701);
+  EXPECT_GT(std::abs(divergence.at("value").get<double>()), 10 * 400 * std::sqrt(2.0 / 3.0));
+  EXPECT_EQ(summary.at("error").get<std::string>(), r.error);
+  // Only the windows it got through.
+  std::vector<std::string> windows;
+  for (const auto& w : summary.at("buses").at(0).at("windows"))
+    windows.push_back(w.at("name").get<std::string>());
+  EXPECT_EQ(windows, std::vector<std::string>{"prefault"});
   const std::string csv = slurp(dir.file("waveforms.csv"));
   EXPECT_GT(std::count(csv.begin(), csv.end(), '\n'), 100);  // rows up to the failure are flushed
   EXPECT_TRUE(fs::exists(dir.file("case.pbtxt")));
@@ -180,7 +190,9 @@ TEST(Build, UnwritableOutputFailsTheRun) {
   const RunResult r =
       runCase(loadCaseFile(kDemo, {"comtrade.path=case.pbtxt/f1"}), {dir.path(), true, false});
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(slurp(dir.file("summary.json")).find("\"status\": \"failed\""), std::string::npos);
+  const Json summary = Json::parse(slurp(dir.file("summary.json")));
+  EXPECT_EQ(summary.at("status").get<std::string>(), "failed");
+  EXPECT_EQ(summary.at("error").get<std::string>(), r.error);
 }
 
 // Reads waveforms.csv into columns by name.
@@ -280,34 +292,34 @@ TEST(Build, InverterMetrics) {
   ASSERT_EQ(r.exit_code, 0) << r.error;
   std::string error;
   auto at = [&](const std::string& path) {
-    const Json* v = r.summary.at(path, &error);
+    const Json* v = mg::cases::at(r.summary, path, &error);
     EXPECT_NE(v, nullptr) << error;
     return v ? *v : Json();
   };
-  EXPECT_EQ(at("inverters[inv1].controller").string(), "ssmc");
-  EXPECT_EQ(at("inverters[inv1].fidelity").string(), "switching");
-  EXPECT_GT(at("inverters[inv1].vdc_min_precision_V").number(), 150.0);
-  EXPECT_LT(at("inverters[inv1].vdc_min_precision_V").number(), 200.0);
+  EXPECT_EQ(at("inverters[inv1].controller").get<std::string>(), "ssmc");
+  EXPECT_EQ(at("inverters[inv1].fidelity").get<std::string>(), "switching");
+  EXPECT_GT(at("inverters[inv1].vdc_min_precision_V").get<double>(), 150.0);
+  EXPECT_LT(at("inverters[inv1].vdc_min_precision_V").get<double>(), 200.0);
   const std::string steady = "inverters[inv1].windows[steady].";
-  EXPECT_EQ(at(steady + "t0_s").number(), 0.02);
-  EXPECT_NEAR(at(steady + "p_W").number(), 4800.0, 100.0);
-  EXPECT_NEAR(at(steady + "q_var").number(), 2400.0, 100.0);
-  EXPECT_NEAR(at(steady + "f_Hz").number(), 50.0, 0.01);
+  EXPECT_EQ(at(steady + "t0_s").get<double>(), 0.02);
+  EXPECT_NEAR(at(steady + "p_W").get<double>(), 4800.0, 100.0);
+  EXPECT_NEAR(at(steady + "q_var").get<double>(), 2400.0, 100.0);
+  EXPECT_NEAR(at(steady + "f_Hz").get<double>(), 50.0, 0.01);
   for (const char* ph : {"a", "b", "c"}) {
     const std::string p = steady + "phases[" + ph + "].";
-    EXPECT_LT(at(p + "e_peak_V").number(), 8.0);
-    EXPECT_LT(at(p + "e_line_V").number(), 1.0);
-    EXPECT_GT(at(p + "fsw_Hz").number(), 5000.0);
-    EXPECT_GT(at(p + "precision_margin_min_V").number(), 0.0);
-    EXPECT_LT(at(p + "thd_pct").number(), 3.0);
-    EXPECT_EQ(at(p + "settle_s").number(), 0.0);
+    EXPECT_LT(at(p + "e_peak_V").get<double>(), 8.0);
+    EXPECT_LT(at(p + "e_line_V").get<double>(), 1.0);
+    EXPECT_GT(at(p + "fsw_Hz").get<double>(), 5000.0);
+    EXPECT_GT(at(p + "precision_margin_min_V").get<double>(), 0.0);
+    EXPECT_LT(at(p + "thd_pct").get<double>(), 3.0);
+    EXPECT_EQ(at(p + "settle_s").get<double>(), 0.0);
   }
   // After the 90 degree jump with the 50% drop the error settles within 8 V in well under 1 ms.
   for (const char* ph : {"a", "b", "c"}) {
     const Json settle =
         at("inverters[inv1].windows[jump].phases[" + std::string(ph) + "].settle_s");
-    ASSERT_FALSE(settle.isNull()) << ph;
-    EXPECT_LT(settle.number(), 1e-3) << ph;
+    ASSERT_FALSE(settle.is_null()) << ph;
+    EXPECT_LT(settle.get<double>(), 1e-3) << ph;
   }
 }
 
@@ -315,7 +327,7 @@ TEST(Build, RunsAreDeterministic) {
   const LoadedCase c = loadCaseText(kInverterCase, "case.pbtxt", {}, "x");
   const RunResult a = runCase(c, {"", true, false});
   const RunResult b = runCase(c, {"", true, false});
-  EXPECT_EQ(a.summary.find("inverters")->dump(), b.summary.find("inverters")->dump());
+  EXPECT_EQ(jsonText(a.summary.at("inverters")), jsonText(b.summary.at("inverters")));
 }
 
 TEST(Build, MetricMemoryIsBounded) {
@@ -374,8 +386,10 @@ TEST(Build, WindowElementsAndLineTypes) {
   const RunResult r = runCase(loadCaseText(text, "case.pbtxt", {}, "x"), {dir.path(), true, false});
   ASSERT_EQ(r.exit_code, 0) << r.error;
   std::string error;
-  EXPECT_EQ(r.summary.at("buses[b1].windows", &error)->items().size(), 1u);
-  EXPECT_EQ(r.summary.at("buses[b2].windows", &error)->items().size(), 2u);
+  ASSERT_NE(at(r.summary, "buses[b1].windows", &error), nullptr) << error;
+  EXPECT_EQ(at(r.summary, "buses[b1].windows", &error)->size(), 1u);
+  ASSERT_NE(at(r.summary, "buses[b2].windows", &error), nullptr) << error;
+  EXPECT_EQ(at(r.summary, "buses[b2].windows", &error)->size(), 2u);
   // A line given by its type carries the same current as the same line given inline.
   const std::string csv = slurp(dir.file("waveforms.csv"));
   std::istringstream in(csv);
@@ -415,9 +429,9 @@ windows { name: "stepped" t0_s: 0.1 t1_s: 0.16 }
   ASSERT_EQ(r.exit_code, 0) << r.error;
   std::string error;
   auto num = [&](const std::string& path) {
-    const Json* v = r.summary.at(path, &error);
+    const Json* v = at(r.summary, path, &error);
     EXPECT_NE(v, nullptr) << error;
-    return v ? v->number() : NAN;
+    return v ? v->get<double>() : NAN;
   };
   EXPECT_NEAR(num("inverters[inv1].windows[before].f_Hz"), 50.0, 0.01);
   EXPECT_NEAR(num("inverters[inv1].windows[stepped].f_Hz"), 51.0, 0.01);

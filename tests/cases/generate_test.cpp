@@ -106,12 +106,12 @@ TEST(GenerateRadial, DroopFeederSharesPowerByTheDroopLaw) {
   Simulation sim(c);
   const RunResult r = sim.run({});
   ASSERT_EQ(r.exit_code, 0) << r.error;
-  const auto& invs = r.summary.find("inverters")->items();
+  const Json& invs = r.summary.at("inverters");
   ASSERT_EQ(invs.size(), 12u);
   double p_min = 1e300, p_max = -1e300;
   for (const Json& inv : invs) {
-    const Json& w = inv.find("windows")->items().at(0);
-    const double p = w.find("p_W")->number(), f = w.find("f_Hz")->number();
+    const Json& w = inv.at("windows").at(0);
+    const double p = w.at("p_W").get<double>(), f = w.at("f_Hz").get<double>();
     p_min = std::min(p_min, p);
     p_max = std::max(p_max, p);
     EXPECT_GT(p, 1000.0);  // the loads draw 40-80 % of 4.8 kW per inverter

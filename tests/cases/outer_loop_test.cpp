@@ -1,6 +1,7 @@
 // The outer-loop parts of the case schema (issue 5): mapping onto sync/, validation messages,
 // droop sharing of a case against the analytic droop equations, the frequency metrics against
 // synthetic signals, and the structure of the `decouple` study's summary.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <numbers>
@@ -49,9 +50,9 @@ windows { name: "steady" t0_s: )" +
 }
 
 const Json& windowOf(const Json& summary, int inverter, const std::string& window) {
-  const Json& inv = summary.find("inverters")->items()[static_cast<std::size_t>(inverter)];
-  for (const auto& w : inv.find("windows")->items())
-    if (w.find("name")->string() == window) return w;
+  const Json& inv = summary.at("inverters").at(static_cast<std::size_t>(inverter));
+  for (const auto& w : inv.at("windows"))
+    if (w.at("name").get<std::string>() == window) return w;
   ADD_FAILURE() << "no window " << window;
   return inv;
 }
@@ -137,16 +138,17 @@ TEST(OuterLoopCase, DroopSharingMatchesAnalyticDroopEquations) {
     double p[2], q[2];
     for (int k = 0; k < 2; ++k) {
       const Json& w = windowOf(r.summary, k, "steady");
-      p[k] = w.find("p_W")->number();
-      q[k] = w.find("q_var")->number();
+      p[k] = w.at("p_W").get<double>();
+      q[k] = w.at("q_var").get<double>();
       EXPECT_NEAR(p[k], a.p_W[k], 0.002 * s[k]) << "inverter " << k + 1 << " ratings 1:" << s2;
       EXPECT_NEAR(q[k], a.q_var[k], 0.002 * s[k]) << "inverter " << k + 1;
-      EXPECT_NEAR(w.find("f_nadir_Hz")->number(), a.f_Hz, 1e-4);
+      EXPECT_NEAR(w.at("f_nadir_Hz").get<double>(), a.f_Hz, 1e-4);
     }
     const double share = std::abs(p[0] / s[0] - p[1] / s[1]) / ((p[0] + p[1]) / (s[0] + s[1]));
     EXPECT_LE(share, 0.01);
-    const Json& sharing = r.summary.find("sharing")->items().at(0);
-    EXPECT_NEAR(sharing.find("p_error")->number(), share, 1e-9);
+    const Json& sharing = r.summary.at("sharing").at(0);
+    EXPECT_EQ(sharing.at("inverters"), Json::array({"inv1", "inv2"}));
+    EXPECT_NEAR(sharing.at("p_error").get<double>(), share, 1e-9);
   }
 }
 
@@ -190,27 +192,52 @@ TEST(Decouple, WritesEveryVariantAndIdealAgainstItselfIsZero) {
   o.switching_dt_s = 2e-6;
   const DecoupleResult r = runDecouple(c, o);
   ASSERT_EQ(r.exit_code, 0);
-  const Json* block = r.summary.find("decoupling");
-  ASSERT_NE(block, nullptr);
-  EXPECT_EQ(block->find("reference")->string(), "ideal");
+  const std::filesystem::path dec = std::filesystem::path(dir.path()) / "dec";
+  // summary.json holds what the study returned.
+  const Json summary = Json::parse(testing::slurp((dec / "summary.json").string()));
+  EXPECT_EQ(jsonText(summary), jsonText(r.summary));
+  EXPECT_EQ(summary.at("case").get<std::string>(), "two");
+  EXPECT_EQ(summary.at("status").get<std::string>(), "ok");
+  const Json& block = summary.at("decoupling");
+  EXPECT_EQ(block.at("reference").get<std::string>(), "ideal");
+  EXPECT_EQ(block.at("from_s").get<double>(), 0.0);
+  EXPECT_EQ(block.at("t_end_s").get<double>(), 0.04);
   std::vector<std::string> names;
-  for (const auto& v : block->find("variants")->items()) {
-    names.push_back(v.find("name")->string());
-    EXPECT_EQ(v.find("status")->string(), "ok");
-    ASSERT_EQ(v.find("inverters")->items().size(), 2u);
-    for (const auto& i : v.find("inverters")->items())
-      for (const char* key : {"p_nrmsd", "q_nrmsd", "f_nrmsd", "f_rmsd_Hz", "theta_rmsd_deg"}) {
-        ASSERT_NE(i.find(key), nullptr) << key;
+  const std::vector<std::string> keys = {"p_nrmsd", "q_nrmsd", "f_nrmsd", "f_rmsd_Hz",
+                                         "theta_rmsd_deg"};
+  for (const auto& v : block.at("variants")) {
+    names.push_back(v.at("name").get<std::string>());
+    EXPECT_EQ(v.at("status").get<std::string>(), "ok");
+    EXPECT_EQ(v.at("run").get<std::string>(), names.back());
+    ASSERT_EQ(v.at("inverters").size(), 2u);
+    for (const auto& key : keys) {
+      double worst = 0.0;
+      for (const auto& i : v.at("inverters")) {
+        ASSERT_TRUE(i.at(key).is_number()) << key;
+        const double x = i.at(key).get<double>();
         if (names.back() == "ideal")
-          EXPECT_EQ(i.find(key)->number(), 0.0) << key;
+          EXPECT_EQ(x, 0.0) << key;
         else
-          EXPECT_GT(i.find(key)->number(), 0.0) << names.back() << " " << key;
+          EXPECT_GT(x, 0.0) << names.back() << " " << key;
+        worst = std::max(worst, x);
       }
+      EXPECT_EQ(v.at("max").at(key).get<double>(), worst) << names.back() << " " << key;
+    }
   }
   EXPECT_EQ(names, (std::vector<std::string>{"ideal", "averaged", "switching_ssmc", "switching_smc",
                                              "switching_pi"}));
-  EXPECT_FALSE(block->find("closest_switching_inner_loop")->isNull());
-  EXPECT_TRUE(std::filesystem::exists(std::filesystem::path(dir.path()) / "dec" / "summary.json"));
+  // The switching variant with the smallest sum of its worst P and Q deviations.
+  std::string closest;
+  double best = 0.0;
+  for (const auto& v : block.at("variants")) {
+    const std::string name = v.at("name").get<std::string>();
+    const double score = v.at("max").at("p_nrmsd").get<double>() + v.at("max").at("q_nrmsd").get<double>();
+    if (name.rfind("switching_", 0) == 0 && (closest.empty() || score < best)) {
+      closest = name;
+      best = score;
+    }
+  }
+  EXPECT_EQ(block.at("closest_switching_inner_loop").get<std::string>(), closest);
   EXPECT_TRUE(std::filesystem::exists(std::filesystem::path(dir.path()) / "dec" / "decoupling.csv"));
   EXPECT_TRUE(std::filesystem::exists(std::filesystem::path(dir.path()) / "dec" / "switching_pi" / "summary.json"));
 }
