@@ -21,6 +21,7 @@ configure_file(default_case.h.in ${CMAKE_BINARY_DIR}/generated/cases/default_cas
 
 add_library(mg_cases STATIC
   json.cpp
+  jobs.cpp
   case_loader.cpp
   overrides.cpp
   metrics.cpp

@@ -1,7 +1,7 @@
 #include "cases/decouple.h"
 
 #include <algorithm>
-#include <atomic>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -9,8 +9,8 @@
 #include <mutex>
 #include <numbers>
 #include <sstream>
-#include <thread>
 
+#include "cases/jobs.h"
 #include "cases/outer_loop_params.h"
 #include "cases/outputs.h"
 #include "core/error.h"
@@ -123,13 +123,10 @@ struct VariantRun {
   double wall_s = 0.0;
 };
 
-}  // namespace
-
-DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& options) {
-  if (!hasOuterLoops(base.spec))
-    throw InputError(base.path + ": decouple compares outer loops: the case has no inverter with "
-                                 "an outer_loop (mode DROOP, VSM or ISOCHRONOUS)");
-  const double period = toOuterLoopsParams(base.spec).ts_s;
+// The variants to run (the reference first), each case validated and its dt a divisor of the
+// outer-loop period; InputError otherwise, before anything runs.
+std::vector<VariantRun> prepareVariants(const LoadedCase& base, const DecoupleOptions& options,
+                                        double period) {
   std::vector<VariantRun> runs;
   for (const auto& v : decoupleVariants()) {
     if (!options.only.empty() && v.name != "ideal" &&
@@ -154,104 +151,106 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
                        formatNumber(r.loaded.spec.solver().dt_s()) + " s");
     runs.push_back(std::move(r));
   }
-  // The study's folder follows the output folder rule (outputs.h) before anything runs; its
-  // variant folders are run folders inside it, each checked again by its run.
-  if (!options.out_dir.empty()) checkOutputDir(options.out_dir, options.force);
-  const fs::path dir = options.out_dir;
-  if (!options.out_dir.empty()) {
-    std::error_code ec;
-    fs::create_directories(dir, ec);
-    if (ec || !fs::is_directory(dir))
-      throw InputError("--out '" + options.out_dir + "': cannot create the folder (" +
-                       ec.message() + ")");
+  return runs;
+}
+
+// The study's folder follows the output folder rule (outputs.h) before anything runs; its
+// variant folders are run folders inside it, each checked again by its run.
+void makeStudyDir(const DecoupleOptions& options) {
+  if (options.out_dir.empty()) return;
+  checkOutputDir(options.out_dir, options.force);
+  std::error_code ec;
+  fs::create_directories(options.out_dir, ec);
+  if (ec || !fs::is_directory(options.out_dir))
+    throw InputError("--out '" + options.out_dir + "': cannot create the folder (" +
+                     ec.message() + ")");
+}
+
+// Runs one variant with its outer loops traced; a failure is the variant's error, not thrown.
+void runVariant(VariantRun& r, double period, const DecoupleOptions& options, std::mutex& print) {
+  const auto start = std::chrono::steady_clock::now();
+  try {
+    Simulation sim(r.loaded);
+    sim.traceOuterLoops(period);
+    RunOptions ro;
+    ro.quiet = true;
+    ro.force = options.force;
+    if (!options.out_dir.empty()) ro.out_dir = (fs::path(options.out_dir) / r.variant.name).string();
+    r.result = sim.run(ro);
+    r.trace = sim.outerTrace();
+    if (r.result.exit_code != 0) r.error = r.result.error;
+  } catch (const std::exception& e) {
+    r.error = e.what();
+    r.result.exit_code = 1;
   }
+  r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (!options.quiet) {
+    std::lock_guard<std::mutex> lock(print);
+    std::fprintf(stderr, "decouple: %-15s %s in %.1f s%s%s\n", r.variant.name.c_str(),
+                 r.error.empty() ? "ok" : "FAILED", r.wall_s, r.error.empty() ? "" : ": ",
+                 r.error.c_str());
+  }
+}
 
-  std::atomic<std::size_t> next{0};
-  std::mutex print;
-  auto worker = [&] {
-    for (std::size_t k = next++; k < runs.size(); k = next++) {
-      VariantRun& r = runs[k];
-      const auto start = std::chrono::steady_clock::now();
-      try {
-        Simulation sim(r.loaded);
-        sim.traceOuterLoops(period);
-        RunOptions ro;
-        ro.quiet = true;
-        ro.force = options.force;
-        if (!options.out_dir.empty()) ro.out_dir = (dir / r.variant.name).string();
-        r.result = sim.run(ro);
-        r.trace = sim.outerTrace();
-        if (r.result.exit_code != 0) r.error = r.result.error;
-      } catch (const std::exception& e) {
-        r.error = e.what();
-        r.result.exit_code = 1;
-      }
-      r.wall_s =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      if (!options.quiet) {
-        std::lock_guard<std::mutex> lock(print);
-        std::fprintf(stderr, "decouple: %-15s %s in %.1f s%s%s\n", r.variant.name.c_str(),
-                     r.error.empty() ? "ok" : "FAILED", r.wall_s, r.error.empty() ? "" : ": ",
-                     r.error.c_str());
-      }
+constexpr const char* kDeviationKeys[] = {"p_nrmsd", "q_nrmsd", "f_nrmsd", "f_rmsd_Hz",
+                                          "theta_rmsd_deg"};
+using Worst = std::array<double, 5>;  // of each deviation over the inverters, kDeviationKeys
+
+// One variant's entry in the `variants` list: its run, each inverter's deviation from the
+// reference, and their worst (0 where none is finite) in *worst.
+Json variantJson(const VariantRun& r, const VariantRun& ref, const LoadedCase& base,
+                 const std::vector<int>& case_index, const DecoupleOptions& options,
+                 bool usable, Worst* worst) {
+  Json j = Json::object();
+  j["name"] = r.variant.name;
+  j["fidelity"] = Inverter::Fidelity_Name(r.loaded.spec.inverters(0).fidelity());
+  j["controller"] = Inverter::Controller_Name(r.loaded.spec.inverters(0).controller());
+  j["dt_s"] = r.loaded.spec.solver().dt_s();
+  j["t_di_s"] = r.loaded.spec.inverters(0).sampling().t_di_s();
+  j["status"] = r.error.empty() ? "ok" : "failed";
+  if (!r.error.empty()) j["error"] = r.error;
+  j["wall_s"] = r.wall_s;
+  if (!options.out_dir.empty()) j["run"] = r.variant.name;
+  Json invs = Json::array();
+  worst->fill(0.0);
+  for (std::size_t i = 0; usable && i < ref.trace.inverters.size(); ++i) {
+    const Inverter& m = base.spec.inverters(case_index[i]);
+    const Deviation d =
+        outerDeviation(ref.trace, r.trace, static_cast<int>(i), ref.trace.s_rated_VA[i],
+                       droopRange(m, base.spec.f_nominal_hz()), options.from_s);
+    const double v[5] = {d.p_nrmsd, d.q_nrmsd, d.f_nrmsd, d.f_rmsd_Hz, d.theta_rmsd_deg};
+    Json ij = Json::object();
+    ij["name"] = ref.trace.inverters[i];
+    for (int s = 0; s < 5; ++s) {
+      ij[kDeviationKeys[s]] = numberOrNull(v[s]);
+      if (std::isfinite(v[s])) (*worst)[s] = std::max((*worst)[s], v[s]);
     }
-  };
-  const int jobs = std::max(1, std::min<int>(options.jobs, static_cast<int>(runs.size())));
-  std::vector<std::thread> threads;
-  for (int j = 1; j < jobs; ++j) threads.emplace_back(worker);
-  worker();
-  for (auto& t : threads) t.join();
+    invs.push_back(std::move(ij));
+  }
+  j["inverters"] = std::move(invs);
+  Json mx = Json::object();
+  for (int s = 0; s < 5; ++s) mx[kDeviationKeys[s]] = (*worst)[s];
+  j["max"] = std::move(mx);
+  return j;
+}
 
-  DecoupleResult out;
+// The `decoupling` block: every variant against the reference, and the switching variant
+// closest to it. Clears *ok if a variant failed.
+Json decouplingBlock(const std::vector<VariantRun>& runs, const LoadedCase& base,
+                     const DecoupleOptions& options, double period, bool* ok) {
   const VariantRun& ref = runs.front();
   std::vector<int> case_index;  // trace inverter -> case inverter
   for (const auto& name : ref.trace.inverters)
     for (int i = 0; i < base.spec.inverters_size(); ++i)
       if (base.spec.inverters(i).name() == name) case_index.push_back(i);
-
   Json variants = Json::array();
   std::string closest;
   double closest_score = 0.0;
+  *ok = true;
   for (const auto& r : runs) {
-    Json j = Json::object();
-    j["name"] = r.variant.name;
-    j["fidelity"] = Inverter::Fidelity_Name(r.loaded.spec.inverters(0).fidelity());
-    j["controller"] = Inverter::Controller_Name(r.loaded.spec.inverters(0).controller());
-    j["dt_s"] = r.loaded.spec.solver().dt_s();
-    j["t_di_s"] = r.loaded.spec.inverters(0).sampling().t_di_s();
-    j["status"] = r.error.empty() ? "ok" : "failed";
-    if (!r.error.empty()) j["error"] = r.error;
-    j["wall_s"] = r.wall_s;
-    if (!options.out_dir.empty()) j["run"] = r.variant.name;
-    Json invs = Json::array();
-    double worst[5] = {0, 0, 0, 0, 0};
     const bool usable = ref.error.empty() && r.trace.t_s.size() > 0;
-    for (std::size_t i = 0; usable && i < ref.trace.inverters.size(); ++i) {
-      const Inverter& m = base.spec.inverters(case_index[i]);
-      const Deviation d =
-          outerDeviation(ref.trace, r.trace, static_cast<int>(i), ref.trace.s_rated_VA[i],
-                         droopRange(m, base.spec.f_nominal_hz()), options.from_s);
-      Json ij = Json::object();
-      ij["name"] = ref.trace.inverters[i];
-      ij["p_nrmsd"] = numberOrNull(d.p_nrmsd);
-      ij["q_nrmsd"] = numberOrNull(d.q_nrmsd);
-      ij["f_nrmsd"] = numberOrNull(d.f_nrmsd);
-      ij["f_rmsd_Hz"] = numberOrNull(d.f_rmsd_Hz);
-      ij["theta_rmsd_deg"] = numberOrNull(d.theta_rmsd_deg);
-      invs.push_back(std::move(ij));
-      const double v[5] = {d.p_nrmsd, d.q_nrmsd, d.f_nrmsd, d.f_rmsd_Hz, d.theta_rmsd_deg};
-      for (int s = 0; s < 5; ++s)
-        if (std::isfinite(v[s])) worst[s] = std::max(worst[s], v[s]);
-    }
-    j["inverters"] = std::move(invs);
-    Json mx = Json::object();
-    mx["p_nrmsd"] = worst[0];
-    mx["q_nrmsd"] = worst[1];
-    mx["f_nrmsd"] = worst[2];
-    mx["f_rmsd_Hz"] = worst[3];
-    mx["theta_rmsd_deg"] = worst[4];
-    j["max"] = std::move(mx);
-    variants.push_back(std::move(j));
+    Worst worst;
+    variants.push_back(variantJson(r, ref, base, case_index, options, usable, &worst));
     // Closest inner loop: smallest sum of the worst normalised P and Q deviations among the
     // switching variants (the ones with a real inner loop).
     if (usable && r.error.empty() && r.variant.fidelity == Inverter::SWITCHING) {
@@ -261,9 +260,8 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
         closest_score = score;
       }
     }
-    if (!r.error.empty()) out.exit_code = 1;
+    if (!r.error.empty()) *ok = false;
   }
-
   Json block = Json::object();
   block["reference"] = "ideal";
   block["trace_period_s"] = period;
@@ -275,62 +273,93 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
       "angle difference; 'max' over the inverters";
   block["variants"] = std::move(variants);
   block["closest_switching_inner_loop"] = closest.empty() ? Json() : Json(closest);
+  return block;
+}
 
+constexpr const char* kSig[] = {"P", "Q", "f"};
+constexpr const char* kUnit[] = {"W", "var", "Hz"};
+
+// decoupling.csv: t_s, then P, Q, f of each variant and inverter on the reference's grid; the
+// plot of each inverter's signal in *groups.
+std::string decouplingCsv(const std::vector<VariantRun>& runs, std::vector<PlotGroup>* groups) {
+  const VariantRun& ref = runs.front();
+  std::ostringstream csv;
+  csv.precision(10);
+  csv << "t_s";
+  int column = 2;
+  for (std::size_t i = 0; i < ref.trace.inverters.size(); ++i)
+    for (int sidx = 0; sidx < 3; ++sidx) {
+      PlotGroup g;
+      g.file = ref.trace.inverters[i] + "_" + kSig[sidx] + ".png";
+      g.title = ref.trace.inverters[i] + ": outer-loop " + kSig[sidx] + " per variant";
+      g.unit = kUnit[sidx];
+      for (const auto& r : runs) {
+        csv << "," << r.variant.name << "_" << ref.trace.inverters[i] << "_" << kSig[sidx] << "_"
+            << kUnit[sidx];
+        g.columns.push_back(column++);
+        g.titles.push_back(r.variant.name);
+      }
+      groups->push_back(std::move(g));
+    }
+  csv << "\n";
+  for (std::size_t k = 0; k < ref.trace.t_s.size(); ++k) {
+    csv << ref.trace.t_s[k];
+    for (std::size_t i = 0; i < ref.trace.inverters.size(); ++i)
+      for (int sidx = 0; sidx < 3; ++sidx)
+        for (const auto& r : runs) {
+          csv << ",";
+          if (i < r.trace.values.size() && k < r.trace.values[i][sidx].size())
+            csv << r.trace.values[i][sidx][k];
+        }
+    csv << "\n";
+  }
+  return csv.str();
+}
+
+// decoupling.csv, its plots (their files, or why there are none, in the summary `s`), and
+// summary.json, in the study's folder.
+void writeStudyFiles(const std::vector<VariantRun>& runs, const DecoupleOptions& options,
+                     Json& s) {
+  const fs::path dir = options.out_dir;
+  std::vector<PlotGroup> groups;
+  writeTextFile((dir / "decoupling.csv").string(), decouplingCsv(runs, &groups));
+  const std::size_t n = runs.front().trace.t_s.size();
+  if (options.plot && n > 0) {
+    try {
+      const auto files = makePlots((dir / "decoupling.csv").string(),
+                                   static_cast<std::int64_t>(n), (dir / "plots").string(), groups);
+      Json list = Json::array();
+      for (const auto& f : files) list.push_back(fs::relative(f, dir).string());
+      s["plots"] = std::move(list);
+    } catch (const std::exception& e) {
+      s["plots_error"] = std::string(e.what());
+    }
+  }
+  writeTextFile((dir / "summary.json").string(), jsonText(s));
+}
+
+}  // namespace
+
+DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& options) {
+  if (!hasOuterLoops(base.spec))
+    throw InputError(base.path + ": decouple compares outer loops: the case has no inverter with "
+                                 "an outer_loop (mode DROOP, VSM or ISOCHRONOUS)");
+  const double period = toOuterLoopsParams(base.spec).ts_s;
+  std::vector<VariantRun> runs = prepareVariants(base, options, period);
+  makeStudyDir(options);
+  std::mutex print;
+  runJobs(runs.size(), options.jobs,
+          [&](std::size_t k) { runVariant(runs[k], period, options, print); });
+
+  DecoupleResult out;
+  bool ok = true;
+  Json block = decouplingBlock(runs, base, options, period, &ok);
+  out.exit_code = ok ? 0 : 1;
   Json s = Json::object();
   s["case"] = base.spec.metadata().name();
-  s["status"] = out.exit_code == 0 ? "ok" : "failed";
+  s["status"] = ok ? "ok" : "failed";
   s["decoupling"] = std::move(block);
-
-  if (!options.out_dir.empty()) {
-    // decoupling.csv: t_s, then P, Q, f of each variant and inverter on the reference's grid.
-    std::ostringstream csv;
-    csv.precision(10);
-    csv << "t_s";
-    std::vector<PlotGroup> groups;
-    int column = 2;
-    static const char* kSig[] = {"P", "Q", "f"};
-    static const char* kUnit[] = {"W", "var", "Hz"};
-    for (std::size_t i = 0; i < ref.trace.inverters.size(); ++i)
-      for (int sidx = 0; sidx < 3; ++sidx) {
-        PlotGroup g;
-        g.file = ref.trace.inverters[i] + "_" + kSig[sidx] + ".png";
-        g.title = ref.trace.inverters[i] + ": outer-loop " + kSig[sidx] + " per variant";
-        g.unit = kUnit[sidx];
-        for (const auto& r : runs) {
-          csv << "," << r.variant.name << "_" << ref.trace.inverters[i] << "_" << kSig[sidx] << "_"
-              << kUnit[sidx];
-          g.columns.push_back(column++);
-          g.titles.push_back(r.variant.name);
-        }
-        groups.push_back(std::move(g));
-      }
-    csv << "\n";
-    const std::size_t n = ref.trace.t_s.size();
-    for (std::size_t k = 0; k < n; ++k) {
-      csv << ref.trace.t_s[k];
-      for (std::size_t i = 0; i < ref.trace.inverters.size(); ++i)
-        for (int sidx = 0; sidx < 3; ++sidx)
-          for (const auto& r : runs) {
-            csv << ",";
-            if (i < r.trace.values.size() && k < r.trace.values[i][sidx].size())
-              csv << r.trace.values[i][sidx][k];
-          }
-      csv << "\n";
-    }
-    writeTextFile((dir / "decoupling.csv").string(), csv.str());
-    if (options.plot && n > 0) {
-      try {
-        const auto files = makePlots((dir / "decoupling.csv").string(),
-                                     static_cast<std::int64_t>(n), (dir / "plots").string(), groups);
-        Json list = Json::array();
-        for (const auto& f : files) list.push_back(fs::relative(f, dir).string());
-        s["plots"] = std::move(list);
-      } catch (const std::exception& e) {
-        s["plots_error"] = std::string(e.what());
-      }
-    }
-    writeTextFile((dir / "summary.json").string(), jsonText(s));
-  }
+  if (!options.out_dir.empty()) writeStudyFiles(runs, options, s);
   out.summary = std::move(s);
   return out;
 }

@@ -1,17 +1,15 @@
 #include "cases/sweep.h"
 
 #include <algorithm>
-#include <atomic>
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <map>
 #include <mutex>
 #include <set>
-#include <thread>
 
 #include "cases/build.h"
 #include "cases/case_loader.h"
+#include "cases/jobs.h"
 #include "cases/json.h"
 #include "cases/outputs.h"
 #include "core/error.h"
@@ -47,55 +45,48 @@ std::string shardFile(int shard, int shards) {
   return "sweep_shard_" + std::to_string(shard) + "_of_" + std::to_string(shards) + ".csv";
 }
 
-}  // namespace
-
-std::string caseDirName(int index, int grid_size) {
-  std::size_t width = std::max<std::size_t>(4, std::to_string(std::max(grid_size - 1, 0)).size());
-  std::string n = std::to_string(index);
-  return "case_" + std::string(width > n.size() ? width - n.size() : 0, '0') + n;
+// The base case's path, resolved against the sweep file's folder, and its text.
+void readBaseCase(const std::string& path, LoadedSweep& out, ProblemList& problems) {
+  if (out.spec.base_case().empty()) {
+    problems.add(path + ": field base_case must name the base case file");
+    return;
+  }
+  fs::path base = out.spec.base_case();
+  if (base.is_relative()) base = fs::path(path).parent_path() / base;
+  out.base_path = base.lexically_normal().string();
+  try {
+    out.base_text = readInputFile(out.base_path, "base case");
+  } catch (const InputError& e) {
+    problems.add(path + ": field base_case: " + e.what());
+  }
 }
 
-LoadedSweep loadSweep(const std::string& path) {
-  LoadedSweep out;
-  out.path = path;
-  parseTextProto(readInputFile(path, "sweep file"), path, out.spec);
-  ProblemList problems;
-  const auto& s = out.spec;
-  if (s.base_case().empty()) {
-    problems.add(path + ": field base_case must name the base case file");
-  } else {
-    fs::path base = s.base_case();
-    if (base.is_relative()) base = fs::path(path).parent_path() / base;
-    out.base_path = base.lexically_normal().string();
-    try {
-      out.base_text = readInputFile(out.base_path, "base case");
-    } catch (const InputError& e) {
-      problems.add(path + ": field base_case: " + e.what());
-    }
-  }
-  if (!s.name().empty())
-    if (const std::string why = outputNameProblem(s.name(), false, 200); !why.empty())
-      problems.add(path + ": field name '" + s.name() + "' " + why +
-                   " (it names the output folder out/<name>)");
-  if (s.axes_size() == 0) problems.add(path + ": no axes: a sweep needs at least one axis");
-  std::set<std::string> paths;
-  // The grid's size, counted from the axes' sizes before any value is built, without overflow:
-  // stop at the cap.
-  std::uint64_t total = 1;
+// The grid's size, counted from the axes' sizes before any value is built, without overflow:
+// stop at the cap. False (and a problem) if the grid has more than kMaxSweepCases cases.
+bool countGrid(const Sweep& s, const std::string& path, std::uint64_t* total,
+               ProblemList& problems) {
+  *total = 1;
   bool over = false;
   std::string sizes;
   for (const auto& a : s.axes()) {
     const std::uint64_t n = a.has_range() ? static_cast<std::uint64_t>(std::max(a.range().count(), 0))
                                           : static_cast<std::uint64_t>(a.values_size());
     sizes += (sizes.empty() ? "" : " x ") + std::to_string(n);
-    if (n == 0) continue;  // reported below
-    if (total > kMaxSweepCases / n) over = true;
-    if (!over) total *= n;
+    if (n == 0) continue;  // reported by axisValues
+    if (*total > kMaxSweepCases / n) over = true;
+    if (!over) *total *= n;
   }
-  if (over || total > kMaxSweepCases)
-    problems.add(path + ": the grid has " + sizes + " cases, more than a sweep may have (" +
-                 std::to_string(kMaxSweepCases) +
-                 "): split it into several sweeps, or shard it and merge");
+  if (!over && *total <= kMaxSweepCases) return true;
+  problems.add(path + ": the grid has " + sizes + " cases, more than a sweep may have (" +
+               std::to_string(kMaxSweepCases) +
+               "): split it into several sweeps, or shard it and merge");
+  return false;
+}
+
+// Each axis's values as --set values; a range's only if the grid fits (`fits`).
+std::vector<std::vector<std::string>> axisValues(const Sweep& s, const std::string& path,
+                                                 bool fits, ProblemList& problems) {
+  std::set<std::string> paths;
   std::vector<std::vector<std::string>> values;
   for (int i = 0; i < s.axes_size(); ++i) {
     const auto& a = s.axes(i);
@@ -111,7 +102,7 @@ LoadedSweep loadSweep(const std::string& path) {
       if (r.count() < 1) {
         problems.add(lbl + ": range: field count must be >= 1 (got " + std::to_string(r.count()) +
                      ")");
-      } else if (!over && total <= kMaxSweepCases) {
+      } else if (fits) {
         for (int k = 0; k < r.count(); ++k)
           v.push_back(formatNumber(
               r.count() == 1 ? r.from() : r.from() + (r.to() - r.from()) * k / (r.count() - 1)));
@@ -121,11 +112,14 @@ LoadedSweep loadSweep(const std::string& path) {
     }
     values.push_back(std::move(v));
   }
-  for (int i = 0; i < s.metrics_size(); ++i)
-    if (s.metrics(i).empty()) problems.add(path + ": metrics[" + std::to_string(i) + "] is empty");
-  problems.throwIfAny();
+  return values;
+}
 
-  // Cartesian product, last axis fastest.
+// The Cartesian product of the axes' values, last axis fastest.
+std::vector<SweepCase> cartesianGrid(const Sweep& s,
+                                     const std::vector<std::vector<std::string>>& values,
+                                     std::uint64_t total) {
+  std::vector<SweepCase> grid;
   for (std::size_t k = 0; k < total; ++k) {
     SweepCase c;
     c.index = static_cast<int>(k);
@@ -140,8 +134,38 @@ LoadedSweep loadSweep(const std::string& path) {
       c.overrides.push_back(s.axes(static_cast<int>(a)).path() + "=" + picked[a]);
       c.values.push_back(picked[a]);
     }
-    out.grid.push_back(std::move(c));
+    grid.push_back(std::move(c));
   }
+  return grid;
+}
+
+}  // namespace
+
+std::string caseDirName(int index, int grid_size) {
+  std::size_t width = std::max<std::size_t>(4, std::to_string(std::max(grid_size - 1, 0)).size());
+  std::string n = std::to_string(index);
+  return "case_" + std::string(width > n.size() ? width - n.size() : 0, '0') + n;
+}
+
+LoadedSweep loadSweep(const std::string& path) {
+  LoadedSweep out;
+  out.path = path;
+  parseTextProto(readInputFile(path, "sweep file"), path, out.spec);
+  ProblemList problems;
+  const auto& s = out.spec;
+  readBaseCase(path, out, problems);
+  if (!s.name().empty())
+    if (const std::string why = outputNameProblem(s.name(), false, 200); !why.empty())
+      problems.add(path + ": field name '" + s.name() + "' " + why +
+                   " (it names the output folder out/<name>)");
+  if (s.axes_size() == 0) problems.add(path + ": no axes: a sweep needs at least one axis");
+  std::uint64_t total = 1;
+  const bool fits = countGrid(s, path, &total, problems);
+  const auto values = axisValues(s, path, fits, problems);
+  for (int i = 0; i < s.metrics_size(); ++i)
+    if (s.metrics(i).empty()) problems.add(path + ": metrics[" + std::to_string(i) + "] is empty");
+  problems.throwIfAny();
+  out.grid = cartesianGrid(s, values, total);
   return out;
 }
 
@@ -154,19 +178,24 @@ std::vector<SweepCase> shardCases(const LoadedSweep& sweep, int shard, int shard
   return out;
 }
 
-int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
-  MG_ASSERT(!options.out_dir.empty());
-  const auto cases = shardCases(sweep, options.shard, options.shards);
-  const int grid = static_cast<int>(sweep.grid.size());
-  const std::string default_name = fs::path(sweep.base_path).stem().string();
+namespace {
 
-  // Every case is checked before any runs, so a typo costs nothing. Each is loaded again when it
-  // runs rather than kept: a grid of a large base case would not fit in memory.
+std::string defaultName(const LoadedSweep& sweep) {
+  return fs::path(sweep.base_path).stem().string();
+}
+
+// Every case is checked before any runs, so a typo costs nothing: each case loads (the first
+// invalid one's problems are listed, then the count of the others) and its folder may be
+// written (outputs.h). Each is loaded again when it runs rather than kept: a grid of a large base
+// case would not fit in memory.
+void checkCases(const LoadedSweep& sweep, const std::vector<SweepCase>& cases,
+                const SweepOptions& options) {
+  const int grid = static_cast<int>(sweep.grid.size());
   std::vector<std::string> problems;
   int bad_cases = 0;
   for (const auto& c : cases) {
     try {
-      (void)loadCaseText(sweep.base_text, sweep.base_path, c.overrides, default_name);
+      (void)loadCaseText(sweep.base_text, sweep.base_path, c.overrides, defaultName(sweep));
     } catch (const InputError& e) {
       if (bad_cases++ == 0) {
         problems.push_back(sweep.path + ": " + caseDirName(c.index, grid) + " is invalid:");
@@ -185,7 +214,98 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
     }
   }
   if (!problems.empty()) throw InputError(problems);
+}
 
+struct CaseRun {
+  RunResult result;
+  std::string status;  // the CSV's status column
+};
+
+// Runs case `c` in `dir` ("not_run" once the sweep is interrupted); a failure is its status.
+CaseRun runSweepCase(const LoadedSweep& sweep, const SweepCase& c, const SweepOptions& options,
+                     const std::string& dir) {
+  CaseRun run;
+  RunResult& r = run.result;
+  try {
+    if (options.interrupt && options.interrupt->load() != 0) {
+      run.status = "not_run";
+      r.exit_code = 128 + options.interrupt->load();
+      r.error = "the sweep was interrupted before this case started";
+      return run;
+    }
+    RunOptions run_options;
+    run_options.out_dir = dir;
+    run_options.quiet = true;
+    run_options.force = options.force;
+    run_options.interrupt = options.interrupt;
+    LoadedCase loaded =
+        loadCaseText(sweep.base_text, sweep.base_path, c.overrides, defaultName(sweep));
+    loaded.path = sweep.base_path;
+    Simulation sim(loaded);
+    r = sim.run(run_options);
+    const auto st = r.summary.find("status");
+    run.status = st != r.summary.end() ? st->get<std::string>() : "failed";
+  } catch (const InputError& e) {
+    run.status = "invalid";
+    r.exit_code = 2;
+    r.error = e.what();
+  } catch (const std::exception& e) {
+    run.status = "failed";
+    r.exit_code = 1;
+    r.error = e.what();
+  }
+  return run;
+}
+
+// Which metric columns some case has, and why the others are missing (the first reason seen).
+struct MetricsSeen {
+  std::map<std::string, std::string> missing;  // metric -> why
+  std::set<std::string> found;
+};
+
+// Case `c`'s row of sweep.csv, its metrics looked up in its summary.
+std::string caseRow(const SweepCase& c, const std::string& dir_name, const CaseRun& run,
+                    const std::vector<std::string>& metrics, MetricsSeen& seen) {
+  std::string row = std::to_string(c.index) + "," + csvCell(dir_name);
+  for (const auto& v : c.values) row += "," + csvCell(v);
+  row += "," + run.status;
+  const Json& summary = run.result.summary;
+  for (const auto& m : metrics) {
+    std::string why;
+    const Json* v = summary.is_object() ? at(summary, m, &why) : nullptr;
+    if (v)
+      seen.found.insert(m);
+    else
+      seen.missing.emplace(m, why);
+    row += "," + csvCell(v ? scalarText(*v) : "");
+  }
+  return row + "\n";
+}
+
+// The table written whole or not at all (a temporary file renamed): a killed sweep leaves no
+// half table. False (said on stderr) if it could not be written.
+bool writeTable(const LoadedSweep& sweep, const SweepOptions& options,
+                const std::vector<std::string>& rows) {
+  std::string csv = header(sweep);
+  for (const auto& r : rows) csv += r;
+  const std::string file =
+      options.shards == 1 ? "sweep.csv" : shardFile(options.shard, options.shards);
+  try {
+    writeTextFile((fs::path(options.out_dir) / file).string(), csv);
+    return true;
+  } catch (const OutputError& e) {
+    std::fprintf(stderr, "microgrid sweep: %s\n", e.what());
+    return false;
+  }
+}
+
+}  // namespace
+
+int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
+  MG_ASSERT(!options.out_dir.empty());
+  const auto cases = shardCases(sweep, options.shard, options.shards);
+  const int grid = static_cast<int>(sweep.grid.size());
+  checkCases(sweep, cases, options);
   std::error_code ec;
   fs::create_directories(options.out_dir, ec);
   if (ec || !fs::is_directory(options.out_dir))
@@ -194,89 +314,28 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
   const auto metrics = metricColumns(sweep.spec);
   std::vector<std::string> rows(cases.size());
   std::vector<int> codes(cases.size(), 0);
-  std::atomic<std::size_t> next{0};
-  std::atomic<int> done{0};
-  std::mutex log;
-  std::map<std::string, std::string> missing_metrics;  // metric -> why, when no case has it
-  std::set<std::string> found_metrics;
-  auto worker = [&]() {
-    for (std::size_t i = next++; i < cases.size(); i = next++) {
-      const SweepCase& c = cases[i];
-      const std::string dir_name = caseDirName(c.index, grid);
-      const std::string dir = (fs::path(options.out_dir) / dir_name).string();
-      RunResult r;
-      std::string status;
-      const bool interrupted = options.interrupt && options.interrupt->load() != 0;
-      try {
-        if (interrupted) {
-          status = "not_run";
-          r.exit_code = 128 + options.interrupt->load();
-          r.error = "the sweep was interrupted before this case started";
-        } else {
-          RunOptions run_options;
-          run_options.out_dir = dir;
-          run_options.quiet = true;
-          run_options.force = options.force;
-          run_options.interrupt = options.interrupt;
-          LoadedCase loaded =
-              loadCaseText(sweep.base_text, sweep.base_path, c.overrides, default_name);
-          loaded.path = sweep.base_path;
-          Simulation sim(loaded);
-          r = sim.run(run_options);
-          const auto st = r.summary.find("status");
-          status = st != r.summary.end() ? st->get<std::string>() : "failed";
-        }
-      } catch (const InputError& e) {
-        status = "invalid";
-        r.exit_code = 2;
-        r.error = e.what();
-      } catch (const std::exception& e) {
-        status = "failed";
-        r.exit_code = 1;
-        r.error = e.what();
-      }
-      std::string row = std::to_string(c.index) + "," + csvCell(dir_name);
-      for (const auto& v : c.values) row += "," + csvCell(v);
-      row += "," + status;
-      std::lock_guard<std::mutex> lock(log);
-      for (const auto& m : metrics) {
-        std::string why;
-        const Json* v = r.summary.is_object() ? at(r.summary, m, &why) : nullptr;
-        if (v)
-          found_metrics.insert(m);
-        else
-          missing_metrics.emplace(m, why);
-        row += "," + csvCell(v ? scalarText(*v) : "");
-      }
-      rows[i] = row + "\n";
-      codes[i] = r.exit_code;
-      ++done;
-      if (!options.quiet) {
-        std::fprintf(stderr, "[%d/%zu] %s %s%s%s\n", done.load(), cases.size(), dir_name.c_str(),
-                     status.c_str(), r.error.empty() ? "" : ": ", r.error.c_str());
-      }
+  std::mutex log;  // rows, codes, seen, done and stderr
+  MetricsSeen seen;
+  std::size_t done = 0;
+  runJobs(cases.size(), options.jobs, [&](std::size_t i) {
+    const SweepCase& c = cases[i];
+    const std::string dir_name = caseDirName(c.index, grid);
+    const CaseRun run =
+        runSweepCase(sweep, c, options, (fs::path(options.out_dir) / dir_name).string());
+    std::lock_guard<std::mutex> lock(log);
+    rows[i] = caseRow(c, dir_name, run, metrics, seen);
+    codes[i] = run.result.exit_code;
+    ++done;
+    if (!options.quiet) {
+      std::fprintf(stderr, "[%zu/%zu] %s %s%s%s\n", done, cases.size(), dir_name.c_str(),
+                   run.status.c_str(), run.result.error.empty() ? "" : ": ",
+                   run.result.error.c_str());
     }
-  };
-  const int jobs = std::max(1, std::min<int>(options.jobs, static_cast<int>(cases.size())));
-  std::vector<std::thread> threads;
-  for (int j = 1; j < jobs; ++j) threads.emplace_back(worker);
-  worker();
-  for (auto& t : threads) t.join();
+  });
+  for (const auto& [m, why] : seen.missing)
+    if (!seen.found.count(m)) std::fprintf(stderr, "microgrid sweep: metric %s\n", why.c_str());
 
-  for (const auto& [m, why] : missing_metrics)
-    if (!found_metrics.count(m)) std::fprintf(stderr, "microgrid sweep: metric %s\n", why.c_str());
-
-  std::string csv = header(sweep);
-  for (const auto& r : rows) csv += r;
-  const std::string file =
-      options.shards == 1 ? "sweep.csv" : shardFile(options.shard, options.shards);
-  // Written whole or not at all (a temporary file renamed): a killed sweep leaves no half table.
-  try {
-    writeTextFile((fs::path(options.out_dir) / file).string(), csv);
-  } catch (const OutputError& e) {
-    std::fprintf(stderr, "microgrid sweep: %s\n", e.what());
-    return 1;
-  }
+  if (!writeTable(sweep, options, rows)) return 1;
   if (options.interrupt && options.interrupt->load() != 0) return 128 + options.interrupt->load();
   return std::any_of(codes.begin(), codes.end(), [](int c) { return c != 0; }) ? 1 : 0;
 }
@@ -317,118 +376,150 @@ bool splitCsvRow(const std::string& line, std::vector<std::string>& cells) {
   return true;
 }
 
-}  // namespace
-
-int mergeSweep(const LoadedSweep& sweep, const std::string& out_dir) {
-  const std::string want_header = header(sweep);
-  std::vector<std::string> header_cells;
-  splitCsvRow(want_header.substr(0, want_header.size() - 1), header_cells);
-  const std::size_t n_axes = static_cast<std::size_t>(sweep.spec.axes_size());
-  const std::size_t status_col = 2 + n_axes;
-  const int grid = static_cast<int>(sweep.grid.size());
-  static const std::set<std::string> kStatuses = {"ok",      "failed",  "diverged",
-                                                  "invalid", "not_run", "interrupted"};
-  std::map<int, std::string> rows;
-  std::map<int, std::string> seen_at;  // case -> file:line, for duplicates
-  std::vector<std::string> problems;   // malformed tables: input errors
-  std::vector<std::string> failures;   // cases missing or given twice
-  int files = 0;
+// The shard tables in `out_dir`, sorted by name.
+std::vector<fs::path> shardTables(const std::string& out_dir) {
   std::error_code ec;
-  std::vector<fs::path> shard_files;
+  std::vector<fs::path> files;
   for (fs::directory_iterator it(out_dir, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string name = it->path().filename().string();
     if (name.rfind("sweep_shard_", 0) == 0 && it->path().extension() == ".csv")
-      shard_files.push_back(it->path());
+      files.push_back(it->path());
   }
   if (ec) throw InputError("--out '" + out_dir + "': " + ec.message());
-  std::sort(shard_files.begin(), shard_files.end());
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+// The shard tables' rows joined by case, with what is wrong with them.
+struct Merge {
+  explicit Merge(const LoadedSweep& s) : sweep(s), want_header(header(s)) {
+    std::vector<std::string> cells;
+    splitCsvRow(want_header.substr(0, want_header.size() - 1), cells);
+    columns = cells.size();
+  }
+  const LoadedSweep& sweep;
+  std::string want_header;  // with its line end
+  std::size_t columns = 0;  // of the header
+  std::map<int, std::string> rows;     // case -> its line
+  std::map<int, std::string> seen_at;  // case -> file:line, for duplicates
+  std::vector<std::string> problems;   // malformed tables: input errors
+  std::vector<std::string> failures;   // cases missing or given twice
+};
+
+// What makes the row of case k (`index` as written) not a row of this sweep; "" if nothing.
+std::string rowMismatch(const LoadedSweep& sweep, const std::vector<std::string>& cells, int k,
+                        const std::string& index) {
+  static const std::set<std::string> kStatuses = {"ok",      "failed",  "diverged",
+                                                  "invalid", "not_run", "interrupted"};
+  const int grid = static_cast<int>(sweep.grid.size());
+  const std::size_t n_axes = static_cast<std::size_t>(sweep.spec.axes_size());
+  const auto& values = sweep.grid[static_cast<std::size_t>(k)].values;
+  if (cells[1] != caseDirName(k, grid))
+    return "column dir is '" + cells[1] + "', case " + index + "'s folder is " +
+           caseDirName(k, grid);
+  for (std::size_t a = 0; a < n_axes; ++a)
+    if (cells[2 + a] != values[a])
+      return "column " + sweep.spec.axes(static_cast<int>(a)).path() + " is '" + cells[2 + a] +
+             "', case " + index + " of this sweep has '" + values[a] + "'";
+  if (!kStatuses.count(cells[2 + n_axes]))
+    return "column status is '" + cells[2 + n_axes] + "', not a status microgrid writes";
+  return "";
+}
+
+// One data row (`where`: file:line) into the merge.
+void mergeRow(Merge& merge, const std::string& where, const std::string& line) {
   std::vector<std::string> cells;
-  for (const auto& file : shard_files) {
-    ++files;
-    const std::string shown = file.string();
-    const std::string text = readInputFile(shown, "shard table");
-    std::size_t start = 0;
-    int line_no = 0;
-    while (start < text.size()) {
-      const std::size_t nl = text.find('\n', start);
-      if (nl == std::string::npos) {
-        problems.push_back(shown + ":" + std::to_string(line_no + 1) +
-                           ": the last row has no line end (the table was cut short)");
-        break;
-      }
-      const std::string line = text.substr(start, nl - start);
-      start = nl + 1;
-      const std::string where = shown + ":" + std::to_string(++line_no);
-      if (line_no == 1) {
-        if (line + "\n" != want_header)
-          problems.push_back(where + ": the header differs from this sweep's columns (" +
-                             want_header.substr(0, want_header.size() - 1) + ")");
-        continue;
-      }
-      if (!splitCsvRow(line, cells)) {
-        problems.push_back(where + ": the row's quoting is broken");
-        continue;
-      }
-      if (cells.size() != header_cells.size()) {
-        problems.push_back(where + ": the row has " + std::to_string(cells.size()) +
-                           " columns, the header " + std::to_string(header_cells.size()));
-        continue;
-      }
-      const std::string& index = cells[0];
-      const bool digits =
-          !index.empty() && index.size() <= 9 &&
-          std::all_of(index.begin(), index.end(), [](char c) { return c >= '0' && c <= '9'; });
-      const int k = digits ? std::stoi(index) : -1;
-      if (!digits || k >= grid) {
-        problems.push_back(where + ": column case is '" + index + "', not a case of the grid (0 to " +
-                           std::to_string(grid - 1) + ")");
-        continue;
-      }
-      std::string wrong;
-      if (cells[1] != caseDirName(k, grid))
-        wrong = "column dir is '" + cells[1] + "', case " + index + "'s folder is " +
-                caseDirName(k, grid);
-      for (std::size_t a = 0; a < n_axes && wrong.empty(); ++a)
-        if (cells[2 + a] != sweep.grid[static_cast<std::size_t>(k)].values[a])
-          wrong = "column " + sweep.spec.axes(static_cast<int>(a)).path() + " is '" +
-                  cells[2 + a] + "', case " + index + " of this sweep has '" +
-                  sweep.grid[static_cast<std::size_t>(k)].values[a] + "'";
-      if (wrong.empty() && !kStatuses.count(cells[status_col]))
-        wrong = "column status is '" + cells[status_col] + "', not a status microgrid writes";
-      if (!wrong.empty()) {
-        problems.push_back(where + ": " + wrong + " (is the table from another sweep?)");
-        continue;
-      }
-      if (!rows.emplace(k, line + "\n").second) {
-        failures.push_back(where + ": case " + index + " appears twice (also " + seen_at[k] + ")");
-        continue;
-      }
-      seen_at[k] = where;
+  if (!splitCsvRow(line, cells)) {
+    merge.problems.push_back(where + ": the row's quoting is broken");
+    return;
+  }
+  if (cells.size() != merge.columns) {
+    merge.problems.push_back(where + ": the row has " + std::to_string(cells.size()) +
+                             " columns, the header " + std::to_string(merge.columns));
+    return;
+  }
+  const int grid = static_cast<int>(merge.sweep.grid.size());
+  const std::string& index = cells[0];
+  const bool digits =
+      !index.empty() && index.size() <= 9 &&
+      std::all_of(index.begin(), index.end(), [](char c) { return c >= '0' && c <= '9'; });
+  const int k = digits ? std::stoi(index) : -1;
+  if (!digits || k >= grid) {
+    merge.problems.push_back(where + ": column case is '" + index +
+                             "', not a case of the grid (0 to " + std::to_string(grid - 1) + ")");
+    return;
+  }
+  if (const std::string wrong = rowMismatch(merge.sweep, cells, k, index); !wrong.empty()) {
+    merge.problems.push_back(where + ": " + wrong + " (is the table from another sweep?)");
+    return;
+  }
+  if (!merge.rows.emplace(k, line + "\n").second) {
+    merge.failures.push_back(where + ": case " + index + " appears twice (also " +
+                             merge.seen_at[k] + ")");
+    return;
+  }
+  merge.seen_at[k] = where;
+}
+
+// Every line of one shard table into the merge: its header, then its rows.
+void mergeTable(Merge& merge, const fs::path& file) {
+  const std::string shown = file.string();
+  const std::string text = readInputFile(shown, "shard table");
+  std::size_t start = 0;
+  int line_no = 0;
+  while (start < text.size()) {
+    const std::size_t nl = text.find('\n', start);
+    if (nl == std::string::npos) {
+      merge.problems.push_back(shown + ":" + std::to_string(line_no + 1) +
+                               ": the last row has no line end (the table was cut short)");
+      return;
+    }
+    const std::string line = text.substr(start, nl - start);
+    start = nl + 1;
+    const std::string where = shown + ":" + std::to_string(++line_no);
+    if (line_no > 1) {
+      mergeRow(merge, where, line);
+    } else if (line + "\n" != merge.want_header) {
+      merge.problems.push_back(where + ": the header differs from this sweep's columns (" +
+                               merge.want_header.substr(0, merge.want_header.size() - 1) + ")");
     }
   }
-  if (files == 0) throw InputError("--merge: no sweep_shard_*_of_*.csv in '" + out_dir + "'");
-  if (!problems.empty()) {
-    problems.push_back("--merge: nothing was written (" + out_dir + "/sweep.csv)");
-    throw InputError(problems);
-  }
+}
+
+// The cases no table has, as a failure: their count and the first 20.
+void findMissing(Merge& merge) {
   std::string missing;
   int n_missing = 0;
-  for (int k = 0; k < grid; ++k) {
-    if (rows.count(k)) continue;
+  for (int k = 0; k < static_cast<int>(merge.sweep.grid.size()); ++k) {
+    if (merge.rows.count(k)) continue;
     if (n_missing++ < 20) missing += (missing.empty() ? "" : ", ") + std::to_string(k);
   }
   if (n_missing)
-    failures.push_back(std::to_string(n_missing) + " case(s) missing: " + missing +
-                       (n_missing > 20 ? ", ..." : ""));
-  if (!failures.empty()) {
-    for (const auto& p : failures)
+    merge.failures.push_back(std::to_string(n_missing) + " case(s) missing: " + missing +
+                             (n_missing > 20 ? ", ..." : ""));
+}
+
+}  // namespace
+
+int mergeSweep(const LoadedSweep& sweep, const std::string& out_dir) {
+  Merge merge(sweep);
+  const auto tables = shardTables(out_dir);
+  for (const auto& file : tables) mergeTable(merge, file);
+  if (tables.empty()) throw InputError("--merge: no sweep_shard_*_of_*.csv in '" + out_dir + "'");
+  if (!merge.problems.empty()) {
+    merge.problems.push_back("--merge: nothing was written (" + out_dir + "/sweep.csv)");
+    throw InputError(merge.problems);
+  }
+  findMissing(merge);
+  if (!merge.failures.empty()) {
+    for (const auto& p : merge.failures)
       std::fprintf(stderr, "microgrid sweep --merge: %s\n", p.c_str());
     std::fprintf(stderr, "microgrid sweep --merge: nothing was written (%s/sweep.csv)\n",
                  out_dir.c_str());
     return 1;
   }
-  std::string csv = want_header;
-  for (const auto& [k, r] : rows) csv += r;
+  std::string csv = merge.want_header;
+  for (const auto& [k, r] : merge.rows) csv += r;
   try {
     writeTextFile((fs::path(out_dir) / "sweep.csv").string(), csv);
   } catch (const OutputError& e) {

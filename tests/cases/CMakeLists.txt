@@ -1,5 +1,6 @@
 add_executable(cases_tests
   json_test.cpp
+  jobs_test.cpp
   metrics_test.cpp
   overrides_test.cpp
   case_loader_test.cpp
