@@ -6,7 +6,9 @@
 
 #include <filesystem>
 #include <set>
+#include <sstream>
 
+#include "cases/json.h"
 #include "core/error.h"
 #include "test_dir.h"
 
@@ -118,9 +120,22 @@ TEST(Sweep, RunsShardsAndMergesThem) {
   EXPECT_EQ(all.substr(0, all.find('\n')),
             "case,dir,loads[ld1].p_W,status,buses[b2].windows[prefault].v_rms_V[0],steps");
   EXPECT_EQ(std::count(all.begin(), all.end(), '\n'), 4);
-  EXPECT_NE(all.find("\n1,case_0001,20000,ok,"), std::string::npos);
-  for (int k = 0; k < 3; ++k)
-    EXPECT_TRUE(std::filesystem::exists(dir.file("all/" + caseDirName(k, 3) + "/summary.json")));
+  // Each row: the case, its folder, its axis value, and the metrics read from its summary.json.
+  std::istringstream rows(all);
+  std::string row;
+  std::getline(rows, row);
+  const char* loads[] = {"10000", "20000", "30000"};
+  for (int k = 0; k < 3; ++k) {
+    ASSERT_TRUE(std::getline(rows, row));
+    const Json summary =
+        Json::parse(slurp(dir.file("all/" + caseDirName(k, 3) + "/summary.json")));
+    EXPECT_EQ(summary.at("status").get<std::string>(), "ok");
+    const Json& v_rms = summary.at("buses").at(1).at("windows").at(0).at("v_rms_V").at(0);
+    EXPECT_GT(v_rms.get<double>(), 200.0);
+    EXPECT_EQ(row, std::to_string(k) + "," + caseDirName(k, 3) + "," + loads[k] + ",ok," +
+                       formatNumber(v_rms.get<double>()) + ",4000");
+    EXPECT_EQ(summary.at("steps").get<double>(), 4000);
+  }
 
   ASSERT_EQ(runSweep(s, {dir.file("sharded"), 0, 2, 1, true}), 0);
   ASSERT_EQ(runSweep(s, {dir.file("sharded"), 1, 2, 1, true}), 0);

@@ -15,6 +15,8 @@
 #include <filesystem>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+
 #include "tests/app/cli.h"
 #include "tests/reliability/grid.h"
 
@@ -182,10 +184,13 @@ TEST(OutputSafety, FullDiskKeepsSummaryAndWholeRowsAndExitsOne) {
   const Result r =
       microgrid({"run", "case.pbtxt", "--out", "disk/o", "--quiet"}, dir.path());
   EXPECT_EQ(r.code, 1) << r.err;
-  const std::string summary = slurp(dir.file("disk/o/summary.json"));
-  ASSERT_FALSE(summary.empty()) << r.err;
-  EXPECT_NE(summary.find("\"status\": \"failed\""), std::string::npos) << summary;
-  EXPECT_NE(summary.find("No space left on device"), std::string::npos) << summary;
+  const std::string text = slurp(dir.file("disk/o/summary.json"));
+  ASSERT_FALSE(text.empty()) << r.err;
+  const nlohmann::json summary = nlohmann::json::parse(text);
+  EXPECT_EQ(summary.at("status"), "failed") << text;
+  EXPECT_NE(summary.at("error").get<std::string>().find("No space left on device"),
+            std::string::npos)
+      << text;
   std::size_t rows = 0;
   expectWholeRows(dir.file("disk/o/waveforms.csv"), &rows);
   EXPECT_GT(rows, 1000u);  // the run wrote until the disk was full
@@ -224,9 +229,9 @@ TEST(OutputSafety, SighupIsHandledLikeSigtermExits129) {
   TempDir dir;
   EXPECT_EQ(runLongAndSignal(dir, {SIGHUP}, std::chrono::microseconds(0)), 129)
       << slurp(dir.file(".stderr"));
-  const std::string s = slurp(dir.file("out/summary.json"));
-  EXPECT_NE(s.find("\"status\": \"interrupted\""), std::string::npos) << s;
-  EXPECT_NE(s.find("interrupted by SIGHUP"), std::string::npos) << s;
+  const nlohmann::json s = nlohmann::json::parse(slurp(dir.file("out/summary.json")));
+  EXPECT_EQ(s.at("status"), "interrupted") << s;
+  EXPECT_EQ(s.at("error").get<std::string>().rfind("interrupted by SIGHUP at t = ", 0), 0u) << s;
   expectWholeRows(dir.file("out/waveforms.csv"));
 }
 

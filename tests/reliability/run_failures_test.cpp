@@ -9,8 +9,9 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
-#include <regex>
 #include <thread>
+
+#include <nlohmann/json.hpp>
 
 #include "tests/app/cli.h"
 #include "tests/reliability/grid.h"
@@ -25,12 +26,10 @@ const std::string kDiverges =
     R"(metadata { name: "diverges" } solver { dt_s: 1e-5 t_end_s: 0.05 voltage_limit_pu: 1.2 })" +
     kGrid + R"(events { t_s: 0.02 source { source: "g" v_ll_rms_V: 800 } })";
 
-double number(const std::string& json, const std::string& key) {
-  std::smatch m;
-  const std::regex re("\"" + key + "\": (-?[0-9.eE+-]+)");
-  if (!std::regex_search(json, m, re)) return -1.0;
-  return std::stod(m[1]);
-}
+// summary.json of a run, parsed.
+nlohmann::json summaryOf(const std::string& path) { return nlohmann::json::parse(slurp(path)); }
+
+double number(const nlohmann::json& j, const std::string& key) { return j.at(key).get<double>(); }
 
 // Rows of waveforms.csv after the header, and the time of the last one.
 std::pair<std::size_t, double> csvRows(const std::string& path) {
@@ -51,14 +50,16 @@ TEST(Divergence, NodeVoltageBeyondLimitStopsWithDiagnosisAndFlushedCsv) {
   const Result r = microgrid({"run", "case.pbtxt", "--out", "out", "--quiet"}, dir.path());
   EXPECT_EQ(r.code, 1) << r.err;
   EXPECT_NE(r.err.find("diverged at t = 0.0200"), std::string::npos) << r.err;
-  const std::string s = slurp(dir.file("out/summary.json"));
-  EXPECT_NE(s.find("\"status\": \"diverged\""), std::string::npos) << s;
-  EXPECT_NE(s.find("\"where\": \"node b"), std::string::npos) << s;
-  EXPECT_NE(s.find("\"quantity\": \"voltage [V]\""), std::string::npos) << s;
-  const double t_fail = number(s, "t_s"), t_reached = number(s, "t_reached_s");
+  const nlohmann::json s = summaryOf(dir.file("out/summary.json"));
+  EXPECT_EQ(s.at("status"), "diverged") << s;
+  const nlohmann::json& d = s.at("divergence");
+  EXPECT_EQ(d.at("where").get<std::string>().rfind("node b", 0), 0u) << d;
+  EXPECT_EQ(d.at("quantity"), "voltage [V]") << d;
+  EXPECT_EQ(s.at("error").get<std::string>().rfind("diverged at t = 0.0200", 0), 0u) << s;
+  const double t_fail = number(d, "t_s"), t_reached = number(s, "t_reached_s");
   EXPECT_GT(t_fail, 0.02);
   EXPECT_LT(t_fail, 0.0205);
-  EXPECT_GT(std::abs(number(s, "value")), 1.2 * 400 * std::sqrt(2.0 / 3.0));
+  EXPECT_GT(std::abs(number(d, "value")), 1.2 * 400 * std::sqrt(2.0 / 3.0));
   // Every step up to the last good one is in the CSV (record_every 1), none after.
   const auto [rows, t_last] = csvRows(dir.file("out/waveforms.csv"));
   EXPECT_NEAR(t_last, t_reached, 1e-9);
@@ -77,13 +78,15 @@ loads { name: "ld" bus: "b1" p_W: 1000 }
 events { t_s: 0.02 dc_step { inverter: "inv1" v_dc_V: 5000 } })");
   const Result r = microgrid({"run", "case.pbtxt", "--out", "out", "--quiet"}, dir.path());
   EXPECT_EQ(r.code, 1) << r.err;
-  const std::string s = slurp(dir.file("out/summary.json"));
-  EXPECT_NE(s.find("\"status\": \"diverged\""), std::string::npos) << s;
-  EXPECT_NE(s.find("\"where\": \"inverter 'inv1'\""), std::string::npos) << s;
-  EXPECT_NE(s.find("dc-link voltage v_dc [V] (limit 2900)"), std::string::npos) << s;
-  EXPECT_NEAR(number(s, "value"), 5000, 1e-9);
-  EXPECT_GE(number(s, "t_s"), 0.02);
-  EXPECT_LT(number(s, "t_s"), 0.02 + 17e-5);  // checked every 16 steps
+  const nlohmann::json s = summaryOf(dir.file("out/summary.json"));
+  EXPECT_EQ(s.at("status"), "diverged") << s;
+  const nlohmann::json& d = s.at("divergence");
+  EXPECT_EQ(d.at("where"), "inverter 'inv1'") << d;
+  EXPECT_EQ(d.at("quantity"), "dc-link voltage v_dc [V] (limit 2900)") << d;
+  EXPECT_EQ(number(d, "value"), 5000);
+  EXPECT_GE(number(d, "t_s"), 0.02);
+  EXPECT_LT(number(d, "t_s"), 0.02 + 17e-5);  // checked every 16 steps
+  EXPECT_EQ(number(s, "t_reached_s"), number(d, "t_s"));
 }
 
 // `microgrid run` on the long case, `sig` sent after about 1 s; the exit code.
@@ -93,9 +96,13 @@ int runLongAndSignal(const TempDir& dir, int sig) {
 }
 
 void expectInterrupted(const TempDir& dir, const char* signal_name) {
-  const std::string s = slurp(dir.file("out/summary.json"));
-  EXPECT_NE(s.find("\"status\": \"interrupted\""), std::string::npos) << s;
-  EXPECT_NE(s.find(std::string("interrupted by ") + signal_name), std::string::npos) << s;
+  const nlohmann::json s = summaryOf(dir.file("out/summary.json"));
+  EXPECT_EQ(s.at("status"), "interrupted") << s;
+  EXPECT_EQ(s.at("error").get<std::string>().rfind(std::string("interrupted by ") + signal_name +
+                                                   " at t = ",
+                                                   0),
+            0u)
+      << s;
   const double t_reached = number(s, "t_reached_s");
   EXPECT_GT(t_reached, 0.0);
   EXPECT_LT(t_reached, 100.0);
