@@ -162,8 +162,8 @@ void makeStudyDir(const DecoupleOptions& options) {
   std::error_code ec;
   fs::create_directories(options.out_dir, ec);
   if (ec || !fs::is_directory(options.out_dir))
-    throw InputError("--out '" + options.out_dir + "': cannot create the folder (" +
-                     ec.message() + ")");
+    throw InputError("--out '" + options.out_dir + "': cannot create the folder (" + ec.message() +
+                     ")");
 }
 
 // Runs one variant with its outer loops traced; a failure is the variant's error, not thrown.
@@ -175,7 +175,8 @@ void runVariant(VariantRun& r, double period, const DecoupleOptions& options, st
     RunOptions ro;
     ro.quiet = true;
     ro.force = options.force;
-    if (!options.out_dir.empty()) ro.out_dir = (fs::path(options.out_dir) / r.variant.name).string();
+    if (!options.out_dir.empty())
+      ro.out_dir = (fs::path(options.out_dir) / r.variant.name).string();
     r.result = sim.run(ro);
     r.trace = sim.outerTrace();
     if (r.result.exit_code != 0) r.error = r.result.error;
@@ -199,8 +200,8 @@ using Worst = std::array<double, 5>;  // of each deviation over the inverters, k
 // One variant's entry in the `variants` list: its run, each inverter's deviation from the
 // reference, and their worst (0 where none is finite) in *worst.
 Json variantJson(const VariantRun& r, const VariantRun& ref, const LoadedCase& base,
-                 const std::vector<int>& case_index, const DecoupleOptions& options,
-                 bool usable, Worst* worst) {
+                 const std::vector<int>& case_index, const DecoupleOptions& options, bool usable,
+                 Worst* worst) {
   Json j = Json::object();
   j["name"] = r.variant.name;
   j["fidelity"] = Inverter::Fidelity_Name(r.loaded.spec.inverters(0).fidelity());
@@ -318,16 +319,15 @@ std::string decouplingCsv(const std::vector<VariantRun>& runs, std::vector<PlotG
 
 // decoupling.csv, its plots (their files, or why there are none, in the summary `s`), and
 // summary.json, in the study's folder.
-void writeStudyFiles(const std::vector<VariantRun>& runs, const DecoupleOptions& options,
-                     Json& s) {
+void writeStudyFiles(const std::vector<VariantRun>& runs, const DecoupleOptions& options, Json& s) {
   const fs::path dir = options.out_dir;
   std::vector<PlotGroup> groups;
   writeTextFile((dir / "decoupling.csv").string(), decouplingCsv(runs, &groups));
   const std::size_t n = runs.front().trace.t_s.size();
   if (options.plot && n > 0) {
     try {
-      const auto files = makePlots((dir / "decoupling.csv").string(),
-                                   static_cast<std::int64_t>(n), (dir / "plots").string(), groups);
+      const auto files = makePlots((dir / "decoupling.csv").string(), static_cast<std::int64_t>(n),
+                                   (dir / "plots").string(), groups);
       Json list = Json::array();
       for (const auto& f : files) list.push_back(fs::relative(f, dir).string());
       s["plots"] = std::move(list);
@@ -342,8 +342,9 @@ void writeStudyFiles(const std::vector<VariantRun>& runs, const DecoupleOptions&
 
 DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& options) {
   if (!hasOuterLoops(base.spec))
-    throw InputError(base.path + ": decouple compares outer loops: the case has no inverter with "
-                                 "an outer_loop (mode DROOP, VSM or ISOCHRONOUS)");
+    throw InputError(base.path +
+                     ": decouple compares outer loops: the case has no inverter with "
+                     "an outer_loop (mode DROOP, VSM or ISOCHRONOUS)");
   const double period = toOuterLoopsParams(base.spec).ts_s;
   std::vector<VariantRun> runs = prepareVariants(base, options, period);
   makeStudyDir(options);

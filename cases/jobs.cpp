@@ -26,7 +26,8 @@ void runJobs(std::size_t count, int threads, const std::function<void(std::size_
       }
     }
   };
-  const std::size_t wanted = std::min<std::size_t>(count, static_cast<std::size_t>(std::max(threads, 1)));
+  const std::size_t wanted =
+      std::min<std::size_t>(count, static_cast<std::size_t>(std::max(threads, 1)));
   std::vector<std::thread> pool;
   for (std::size_t t = 1; t < wanted; ++t) {
     try {

@@ -242,8 +242,7 @@ const Json* at(const Json& root, std::string_view path, std::string* error) {
         std::size_t k = std::numeric_limits<std::size_t>::max();
         std::from_chars(sel.data(), sel.data() + sel.size(), k);
         if (k >= cur->size())
-          return fail(done + " has " + std::to_string(cur->size()) + " elements, no [" + sel +
-                      "]");
+          return fail(done + " has " + std::to_string(cur->size()) + " elements, no [" + sel + "]");
         next = &(*cur)[k];
       } else if (!(next = selectByValue(*cur, sel))) {
         return fail(done + " has no element [" + sel + "] (it has: " + listNames(*cur) + ")");

@@ -69,8 +69,9 @@ bool countGrid(const Sweep& s, const std::string& path, std::uint64_t* total,
   bool over = false;
   std::string sizes;
   for (const auto& a : s.axes()) {
-    const std::uint64_t n = a.has_range() ? static_cast<std::uint64_t>(std::max(a.range().count(), 0))
-                                          : static_cast<std::uint64_t>(a.values_size());
+    const std::uint64_t n = a.has_range()
+                                ? static_cast<std::uint64_t>(std::max(a.range().count(), 0))
+                                : static_cast<std::uint64_t>(a.values_size());
     sizes += (sizes.empty() ? "" : " x ") + std::to_string(n);
     if (n == 0) continue;  // reported by axisValues
     if (*total > kMaxSweepCases / n) over = true;
@@ -84,8 +85,8 @@ bool countGrid(const Sweep& s, const std::string& path, std::uint64_t* total,
 }
 
 // Each axis's values as --set values; a range's only if the grid fits (`fits`).
-std::vector<std::vector<std::string>> axisValues(const Sweep& s, const std::string& path,
-                                                 bool fits, ProblemList& problems) {
+std::vector<std::vector<std::string>> axisValues(const Sweep& s, const std::string& path, bool fits,
+                                                 ProblemList& problems) {
   std::set<std::string> paths;
   std::vector<std::vector<std::string>> values;
   for (int i = 0; i < s.axes_size(); ++i) {
@@ -398,8 +399,8 @@ struct Merge {
     columns = cells.size();
   }
   const LoadedSweep& sweep;
-  std::string want_header;  // with its line end
-  std::size_t columns = 0;  // of the header
+  std::string want_header;             // with its line end
+  std::size_t columns = 0;             // of the header
   std::map<int, std::string> rows;     // case -> its line
   std::map<int, std::string> seen_at;  // case -> file:line, for duplicates
   std::vector<std::string> problems;   // malformed tables: input errors

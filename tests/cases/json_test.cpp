@@ -102,8 +102,8 @@ TEST(Json, EmptyAndNestedContainers) {
 // Every number through formatNumber, whether the library stores it as a double, a signed or an
 // unsigned integer; NaN and infinity as null.
 TEST(Json, NumbersAsFormatNumberAndNullWhenNotFinite) {
-  Json j = Json::array({230.0, 0.1, 2e-6, -123.456, 4e21, std::int64_t{-7},
-                        std::uint64_t{200000}, 1, false});
+  Json j = Json::array(
+      {230.0, 0.1, 2e-6, -123.456, 4e21, std::int64_t{-7}, std::uint64_t{200000}, 1, false});
   EXPECT_TRUE(j[5].is_number_integer() && !j[5].is_number_unsigned());
   EXPECT_TRUE(j[6].is_number_unsigned());
   EXPECT_EQ(jsonText(j), "[230, 0.1, 2e-06, -123.456, 4e+21, -7, 200000, 1, false]\n");
