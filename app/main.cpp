@@ -61,14 +61,12 @@ struct RunFigures {
   double wall_s = 0, realtime_factor = 0;
 };
 RunFigures runFigures(const mc::Json& summary) {
-  return {summary.find("wall_s")->number(), summary.find("realtime_factor")->number()};
+  return {summary.at("wall_s").get<double>(), summary.at("realtime_factor").get<double>()};
 }
 // The decoupling block's closest_switching_inner_loop, or "-".
 std::string closestInnerLoop(const mc::Json& summary) {
-  const mc::Json* block = summary.find("decoupling");
-  return block && !block->find("closest_switching_inner_loop")->isNull()
-             ? block->find("closest_switching_inner_loop")->string()
-             : "-";
+  const mc::Json* closest = mc::at(summary, "decoupling.closest_switching_inner_loop", nullptr);
+  return closest && closest->is_string() ? closest->get<std::string>() : "-";
 }
 
 mc::LoadedCase load(const std::optional<std::string>& path, const std::vector<std::string>& sets) {

@@ -21,6 +21,7 @@ configure_file(default_case.h.in ${CMAKE_BINARY_DIR}/generated/cases/default_cas
 
 add_library(mg_cases STATIC
   json.cpp
+  jobs.cpp
   case_loader.cpp
   checker.cpp
   validate.cpp
@@ -49,4 +50,5 @@ add_library(mg_cases STATIC
   decouple.cpp
 )
 target_include_directories(mg_cases PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
-target_link_libraries(mg_cases PUBLIC mg_cases_proto mg_sync mg_inverters mg_network)
+target_link_libraries(mg_cases PUBLIC mg_cases_proto mg_sync mg_inverters mg_network
+  nlohmann_json::nlohmann_json)
