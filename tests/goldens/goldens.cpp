@@ -247,6 +247,10 @@ std::string expandAliases(const std::string& text,
   return out;
 }
 
+// A table between the markers, apart from them by an empty line (a marker line right after a
+// table's last row would be read as one more row by some markdown renderers).
+std::string blockText(const std::string& table) { return "\n" + table + "\n"; }
+
 }  // namespace
 
 std::string readFile(const std::string& path) {
@@ -575,7 +579,7 @@ std::string regenerateDoc(const std::string& doc, const std::string& where,
   std::string out = doc;
   for (auto t = tables.rbegin(); t != tables.rend(); ++t) {
     const std::string path = tablesDir + "/" + t->name + ".table";
-    out.replace(t->begin, t->end - t->begin, renderTable(readFile(path), path, goldens));
+    out.replace(t->begin, t->end - t->begin, blockText(renderTable(readFile(path), path, goldens)));
   }
   return out;
 }
@@ -587,7 +591,7 @@ std::vector<std::string> checkDoc(const std::string& doc, const std::string& whe
     const std::string path = tablesDir + "/" + t.name + ".table";
     std::string expected;
     try {
-      expected = renderTable(readFile(path), path, goldens);
+      expected = blockText(renderTable(readFile(path), path, goldens));
     } catch (const GoldenError& e) {
       problems.push_back(e.what());
       continue;

@@ -11,7 +11,7 @@
 //
 // A doc table is generated from a template (docs/tables/NAME.table) and sits in the doc between
 // `<!-- golden-table: NAME -->` and `<!-- /golden-table -->`. A template is the table's
-// markdown with placeholders {{EXPR|FORMAT}}: EXPR reads golden values, GOLDEN:FILE:PATH, and
+// markdown (the doc has an empty line between each marker and the table) with placeholders {{EXPR|FORMAT}}: EXPR reads golden values, GOLDEN:FILE:PATH, and
 // may combine them with + - * / (spaced), parentheses, min(...), max(...), abs(...); FORMAT
 // is one printf conversion (%.2f, %.1e, %+.1f, %.0f, %s), written with a short exponent
 // (3.0e-3) and without the sign of a zero. Lines `$alias = text` before the table define
