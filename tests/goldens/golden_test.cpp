@@ -159,9 +159,10 @@ TEST(Goldens, DocTablesMatchGoldens) {
 Tolerances testTolerances() {
   Tolerances t;
   t.excluded = {"wall_s"};
-  t.rules.push_back({"*", "*", {1e-9, 1e-12, "default"}});
-  t.rules.push_back({"*", "fsw_Hz", {1e-3, 0, "switching"}});
-  t.rules.push_back({"g", "fsw_Hz", {0.1, 0, "one golden"}});
+  t.rules.push_back({"*", "*", {}, {1e-9, 1e-12, "default"}});
+  t.rules.push_back({"*", "fsw_Hz", {}, {1e-3, 0, "switching"}});
+  t.rules.push_back({"g", "fsw_Hz", {}, {0.1, 0, "one golden"}});
+  t.rules.push_back({"*", "t_s", {"*windows[steady*]*", "*[after_*"}, {0, 1, "settled"}});
   return t;
 }
 
@@ -201,6 +202,15 @@ TEST(GoldenCompare, ToleranceOfTheLastMatchingRule) {
   EXPECT_TRUE(differs("x", "w[a].fsw_Hz", 20000, 20021));
   EXPECT_FALSE(differs("g", "w[a].fsw_Hz", 20000, 21900));
   EXPECT_TRUE(differs("g", "w[a].fsw_Hz", 20000, 22100));
+  EXPECT_FALSE(differs("x", "w.windows[steady2].t_s", 0.1, 0.9));
+  EXPECT_FALSE(differs("x", "w.windows[after_trip].t_s", 0.1, 0.9));
+  EXPECT_TRUE(differs("x", "w.windows[step].t_s", 0.1, 0.1 + 1e-6));
+  EXPECT_TRUE(differs("x", "w.windows[steady2].t0_s", 0.1, 0.9));
+  EXPECT_TRUE(globMatch("*[steady*]*", "a.windows[steady2].x"));
+  EXPECT_TRUE(globMatch("a*", "a"));
+  EXPECT_TRUE(globMatch("*", ""));
+  EXPECT_FALSE(globMatch("*[steady]*", "a.windows[steady2].x"));
+  EXPECT_FALSE(globMatch("a*b", "a.c"));
   EXPECT_EQ(leafName("buses[b2].windows[fault].v_rms_V[0]"), "v_rms_V");
   EXPECT_EQ(leafName("case_0000.inverters[inv1].sampling.t_di_s"), "t_di_s");
   EXPECT_EQ(leafName("sharing[window=a.b].p_error"), "p_error");

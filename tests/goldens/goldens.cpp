@@ -303,6 +303,26 @@ std::string leafName(const std::string& path) {
   return last.substr(0, last.find('['));
 }
 
+bool globMatch(const std::string& pattern, const std::string& text) {
+  std::size_t p = 0, t = 0, star = std::string::npos, resume = 0;
+  while (t < text.size()) {
+    if (p < pattern.size() && pattern[p] == '*') {
+      star = p++;
+      resume = t;
+    } else if (p < pattern.size() && pattern[p] == text[t]) {
+      ++p;
+      ++t;
+    } else if (star != std::string::npos) {
+      p = star + 1;
+      t = ++resume;
+    } else {
+      return false;
+    }
+  }
+  while (p < pattern.size() && pattern[p] == '*') ++p;
+  return p == pattern.size();
+}
+
 bool Tolerances::isExcluded(const std::string& path) const {
   return std::find(excluded.begin(), excluded.end(), leafName(path)) != excluded.end();
 }
@@ -310,7 +330,9 @@ bool Tolerances::isExcluded(const std::string& path) const {
 const Tolerance& Tolerances::find(const std::string& golden, const std::string& path) const {
   const std::string leaf = leafName(path);
   for (auto r = rules.rbegin(); r != rules.rend(); ++r)
-    if ((r->golden == "*" || r->golden == golden) && (r->metric == "*" || r->metric == leaf))
+    if ((r->golden == "*" || r->golden == golden) && (r->metric == "*" || r->metric == leaf) &&
+        (r->paths.empty() || std::any_of(r->paths.begin(), r->paths.end(),
+                                         [&](const auto& g) { return globMatch(g, path); })))
       return r->tolerance;
   throw GoldenError("no tolerance rule for '" + path + "'");  // readTolerances prevents it
 }
@@ -322,11 +344,14 @@ Tolerances readTolerances(const std::string& path) {
     for (const auto& e : j.at("excluded")) t.excluded.push_back(e.get<std::string>());
     for (const auto& r : j.at("rules")) {
       for (const auto& [key, v] : r.items())
-        if (key != "golden" && key != "metric" && key != "rel" && key != "abs" && key != "why")
+        if (key != "golden" && key != "metric" && key != "paths" && key != "rel" && key != "abs" &&
+            key != "why")
           throw GoldenError(path + ": unknown field '" + key + "' in a rule");
       Tolerances::Rule rule;
       rule.golden = r.value("golden", "*");
       rule.metric = r.value("metric", "*");
+      if (r.contains("paths"))
+        for (const auto& g : r["paths"]) rule.paths.push_back(g.get<std::string>());
       rule.tolerance = {r.at("rel").get<double>(), r.at("abs").get<double>(),
                         r.at("why").get<std::string>()};
       if (!(rule.tolerance.rel >= 0) || !(rule.tolerance.abs >= 0))

@@ -11,11 +11,12 @@
 //
 // A doc table is generated from a template (docs/tables/NAME.table) and sits in the doc between
 // `<!-- golden-table: NAME -->` and `<!-- /golden-table -->`. A template is the table's
-// markdown (the doc has an empty line between each marker and the table) with placeholders {{EXPR|FORMAT}}: EXPR reads golden values, GOLDEN:FILE:PATH, and
-// may combine them with + - * / (spaced), parentheses, min(...), max(...), abs(...); FORMAT
-// is one printf conversion (%.2f, %.1e, %+.1f, %.0f, %s), written with a short exponent
-// (3.0e-3) and without the sign of a zero. Lines `$alias = text` before the table define
-// prefixes written `$alias` (or `${alias}` before a letter) in placeholders; lines starting with
+// markdown (the doc has an empty line between each marker and the table) with placeholders
+// {{EXPR|FORMAT}}: EXPR reads golden values, GOLDEN:FILE:PATH, and may combine them with + - * /
+// (spaced), parentheses, min(...), max(...), abs(...); FORMAT is one printf conversion (%.2f, %.1e,
+// %+.1f, %.0f, %s), written with a short exponent (3.0e-3) and without the sign of a zero. Lines
+// `$alias = text` before the table define prefixes written `$alias` (or `${alias}` before a letter)
+// in placeholders; lines starting with
 // '#' are comments.
 #pragma once
 
@@ -54,6 +55,7 @@ struct Tolerances {
   std::vector<std::string> excluded;  // leaf names never compared (wall times)
   struct Rule {
     std::string golden = "*", metric = "*";  // golden name, leaf metric name; "*": any
+    std::vector<std::string> paths;  // if given, the path matches one of these ('*': any text)
     Tolerance tolerance;
   };
   std::vector<Rule> rules;  // the last rule that matches applies
@@ -63,6 +65,9 @@ struct Tolerances {
 };
 
 Tolerances readTolerances(const std::string& path);
+
+// `text` matches `pattern`, in which '*' stands for any characters (and nothing else is special).
+bool globMatch(const std::string& pattern, const std::string& text);
 
 // The metric name of a path: its last '.'-part without [..] (`v_rms_V[0]` -> `v_rms_V`).
 std::string leafName(const std::string& path);
