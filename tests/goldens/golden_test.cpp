@@ -10,6 +10,10 @@
 #include "tests/goldens/goldens.h"
 
 namespace mg::goldens {
+
+// How gtest names a manifest line in its listing (found by argument-dependent look-up).
+void PrintTo(const Entry& e, std::ostream* os) { *os << e.command << " " << e.file; }
+
 namespace {
 
 namespace fs = std::filesystem;
