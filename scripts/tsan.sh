@@ -38,6 +38,10 @@ tests=(
   inverters.InverterBank.RhsByNodeBitIdenticalWithBusesAcrossChunkBoundaries
   # The outer loops' units on the executor, then the bank, in the same steps; 2 threads.
   sync.OuterLoops.BitIdenticalForAnyThreadCount
+  # cases/jobs.h runJobs: 0-64 jobs on 1-100 threads, the atomic index; an exception in a job
+  # stored under the mutex and rethrown after every join.
+  RunJobs.EveryJobRunsOnceForAnyCountAndThreads
+  RunJobs.AnExceptionReachesTheCallerAfterEveryThreadIsJoined
   # runSweep in this process on 2 jobs: worker threads, the atomic `next`, the `log` mutex.
   Sweep.RunsShardsAndMergesThem
   # runDecouple in this process: 5 variants on 2 jobs.

@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "tests/cases/test_dir.h"
 
 namespace mg::app::testing {
@@ -79,6 +81,9 @@ inline int runAndSignal(const std::string& cwd, const std::vector<std::string>& 
   }
   return WIFEXITED(status) ? WEXITSTATUS(status) : -100 - WTERMSIG(status);
 }
+
+// A JSON output (summary.json), parsed: tests compare its values, never its text.
+inline nlohmann::json jsonFile(const std::string& path) { return nlohmann::json::parse(slurp(path)); }
 
 inline std::vector<std::string> lines(const std::string& text) {
   std::vector<std::string> out;

@@ -130,34 +130,36 @@ TEST(Cli, RunDefaultCase) {
   EXPECT_EQ(r.err, "");
   const std::string csv = slurp(dir.file("out/waveforms.csv"));
   EXPECT_EQ(csv.rfind("t_s,inv1_uo_a_V,inv1_uo_b_V,inv1_uo_c_V,inv1_ud_a_V,", 0), 0u);
-  const std::string summary = slurp(dir.file("out/summary.json"));
-  for (const char* key : {"\"case\": \"ssmc_table1\"",
-                          "\"status\": \"ok\"",
-                          "\"dt_s\": 1e-06",
-                          "\"t_end_s\": 0.4",
-                          "\"steps\": 400000",
-                          "\"wall_s\": ",
-                          "\"realtime_factor\": ",
-                          "\"threads\": 1",
-                          "\"factorizations\": 1",
-                          "\"refactorizations\": 0",
-                          "\"controller\": \"ssmc\"",
-                          "\"fidelity\": \"switching\"",
-                          "\"vdc_min_precision_V\": ",
-                          "\"e_rms_V\": ",
-                          "\"e_peak_V\": ",
-                          "\"e_line_V\": ",
-                          "\"thd_pct\": ",
-                          "\"fsw_Hz\": ",
-                          "\"precision_margin_min_V\": ",
-                          "\"settle_s\": ",
-                          "\"p_W\": ",
-                          "\"q_var\": ",
-                          "\"f_Hz\": ",
-                          "\"i_peak_A\": ",
-                          "\"v_rms_V\": [",
-                          "\"v_peak_V\": ["})
-    EXPECT_NE(summary.find(key), std::string::npos) << key;
+  const nlohmann::json summary = jsonFile(dir.file("out/summary.json"));
+  EXPECT_EQ(summary.at("case"), "ssmc_table1");
+  EXPECT_EQ(summary.at("status"), "ok");
+  EXPECT_EQ(summary.at("dt_s"), 1e-6);
+  EXPECT_EQ(summary.at("t_end_s"), 0.4);
+  EXPECT_EQ(summary.at("steps"), 400000);
+  EXPECT_GE(summary.at("wall_s").get<double>(), 0.0);
+  EXPECT_GT(summary.at("realtime_factor").get<double>(), 0.0);
+  EXPECT_EQ(summary.at("threads"), 1);
+  EXPECT_EQ(summary.at("factorizations"), 1);
+  EXPECT_EQ(summary.at("refactorizations"), 0);
+  const nlohmann::json& inv = summary.at("inverters").at(0);
+  EXPECT_EQ(inv.at("controller"), "ssmc");
+  EXPECT_EQ(inv.at("fidelity"), "switching");
+  EXPECT_GT(inv.at("vdc_min_precision_V").get<double>(), 0.0);
+  ASSERT_FALSE(inv.at("windows").empty());
+  for (const auto& w : inv.at("windows")) {
+    ASSERT_EQ(w.at("phases").size(), 3u);
+    for (const auto& ph : w.at("phases"))
+      for (const char* key : {"e_rms_V", "e_peak_V", "e_line_V", "thd_pct", "fsw_Hz",
+                              "precision_margin_min_V", "settle_s"})
+        EXPECT_TRUE(ph.at(key).is_number() || ph.at(key).is_null()) << key;
+    for (const char* key : {"p_W", "q_var", "i_peak_A"}) EXPECT_TRUE(w.at(key).is_number()) << key;
+    // From u_o (metrics.h): null when the window holds too few cycles of it to tell.
+    EXPECT_TRUE(w.at("f_Hz").is_number() || w.at("f_Hz").is_null());
+  }
+  for (const auto& w : summary.at("buses").at(0).at("windows")) {
+    EXPECT_EQ(w.at("v_rms_V").size(), 3u);
+    EXPECT_EQ(w.at("v_peak_V").size(), 3u);
+  }
   EXPECT_NE(slurp(dir.file("out/case.pbtxt")).find("# Case as run by microgrid: <default case>"),
             std::string::npos);
   // The case as run runs again.
@@ -192,9 +194,9 @@ TEST(Cli, SetOnEveryFieldType) {
                         "damp_discontinuities: false", "connection: DELTA", "r_ohm: 0.02",
                         "probes: \"bus:grid:v:b\"", "revision: 1999", "threads: 2"})
     EXPECT_NE(as_run.find(s), std::string::npos) << s;
-  const std::string summary = slurp(dir.file("out/renamed/summary.json"));
-  EXPECT_NE(summary.find("\"case\": \"renamed\""), std::string::npos);
-  EXPECT_NE(summary.find("\"threads\": 2"), std::string::npos);
+  const nlohmann::json summary = jsonFile(dir.file("out/renamed/summary.json"));
+  EXPECT_EQ(summary.at("case"), "renamed");
+  EXPECT_EQ(summary.at("threads"), 2);
   const std::string csv = slurp(dir.file("out/renamed/waveforms.csv"));
   EXPECT_EQ(csv.substr(0, csv.find('\n')),
             "t_s,b2_v_a_V,b2_v_b_V,b2_v_c_V,src_i_a_A,src_i_b_A,src_i_c_A,f1_i_ag_A,grid_v_b_V");
@@ -209,8 +211,8 @@ TEST(Cli, Plot) {
     ASSERT_TRUE(fs::exists(dir.file(png))) << png;
     EXPECT_EQ(slurp(dir.file(png)).substr(1, 3), "PNG") << png;
   }
-  EXPECT_NE(slurp(dir.file("o/summary.json")).find("\"plots\": [\"plots/b2_v.png\""),
-            std::string::npos);
+  EXPECT_EQ(jsonFile(dir.file("o/summary.json")).at("plots"),
+            nlohmann::json({"plots/b2_v.png", "plots/src_i.png", "plots/f1_i.png"}));
 }
 
 TEST(Cli, FailedRunExitsOneAndKeepsOutputs) {
@@ -224,7 +226,7 @@ TEST(Cli, FailedRunExitsOneAndKeepsOutputs) {
             std::string::npos)
       << r.err;
   EXPECT_NE(r.err.find("microgrid run: outputs so far are in o"), std::string::npos);
-  EXPECT_NE(slurp(dir.file("o/summary.json")).find("\"status\": \"diverged\""), std::string::npos);
+  EXPECT_EQ(jsonFile(dir.file("o/summary.json")).at("status"), "diverged");
   EXPECT_TRUE(fs::exists(dir.file("o/waveforms.csv")));
   EXPECT_TRUE(fs::exists(dir.file("o/comtrade/f1.cfg")));  // the record up to the failure
 }

@@ -22,7 +22,7 @@ TEST(GenerateCli, PrintsACaseThatValidatesAndRuns) {
       << v.out;
   const Result r = microgrid({"run", "r7.pbtxt", "--out", "o", "--quiet"}, dir.path());
   EXPECT_EQ(r.code, 0) << r.err;
-  EXPECT_NE(slurp(dir.path() + "/o/summary.json").find("\"status\": \"ok\""), std::string::npos);
+  EXPECT_EQ(jsonFile(dir.path() + "/o/summary.json").at("status"), "ok");
 }
 
 // summary.json without the lines that differ between the runs by design: the wall time, the

@@ -33,9 +33,10 @@ metrics: "steps")");
   EXPECT_EQ(rows[3].rfind("2,case_0002,3000,not_run,", 0), 0u) << rows[3];
   EXPECT_EQ(rows[4].rfind("3,case_0003,4000,not_run,", 0), 0u) << rows[4];
   for (const char* c : {"sw/case_0000/summary.json", "sw/case_0001/summary.json"}) {
-    const std::string s = slurp(dir.file(c));
-    EXPECT_NE(s.find("\"status\": \"interrupted\""), std::string::npos) << c << ": " << s;
-    EXPECT_NE(s.find("interrupted by SIGINT"), std::string::npos) << c << ": " << s;
+    const nlohmann::json s = jsonFile(dir.file(c));
+    EXPECT_EQ(s.at("status"), "interrupted") << c;
+    const std::string error = s.at("error");
+    EXPECT_EQ(error.rfind("interrupted by SIGINT at t = ", 0), 0u) << c << ": " << error;
   }
 }
 
