@@ -25,19 +25,12 @@ TEST(GenerateCli, PrintsACaseThatValidatesAndRuns) {
   EXPECT_EQ(jsonFile(dir.path() + "/o/summary.json").at("status"), "ok");
 }
 
-// summary.json without the lines that differ between the runs by design: the wall time, the
-// thread count and the override that set it.
-std::string withoutRunLines(const std::string& summary) {
-  std::string out;
-  for (const std::string& line : lines(summary)) {
-    if (line.find("\"wall_s\"") != std::string::npos ||
-        line.find("\"realtime_factor\"") != std::string::npos ||
-        line.find("\"threads\"") != std::string::npos ||
-        line.find("solver.threads=") != std::string::npos)
-      continue;
-    out += line + "\n";
-  }
-  return out;
+// summary.json without the fields that differ between the runs by design: the wall time, the
+// thread count and the override that set it. Numbers are compared exactly (shortest round-trip
+// text parses back to the same double).
+nlohmann::json withoutRunFields(nlohmann::json summary) {
+  for (const char* key : {"wall_s", "realtime_factor", "threads", "overrides"}) summary.erase(key);
+  return summary;
 }
 
 // Issue 6: results are bit-identical for any number of threads. 300 inverters, so the bank's
@@ -56,11 +49,12 @@ TEST(GenerateCli, OneAndTwoThreadsGiveIdenticalSummaryAndWaveforms) {
         dir.path());
     ASSERT_EQ(r.code, 0) << r.err;
   }
-  const std::string s1 = slurp(dir.path() + "/t1/summary.json");
-  const std::string s2 = slurp(dir.path() + "/t2/summary.json");
-  EXPECT_NE(s2.find("\"threads\": 2"), std::string::npos) << s2;
-  EXPECT_NE(s1.find("\"e_rms_V\""), std::string::npos) << s1;
-  EXPECT_EQ(withoutRunLines(s1), withoutRunLines(s2));
+  const nlohmann::json s1 = jsonFile(dir.path() + "/t1/summary.json");
+  const nlohmann::json s2 = jsonFile(dir.path() + "/t2/summary.json");
+  EXPECT_EQ(s2.at("threads"), 2);
+  EXPECT_EQ(s2.at("overrides"), nlohmann::json({"solver.threads=2"}));
+  EXPECT_TRUE(s1.at("inverters").at(0).at("windows").at(0).at("phases").at(0).at("e_rms_V").is_number());
+  EXPECT_EQ(withoutRunFields(s1), withoutRunFields(s2));
   const std::string w1 = slurp(dir.path() + "/t1/waveforms.csv");
   EXPECT_GT(lines(w1).size(), 40u);  // a row every 100 us
   EXPECT_TRUE(w1 == slurp(dir.path() + "/t2/waveforms.csv")) << "waveforms.csv differ";
