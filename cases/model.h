@@ -119,4 +119,30 @@ struct Model {
   Json metricsJson() const;
 };
 
+// A metric window as each kind's taps see it (cases/kinds/window.cpp).
+struct WindowSpan {
+  std::size_t length = 0;  // [steps]
+  double dt_s = 0.0;
+  double band_V = 0.0;  // the window's band_V, NaN without one
+  // Where the metrics' line span (the last whole cycles of f_Hz) starts in the window, or 0 (the
+  // whole window) without one.
+  std::int64_t lineFrom(double f_Hz) const;
+};
+
+// Per window, the droop and VSM units' P, Q and ratings, for the sharing error.
+struct Sharing {
+  std::vector<std::string> names;
+  std::vector<double> p, q, s;
+};
+using SharingByWindow = std::map<std::string, Sharing>;
+
+// Each kind's window metrics, beside its descriptor: the signals its taps record
+// (kinds/window.cpp calls them) and its entries of summary.json (cases/summary.cpp calls them).
+void tapBus(const Model& m, WindowPlan& plan, int bus, const WindowSpan& span);     // kinds/bus.cpp
+void tapInverter(const Model& m, WindowPlan& plan, int inv, const WindowSpan& span);  // inverter.cpp
+// Only windows the run got through (the step `reached`); a failed run reports those it completed.
+Json busesJson(const Model& m, std::int64_t reached);
+Json invertersJson(const Model& m, std::int64_t reached, SharingByWindow& sharing);
+Json sharingJson(const Model& m, const SharingByWindow& sharing);
+
 }  // namespace mg::cases

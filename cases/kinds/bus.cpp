@@ -1,5 +1,8 @@
 // Buses: three-phase nodes (a, b, c; the neutral is ground) with a nominal line-to-line voltage.
+#include <array>
+
 #include "cases/checker.h"
+#include "cases/metrics.h"
 #include "cases/kinds.h"
 #include "cases/model.h"
 
@@ -32,7 +35,59 @@ void resolve(const Model& m, const ProbeSpec& p, ChannelSink& out) {
   out.phases(p, "V", [&](int k) { return m.solver->voltagePtr(nodes[k]); });
 }
 
+Json triple(const std::array<double, 3>& x) {
+  Json list = Json::array();
+  for (double v : x) list.push_back(numberOrNull(v));
+  return list;
+}
+
+// A bus's window (metrics::busWindow), from the running reductions of the tap.
+Json busWindowJson(const WindowPlan& w, const WindowPlan::BusTap& t) {
+  metrics::BusWindow r;
+  for (int k = 0; k < 3; ++k) {
+    r.v_rms_V[k] = w.tap.sum(t.v_sum[k]).rms();
+    r.v_peak_V[k] = w.tap.peak(t.v_peak[k]).value();
+  }
+  Json j = Json::object();
+  j["name"] = w.spec->name();
+  j["v_rms_V"] = triple(r.v_rms_V);
+  j["v_peak_V"] = triple(r.v_peak_V);
+  return j;
+}
+
 }  // namespace
+
+// A window's reductions of the bus's phase voltages: peak, and rms over the line span.
+void tapBus(const Model& m, WindowPlan& plan, int b, const WindowSpan& span) {
+  WindowPlan::BusTap t;
+  t.bus = b;
+  const auto& nodes = m.net->bus(m.spec.buses(b).name()).nodes;
+  const std::int64_t from = span.lineFrom(m.spec.f_nominal_hz());
+  for (int k = 0; k < 3; ++k) {
+    const double* v = m.solver->voltagePtr(nodes[k]);
+    t.v_peak[k] = plan.tap.addPeak(v);
+    t.v_sum[k] = plan.tap.addSum(v, from);
+  }
+  plan.buses.push_back(t);
+}
+
+Json busesJson(const Model& m, std::int64_t reached) {
+  Json buses = Json::array();
+  for (int b = 0; b < m.spec.buses_size(); ++b) {
+    Json bus = Json::object();
+    bus["name"] = m.spec.buses(b).name();
+    Json list = Json::array();
+    for (const auto& w : m.windows) {
+      if (w.tap.n1 > reached) continue;
+      for (const auto& t : w.buses)
+        if (t.bus == b) list.push_back(busWindowJson(w, t));
+    }
+    bus["windows"] = std::move(list);
+    buses.push_back(std::move(bus));
+  }
+  return buses;
+}
+
 
 const ElementKind kBusKind{"buses", "bus", validate, nullptr, build};
 const ProbeKind kBusProbe{"bus", "buses", "bus", check, resolve};

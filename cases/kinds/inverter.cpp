@@ -3,7 +3,10 @@
 // drive its reference. Probed as `inv:<name>:<signal>` (inverters/inverter.h signals).
 #include <memory>
 
+#include <algorithm>
+
 #include "cases/checker.h"
+#include "cases/metrics.h"
 #include "cases/inverter_params.h"
 #include "cases/kinds.h"
 #include "cases/model.h"
@@ -98,7 +101,148 @@ void resolve(const Model& m, const ProbeSpec& p, ChannelSink& out) {
   }
 }
 
+// metrics::inverterWindow on the series the tap keeps (u_o, the outer loop's f); the metrics of
+// e, i_f, margin, p and q from its running reductions, which give the same.
+metrics::InverterWindow inverterWindow(const Model& m, const WindowPlan& w,
+                                       const WindowPlan::InverterTap& t) {
+  const double dt = m.dt;
+  metrics::InverterSamples s;
+  for (int k = 0; k < 3; ++k) s.uo[k] = w.tap.span(t.uo[k]);
+  if (t.f_outer >= 0) s.f_outer = w.tap.span(t.f_outer);
+  s.rocof_window_s = w.spec->rocof_window_s();
+  s.transitions = t.transitions;
+  const double len = static_cast<double>(w.tap.n1 - w.tap.n0) * dt;
+  const double band = w.spec->has_band_v() ? w.spec->band_v() : metrics::kNaN;
+  auto r = metrics::inverterWindow(s, dt, len, m.bank->params(t.inv).reference.f_Hz, band);
+  double i_peak = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    auto& ph = r.phases[k];
+    const auto& e = w.tap.error(t.e[k]);
+    ph.e_rms_V = e.sum.rms();
+    ph.e_peak_V = e.peak.value();
+    // Without a line span (a window under a cycle) the fundamental is not computed: NaN.
+    ph.e_line_V = e.fundamental.amplitude();
+    ph.precision_margin_min_V = w.tap.minimum(t.margin_min[k]).value();
+    ph.settle_s = band > 0 ? e.settle.value(dt) : metrics::kNaN;
+    i_peak = std::max(i_peak, w.tap.peak(t.i_f_peak[k]).value());
+  }
+  r.p_W = w.tap.sum(t.p).mean();
+  r.q_var = w.tap.sum(t.q).mean();
+  r.i_peak_A = w.tap.peak(t.i_f_peak[0]).n == 0 ? metrics::kNaN : i_peak;
+  return r;
+}
+
+Json phasesJson(const metrics::InverterWindow& r) {
+  Json phases = Json::array();
+  for (int k = 0; k < 3; ++k) {
+    const auto& ph = r.phases[k];
+    Json pj = Json::object();
+    pj["phase"] = std::string(1, "abc"[k]);
+    pj["e_rms_V"] = numberOrNull(ph.e_rms_V);
+    pj["e_peak_V"] = numberOrNull(ph.e_peak_V);
+    pj["e_line_V"] = numberOrNull(ph.e_line_V);
+    pj["thd_pct"] = numberOrNull(ph.thd_pct);
+    pj["fsw_Hz"] = numberOrNull(ph.fsw_Hz);
+    pj["precision_margin_min_V"] = numberOrNull(ph.precision_margin_min_V);
+    pj["settle_s"] = numberOrNull(ph.settle_s);
+    phases.push_back(std::move(pj));
+  }
+  return phases;
+}
+
+
+// Inverter `i`'s window; a unit with a droop or VSM outer loop joins the window's sharing.
+Json inverterWindowJson(const Model& m, int i, const WindowPlan& w,
+                        const WindowPlan::InverterTap& t, SharingByWindow& sharing) {
+  const metrics::InverterWindow r = inverterWindow(m, w, t);
+  Json wj = Json::object();
+  wj["name"] = w.spec->name();
+  wj["t0_s"] = w.spec->t0_s();
+  wj["t1_s"] = w.spec->t1_s();
+  wj["phases"] = phasesJson(r);
+  wj["p_W"] = numberOrNull(r.p_W);
+  wj["q_var"] = numberOrNull(r.q_var);
+  wj["f_Hz"] = numberOrNull(r.f_Hz);
+  wj["i_peak_A"] = numberOrNull(r.i_peak_A);
+  if (t.f_outer < 0) return wj;
+  const double s_n = m.spec.inverters(i).outer_loop().s_rated_va();
+  wj["p_pu"] = numberOrNull(r.p_W / s_n);
+  wj["q_pu"] = numberOrNull(r.q_var / s_n);
+  wj["f_nadir_Hz"] = numberOrNull(r.f_nadir_Hz);
+  wj["f_nadir_t_s"] = numberOrNull(r.f_nadir_t_s);
+  wj["rocof_Hz_per_s"] = numberOrNull(r.rocof_Hz_per_s);
+  wj["rocof_window_s"] = w.spec->rocof_window_s();
+  if (m.spec.inverters(i).outer_loop().mode() != OuterLoop::ISOCHRONOUS) {
+    auto& sh = sharing[w.spec->name()];
+    sh.names.push_back(m.bank->params(i).name);
+    sh.p.push_back(r.p_W);
+    sh.q.push_back(r.q_var);
+    sh.s.push_back(s_n);
+  }
+  return wj;
+}
+
 }  // namespace
+
+// A window's series and reductions of the inverter's signals (summary.json's inverter windows).
+void tapInverter(const Model& m, WindowPlan& plan, int i, const WindowSpan& span) {
+  const inv::InverterBank* bank = m.bank;
+  WindowPlan::InverterTap t;
+  t.inv = i;
+  const double f_line = bank->params(i).reference.f_Hz;
+  const std::size_t line = metrics::lineSpanSamples(span.length, span.dt_s, f_line);
+  const std::int64_t from = span.lineFrom(f_line);
+  for (int k = 0; k < 3; ++k) {
+    t.uo[k] = plan.tap.add(bank->signal(i, inv::Signal::kUo, k));
+    t.e[k] = plan.tap.addError(bank->signal(i, inv::Signal::kE, k), from, span.band_V, line > 0,
+                               f_line);
+    t.i_f_peak[k] = plan.tap.addPeak(bank->signal(i, inv::Signal::kIf, k));
+    t.margin_min[k] = plan.tap.addMinimum(bank->signal(i, inv::Signal::kMargin, k));
+  }
+  t.p = plan.tap.addSum(bank->signal(i, inv::Signal::kP), from);
+  t.q = plan.tap.addSum(bank->signal(i, inv::Signal::kQ), from);
+  if (m.outer && m.outer->unitOf(i) >= 0)
+    t.f_outer = plan.tap.add(m.outer->signal(m.outer->unitOf(i), sync::OuterSignal::kF));
+  plan.inverters.push_back(t);
+}
+
+Json invertersJson(const Model& m, std::int64_t reached, SharingByWindow& sharing) {
+  Json inverters = Json::array();
+  for (int i = 0; i < m.spec.inverters_size(); ++i) {
+    const auto& p = m.bank->params(i);
+    Json j = Json::object();
+    j["name"] = p.name;
+    j["controller"] = inv::toString(p.controller);
+    j["fidelity"] = inv::toString(p.fidelity);
+    j["vdc_min_precision_V"] = numberOrNull(m.bank->predictedMinVdc(i));
+    Json list = Json::array();
+    for (const auto& w : m.windows) {
+      if (w.tap.n1 > reached) continue;
+      for (const auto& t : w.inverters)
+        if (t.inv == i) list.push_back(inverterWindowJson(m, i, w, t, sharing));
+    }
+    j["windows"] = std::move(list);
+    inverters.push_back(std::move(j));
+  }
+  return inverters;
+}
+
+Json sharingJson(const Model& m, const SharingByWindow& sharing) {
+  Json sharing_list = Json::array();
+  for (const auto& w : m.windows) {
+    auto it = sharing.find(w.spec->name());
+    if (it == sharing.end() || it->second.names.size() < 2) continue;
+    Json j = Json::object();
+    j["window"] = w.spec->name();
+    Json names = Json::array();
+    for (const auto& n : it->second.names) names.push_back(n);
+    j["inverters"] = std::move(names);
+    j["p_error"] = numberOrNull(metrics::sharingError(it->second.p, it->second.s));
+    j["q_error"] = numberOrNull(metrics::sharingError(it->second.q, it->second.s));
+    sharing_list.push_back(std::move(j));
+  }
+  return sharing_list;
+}
 
 const ElementKind kInverterKind{"inverters", "inverter", validate, nullptr, build};
 const ProbeKind kInverterProbe{"inv", "inverters", "inverter", check, resolve};

@@ -45,6 +45,11 @@ void validateWindows(Checker& c) {
   }
 }
 
+std::int64_t WindowSpan::lineFrom(double f_Hz) const {
+  const std::size_t m = metrics::lineSpanSamples(length, dt_s, f_Hz);
+  return static_cast<std::int64_t>(m > 0 ? length - m : 0);
+}
+
 void Model::planWindows() {
   double bytes = 0.0;
   for (const auto& w : spec.windows()) {
@@ -53,50 +58,19 @@ void Model::planWindows() {
     plan.tap.n0 = std::llround(w.t0_s() / dt);
     plan.tap.n1 = std::min(std::llround(w.t1_s() / dt), static_cast<long long>(last_step));
     plan.tap.setDt(dt);
-    const auto length = static_cast<std::size_t>(plan.tap.length());
-    // Where the metrics' line span (the last whole cycles) starts, or 0 (whole window) without one.
-    auto lineFrom = [&](double f_Hz) {
-      const std::size_t m = metrics::lineSpanSamples(length, dt, f_Hz);
-      return static_cast<std::int64_t>(m > 0 ? length - m : 0);
-    };
+    WindowSpan span;
+    span.length = static_cast<std::size_t>(plan.tap.length());
+    span.dt_s = dt;
+    span.band_V = w.has_band_v() ? w.band_v() : metrics::kNaN;
     const std::set<std::string> only(w.elements().begin(), w.elements().end());
     auto wanted = [&](const std::string& n) { return only.empty() || only.count(n) > 0; };
     // The memory bound counts the series kept whole (u_o, 3 per inverter, and the outer loop's f);
     // everything else is reduced as it comes.
-    for (int b = 0; b < spec.buses_size(); ++b) {
-      if (!wanted(spec.buses(b).name())) continue;
-      WindowPlan::BusTap t;
-      t.bus = b;
-      const auto& nodes = net->bus(spec.buses(b).name()).nodes;
-      const std::int64_t from = lineFrom(spec.f_nominal_hz());
-      for (int k = 0; k < 3; ++k) {
-        const double* v = solver->voltagePtr(nodes[k]);
-        t.v_peak[k] = plan.tap.addPeak(v);
-        t.v_sum[k] = plan.tap.addSum(v, from);
-      }
-      plan.buses.push_back(t);
-    }
-    const double band = w.has_band_v() ? w.band_v() : metrics::kNaN;
-    for (int i = 0; i < spec.inverters_size(); ++i) {
-      if (!wanted(spec.inverters(i).name())) continue;
-      WindowPlan::InverterTap t;
-      t.inv = i;
-      const double f_line = bank->params(i).reference.f_Hz;
-      const std::size_t line = metrics::lineSpanSamples(length, dt, f_line);
-      const std::int64_t from = lineFrom(f_line);
-      for (int k = 0; k < 3; ++k) {
-        t.uo[k] = plan.tap.add(bank->signal(i, inv::Signal::kUo, k));
-        t.e[k] = plan.tap.addError(bank->signal(i, inv::Signal::kE, k), from, band, line > 0,
-                                   f_line);
-        t.i_f_peak[k] = plan.tap.addPeak(bank->signal(i, inv::Signal::kIf, k));
-        t.margin_min[k] = plan.tap.addMinimum(bank->signal(i, inv::Signal::kMargin, k));
-      }
-      t.p = plan.tap.addSum(bank->signal(i, inv::Signal::kP), from);
-      t.q = plan.tap.addSum(bank->signal(i, inv::Signal::kQ), from);
-      if (outer && outer->unitOf(i) >= 0)
-        t.f_outer = plan.tap.add(outer->signal(outer->unitOf(i), sync::OuterSignal::kF));
-      plan.inverters.push_back(t);
-    }
+    for (int b = 0; b < spec.buses_size(); ++b)
+      if (wanted(spec.buses(b).name())) tapBus(*this, plan, b, span);
+    for (int i = 0; i < spec.inverters_size(); ++i)
+      if (wanted(spec.inverters(i).name())) tapInverter(*this, plan, i, span);
+    const auto length = span.length;
     bytes += 8.0 * static_cast<double>(plan.tap.seriesCount()) * static_cast<double>(length);
     windows.push_back(std::move(plan));
   }
