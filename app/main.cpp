@@ -119,12 +119,10 @@ int validate(const app::ValidateArgs& a) {
   std::printf("  case      %s%s%s\n", c.spec.metadata().name().c_str(),
               c.spec.metadata().description().empty() ? "" : ": ",
               c.spec.metadata().description().c_str());
-  std::printf("  network   %s, %s, %s, %s, %s, %s, %s\n", plural(s.buses, "bus", "buses").c_str(),
-              plural(s.lines, "line", "lines").c_str(), plural(s.loads, "load", "loads").c_str(),
-              plural(s.sources, "source", "sources").c_str(),
-              plural(s.breakers, "breaker", "breakers").c_str(),
-              plural(s.faults, "fault", "faults").c_str(),
-              plural(s.inverters, "inverter", "inverters").c_str());
+  std::string network;
+  for (const auto& k : s.counts)
+    network += (network.empty() ? "" : ", ") + plural(k.n, k.one.c_str(), k.many.c_str());
+  std::printf("  network   %s\n", network.c_str());
   std::printf("  matrix    %d elements, %d nodes, %d nonzeros\n", s.elements, s.nodes, s.nonzeros);
   std::printf("  run       %lld steps of %g s to %g s; %s; %d channels every %d steps; %s\n",
               static_cast<long long>(s.steps), so.dt_s(), so.t_end_s(),

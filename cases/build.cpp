@@ -162,22 +162,24 @@ void Simulation::traceOuterLoops(double period_s) {
 
 const OuterTrace& Simulation::outerTrace() const { return model_->trace; }
 
+int NetworkSummary::count(const std::string& many) const {
+  for (const Count& c : counts)
+    if (c.many == many) return c.n;
+  return 0;
+}
+
 NetworkSummary Simulation::summary() const {
   const Model& m = *model_;
   NetworkSummary s;
-  s.buses = m.spec.buses_size();
-  s.lines = m.spec.lines_size();
-  s.loads = m.spec.loads_size();
-  s.sources = m.spec.sources_size();
-  s.breakers = m.spec.breakers_size();
-  s.faults = m.spec.faults_size();
-  s.inverters = m.spec.inverters_size();
+  for (const ElementKind* k : elementKinds())
+    if (k->list)
+      s.counts.push_back({k->noun, k->list, static_cast<int>(elementNames(m.spec, k->list).size())});
   s.elements = static_cast<int>(m.net->elements().size());
   s.nodes = m.net->nodeCount();
   s.nonzeros = m.solver->system().matrix().nonZeros();
   s.steps = m.last_step;
   s.channels = static_cast<int>(m.channels.size());
-  for (int i = 0; i < s.inverters; ++i) {
+  for (int i = 0; i < m.spec.inverters_size(); ++i) {
     const auto& p = m.bank->params(i);
     s.inverter_info.push_back({p.name, inv::toString(p.controller), inv::toString(p.fidelity),
                                p.dc.v_dc_V, m.bank->predictedMinVdc(i)});

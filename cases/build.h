@@ -32,7 +32,13 @@ namespace mg::cases {
 struct Model;  // cases/model.h
 
 struct NetworkSummary {
-  int buses = 0, lines = 0, loads = 0, sources = 0, breakers = 0, faults = 0, inverters = 0;
+  // Elements per kind of the case (cases/kinds.h), in registry order: {"bus", "buses", 3}, ...
+  struct Count {
+    std::string one, many;
+    int n = 0;
+  };
+  std::vector<Count> counts;
+  int count(const std::string& many) const;  // of the kind whose list is `many`; 0 if none
   int elements = 0;  // primitive network elements (a line with shunt capacitance is three)
   int nodes = 0;     // unknowns of the nodal matrix
   int nonzeros = 0;  // of the nodal matrix

@@ -21,6 +21,7 @@
 
 #include "cases/checker.h"
 #include "cases/default_case.h"
+#include "cases/kinds.h"
 #include "cases/inverter_params.h"
 #include "cases/json.h"
 #include "cases/outer_loop_params.h"
@@ -286,9 +287,6 @@ Case parseCase(std::string_view text, SourceMap& sources) {
 // ---------------------------------------------------------------------------------------------
 // Defaults
 
-namespace {
-
-// Copies every field with presence that `dst` lacks from `defaults`, recursively.
 void mergeMissing(pb::Message& dst, const pb::Message& defaults) {
   const auto* r = dst.GetReflection();
   const auto* d = dst.GetDescriptor();
@@ -335,19 +333,14 @@ void mergeMissing(pb::Message& dst, const pb::Message& defaults) {
   }
 }
 
-const char* defaultPhases(Fault::Kind kind) {
-  switch (kind) {
-    case Fault::SLG:
-      return "a";
-    case Fault::LL:
-    case Fault::LLG:
-      return "ab";
-    default:
-      return "abc";
-  }
+CaseDefaults::CaseDefaults(const Case& c) {
+  for (const auto& b : c.buses()) bus_v_.emplace(b.name(), b.v_ll_rms_v());
 }
 
-}  // namespace
+double CaseDefaults::busVoltage(const std::string& bus) const {
+  const auto it = bus_v_.find(bus);
+  return it == bus_v_.end() ? 0.0 : it->second;
+}
 
 void fillDefaults(Case& c, const std::string& default_name) {
   if (c.metadata().name().empty()) c.mutable_metadata()->set_name(default_name);
@@ -358,42 +351,9 @@ void fillDefaults(Case& c, const std::string& default_name) {
   if (!s->has_damp_discontinuities()) s->set_damp_discontinuities(true);
   if (!s->has_voltage_limit_pu()) s->set_voltage_limit_pu(10.0);
 
-  std::map<std::string, double> bus_v;
-  for (const auto& b : c.buses()) bus_v.emplace(b.name(), b.v_ll_rms_v());
-  auto busVoltage = [&](const std::string& bus) {
-    auto it = bus_v.find(bus);
-    return it == bus_v.end() ? 0.0 : it->second;
-  };
-  for (auto& l : *c.mutable_loads()) {
-    if (!l.has_v_ll_rms_v() && busVoltage(l.bus()) > 0) l.set_v_ll_rms_v(busVoltage(l.bus()));
-    if (!l.has_connected()) l.set_connected(true);
-  }
-  const net::SourceParams source_defaults;
-  for (auto& src : *c.mutable_sources()) {
-    if (!src.has_v_ll_rms_v() && busVoltage(src.bus()) > 0)
-      src.set_v_ll_rms_v(busVoltage(src.bus()));
-    if (!src.has_f_hz()) src.set_f_hz(c.f_nominal_hz());
-    if (!src.has_r_ohm()) src.set_r_ohm(source_defaults.r_ohm);
-  }
-  const net::SwitchParams switch_defaults;
-  for (auto& b : *c.mutable_breakers()) {
-    if (!b.has_r_closed_ohm()) b.set_r_closed_ohm(switch_defaults.r_closed_ohm);
-    if (!b.has_r_open_ohm()) b.set_r_open_ohm(switch_defaults.r_open_ohm);
-    if (!b.has_interrupt_at_zero()) b.set_interrupt_at_zero(switch_defaults.interrupt_at_zero);
-  }
-  const net::FaultParams fault_defaults;
-  for (auto& f : *c.mutable_faults()) {
-    if (!f.has_phases()) f.set_phases(defaultPhases(f.kind()));
-    if (!f.has_r_fault_ohm()) f.set_r_fault_ohm(fault_defaults.r_fault_ohm);
-    if (!f.has_interrupt_at_zero()) f.set_interrupt_at_zero(fault_defaults.interrupt_at_zero);
-  }
-  if (c.inverters_size() > 0) {
-    Inverter defaults = fromInverterParams(inv::InverterParams{});
-    defaults.clear_name();
-    defaults.clear_bus();
-    for (auto& i : *c.mutable_inverters()) mergeMissing(i, defaults);
-  }
-  fillOuterLoopDefaults(c);
+  const CaseDefaults defaults(c);
+  for (const ElementKind* k : elementKinds())
+    if (k->fill) k->fill(c, defaults);
   for (auto& w : *c.mutable_windows())
     if (!w.has_rocof_window_s()) w.set_rocof_window_s(0.1);
   if (c.has_comtrade()) {

@@ -57,6 +57,26 @@ class P {
   const google::protobuf::Descriptor* d_;
 };
 
+// The buses' islands for the grounding check (validate.cpp): each element kind's connect() says
+// what its elements join, ground or only touch.
+class Topology {
+ public:
+  explicit Topology(const Case& c);
+  void join(const std::string& a, const std::string& b);  // a branch between two buses
+  void ground(const std::string& bus);                     // a path to ground at the bus
+  void touch(const std::string& bus);                      // connected, not grounded
+  int size() const { return static_cast<int>(parent_.size()); }
+  int id(const std::string& bus) const;  // -1 if no such bus
+  int root(int x);                       // its island's representative
+  const std::vector<bool>& grounded() const { return grounded_; }
+  const std::vector<bool>& touched() const { return touched_; }
+
+ private:
+  std::map<std::string, int> index_;
+  std::vector<int> parent_;
+  std::vector<bool> grounded_, touched_;
+};
+
 class Checker {
  public:
   Checker(const Case& c, const SourceMap& s);

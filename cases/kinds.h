@@ -1,17 +1,24 @@
 // One descriptor per kind of element and of probe (internal to cases/).
 //
 // An element kind (bus, line, load, source, breaker, fault, inverter, outer loop) is a list of the
-// case (case.proto) with its own file in cases/kinds/ holding everything about it: the checks of
-// its fields (validation), the impedances the solver must resolve (conditioning), how it is
-// built into the network, and the probe kinds that record it. The registries below list them in
-// the order the case is validated and built; nothing else names a kind.
+// case (case.proto) with its own file in cases/kinds/ holding everything about it: its defaults,
+// the checks of its fields (validation), what it joins or grounds (the grounding check), the
+// impedances the solver must resolve (conditioning), how it is built into the network, its
+// window metrics if it has any, and the probe kinds that record it. The registries below list
+// them in the order the case is filled, validated and built; the validator's grounding check,
+// defaults, the build, `microgrid validate`'s counts and the node labels all loop over them.
 //
-// Adding an element kind: its message and list in case.proto, its file in cases/kinds/ defining
-// its ElementKind (and ProbeKind, if it is probed), one line in each registry (cases/kinds.cpp),
-// one line in cases/CMakeLists.txt, and its tests.
+// Adding an element kind: its message and list in case.proto; its file in cases/kinds/ defining
+// its ElementKind (and ProbeKind, if it is probed); its extern below; one line in each registry
+// (cases/kinds.cpp); one line in cases/CMakeLists.txt; its field names in fuzz/case.dict; its
+// tests, and an element of it in tests/cases/kinds_test.cpp's everyKind(). kinds_test fails for a
+// list of named elements, a probe kind or an event action without its descriptor, and the fuzz
+// dictionary test for a missing name. A probe that needs a breaker in front (as a probed load
+// has) also needs its map of switch groups in cases/model.h.
 #pragma once
 
 #include <functional>
+#include <map>
 #include <set>
 #include <utility>
 #include <span>
@@ -24,14 +31,35 @@ namespace mg::cases {
 
 class Checker;
 class P;
+class Topology;
 struct Model;
 struct Channel;
+
+// What a kind's defaults may depend on: its bus's voltage (a load's voltage is its bus's).
+class CaseDefaults {
+ public:
+  explicit CaseDefaults(const Case& c);
+  double busVoltage(const std::string& bus) const;  // its v_ll_rms_V, 0 if no such bus
+
+ private:
+  std::map<std::string, double> bus_v_;
+};
+
+// Copies every field with presence that `dst` lacks from `defaults`, recursively
+// (cases/case_loader.cpp).
+void mergeMissing(google::protobuf::Message& dst, const google::protobuf::Message& defaults);
 
 struct ElementKind {
   const char* list;  // its list in the case: "buses", "lines", ...
   const char* noun;  // one of them, in messages: "bus", "line", ...
+  // Fills the fields its elements leave out with their defaults (case_loader.h fillDefaults).
+  // May be null.
+  void (*fill)(Case& c, const CaseDefaults& d);
   // Its fields and references (Checker::add for each problem). May be null.
   void (*validate)(Checker& c);
+  // What its elements join, ground or only touch, for the check that every island of buses has
+  // a path to ground (cases/validate.cpp). May be null.
+  void (*connect)(const Case& c, Topology& t);
   // Its companion impedances against the solver's resolution (issue 12). May be null.
   void (*condition)(Checker& c);
   // Adds its elements to the model's network (cases/model.h). May be null.

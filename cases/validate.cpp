@@ -50,59 +50,50 @@ void Checker::solver() {
 }
 
 // Every island of buses needs a path to ground, or the nodal matrix is singular.
+Topology::Topology(const Case& c) {
+  for (const auto& b : c.buses())
+    if (!b.name().empty()) index_.emplace(b.name(), static_cast<int>(index_.size()));
+  parent_.resize(index_.size());
+  for (std::size_t i = 0; i < parent_.size(); ++i) parent_[i] = static_cast<int>(i);
+  grounded_.assign(index_.size(), false);
+  touched_.assign(index_.size(), false);
+}
+
+int Topology::id(const std::string& bus) const {
+  const auto it = index_.find(bus);
+  return it == index_.end() ? -1 : it->second;
+}
+
+int Topology::root(int x) {
+  while (parent_[x] != x) x = parent_[x] = parent_[parent_[x]];
+  return x;
+}
+
+void Topology::join(const std::string& a, const std::string& b) {
+  const int x = id(a), y = id(b);
+  if (x >= 0 && y >= 0) parent_[root(x)] = root(y);
+  touch(a);
+  touch(b);
+}
+
+void Topology::ground(const std::string& bus) {
+  if (id(bus) >= 0) grounded_[id(bus)] = touched_[id(bus)] = true;
+}
+
+void Topology::touch(const std::string& bus) {
+  if (id(bus) >= 0) touched_[id(bus)] = true;
+}
+
 void Checker::connectivity() {
-  std::map<std::string, int> index;
-  for (const auto& b : c_.buses())
-    if (!b.name().empty()) index.emplace(b.name(), static_cast<int>(index.size()));
-  const int n = static_cast<int>(index.size());
+  Topology t(c_);
+  const int n = t.size();
   if (n == 0) return;
-  std::vector<int> parent(n);
-  for (int i = 0; i < n; ++i) parent[i] = i;
-  auto find = [&](int x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  };
-  auto id = [&](const std::string& b) {
-    auto it = index.find(b);
-    return it == index.end() ? -1 : it->second;
-  };
-  auto join = [&](const std::string& a, const std::string& b) {
-    const int x = id(a), y = id(b);
-    if (x >= 0 && y >= 0) parent[find(x)] = find(y);
-  };
-  std::vector<bool> grounded(n, false), touched(n, false);
-  auto ground = [&](const std::string& b) {
-    if (id(b) >= 0) grounded[id(b)] = touched[id(b)] = true;
-  };
-  auto touch = [&](const std::string& b) {
-    if (id(b) >= 0) touched[id(b)] = true;
-  };
-  std::map<std::string, bool> type_shunt;
-  for (const auto& t : c_.line_types()) type_shunt[t.name()] = t.c1_nf_per_km() > 0;
-  for (const auto& l : c_.lines()) {
-    join(l.from(), l.to());
-    touch(l.from());
-    touch(l.to());
-    const bool shunt = l.line_type().empty() ? l.c1_nf_per_km() > 0 : type_shunt[l.line_type()];
-    if (shunt) {
-      ground(l.from());
-      ground(l.to());
-    }
-  }
-  for (const auto& b : c_.breakers()) {
-    join(b.from(), b.to());
-    touch(b.from());
-    touch(b.to());
-  }
-  for (const auto& l : c_.loads()) {
-    if (l.connection() == Load::STAR_GROUNDED)
-      ground(l.bus());
-    else
-      touch(l.bus());
-  }
-  for (const auto& s : c_.sources()) ground(s.bus());
-  for (const auto& i : c_.inverters()) ground(i.bus());
-  for (const auto& f : c_.faults()) touch(f.bus());
+  for (const ElementKind* k : elementKinds())
+    if (k->connect) k->connect(c_, t);
+  auto find = [&](int x) { return t.root(x); };
+  auto id = [&](const std::string& b) { return t.id(b); };
+  const std::vector<bool>& grounded = t.grounded();
+  const std::vector<bool>& touched = t.touched();
   std::map<int, bool> island_grounded;
   for (int i = 0; i < n; ++i) island_grounded[find(i)] = island_grounded[find(i)] || grounded[i];
   std::map<int, std::vector<std::string>> floating;

@@ -59,9 +59,24 @@ void resolve(const Model& m, const ProbeSpec& p, ChannelSink& out) {
   out.phases(p, "A", [&](int k) { return g->poles[k]->currentPtr(); });
 }
 
+// network/network.h's switch defaults.
+void fill(Case& c, const CaseDefaults&) {
+  const net::SwitchParams switch_defaults;
+  for (auto& b : *c.mutable_breakers()) {
+    if (!b.has_r_closed_ohm()) b.set_r_closed_ohm(switch_defaults.r_closed_ohm);
+    if (!b.has_r_open_ohm()) b.set_r_open_ohm(switch_defaults.r_open_ohm);
+    if (!b.has_interrupt_at_zero()) b.set_interrupt_at_zero(switch_defaults.interrupt_at_zero);
+  }
+}
+
+// Open or closed, a breaker joins its buses (its open resistance is finite).
+void connect(const Case& c, Topology& t) {
+  for (const auto& b : c.breakers()) t.join(b.from(), b.to());
+}
+
 }  // namespace
 
-const ElementKind kBreakerKind{"breakers", "breaker", validate, condition, build};
+const ElementKind kBreakerKind{"breakers", "breaker", fill, validate, connect, condition, build};
 const ProbeKind kBreakerProbe{"breaker", "breakers", "breaker", check, resolve};
 
 }  // namespace mg::cases

@@ -89,7 +89,7 @@ Json busesJson(const Model& m, std::int64_t reached) {
 }
 
 
-const ElementKind kBusKind{"buses", "bus", validate, nullptr, build};
+const ElementKind kBusKind{"buses", "bus", nullptr, validate, nullptr, nullptr, build};
 const ProbeKind kBusProbe{"bus", "buses", "bus", check, resolve};
 
 }  // namespace mg::cases

@@ -89,9 +89,36 @@ void resolve(const Model& m, const ProbeSpec& p, ChannelSink& out) {
   }
 }
 
+const char* defaultPhases(Fault::Kind kind) {
+  switch (kind) {
+    case Fault::SLG:
+      return "a";
+    case Fault::LL:
+    case Fault::LLG:
+      return "ab";
+    default:
+      return "abc";
+  }
+}
+
+// Phases from the kind ("a", "ab", "abc"), network/network.h's resistance and interruption.
+void fill(Case& c, const CaseDefaults&) {
+  const net::FaultParams fault_defaults;
+  for (auto& f : *c.mutable_faults()) {
+    if (!f.has_phases()) f.set_phases(defaultPhases(f.kind()));
+    if (!f.has_r_fault_ohm()) f.set_r_fault_ohm(fault_defaults.r_fault_ohm);
+    if (!f.has_interrupt_at_zero()) f.set_interrupt_at_zero(fault_defaults.interrupt_at_zero);
+  }
+}
+
+// Until it is applied a fault only touches its bus.
+void connect(const Case& c, Topology& t) {
+  for (const auto& f : c.faults()) t.touch(f.bus());
+}
+
 }  // namespace
 
-const ElementKind kFaultKind{"faults", "fault", validate, condition, build};
+const ElementKind kFaultKind{"faults", "fault", fill, validate, connect, condition, build};
 const ProbeKind kFaultProbe{"fault", "faults", "fault", check, resolve};
 
 }  // namespace mg::cases

@@ -182,6 +182,20 @@ Json inverterWindowJson(const Model& m, int i, const WindowPlan& w,
   return wj;
 }
 
+// Every field left out from inverters/inverter.h InverterParams' defaults (the paper's Table I).
+void fill(Case& c, const CaseDefaults&) {
+  if (c.inverters_size() == 0) return;
+  Inverter defaults = fromInverterParams(inv::InverterParams{});
+  defaults.clear_name();
+  defaults.clear_bus();
+  for (auto& i : *c.mutable_inverters()) mergeMissing(i, defaults);
+}
+
+// The filter capacitors' star point is grounded.
+void connect(const Case& c, Topology& t) {
+  for (const auto& i : c.inverters()) t.ground(i.bus());
+}
+
 }  // namespace
 
 // A window's series and reductions of the inverter's signals (summary.json's inverter windows).
@@ -244,7 +258,7 @@ Json sharingJson(const Model& m, const SharingByWindow& sharing) {
   return sharing_list;
 }
 
-const ElementKind kInverterKind{"inverters", "inverter", validate, nullptr, build};
+const ElementKind kInverterKind{"inverters", "inverter", fill, validate, connect, nullptr, build};
 const ProbeKind kInverterProbe{"inv", "inverters", "inverter", check, resolve};
 
 }  // namespace mg::cases

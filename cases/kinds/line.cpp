@@ -158,9 +158,23 @@ void resolve(const Model& m, const ProbeSpec& p, ChannelSink& out) {
   out.phases(p, "A", [&](int k) { return l.currentPtr(k); });
 }
 
+// A line joins its buses; its shunt capacitance (if any) grounds both ends.
+void connect(const Case& c, Topology& t) {
+  std::map<std::string, bool> type_shunt;
+  for (const auto& lt : c.line_types()) type_shunt[lt.name()] = lt.c1_nf_per_km() > 0;
+  for (const auto& l : c.lines()) {
+    t.join(l.from(), l.to());
+    const bool shunt = l.line_type().empty() ? l.c1_nf_per_km() > 0 : type_shunt[l.line_type()];
+    if (shunt) {
+      t.ground(l.from());
+      t.ground(l.to());
+    }
+  }
+}
+
 }  // namespace
 
-const ElementKind kLineKind{"lines", "line", validate, condition, build};
+const ElementKind kLineKind{"lines", "line", nullptr, validate, connect, condition, build};
 const ProbeKind kLineProbe{"line", "lines", "line", check, resolve};
 
 }  // namespace mg::cases

@@ -120,9 +120,27 @@ void resolve(const Model& m, const ProbeSpec& p, ChannelSink& out) {
   out.phases(p, "A", [&](int k) { return g->poles[k]->currentPtr(); });
 }
 
+// The bus's voltage; connected at the start.
+void fill(Case& c, const CaseDefaults& d) {
+  for (auto& l : *c.mutable_loads()) {
+    if (!l.has_v_ll_rms_v() && d.busVoltage(l.bus()) > 0) l.set_v_ll_rms_v(d.busVoltage(l.bus()));
+    if (!l.has_connected()) l.set_connected(true);
+  }
+}
+
+// A grounded star grounds its bus; a delta or floating star does not.
+void connect(const Case& c, Topology& t) {
+  for (const auto& l : c.loads()) {
+    if (l.connection() == Load::STAR_GROUNDED)
+      t.ground(l.bus());
+    else
+      t.touch(l.bus());
+  }
+}
+
 }  // namespace
 
-const ElementKind kLoadKind{"loads", "load", validate, condition, build};
+const ElementKind kLoadKind{"loads", "load", fill, validate, connect, condition, build};
 const ProbeKind kLoadProbe{"load", "loads", "load", check, resolve};
 
 }  // namespace mg::cases

@@ -64,6 +64,9 @@ void resolve(const Model& m, const ProbeSpec& p, ChannelSink& out) {
   }
 }
 
+// cases/outer_loop_params.h: the mode's defaults, the secondary control's and the PCC's.
+void fill(Case& c, const CaseDefaults&) { fillOuterLoopDefaults(c); }
+
 }  // namespace
 
 // The outer loops go into the network before the bank (sync/outer_loops.h ordering rule).
@@ -94,7 +97,7 @@ void Model::buildOuterLoops(std::unique_ptr<inv::InverterBank>& bank_owner) {
 }
 
 // A field of each inverter, not a list of its own (list null: its names are the inverters').
-const ElementKind kOuterLoopKind{nullptr, "outer loop", validate, nullptr, nullptr};
+const ElementKind kOuterLoopKind{nullptr, "outer loop", fill, validate, nullptr, nullptr, nullptr};
 const ProbeKind kOuterProbe{"outer", "inverters", "inverter", check, resolve};
 
 }  // namespace mg::cases

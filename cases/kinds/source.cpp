@@ -66,9 +66,24 @@ void resolve(const Model& m, const ProbeSpec& p, ChannelSink& out) {
   out.phases(p, "A", [&](int k) { return s->currentPtr(k); });
 }
 
+// The bus's voltage, the case's nominal frequency, network/network.h's resistance.
+void fill(Case& c, const CaseDefaults& d) {
+  const net::SourceParams source_defaults;
+  for (auto& src : *c.mutable_sources()) {
+    if (!src.has_v_ll_rms_v() && d.busVoltage(src.bus()) > 0)
+      src.set_v_ll_rms_v(d.busVoltage(src.bus()));
+    if (!src.has_f_hz()) src.set_f_hz(c.f_nominal_hz());
+    if (!src.has_r_ohm()) src.set_r_ohm(source_defaults.r_ohm);
+  }
+}
+
+void connect(const Case& c, Topology& t) {
+  for (const auto& s : c.sources()) t.ground(s.bus());
+}
+
 }  // namespace
 
-const ElementKind kSourceKind{"sources", "source", validate, condition, build};
+const ElementKind kSourceKind{"sources", "source", fill, validate, connect, condition, build};
 const ProbeKind kSourceProbe{"source", "sources", "source", check, resolve};
 
 }  // namespace mg::cases

@@ -57,10 +57,17 @@ double busRms(const Json& summary, const std::string& bus, const std::string& wi
 TEST(Build, NetworkSummaryOfTheDemo) {
   Simulation sim(loadCaseFile(kDemo, {}));
   const NetworkSummary s = sim.summary();
-  EXPECT_EQ(s.buses, 2);
-  EXPECT_EQ(s.lines, 1);
-  EXPECT_EQ(s.loads, 1);
-  EXPECT_EQ(s.faults, 1);
+  std::vector<std::pair<std::string, int>> counts;
+  for (const auto& k : s.counts) counts.emplace_back(k.many, k.n);
+  EXPECT_EQ(counts, (std::vector<std::pair<std::string, int>>{{"buses", 2},
+                                                              {"lines", 1},
+                                                              {"loads", 1},
+                                                              {"sources", 1},
+                                                              {"breakers", 0},
+                                                              {"faults", 1},
+                                                              {"inverters", 0}}));
+  EXPECT_EQ(s.count("faults"), 1);
+  EXPECT_EQ(s.count("transformers"), 0);
   EXPECT_EQ(s.nodes, 6);  // two buses of three phases
   EXPECT_GT(s.nonzeros, s.nodes);
   EXPECT_EQ(s.steps, 16000);

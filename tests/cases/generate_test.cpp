@@ -40,8 +40,8 @@ TEST(GenerateRadial, LayoutFollowsTheOptionsAndTheCaseIsValid) {
   // Loads the generated text like a user's file: no problem, and the network builds.
   const LoadedCase loaded = loadCaseText(printCase(c, {}, "test"), "radial.pbtxt", {}, "radial");
   Simulation sim(loaded);
-  EXPECT_EQ(sim.summary().inverters, 1001);
-  EXPECT_EQ(sim.summary().buses, 201);
+  EXPECT_EQ(sim.summary().count("inverters"), 1001);
+  EXPECT_EQ(sim.summary().count("buses"), 201);
 }
 
 TEST(GenerateRadial, AveragedFidelitySamplesEveryStep) {

@@ -92,22 +92,28 @@ TEST(Kinds, EveryProbeKindResolvesToItsChannels) {
   EXPECT_EQ(sim.summary().channels - base.summary().channels, 3 + 3 + 3 + 3 + 1 + 1 + 1);
 }
 
+// Every probe kind refuses a quantity it does not have, on an element that exists: the message is
+// the kind's own (not "no <element>"), so a new kind must bring its element into everyKind().
 TEST(Kinds, EachProbeKindChecksItsQuantity) {
+  const LoadedCase c = everyKind({});
   for (const ProbeKind* k : probeKinds()) {
-    const std::string element = std::string(k->list) == "buses"      ? "b1"
-                                : std::string(k->list) == "lines"    ? "line1"
-                                : std::string(k->list) == "sources"  ? "utility"
-                                : std::string(k->list) == "breakers" ? "pcc"
-                                : std::string(k->list) == "loads"    ? "load"
-                                : std::string(k->list) == "faults"   ? "f1"
-                                                                     : "inv1";
-    const std::string probe = std::string(k->name) + ":" + element + ":nonsense";
+    const std::vector<std::string> names = elementNames(c.spec, k->list);
+    ASSERT_FALSE(names.empty()) << "everyKind() has no element in " << k->list;
+    const std::string probe = std::string(k->name) + ":" + names.front() + ":nonsense";
     try {
       everyKind({probe});
       ADD_FAILURE() << probe << " was accepted";
     } catch (const InputError& e) {
       ASSERT_EQ(e.problems().size(), 1u) << probe;
-      EXPECT_NE(e.problems()[0].find("'" + probe + "'"), std::string::npos) << e.problems()[0];
+      const std::string& m = e.problems()[0];
+      const std::string head = "probes[5]: '" + probe + "': ";
+      ASSERT_NE(m.find(head), std::string::npos) << m;
+      const std::string why = m.substr(m.find(head) + head.size());
+      EXPECT_EQ(why.rfind("no " + std::string(k->noun) + " '", 0), std::string::npos) << why;
+      // "a bus has quantity 'v' only", "no inverter signal 'nonsense' (signals: ...)".
+      EXPECT_TRUE(why.find("has quantity") != std::string::npos ||
+                  why.find("signal 'nonsense'") != std::string::npos)
+          << why;
     }
   }
 }
