@@ -57,12 +57,9 @@ find_package(CLI11 2.1 REQUIRED)           # Debian libcli11-dev (CMake config)
 
 add_subdirectory(core)
 add_subdirectory(network)
-# Layers still being written join the build as soon as their CMakeLists.txt exists.
-foreach(layer inverters sync cases)
-  if(EXISTS ${CMAKE_SOURCE_DIR}/${layer}/CMakeLists.txt)
-    add_subdirectory(${layer})
-  endif()
-endforeach()
+add_subdirectory(inverters)
+add_subdirectory(sync)
+add_subdirectory(cases)
 add_subdirectory(app)
 
 if(MICROGRID_FUZZ)

@@ -11,12 +11,7 @@ add_library(mg_sync STATIC
   synchroniser.cpp
   ideal_gfm.cpp
   outer_loops.cpp
+  inverter_bank_target.cpp
 )
 target_include_directories(mg_sync PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
-target_link_libraries(mg_sync PUBLIC mg_network mg_core)
-# The inverter bank joins as soon as its layer is in the build.
-if(TARGET mg_inverters)
-  target_sources(mg_sync PRIVATE inverter_bank_target.cpp)
-  target_link_libraries(mg_sync PUBLIC mg_inverters)
-  target_compile_definitions(mg_sync PUBLIC MG_HAVE_INVERTERS=1)
-endif()
+target_link_libraries(mg_sync PUBLIC mg_inverters mg_network mg_core)

@@ -11,10 +11,8 @@ add_executable(sync_tests
   ideal_gfm_test.cpp
   outer_loops_test.cpp
   microgrid_test.cpp
+  inverter_bank_target_test.cpp
 )
-if(TARGET mg_inverters)
-  target_sources(sync_tests PRIVATE inverter_bank_target_test.cpp)
-endif()
 target_link_libraries(sync_tests PRIVATE mg_sync mg_test_support GTest::gtest_main)
 # Prefixed so that `ctest -R sync` selects exactly this layer.
 gtest_discover_tests(sync_tests TEST_PREFIX "sync." DISCOVERY_TIMEOUT 60)

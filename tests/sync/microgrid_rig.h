@@ -1,6 +1,6 @@
 // A network rig for the outer-loop tests: grid-forming inverters driven by OuterLoops, either
-// the ideal-source stand-in (sync/ideal_gfm.h) or the real inverter bank at a chosen fidelity
-// (when the inverters layer is built: MG_HAVE_INVERTERS), on a network the test builds.
+// the ideal-source stand-in (sync/ideal_gfm.h) or the real inverter bank at a chosen fidelity,
+// on a network the test builds.
 #pragma once
 
 #include <cmath>
@@ -9,14 +9,12 @@
 #include <string>
 #include <vector>
 
+#include "inverters/inverter_bank.h"
 #include "network/network.h"
 #include "network/solver.h"
 #include "sync/ideal_gfm.h"
-#include "sync/outer_loops.h"
-#ifdef MG_HAVE_INVERTERS
-#include "inverters/inverter_bank.h"
 #include "sync/inverter_bank_target.h"
-#endif
+#include "sync/outer_loops.h"
 
 namespace mg::sync::test {
 
@@ -34,15 +32,6 @@ inline const char* toString(TargetKind k) {
       return "BankSwitching";
   }
   return "?";
-}
-
-inline bool available(TargetKind k) {
-#ifdef MG_HAVE_INVERTERS
-  (void)k;
-  return true;
-#else
-  return k == TargetKind::kIdealSource;
-#endif
 }
 
 class MicrogridRig {
@@ -64,7 +53,6 @@ class MicrogridRig {
       p.initial = {e_V, 6.283185307179586 * f_Hz, theta0_rad};
       return ideal_->add(p);
     }
-#ifdef MG_HAVE_INVERTERS
     if (!bank_) bank_ = std::make_unique<inv::InverterBank>(*net_, net_->dt_s());
     inv::InverterParams p;
     p.name = name;
@@ -77,35 +65,26 @@ class MicrogridRig {
     p.reference.f_Hz = f_Hz;
     p.reference.phase_rad = theta0_rad;
     return bank_->add(p);
-#else
-    return -1;
-#endif
   }
 
   // Creates the outer loops on the inverters added so far and puts them (then the bank) into
   // the network, in the order outer_loops.h requires.
   OuterLoops& addOuterLoops(const OuterLoopsParams& p, const std::vector<OuterLoopParams>& units) {
     GfmTarget* target = ideal_.get();
-#ifdef MG_HAVE_INVERTERS
     if (bank_) {
       bank_target_ = std::make_unique<InverterBankTarget>(*bank_);
       target = bank_target_.get();
     }
-#endif
     auto loops = std::make_unique<OuterLoops>("outer", *target, net_->dt_s(), p);
     for (const auto& u : units) loops->add(u);
     loops_ = net_->add(std::move(loops));
-#ifdef MG_HAVE_INVERTERS
     if (bank_) bank_raw_ = net_->add(std::move(bank_));
-#endif
     loops_->checkOrder(*net_);
     return *loops_;
   }
 
   OuterLoops& loops() { return *loops_; }
-#ifdef MG_HAVE_INVERTERS
   const inv::InverterBank* bank() const { return bank_raw_; }  // after addOuterLoops
-#endif
   void start() {
     net::SolverOptions options;
     options.threads = threads;
@@ -136,11 +115,9 @@ class MicrogridRig {
   TargetKind kind_;
   std::unique_ptr<net::Network> net_;
   std::unique_ptr<IdealGfmBank> ideal_;
-#ifdef MG_HAVE_INVERTERS
   std::unique_ptr<inv::InverterBank> bank_;
   std::unique_ptr<InverterBankTarget> bank_target_;
   inv::InverterBank* bank_raw_ = nullptr;
-#endif
   OuterLoops* loops_ = nullptr;
   std::unique_ptr<net::Solver> solver_;
 };

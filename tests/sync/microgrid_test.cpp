@@ -31,12 +31,7 @@ double stepFor(TargetKind k, double ideal_dt_s) {
   return k == TargetKind::kIdealSource ? ideal_dt_s : 10e-6;
 }
 
-class OnNetwork : public ::testing::TestWithParam<TargetKind> {
- protected:
-  void SetUp() override {
-    if (!test::available(GetParam())) GTEST_SKIP() << "inverters layer not built";
-  }
-};
+class OnNetwork : public ::testing::TestWithParam<TargetKind> {};
 
 std::string kindName(const ::testing::TestParamInfo<TargetKind>& i) {
   return test::toString(i.param);
@@ -68,7 +63,6 @@ class DroopSharing : public ::testing::TestWithParam<SharingCase> {};
 // against the phasor solution of the droop equations within the case's tolerances.
 TEST_P(DroopSharing, SteadyStateMatchesAnalyticDroopEquations) {
   const SharingCase c = GetParam();
-  if (!test::available(c.kind)) GTEST_SKIP() << "inverters layer not built";
   MicrogridRig rig(c.kind, c.dt_s);
   net::Network& net = rig.net();
   for (const char* b : {"b1", "b2", "load"}) net.addBus(b);
@@ -132,13 +126,11 @@ TEST_P(DroopSharing, SteadyStateMatchesAnalyticDroopEquations) {
     EXPECT_NEAR(q[k].mean(), a.q_var[k], c.q_tol_pu * kSn) << "inverter " << k + 1;
   }
   EXPECT_NEAR(f.mean(), a.f_Hz, c.f_tol_Hz);
-#ifdef MG_HAVE_INVERTERS
   if (c.kind == TargetKind::kBankSwitching) {  // really switching: f_sw = transitions / (2 t)
     const double f_sw = rig.bank()->transitions(0, 0) / (2.0 * c.t_end_s);
     std::printf("[ measured ] switching frequency of inv1 phase a %.0f Hz\n", f_sw);
     EXPECT_GT(f_sw, 1000.0);
   }
-#endif
 }
 
 std::string sharingName(const ::testing::TestParamInfo<SharingCase>& i) {

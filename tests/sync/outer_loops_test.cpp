@@ -208,7 +208,6 @@ TEST(OuterLoops, ModeChangesAreBumplessInAngle) {
   EXPECT_EQ(loops.mode(0), OuterMode::kDroop);
 }
 
-#ifdef MG_HAVE_INVERTERS
 TEST(OuterLoops, MustPrecedeTheInverterBank) {
   net::Network net(10e-6);
   net.addBus("b");
@@ -233,7 +232,6 @@ TEST(OuterLoops, MustPrecedeTheInverterBank) {
               "(sync/outer_loops.h, ordering rule)");
   }
 }
-#endif
 
 }  // namespace
 }  // namespace mg::sync
