@@ -8,5 +8,5 @@ add_executable(core_tests
 target_link_libraries(core_tests PRIVATE mg_core mg_test_support GTest::gtest_main)
 include(GoogleTest)
 gtest_discover_tests(core_tests)
-# The reference COMTRADE samples live in the shared folder beside the repository.
-target_compile_definitions(core_tests PRIVATE MG_SHARED_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data")
+# The reference COMTRADE samples are in tests/data/comtrade_samples/ of the source tree.
+target_compile_definitions(core_tests PRIVATE MG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

@@ -15,16 +15,13 @@
 
 #include "core/error.h"
 
-#ifndef MG_SHARED_DATA_DIR
-#define MG_SHARED_DATA_DIR "/work/shared/data"
-#endif
-
 namespace mg::comtrade {
 namespace {
 
 namespace fs = std::filesystem;
 
-const std::string kSamples = std::string(MG_SHARED_DATA_DIR) + "/comtrade_samples/";
+// The reference samples (tests/data/comtrade_samples/SOURCE.md), in the source tree.
+const std::string kSamples = std::string(MG_SOURCE_DIR) + "/tests/data/comtrade_samples/";
 
 // A fresh directory per test, removed afterwards.
 class TempDir {
