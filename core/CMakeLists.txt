@@ -1,5 +1,6 @@
 # core: time base, multi-rate tasks, discrete filters, recorder, errors. No power-system words.
 add_library(mg_core STATIC
+  format.cpp
   filters.cpp
   recorder.cpp
   emergency.cpp

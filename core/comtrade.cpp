@@ -16,6 +16,7 @@
 #include <utility>
 
 #include "core/error.h"
+#include "core/format.h"
 
 namespace mg::comtrade {
 namespace {
@@ -64,12 +65,6 @@ std::vector<std::string_view> splitFields(std::string_view line, char separator 
 }
 
 std::string inQuotes(std::string_view s) { return "'" + std::string(s) + "'"; }
-
-std::string formatReal(double v) {
-  char buffer[64];
-  const auto result = std::to_chars(buffer, buffer + sizeof buffer, v);
-  return std::string(buffer, result.ptr);
-}
 
 std::string formatInt(std::int64_t v) {
   char buffer[32];
@@ -928,14 +923,14 @@ void StreamWriter::open(const std::string& base_path, DataFormat format, const R
   checkText(problems, where + "Record.station_name", layout.station_name);
   checkText(problems, where + "Record.device_id", layout.device_id);
   if (!std::isfinite(layout.line_frequency_Hz) || layout.line_frequency_Hz < 0.0) {
-    problems.add(where + "Record.line_frequency_Hz " + formatReal(layout.line_frequency_Hz) +
+    problems.add(where + "Record.line_frequency_Hz " + shortest(layout.line_frequency_Hz) +
                  ": must be a non-negative number");
   }
   for (std::size_t i = 0; i < layout.sample_rates.size(); ++i) {
     const SampleRate& s = layout.sample_rates[i];
     const std::string field = where + "Record.sample_rates[" + std::to_string(i) + "]";
     if (!std::isfinite(s.rate_Hz) || s.rate_Hz <= 0.0) {
-      problems.add(field + ".rate_Hz " + formatReal(s.rate_Hz) + ": must be positive");
+      problems.add(field + ".rate_Hz " + shortest(s.rate_Hz) + ": must be positive");
     }
     if (i + 1 < layout.sample_rates.size() &&
         (s.last_sample < 1 || (i > 0 && s.last_sample <= layout.sample_rates[i - 1].last_sample))) {
@@ -979,7 +974,7 @@ void StreamWriter::open(const std::string& base_path, DataFormat format, const R
       const ValueRange& range = analog_ranges[i];
       if (!std::isfinite(range.min) || !std::isfinite(range.max) || range.min > range.max) {
         problems.add(where + "analog_ranges[" + std::to_string(i) + "] (" + ch.name + ") [" +
-                     formatReal(range.min) + ", " + formatReal(range.max) +
+                     shortest(range.min) + ", " + shortest(range.max) +
                      "]: must be finite with min <= max");
       }
     }
@@ -1013,9 +1008,9 @@ void StreamWriter::open(const std::string& base_path, DataFormat format, const R
     const Scale scale = chooseScale(format, analog_ranges[i]);
     s->scales.push_back(scale);
     s->analog_prefix.push_back(std::to_string(i + 1) + "," + ch.name + "," + ch.phase + "," +
-                               ch.circuit + "," + ch.unit + "," + formatReal(scale.a) + "," +
-                               formatReal(scale.b) + "," + formatReal(ch.skew_us) + ",");
-    s->analog_suffix.push_back("," + formatReal(ch.primary) + "," + formatReal(ch.secondary) + "," +
+                               ch.circuit + "," + ch.unit + "," + shortest(scale.a) + "," +
+                               shortest(scale.b) + "," + shortest(ch.skew_us) + ",");
+    s->analog_suffix.push_back("," + shortest(ch.primary) + "," + shortest(ch.secondary) + "," +
                                std::string(1, upperChar(ch.ps)) + kEol);
   }
   s->observed_min.assign(s->n_analog, std::numeric_limits<double>::infinity());
@@ -1025,7 +1020,7 @@ void StreamWriter::open(const std::string& base_path, DataFormat format, const R
     s->cfg_middle += std::to_string(i + 1) + "," + ch.name + "," + ch.phase + "," + ch.circuit +
                      "," + std::to_string(ch.normal_state) + kEol;
   }
-  s->cfg_middle += formatReal(layout.line_frequency_Hz) + kEol;
+  s->cfg_middle += shortest(layout.line_frequency_Hz) + kEol;
   s->cfg_tail = formatDateTime(layout.start, layout.revision) + kEol +
                 formatDateTime(layout.trigger, layout.revision) + kEol + formatName(format) + kEol +
                 "1" + kEol;
@@ -1060,10 +1055,10 @@ void StreamWriter::append(double t_s, std::span<const double> analog,
   const std::int64_t limit = ascii ? kMaxAsciiTimestamp : kMaxBinaryTimestamp;
   const std::int64_t n = s.samples + 1;
   if (!(t_s >= 0.0) || !(t_s * 1e6 <= static_cast<double>(limit))) {
-    throw InputError(s.dat_path + ": sample " + std::to_string(n) + ": time " + formatReal(t_s) +
+    throw InputError(s.dat_path + ": sample " + std::to_string(n) + ": time " + shortest(t_s) +
                      " s is outside what the " + formatName(s.format) +
                      " timestamp holds in microseconds (0 to " +
-                     formatReal(static_cast<double>(limit) / 1e6) + " s after the start)");
+                     shortest(static_cast<double>(limit) / 1e6) + " s after the start)");
   }
   const std::int64_t ts = std::llround(t_s * 1e6);
 
@@ -1163,8 +1158,8 @@ void StreamWriter::writeCfg() {
     cfg += s.analog_prefix[i];
     if (s.format == DataFormat::kFloat32) {
       const bool any = s.observed_min[i] <= s.observed_max[i];
-      cfg += formatReal(any ? s.observed_min[i] : 0.0) + "," +
-             formatReal(any ? s.observed_max[i] : 0.0);
+      cfg += shortest(any ? s.observed_min[i] : 0.0) + "," +
+             shortest(any ? s.observed_max[i] : 0.0);
     } else {
       const std::string full = formatInt(static_cast<std::int64_t>(fullScale(s.format)));
       cfg += "-" + full + "," + full;
@@ -1180,7 +1175,7 @@ void StreamWriter::writeCfg() {
     std::size_t count = 0;
     for (std::size_t i = 0; i < s.rates.size(); ++i) {
       const bool last = i + 1 == s.rates.size() || s.rates[i].last_sample >= s.samples;
-      lines += formatReal(s.rates[i].rate_Hz) + "," +
+      lines += shortest(s.rates[i].rate_Hz) + "," +
                formatInt(last ? s.samples : s.rates[i].last_sample) + kEol;
       ++count;
       if (last) break;

@@ -1,21 +1,15 @@
 #include "core/filters.h"
 
-#include <charconv>
 #include <cmath>
 #include <string>
 
 #include "core/error.h"
+#include "core/format.h"
 
 namespace mg {
 namespace {
 
 constexpr double kPi = 3.141592653589793;
-
-std::string shortest(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
 
 // Every violated condition is reported, so a caller fixes its parameters once.
 void require(ProblemList& problems, bool ok, const char* field, double value, const char* valid) {

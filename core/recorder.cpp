@@ -5,19 +5,18 @@
 
 #include <algorithm>
 #include <cerrno>
-#include <charconv>
 #include <cstring>
 #include <utility>
 
 #include "core/emergency.h"
 #include "core/error.h"
+#include "core/format.h"
 
 namespace mg {
 namespace {
 
-// std::to_chars writes at most 24 characters for a double in its shortest round-trip form
-// ("-2.2250738585072014e-308"); a comma or newline follows each number.
-constexpr std::size_t kMaxNumberBytes = 25;
+// A number in its shortest round-trip form (core/format.h), then a comma or newline.
+constexpr std::size_t kMaxNumberBytes = kShortestMaxChars + 1;
 
 bool validName(const std::string& name) {
   if (name.empty()) return false;
@@ -40,12 +39,6 @@ std::size_t editDistance(const std::string& a, const std::string& b) {
     }
   }
   return row[b.size()];
-}
-
-char* writeNumber(char* p, char* end, double v) {
-  const auto r = std::to_chars(p, end, v);
-  MG_ASSERT(r.ec == std::errc());
-  return r.ptr;
 }
 
 }  // namespace
@@ -156,13 +149,13 @@ void Recorder::sample(std::int64_t step, double t_s) {
   if (csv && buffer_.size() - used_ < max_row_bytes_) writeBuffer();
   char* p = buffer_.data() + used_;
   char* const end = buffer_.data() + buffer_.size();
-  if (csv) p = writeNumber(p, end, t_s);
+  if (csv) p = writeShortest(p, end, t_s);
   if (in_memory_) times_.push_back(t_s);
   for (std::size_t i = 0; i < n; ++i) {
     const double v = *sources_[i] * scales_[i];
     if (csv) {
       *p++ = ',';
-      p = writeNumber(p, end, v);
+      p = writeShortest(p, end, v);
     }
     if (in_memory_) values_[i].push_back(v);
   }

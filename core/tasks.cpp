@@ -1,22 +1,13 @@
 #include "core/tasks.h"
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <string>
 
 #include "core/error.h"
+#include "core/format.h"
 
 namespace mg {
-namespace {
-
-std::string shortest(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
-
-}  // namespace
 
 Rate rateFor(std::string_view task, double period_s, const Clock& clock,
              std::int64_t offset_steps) {

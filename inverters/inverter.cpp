@@ -1,12 +1,12 @@
 #include "inverters/inverter.h"
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <complex>
 #include <cstdio>
 #include <numbers>
 
+#include "core/format.h"
 #include "inverters/precision.h"
 #include "network/network.h"
 
@@ -14,14 +14,8 @@ namespace mg::inv {
 namespace {
 
 // The shortest text that reads back to v; whole numbers below 1e9 in plain digits ("100000",
-// not "1e+05").
-std::string shortest(double v) {
-  if (std::isfinite(v) && v == std::floor(v) && std::abs(v) < 1e9)
-    return std::to_string(static_cast<long long>(v));
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
+// not "1e+05"). These messages have always written -0 as "0".
+std::string number(double v) { return shortest(v == 0.0 ? 0.0 : v, 1e9); }
 
 // A derived bound, to 6 significant digits (1 / (2 t_di) reads 50000, not 49999.99999999999).
 std::string pretty(double v) {
@@ -34,7 +28,7 @@ std::string pretty(double v) {
 void require(ProblemList& problems, bool ok, std::string_view inverter, const char* field,
              double value, const std::string& valid) {
   if (ok) return;
-  problems.add("inverter '" + std::string(inverter) + "': " + field + " = " + shortest(value) +
+  problems.add("inverter '" + std::string(inverter) + "': " + field + " = " + number(value) +
                " is invalid: must be " + valid);
 }
 
@@ -216,7 +210,7 @@ void validate(const InverterParams& p, double dt_s, ProblemList& problems) {
   const double k = p.sampling.t_di_s / dt_s;
   const bool whole = k >= 1.0 - 1e-9 && std::abs(k - std::round(k)) <= 1e-9 * k;
   require(problems, whole, inv, "sampling.t_di_s", p.sampling.t_di_s,
-          "a whole multiple of the network step dt = " + shortest(dt_s) +
+          "a whole multiple of the network step dt = " + number(dt_s) +
               " s (nearest: " + pretty(std::max(1.0, std::round(k)) * dt_s) + " s)");
   require(problems, k <= kMaxStepsPerSample, inv, "sampling.t_di_s", p.sampling.t_di_s,
           "at most " + pretty(kMaxStepsPerSample) + " network steps (" +
@@ -228,9 +222,9 @@ void validate(const InverterParams& p, double dt_s, ProblemList& problems) {
         p.controller == ControllerKind::kSmc || p.controller == ControllerKind::kSsmc;
     require(problems, !hysteresis || std::abs(kd - std::round(kd)) <= 1e-9 * std::max(1.0, kd), inv,
             "sampling.dead_time_s", p.sampling.dead_time_s,
-            "a whole multiple of dt = " + shortest(dt_s) + " s for SMC/SSMC");
+            "a whole multiple of dt = " + number(dt_s) + " s for SMC/SSMC");
     require(problems, p.sampling.dead_time_s < t_di, inv, "sampling.dead_time_s",
-            p.sampling.dead_time_s, "< sampling.t_di_s = " + shortest(t_di) + " s");
+            p.sampling.dead_time_s, "< sampling.t_di_s = " + number(t_di) + " s");
   }
   const bool sliding =
       p.controller == ControllerKind::kSmc || p.controller == ControllerKind::kSsmc;

@@ -2,22 +2,16 @@
 #pragma once
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <string>
 #include <string_view>
 
 #include "core/error.h"
+#include "core/format.h"
 #include "sync/types.h"
 
 namespace mg::sync::detail {
-
-inline std::string shortest(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
 
 // Adds "<field> = <value> is invalid: must be <valid>" unless ok.
 inline void require(ProblemList& problems, bool ok, std::string_view field, double value,

@@ -15,10 +15,10 @@ DroopCoeffs makeCoeffs(const DroopParams& p, double ts_s) {
   detail::requireNonNegative(problems, "DroopParams.q_droop_pct", p.q_droop_pct);
   detail::requirePositive(problems, "DroopParams.f_min_Hz", p.f_min_Hz);
   detail::require(problems, p.f_max_Hz > p.f_min_Hz, "DroopParams.f_max_Hz", p.f_max_Hz,
-                  "> f_min_Hz = " + detail::shortest(p.f_min_Hz));
+                  "> f_min_Hz = " + shortest(p.f_min_Hz));
   detail::requireNonNegative(problems, "DroopParams.e_min_V", p.e_min_V);
   detail::require(problems, p.e_max_V > p.e_min_V, "DroopParams.e_max_V", p.e_max_V,
-                  "> e_min_V = " + detail::shortest(p.e_min_V));
+                  "> e_min_V = " + shortest(p.e_min_V));
   problems.throwIfAny();
   DroopCoeffs c;
   c.mp_Hz_per_W = p.p_droop_pct / 100.0 * p.rating.f_nominal_Hz / p.rating.s_rated_VA;

@@ -16,20 +16,20 @@ PllCoeffs makeCoeffs(const PllParams& p, double ts_s) {
   detail::requirePositive(problems, "PllParams.f_min_Hz", p.f_min_Hz);
   detail::require(problems, p.f_max_Hz > p.f_nominal_Hz && p.f_nominal_Hz > p.f_min_Hz,
                   "PllParams.f_max_Hz", p.f_max_Hz,
-                  "> f_nominal_Hz = " + detail::shortest(p.f_nominal_Hz) +
-                      " > f_min_Hz = " + detail::shortest(p.f_min_Hz));
+                  "> f_nominal_Hz = " + shortest(p.f_nominal_Hz) +
+                      " > f_min_Hz = " + shortest(p.f_min_Hz));
   detail::requirePositive(problems, "PllParams.u_min_V", p.u_min_V);
   detail::requirePositive(problems, "PllParams.lock_threshold_rad", p.lock_threshold_rad);
   detail::require(problems, p.unlock_threshold_rad >= p.lock_threshold_rad,
                   "PllParams.unlock_threshold_rad", p.unlock_threshold_rad,
-                  ">= lock_threshold_rad = " + detail::shortest(p.lock_threshold_rad));
+                  ">= lock_threshold_rad = " + shortest(p.lock_threshold_rad));
   detail::requireNonNegative(problems, "PllParams.lock_dwell_s", p.lock_dwell_s);
   detail::requirePositive(problems, "PllParams.report_cutoff_Hz", p.report_cutoff_Hz);
   if (problems.empty()) {
     // The discrete loop stays close to its continuous design only well below the sample rate.
     detail::require(problems, kTwoPi * p.natural_Hz * ts_s <= 0.2, "PllParams.natural_Hz",
                     p.natural_Hz,
-                    "<= 0.2 / (2 pi Ts) = " + detail::shortest(0.2 / (kTwoPi * ts_s)) + " Hz");
+                    "<= 0.2 / (2 pi Ts) = " + shortest(0.2 / (kTwoPi * ts_s)) + " Hz");
   }
   problems.throwIfAny();
   const double w_pll = kTwoPi * p.natural_Hz;

@@ -16,14 +16,14 @@ VsmCoeffs makeCoeffs(const VsmParams& p, double ts_s) {
   detail::requireNonNegative(problems, "VsmParams.q_droop_pct", p.q_droop_pct);
   detail::requirePositive(problems, "VsmParams.f_min_Hz", p.f_min_Hz);
   detail::require(problems, p.f_max_Hz > p.f_min_Hz, "VsmParams.f_max_Hz", p.f_max_Hz,
-                  "> f_min_Hz = " + detail::shortest(p.f_min_Hz));
+                  "> f_min_Hz = " + shortest(p.f_min_Hz));
   detail::requireNonNegative(problems, "VsmParams.e_min_V", p.e_min_V);
   detail::require(problems, p.e_max_V > p.e_min_V, "VsmParams.e_max_V", p.e_max_V,
-                  "> e_min_V = " + detail::shortest(p.e_min_V));
+                  "> e_min_V = " + shortest(p.e_min_V));
   if (problems.empty()) {
     detail::require(problems, p.damping_pu * ts_s / (2.0 * p.inertia_H_s) < 1.0,
                     "VsmParams.damping_pu", p.damping_pu,
-                    "< 2 H / Ts = " + detail::shortest(2.0 * p.inertia_H_s / ts_s) +
+                    "< 2 H / Ts = " + shortest(2.0 * p.inertia_H_s / ts_s) +
                         " (the explicit damping term is unstable beyond)");
   }
   problems.throwIfAny();

@@ -1,4 +1,5 @@
 add_executable(core_tests
+  format_test.cpp
   filters_test.cpp
   recorder_test.cpp
   tasks_test.cpp

@@ -1,0 +1,27 @@
+// Numbers as text, the one implementation every layer uses (messages, CSV, COMTRADE, JSON).
+//   shortest(v)              the shortest text that reads back (std::from_chars, strtod) to
+//                            exactly v: std::to_chars's round-trip form, fixed or scientific,
+//                            whichever is shorter ("0.1", "2e-06", "1e+05", "1000", "-0", "inf",
+//                            "nan", "0.3333333333333333", "5e-324").
+//   shortest(v, plain_below) the same, except a whole number of magnitude below plain_below is
+//                            written in plain digits ("100000", not "1e+05": counts and round
+//                            values read as such); shortest(1e9, 1e9) is "1e+09".
+//   writeShortest            shortest(v) into a caller's buffer, for the recorder's rows.
+#pragma once
+
+#include <cstddef>
+#include <string>
+
+namespace mg {
+
+// The longest text shortest(v) can be: "-2.2250738585072014e-308".
+inline constexpr std::size_t kShortestMaxChars = 24;
+
+std::string shortest(double v);
+std::string shortest(double v, double plain_below);
+
+// Writes shortest(v) at first (last - first must be at least kShortestMaxChars) and returns the
+// end of what it wrote. Never allocates.
+char* writeShortest(char* first, char* last, double v);
+
+}  // namespace mg
