@@ -62,9 +62,7 @@ add_subdirectory(sync)
 add_subdirectory(cases)
 add_subdirectory(app)
 
-if(MICROGRID_FUZZ)
-  add_subdirectory(fuzz)
-endif()
+add_subdirectory(fuzz)  # the seed folders always; the libFuzzer targets with MICROGRID_FUZZ
 if(MICROGRID_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets fuzz/case_fuzzer and fuzz/sweep_fuzzer (clang, ASan + UBSan, into
 # build-fuzz/) and runs them one after the other within a total time budget: two thirds for the
-# case target (seeds fuzz/corpus/), one third for the sweep target (seeds fuzz/sweep_corpus/).
+# case target, one third for the sweep target. Their seeds are made by the build from the files
+# they copy (fuzz/seeds.cmake): build-fuzz/fuzz_seeds/case/ (tests/reliability/corpus/ and every
+# shipped case and sweep) and build-fuzz/fuzz_seeds/sweep/ (the shipped sweeps, fuzz/sweep_seeds/).
 # Both use the dictionary fuzz/case.dict and the custom mutator of fuzz/text_mutator.h (extreme
 # numbers, numbers for enum names). New inputs go to build-fuzz/corpus/ and
 # build-fuzz/sweep_corpus/ (not committed); a finding is saved as build-fuzz/crash-*, oom-*,
@@ -30,7 +32,7 @@ case_seconds=$((seconds * 2 / 3))
 sweep_seconds=$((seconds - case_seconds))
 CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DMICROGRID_FUZZ=ON -DMICROGRID_BUILD_TESTS=OFF -DMICROGRID_BUILD_BENCHMARKS=OFF >/dev/null
-cmake --build build-fuzz -j"$(nproc)" --target case_fuzzer sweep_fuzzer
+cmake --build build-fuzz -j"$(nproc)" --target case_fuzzer sweep_fuzzer mg_fuzz_seeds
 mkdir -p build-fuzz/corpus build-fuzz/sweep_corpus
 export ASAN_OPTIONS="detect_leaks=1"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
@@ -38,8 +40,8 @@ export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 # the search down. -timeout and -rss_limit_mb make a hang or runaway memory a finding.
 common=(-rss_limit_mb=2048 -timeout=10 -dict=fuzz/case.dict -print_final_stats=1)
 status=0
-build-fuzz/bin/case_fuzzer build-fuzz/corpus fuzz/corpus "${common[@]}" \
+build-fuzz/bin/case_fuzzer build-fuzz/corpus build-fuzz/fuzz_seeds/case "${common[@]}" \
   -max_total_time="$case_seconds" -max_len=16384 -artifact_prefix=build-fuzz/ || status=$?
-build-fuzz/bin/sweep_fuzzer build-fuzz/sweep_corpus fuzz/sweep_corpus "${common[@]}" \
+build-fuzz/bin/sweep_fuzzer build-fuzz/sweep_corpus build-fuzz/fuzz_seeds/sweep "${common[@]}" \
   -max_total_time="$sweep_seconds" -max_len=4096 -artifact_prefix=build-fuzz/sweep- || status=$?
 exit "$status"

@@ -1,14 +1,16 @@
 // What the fuzz targets are fed: the dictionary (fuzz/case.dict) names every field and enum value
 // of the case and sweep schemas, the custom mutation (fuzz/text_mutator.h) finds the number and
 // enum tokens of a text and writes extremes into them, and every sweep seed's base case is one
-// the sweep target copies into its folder.
+// the sweep target copies into its folder; the seed folders hold what they are made of.
 #include "fuzz/text_mutator.h"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
 #include <string>
@@ -30,6 +32,7 @@ namespace fs = std::filesystem;
 namespace pb = google::protobuf;
 
 const fs::path kSource(MG_SOURCE_DIR);
+const fs::path kSeeds(MG_FUZZ_SEEDS_DIR);  // made by fuzz/seeds.cmake at build time
 
 std::string slurp(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
@@ -143,23 +146,60 @@ TEST(FuzzMutator, ReplacesATokenByAnExtremeForAThirdOfTheSeeds) {
   }
 }
 
-// The sweep target copies cases/**/*.pbtxt into its folder by file name: every seed's base case
-// must be one of them, and every shipped sweep must be a seed.
-TEST(SweepSeeds, NameShippedBaseCasesAndIncludeEveryShippedSweep) {
-  std::set<std::string> shipped, seeds;
+// The files of a folder (recursively) by their path relative to it, with their bytes.
+std::map<std::string, std::string> filesUnder(const fs::path& folder) {
+  std::map<std::string, std::string> out;
+  for (const auto& e : fs::recursive_directory_iterator(folder))
+    if (e.is_regular_file()) out[fs::relative(e.path(), folder).string()] = slurp(e.path());
+  return out;
+}
+
+// What fuzz/seeds.cmake should have made of the sources: NAME of tests/reliability/corpus as
+// invalid_NAME, cases/PATH.pbtxt as PATH with '/' as '_' (and a shipped sweep also as a sweep
+// seed), fuzz/sweep_seeds/NAME as NAME.
+struct ExpectedSeeds {
+  std::map<std::string, std::string> cases, sweeps;
+};
+
+ExpectedSeeds expectedSeeds() {
+  ExpectedSeeds want;
+  for (const auto& [name, bytes] : filesUnder(kSource / "tests/reliability/corpus"))
+    want.cases["invalid_" + name] = bytes;
+  for (const auto& [path, bytes] : filesUnder(kSource / "cases")) {
+    if (fs::path(path).extension() != ".pbtxt") continue;
+    std::string name = path;
+    std::replace(name.begin(), name.end(), '/', '_');
+    want.cases[name] = bytes;
+    if (name.ends_with("_sweep.pbtxt")) want.sweeps[name] = bytes;
+  }
+  for (const auto& [name, bytes] : filesUnder(kSource / "fuzz/sweep_seeds"))
+    if (fs::path(name).extension() == ".pbtxt") want.sweeps[name] = bytes;
+  return want;
+}
+
+// The seed folders of the build hold exactly the source files they are made of, byte for byte.
+TEST(FuzzSeeds, AreTheInvalidCorpusTheShippedCasesAndTheSweepSeeds) {
+  const ExpectedSeeds want = expectedSeeds();
+  EXPECT_GE(want.cases.size(), 97u + 17u);  // the corpus and the shipped files when written
+  EXPECT_GE(want.sweeps.size(), 6u + 3u);
+  EXPECT_EQ(filesUnder(kSeeds / "case"), want.cases);
+  EXPECT_EQ(filesUnder(kSeeds / "sweep"), want.sweeps);
+}
+
+// The sweep target copies cases/**/*.pbtxt into its folder by file name: every sweep seed's base
+// case must be one of them.
+TEST(FuzzSeeds, SweepSeedsNameShippedBaseCases) {
+  std::set<std::string> shipped;
   for (const auto& e : fs::recursive_directory_iterator(kSource / "cases"))
     if (e.path().extension() == ".pbtxt") shipped.insert(e.path().filename().string());
-  for (const auto& e : fs::directory_iterator(kSource / "fuzz/sweep_corpus")) {
+  int seeds = 0;
+  for (const auto& e : fs::directory_iterator(kSeeds / "sweep")) {
     cases::Sweep s;
     cases::parseTextProto(slurp(e.path()), e.path().string(), s);
     EXPECT_TRUE(shipped.count(s.base_case())) << e.path() << ": " << s.base_case();
-    seeds.insert(slurp(e.path()));
+    ++seeds;
   }
-  for (const auto& e : fs::recursive_directory_iterator(kSource / "cases")) {
-    if (e.path().filename().string().find("_sweep.pbtxt") != std::string::npos) {
-      EXPECT_TRUE(seeds.count(slurp(e.path()))) << e.path() << " is not in fuzz/sweep_corpus";
-    }
-  }
+  EXPECT_GE(seeds, 9);
 }
 
 }  // namespace
