@@ -2,9 +2,9 @@
 //   value = *source * scale   [unit named by the channel's suffix, e.g. _V, _A, _W]
 // and appends (t_s, values...) to a CSV file and/or to in-memory vectors.
 // CSV: header "t_s,<names...>", one row per sample, each number in the shortest text that
-// reads back to the identical double (mg::shortest, core/format.h), so the file is exact. Text is formatted
-// into one large buffer and written with write(2) when the buffer fills, on flush() and on close;
-// the destructor flushes, so a run that fails (throws) keeps every row sampled so far.
+// reads back to the identical double (mg::shortest, core/format.h), so the file is exact. Text is
+// formatted into one large buffer and written with write(2) when the buffer fills, on flush() and
+// on close; the destructor flushes, so a run that fails (throws) keeps every row sampled so far.
 // The file always ends at a complete row: a write that fails part-way (disk full) is cut back
 // to the last whole row it wrote, and the file is registered with core/emergency.h so a
 // process killed by a second signal cuts it back too.
