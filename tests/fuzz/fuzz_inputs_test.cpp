@@ -14,6 +14,7 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "cases/case.pb.h"
 #include "cases/case_loader.h"
@@ -177,13 +178,31 @@ ExpectedSeeds expectedSeeds() {
   return want;
 }
 
+std::vector<std::string> names(const std::map<std::string, std::string>& files) {
+  std::vector<std::string> out;
+  for (const auto& f : files) out.push_back(f.first);
+  return out;
+}
+
+// Same file names, and each file's bytes those of its source (named, not printed whole).
+void expectSameFiles(const fs::path& folder, const std::map<std::string, std::string>& want) {
+  const std::map<std::string, std::string> got = filesUnder(folder);
+  EXPECT_EQ(names(got), names(want)) << folder;
+  for (const auto& [name, bytes] : got) {
+    const auto it = want.find(name);
+    if (it != want.end()) {
+      EXPECT_TRUE(bytes == it->second) << folder / name << " differs";
+    }
+  }
+}
+
 // The seed folders of the build hold exactly the source files they are made of, byte for byte.
 TEST(FuzzSeeds, AreTheInvalidCorpusTheShippedCasesAndTheSweepSeeds) {
   const ExpectedSeeds want = expectedSeeds();
   EXPECT_GE(want.cases.size(), 97u + 17u);  // the corpus and the shipped files when written
   EXPECT_GE(want.sweeps.size(), 6u + 3u);
-  EXPECT_EQ(filesUnder(kSeeds / "case"), want.cases);
-  EXPECT_EQ(filesUnder(kSeeds / "sweep"), want.sweeps);
+  expectSameFiles(kSeeds / "case", want.cases);
+  expectSameFiles(kSeeds / "sweep", want.sweeps);
 }
 
 // The sweep target copies cases/**/*.pbtxt into its folder by file name: every sweep seed's base
