@@ -108,7 +108,7 @@ int InverterBank::add(const InverterParams& p) {
   const int k = size();
   index_.emplace(p.name, k);
   params_.push_back(p);
-  units_.push_back(std::move(u));
+  units_.push_back(u);
   hot_.push_back(h);
   cold_.push_back(cd);
   for (int j = 0; j < 3; ++j) {
@@ -586,9 +586,9 @@ void InverterBank::historyRun(const Run& r, int b, int e) {
   const bool ideal = r.bridge == BridgeMode::kIdeal;
   const int kind = (ideal ? 4 : 0) | (r.dyn_cpl ? 2 : 0) | (r.eliminated ? 1 : 0);
   switch (kind) {
-#define MG_HIST(K)                                                                \
-  case K:                                                                         \
-    historyKernel<kTrap, (K & 4) != 0, (K & 2) != 0, (K & 1) != 0>(3 * b, 3 * e); \
+#define MG_HIST(K)                                                                      \
+  case K:                                                                               \
+    historyKernel<kTrap, ((K) & 4) != 0, ((K) & 2) != 0, ((K) & 1) != 0>(3 * b, 3 * e); \
     break;
     MG_HIST(0) MG_HIST(1) MG_HIST(2) MG_HIST(3) MG_HIST(4) MG_HIST(5) MG_HIST(6) MG_HIST(7)
 #undef MG_HIST
