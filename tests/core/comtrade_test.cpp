@@ -646,7 +646,7 @@ class MalformedMinimal : public ::testing::Test {
  protected:
   // Copies minimal_1999_<kind> into the temp dir with line `number` of the .cfg replaced.
   std::string copyWithCfgLine(const std::string& kind, int number, const std::string& text) {
-    const std::string cfg = dir_.file("m.cfg");
+    std::string cfg = dir_.file("m.cfg");
     spit(cfg, replaceLine(slurp(kSamples + "minimal_1999_" + kind + ".cfg"), number, text));
     spit(dir_.file("m.dat"), slurp(kSamples + "minimal_1999_" + kind + ".dat"));
     return cfg;
