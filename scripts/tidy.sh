@@ -29,7 +29,7 @@ fi
 cmake --build build --target mg_cases_proto >/dev/null
 folders='core|network|inverters|sync|cases|app|tests|bench|fuzz'
 if [ $# -gt 0 ]; then
-  files=("$@")
+  mapfile -t files < <(realpath "$@")
 else
   mapfile -t files < <(sed -n 's/^ *"file": "\(.*\)",\{0,1\}$/\1/p' build/compile_commands.json |
                          grep -E "^$root/($folders)/" | sort -u)
