@@ -1,24 +1,17 @@
 #include "cases/json.h"
 
-#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <limits>
 
 #include "core/error.h"
+#include "core/format.h"
 
 namespace mg::cases {
 
-std::string formatNumber(double x) {
-  char buf[32];
-  // Whole numbers as integers ("400000", not the shorter "4e+05"): counts read as counts.
-  const bool whole = std::isfinite(x) && x == std::trunc(x) && std::abs(x) < 1e15;
-  const auto r = whole ? std::to_chars(buf, buf + sizeof buf, x, std::chars_format::fixed)
-                       : std::to_chars(buf, buf + sizeof buf, x);
-  MG_ASSERT(r.ec == std::errc());
-  return std::string(buf, r.ptr);
-}
+// Whole numbers as integers ("400000", not the shorter "4e+05"): counts read as counts.
+std::string formatNumber(double x) { return shortest(x, 1e15); }
 
 Json numberOrNull(double x) { return std::isfinite(x) ? Json(x) : Json(); }
 

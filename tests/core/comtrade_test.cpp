@@ -15,16 +15,13 @@
 
 #include "core/error.h"
 
-#ifndef MG_SHARED_DATA_DIR
-#define MG_SHARED_DATA_DIR "/work/shared/data"
-#endif
-
 namespace mg::comtrade {
 namespace {
 
 namespace fs = std::filesystem;
 
-const std::string kSamples = std::string(MG_SHARED_DATA_DIR) + "/comtrade_samples/";
+// The reference samples (tests/data/comtrade_samples/SOURCE.md), in the source tree.
+const std::string kSamples = std::string(MG_SOURCE_DIR) + "/tests/data/comtrade_samples/";
 
 // A fresh directory per test, removed afterwards.
 class TempDir {
@@ -649,7 +646,7 @@ class MalformedMinimal : public ::testing::Test {
  protected:
   // Copies minimal_1999_<kind> into the temp dir with line `number` of the .cfg replaced.
   std::string copyWithCfgLine(const std::string& kind, int number, const std::string& text) {
-    const std::string cfg = dir_.file("m.cfg");
+    std::string cfg = dir_.file("m.cfg");
     spit(cfg, replaceLine(slurp(kSamples + "minimal_1999_" + kind + ".cfg"), number, text));
     spit(dir_.file("m.dat"), slurp(kSamples + "minimal_1999_" + kind + ".dat"));
     return cfg;
