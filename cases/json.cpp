@@ -1,5 +1,6 @@
 #include "cases/json.h"
 
+#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
