@@ -147,7 +147,8 @@ void measure(benchmark::State& state, Case& c, int n, double dt) {
   state.counters["threads"] = c.solver->threads();
   state.counters["ran_parallel"] = c.solver->runningParallel() ? 1 : 0;  // adaptive threads' choice
   state.counters["nodes"] = c.net->nodeCount();
-  state.counters["phase_steps_per_s"] = benchmark::Counter(phase_steps, benchmark::Counter::kIsRate);
+  state.counters["phase_steps_per_s"] =
+      benchmark::Counter(phase_steps, benchmark::Counter::kIsRate);
   state.counters["ns_per_phase_step"] = benchmark::Counter(
       phase_steps * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
   state.counters["wall_per_sim_s"] = step_s / dt;

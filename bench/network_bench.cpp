@@ -16,7 +16,8 @@ std::unique_ptr<Network> radialFeeder(int buses, double dt) {
   net->addSource("grid", "b0", SourceParams{400.0, 50.0, 0.0, 0.01, 0.1e-3});
   const LineParams seg{0.02, 0.03e-3, 0.06, 0.09e-3, 0.02e-6, 0.01e-6};
   for (int k = 1; k < buses; ++k) {
-    net->addLine("l" + std::to_string(k), "b" + std::to_string(k - 1), "b" + std::to_string(k), seg);
+    net->addLine("l" + std::to_string(k), "b" + std::to_string(k - 1), "b" + std::to_string(k),
+                 seg);
     net->addLoad("ld" + std::to_string(k), "b" + std::to_string(k),
                  LoadParams{2e3, 0.5e3, 400.0, 50.0, LoadConnection::kStarGrounded,
                             LoadArrangement::kParallel, 0.0});
@@ -32,11 +33,16 @@ void BM_RadialFeederStep(benchmark::State& state) {
   for (auto _ : state) solver.step();
   const double nodes = net->nodeCount();
   state.counters["nodes"] = nodes;
-  state.counters["ns_per_node"] = benchmark::Counter(
-      static_cast<double>(state.iterations()) * nodes * 1e-9,
-      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["ns_per_node"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * nodes * 1e-9,
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_RadialFeederStep)->Arg(10)->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_RadialFeederStep)
+    ->Arg(10)
+    ->Arg(100)
+    ->Arg(1000)
+    ->Arg(10000)
+    ->Unit(benchmark::kMicrosecond);
 
 // The KLU solve alone on the same matrix, to split a step into solve and element work.
 void BM_RadialFeederSolveOnly(benchmark::State& state) {
@@ -54,17 +60,23 @@ void BM_RadialFeederSolveOnly(benchmark::State& state) {
     benchmark::DoNotOptimize(b.data());
   }
   state.counters["nodes"] = net->nodeCount();
-  state.counters["ns_per_node"] = benchmark::Counter(
-      static_cast<double>(state.iterations()) * net->nodeCount() * 1e-9,
-      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["ns_per_node"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * net->nodeCount() * 1e-9,
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_RadialFeederSolveOnly)->Arg(10)->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_RadialFeederSolveOnly)
+    ->Arg(10)
+    ->Arg(100)
+    ->Arg(1000)
+    ->Arg(10000)
+    ->Unit(benchmark::kMicrosecond);
 
 void BM_RadialFeederRefactor(benchmark::State& state) {
   const int buses = static_cast<int>(state.range(0));
   auto net = radialFeeder(buses, 2e-6);
-  SwitchGroup* f = net->addFault("f", "b" + std::to_string(buses / 2),
-                                 FaultParams{FaultParams::Kind::kThreePhaseGround, "abc", 0.1, false});
+  SwitchGroup* f =
+      net->addFault("f", "b" + std::to_string(buses / 2),
+                    FaultParams{FaultParams::Kind::kThreePhaseGround, "abc", 0.1, false});
   Solver solver(*net);
   bool on = false;
   for (auto _ : state) {

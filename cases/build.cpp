@@ -32,16 +32,16 @@ void Model::nominalStates() {
   for (int i = 0; i < bank->size(); ++i) {
     const auto& p = bank->params(i);
     const double s_VA = std::hypot(p.rating.p_W, p.rating.q_var);
-    double i_nominal_A = p.reference.v_rms_V > 0
-                             ? std::sqrt(2.0) * s_VA / (3.0 * p.reference.v_rms_V)
-                             : 0.0;
+    double i_nominal_A =
+        p.reference.v_rms_V > 0 ? std::sqrt(2.0) * s_VA / (3.0 * p.reference.v_rms_V) : 0.0;
     i_nominal_A = std::max(i_nominal_A, p.current_limit.i_peak_A);
     const double vdc_nominal_V = std::max(p.dc.v_nominal_V, p.dc.v_dc_V);
-    state_nominals.push_back({i_nominal_A, vdc_nominal_V,
-                              {bank->signal(i, inv::Signal::kIf, 0),
-                               bank->signal(i, inv::Signal::kIf, 1),
-                               bank->signal(i, inv::Signal::kIf, 2)},
-                              bank->signal(i, inv::Signal::kVdc)});
+    state_nominals.push_back(
+        {i_nominal_A,
+         vdc_nominal_V,
+         {bank->signal(i, inv::Signal::kIf, 0), bank->signal(i, inv::Signal::kIf, 1),
+          bank->signal(i, inv::Signal::kIf, 2)},
+         bank->signal(i, inv::Signal::kVdc)});
   }
 }
 
@@ -86,8 +86,8 @@ void Model::buildSolver(const SourceMap& sources) {
     solver = std::make_unique<net::Solver>(*net, options);
   } catch (const net::SingularMatrixError& e) {
     throw InputError(nodeWhere(e.column(), &sources) +
-                     ": the network matrix cannot be factored at " + nodeLabel(e.column()) +
-                     " (" + e.what() +
+                     ": the network matrix cannot be factored at " + nodeLabel(e.column()) + " (" +
+                     e.what() +
                      "): is every island tied to ground by something other than a switch, and "
                      "are its impedances within a few orders of magnitude of each other?");
   } catch (const NumericalError& e) {
@@ -115,8 +115,8 @@ void Model::planComtrade() {
   }
   const auto samples = static_cast<std::size_t>(last_step / ct_every + 1);
   const double bytes =
-      static_cast<double>(samples) * (8.0 * static_cast<double>(ct_channels.size() + 1) +
-                                      static_cast<double>(ct_switches.size()));
+      static_cast<double>(samples) *
+      (8.0 * static_cast<double>(ct_channels.size() + 1) + static_cast<double>(ct_switches.size()));
   if (bytes > kMaxMetricBytes) {
     throw InputError(
         "comtrade: the record would hold " + formatNumber(std::round(bytes / 1e8) / 10) +
@@ -173,7 +173,8 @@ NetworkSummary Simulation::summary() const {
   NetworkSummary s;
   for (const ElementKind* k : elementKinds())
     if (k->list)
-      s.counts.push_back({k->noun, k->list, static_cast<int>(elementNames(m.spec, k->list).size())});
+      s.counts.push_back(
+          {k->noun, k->list, static_cast<int>(elementNames(m.spec, k->list).size())});
   s.elements = static_cast<int>(m.net->elements().size());
   s.nodes = m.net->nodeCount();
   s.nonzeros = m.solver->system().matrix().nonZeros();

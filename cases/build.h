@@ -17,8 +17,8 @@
 // stops after the current step and writes everything the same way with "interrupted".
 #pragma once
 
-#include <atomic>
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>

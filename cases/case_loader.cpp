@@ -9,8 +9,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <limits>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <set>
@@ -21,9 +21,9 @@
 
 #include "cases/checker.h"
 #include "cases/default_case.h"
-#include "cases/kinds.h"
 #include "cases/inverter_params.h"
 #include "cases/json.h"
+#include "cases/kinds.h"
 #include "cases/outer_loop_params.h"
 #include "cases/outputs.h"
 #include "core/error.h"
@@ -453,8 +453,7 @@ std::string readInputFile(const std::string& path, const std::string& what) {
 
 LoadedCase loadCaseFile(const std::string& path, const std::vector<std::string>& overrides) {
   const std::string text = readInputFile(path, "case file");
-  LoadedCase c =
-      loadCaseText(text, path, overrides, std::filesystem::path(path).stem().string());
+  LoadedCase c = loadCaseText(text, path, overrides, std::filesystem::path(path).stem().string());
   c.path = path;
   return c;
 }

@@ -116,16 +116,18 @@ std::string Checker::approx(double x) {
 
 // An item whose companion impedance z is below net::kMinImpedanceOhmPerVolt times the peak
 // phase voltage at its nodes has a current made of the node voltages' rounding.
-void Checker::resolvable(const P& at, const std::string& lbl, const std::string& what,
-                         double z_ohm, double v_peak_V, const std::string& fix) {
+void Checker::resolvable(const P& at, const std::string& lbl, const std::string& what, double z_ohm,
+                         double v_peak_V, const std::string& fix) {
   const double z_min = net::kMinImpedanceOhmPerVolt * v_peak_V;
   if (!(z_ohm > 0) || !(v_peak_V > 0) || !(z_ohm < z_min)) return;  // 0, NaN: reported elsewhere
   add(at, lbl + ": " + what + " is " + approx(z_ohm) + " ohm at the network step, below " +
-              approx(z_min) + " ohm, the smallest impedance whose current the solver resolves next to " +
+              approx(z_min) +
+              " ohm, the smallest impedance whose current the solver resolves next to " +
               approx(v_peak_V) + " V peak phase voltage (" + num(net::kMinImpedanceOhmPerVolt) +
               " ohm per volt: the current is the voltage across the item over its impedance, and "
               "with the node voltages exact to a few 1e-16 of their size its rounding error is "
-              "about 3e-16 V / z, 3e-6 A at the bound); " + fix);
+              "about 3e-16 V / z, 3e-6 A at the bound); " +
+              fix);
 }
 
 Checker::Checker(const Case& c, const SourceMap& s) : c_(c), s_(s) {

@@ -63,8 +63,8 @@ class Topology {
  public:
   explicit Topology(const Case& c);
   void join(const std::string& a, const std::string& b);  // a branch between two buses
-  void ground(const std::string& bus);                     // a path to ground at the bus
-  void touch(const std::string& bus);                      // connected, not grounded
+  void ground(const std::string& bus);                    // a path to ground at the bus
+  void touch(const std::string& bus);                     // connected, not grounded
   int size() const { return static_cast<int>(parent_.size()); }
   int id(const std::string& bus) const;  // -1 if no such bus
   int root(int x);                       // its island's representative
@@ -133,7 +133,7 @@ class Checker {
   const SourceMap& s_;
   std::vector<std::string> problems_;
   std::map<std::string, std::pair<std::string, std::string>> names_;  // name -> (kind, where)
-  std::map<std::string, double> bus_peak_;                             // for busPeak
+  std::map<std::string, double> bus_peak_;                            // for busPeak
 };
 
 }  // namespace mg::cases

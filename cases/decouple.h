@@ -39,13 +39,13 @@ struct DecoupleVariant {
 std::vector<DecoupleVariant> decoupleVariants();
 
 struct DecoupleOptions {
-  std::string out_dir;          // "" writes nothing
+  std::string out_dir;  // "" writes nothing
   bool quiet = false;
   bool force = false;  // replace the variants' run folders of a previous study
   bool plot = true;
-  double switching_dt_s = 1e-6;  // [s]
-  double from_s = 0.0;           // [s] start of the comparison
-  int jobs = 2;                  // variants run at once
+  double switching_dt_s = 1e-6;   // [s]
+  double from_s = 0.0;            // [s] start of the comparison
+  int jobs = 2;                   // variants run at once
   std::vector<std::string> only;  // variant names to run (the reference always runs); empty: all
 };
 

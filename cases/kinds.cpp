@@ -14,11 +14,11 @@ namespace pb = google::protobuf;
 
 namespace {
 
-constexpr const ElementKind* kElementKinds[] = {&kBusKind,    &kLineKind,     &kLoadKind,
-                                                &kSourceKind, &kBreakerKind,  &kFaultKind,
+constexpr const ElementKind* kElementKinds[] = {&kBusKind,      &kLineKind,     &kLoadKind,
+                                                &kSourceKind,   &kBreakerKind,  &kFaultKind,
                                                 &kInverterKind, &kOuterLoopKind};
-constexpr const ProbeKind* kProbeKinds[] = {&kBusProbe,   &kLineProbe,  &kSourceProbe,
-                                            &kBreakerProbe, &kLoadProbe, &kFaultProbe,
+constexpr const ProbeKind* kProbeKinds[] = {&kBusProbe,      &kLineProbe, &kSourceProbe,
+                                            &kBreakerProbe,  &kLoadProbe, &kFaultProbe,
                                             &kInverterProbe, &kOuterProbe};
 
 const ProbeKind* probeKind(const std::string& name) {
@@ -41,7 +41,8 @@ bool expandShorthand(const Case& c, const std::string& text, std::vector<ProbeSp
     for (const auto& s : c.sources()) out.push_back({&kSourceProbe, s.name(), "i", -1});
   } else if (text == "all_inverters") {
     for (const auto& inv : c.inverters())
-      for (const char* q : {"uo", "e", "if", "vdc"}) out.push_back({&kInverterProbe, inv.name(), q, -1});
+      for (const char* q : {"uo", "e", "if", "vdc"})
+        out.push_back({&kInverterProbe, inv.name(), q, -1});
   } else {
     return false;
   }

@@ -20,9 +20,9 @@
 #include <functional>
 #include <map>
 #include <set>
-#include <utility>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "cases/case_loader.h"
@@ -125,7 +125,7 @@ void validateWindows(Checker& c);
 // The descriptors, each defined in its file of cases/kinds/.
 extern const ElementKind kBusKind, kLineKind, kLoadKind, kSourceKind, kBreakerKind, kFaultKind,
     kInverterKind, kOuterLoopKind;
-extern const ProbeKind kBusProbe, kLineProbe, kSourceProbe, kBreakerProbe, kLoadProbe,
-    kFaultProbe, kInverterProbe, kOuterProbe;
+extern const ProbeKind kBusProbe, kLineProbe, kSourceProbe, kBreakerProbe, kLoadProbe, kFaultProbe,
+    kInverterProbe, kOuterProbe;
 
 }  // namespace mg::cases

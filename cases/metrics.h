@@ -159,7 +159,7 @@ class SourceRuns {
  public:
   static constexpr std::size_t kMinRun = 4;
   struct Run {
-    const double* base;  // the sources are base[0 .. count); null: gathered()[first ..]
+    const double* base;        // the sources are base[0 .. count); null: gathered()[first ..]
     std::size_t first, count;  // slots
     int key;
   };
@@ -172,7 +172,7 @@ class SourceRuns {
   const double* const* gathered() const { return sources_.data(); }  // by slot
 
  private:
-  std::vector<std::size_t> slots_;     // by signal
+  std::vector<std::size_t> slots_;      // by signal
   std::vector<const double*> sources_;  // by slot
   std::vector<Run> runs_;
 };
@@ -210,7 +210,7 @@ class RunningBank {
     double f_Hz;
     Phasor phasor;
   };
-  struct ErrorGroup {  // the key of an error's run
+  struct ErrorGroup {           // the key of an error's run
     std::size_t start, phasor;  // kNoPhasor: no fundamental
     double band;
   };
@@ -254,7 +254,7 @@ struct InverterSamples {
   std::array<std::span<const double>, 3> uo, e, i_f, margin;
   std::span<const double> p, q;
   std::array<std::int64_t, 3> transitions{};  // bridge transitions within the window
-  std::span<const double> f_outer;  // the outer loop's f [Hz]; empty: no outer loop
+  std::span<const double> f_outer;            // the outer loop's f [Hz]; empty: no outer loop
   double rocof_window_s = 0.1;
 };
 // band_V <= 0 or NaN: no band, settle_s is NaN. f_line_Hz: the inverter's nominal frequency.

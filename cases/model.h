@@ -44,9 +44,9 @@ struct WindowPlan {
     std::array<int, 3> v_peak{}, v_sum{};
   };
   struct InverterTap {
-    int inv = 0;  // index in the bank and the case
-    std::array<int, 3> uo{};                            // series
-    std::array<int, 3> e{};                             // reductions (Tap::error)
+    int inv = 0;              // index in the bank and the case
+    std::array<int, 3> uo{};  // series
+    std::array<int, 3> e{};   // reductions (Tap::error)
     std::array<int, 3> i_f_peak{}, margin_min{};
     int p = 0, q = 0;  // sums
     int f_outer = -1;  // the outer loop's f (series), if it has one
@@ -82,7 +82,7 @@ struct Model {
   std::vector<Channel> channels;
   std::vector<WindowPlan> windows;
   struct StateNominal {
-    double i_A, vdc_V;  // [A] filter current, [V] dc link
+    double i_A, vdc_V;                 // [A] filter current, [V] dc link
     std::array<const double*, 3> i_f;  // the signals checked, resolved once
     const double* vdc;
   };
@@ -138,8 +138,9 @@ using SharingByWindow = std::map<std::string, Sharing>;
 
 // Each kind's window metrics, beside its descriptor: the signals its taps record
 // (kinds/window.cpp calls them) and its entries of summary.json (cases/summary.cpp calls them).
-void tapBus(const Model& m, WindowPlan& plan, int bus, const WindowSpan& span);     // kinds/bus.cpp
-void tapInverter(const Model& m, WindowPlan& plan, int inv, const WindowSpan& span);  // inverter.cpp
+void tapBus(const Model& m, WindowPlan& plan, int bus, const WindowSpan& span);  // kinds/bus.cpp
+void tapInverter(const Model& m, WindowPlan& plan, int inv,
+                 const WindowSpan& span);  // inverter.cpp
 // Only windows the run got through (the step `reached`); a failed run reports those it completed.
 Json busesJson(const Model& m, std::int64_t reached);
 Json invertersJson(const Model& m, std::int64_t reached, SharingByWindow& sharing);

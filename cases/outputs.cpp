@@ -117,7 +117,8 @@ bool isShardTable(const std::string& n) {
   const std::string mid = n.substr(12, n.size() - 16);
   const auto of = mid.find("_of_");
   auto digits = [](const std::string& d) {
-    return !d.empty() && std::all_of(d.begin(), d.end(), [](char c) { return c >= '0' && c <= '9'; });
+    return !d.empty() &&
+           std::all_of(d.begin(), d.end(), [](char c) { return c >= '0' && c <= '9'; });
   };
   return of != std::string::npos && digits(mid.substr(0, of)) && digits(mid.substr(of + 4));
 }
@@ -236,8 +237,8 @@ fs::path resolveOutputDir(const std::string& dir) {
     if (!q.has_filename()) q = q.parent_path();
     auto [a, b] = std::mismatch(q.begin(), q.end(), cwd.begin(), cwd.end());
     if (a == q.end())
-      throw InputError("--out '" + dir + "': is the current folder or one above it (" +
-                       q.string() + "): choose another --out");
+      throw InputError("--out '" + dir + "': is the current folder or one above it (" + q.string() +
+                       "): choose another --out");
   }
   const std::string name = target.filename().string();
   if (name.size() + 24 > 255)
@@ -318,7 +319,8 @@ void checkOutputDir(const std::string& dir, bool force) {
                      "': --force replaces only a folder microgrid wrote (holding case.pbtxt, a "
                      "sweep's case_* folders or a decouple study's decoupling.csv), and this one "
                      "is not: choose another --out");
-  struct stat self {}, up {};
+  struct stat self {
+  }, up{};
   if (::stat(p.c_str(), &self) == 0 && ::stat(parent.c_str(), &up) == 0 && self.st_dev != up.st_dev)
     throw InputError("--out '" + dir +
                      "': is a mount point, which cannot be replaced: choose another --out");
@@ -376,8 +378,8 @@ std::string commitOutputDir(const std::string& work, const std::string& dir, boo
   bool marker = false;
   foreignEntries(p, p, foreign, marker, 0);
   if (!foreign.empty() || !marker)
-    throw failed("it now holds " + (foreign.empty() ? std::string("no microgrid outputs")
-                                                    : listOf(foreign)) +
+    throw failed("it now holds " +
+                 (foreign.empty() ? std::string("no microgrid outputs") : listOf(foreign)) +
                  ", which --force does not remove");
   // The old outputs go aside first and are removed only once the new ones are in place.
   const fs::path old = p.string() + ".old-" + std::to_string(::getpid());

@@ -191,8 +191,8 @@ void stepToEnd(Model& m, const RunOptions& options, bool can_run, const std::str
       const int sig = options.interrupt->load();
       end.status = "interrupted";
       result.exit_code = 128 + sig;
-      result.error = "interrupted by " + signalText(sig) + " at t = " +
-                     formatNumber(m.solver->t_s()) + " s";
+      result.error =
+          "interrupted by " + signalText(sig) + " at t = " + formatNumber(m.solver->t_s()) + " s";
     }
   } catch (const std::exception& e) {
     recordFailure(m, e, result, end);
@@ -211,8 +211,9 @@ void finishOutputs(OutputCommit& commit, Json& s, RunResult& result, const std::
                    const std::function<void(const std::string&)>& fail) {
   const std::string summary_path = (fs::path(commit.work) / "summary.json").string();
   try {
-    const std::string note = replaceReservedFile(summary_path, jsonText(s), shortSummary(
-        s, result.error.empty() ? "summary.json: the disk is full" : result.error));
+    const std::string note = replaceReservedFile(
+        summary_path, jsonText(s),
+        shortSummary(s, result.error.empty() ? "summary.json: the disk is full" : result.error));
     if (!note.empty()) {  // written in place: again, saying so
       fail("summary.json: " + note);
       replaceReservedFile(summary_path, jsonText(s), shortSummary(s, result.error));
@@ -292,13 +293,11 @@ void Model::checkStates(double t_s) const {
     const double vdc_nominal_V = nominal.vdc_V;
     const double vdc = *nominal.vdc;
     if (!std::isfinite(vdc) || (vdc_nominal_V > 0 && std::abs(vdc) > multiple * vdc_nominal_V))
-      throw DivergenceError(t_s, where(i),
-                            "dc-link voltage v_dc [V] (limit " +
-                                formatNumber(multiple * vdc_nominal_V) + ")",
-                            vdc);
+      throw DivergenceError(
+          t_s, where(i),
+          "dc-link voltage v_dc [V] (limit " + formatNumber(multiple * vdc_nominal_V) + ")", vdc);
   }
 }
-
 
 RunResult Simulation::run(const RunOptions& options) {
   Model& m = *model_;

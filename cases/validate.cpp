@@ -186,8 +186,8 @@ void Checker::ranges(const pb::Message& m, FieldPath& path) {
                 ? (f->is_repeated() ? r->GetRepeatedDouble(m, f, i) : r->GetDouble(m, f))
                 : (f->is_repeated() ? r->GetRepeatedFloat(m, f, i) : r->GetFloat(m, f));
         if (!std::isfinite(v))
-          problems_.push_back(sources().where(path) + ": " + pathText(path) + " must be finite (got " +
-                              num(v) + ")");
+          problems_.push_back(sources().where(path) + ": " + pathText(path) +
+                              " must be finite (got " + num(v) + ")");
         else if (v != 0 && (std::abs(v) < 1e-30 || std::abs(v) > 1e30))
           problems_.push_back(sources().where(path) + ": " + pathText(path) + " = " + num(v) +
                               " is out of range (a value is 0 or between 1e-30 and 1e30 in "

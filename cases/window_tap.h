@@ -137,12 +137,11 @@ class Tap {
 
   std::vector<const double*> series_sources_;
   metrics::SourceRuns series_runs_;  // series slots: the rows of the block, the series of series_
-  Buffer series_;              // [series][sample]
-  std::vector<double> block_;  // [row][series], the last rows_ steps not yet in series_
+  Buffer series_;                    // [series][sample]
+  std::vector<double> block_;        // [row][series], the last rows_ steps not yet in series_
   int rows_ = 0;
   std::size_t stored_ = 0;  // samples per series in series_
   metrics::RunningBank bank_;
 };
-
 
 }  // namespace mg::cases

@@ -1158,8 +1158,8 @@ void StreamWriter::writeCfg() {
     cfg += s.analog_prefix[i];
     if (s.format == DataFormat::kFloat32) {
       const bool any = s.observed_min[i] <= s.observed_max[i];
-      cfg += shortest(any ? s.observed_min[i] : 0.0) + "," +
-             shortest(any ? s.observed_max[i] : 0.0);
+      cfg +=
+          shortest(any ? s.observed_min[i] : 0.0) + "," + shortest(any ? s.observed_max[i] : 0.0);
     } else {
       const std::string full = formatInt(static_cast<std::int64_t>(fullScale(s.format)));
       cfg += "-" + full + "," + full;

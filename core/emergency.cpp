@@ -12,7 +12,7 @@ namespace {
 struct Slot {
   std::atomic<int> fd{-1};  // -1: free, -2: being registered
   std::atomic<std::int64_t> complete{0};
-  std::atomic<long> writer{0};         // thread id inside beginWrite..endWrite, 0 if none
+  std::atomic<long> writer{0};  // thread id inside beginWrite..endWrite, 0 if none
 };
 static_assert(std::atomic<int>::is_always_lock_free && std::atomic<long>::is_always_lock_free &&
               std::atomic<std::int64_t>::is_always_lock_free);

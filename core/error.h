@@ -54,7 +54,10 @@ class DivergenceError : public NumericalError {
   DivergenceError(double t_s, std::string where, std::string quantity, double value)
       : NumericalError("diverged at t = " + number(t_s) + " s: " + where + " " + quantity + " = " +
                        number(value)),
-        t_s_(t_s), where_(std::move(where)), quantity_(std::move(quantity)), value_(value) {}
+        t_s_(t_s),
+        where_(std::move(where)),
+        quantity_(std::move(quantity)),
+        value_(value) {}
   double t_s() const { return t_s_; }
   const std::string& where() const { return where_; }
   const std::string& quantity() const { return quantity_; }

@@ -193,8 +193,8 @@ void Recorder::writeBuffer() {
   complete_bytes_ += static_cast<std::int64_t>(whole);
   std::string also;
   if (whole != written && ::ftruncate(fd_, static_cast<off_t>(complete_bytes_)) != 0)
-    also = std::string("; cutting it back to its last whole row failed too: ") +
-           std::strerror(errno);
+    also =
+        std::string("; cutting it back to its last whole row failed too: ") + std::strerror(errno);
   emergency::endWrite(guard_slot_, complete_bytes_);
   std::memmove(buffer_.data(), buffer_.data() + whole, used_ - whole);
   used_ -= whole;

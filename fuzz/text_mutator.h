@@ -6,10 +6,10 @@
 // number; otherwise libFuzzer's own mutation runs (which also uses the -dict tokens).
 #pragma once
 
-#include <iterator>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <iterator>
 #include <random>
 #include <string>
 #include <string_view>
@@ -22,20 +22,52 @@ namespace mg::fuzz {
 // Numbers at the edges of what the parser and the validator accept, and beyond: the accepted
 // magnitude range is 0 or [1e-30, 1e30], int32 fields, subnormals, the double extremes.
 inline constexpr const char* kExtremeNumbers[] = {
-    "0",         "-0",           "1e19",        "-1e19",         "1e-20",
-    "1e30",      "-1e30",        "1e-30",       "-1e-30",        "1e31",
-    "1e-31",     "9.99e29",      "1.01e-30",    "4.9e-324",      "2.2250738585072014e-308",
-    "1e308",     "1.7976931348623157e308",      "-1.7976931348623157e308",
-    "1e-300",    "1e300",        "nan",         "inf",           "-inf",
-    "9",         "-1",           "2",           "3",             "65536",
-    "2147483647", "-2147483648", "2147483648",  "4294967295",    "9223372036854775807",
-    "-9223372036854775808",      "18446744073709551615",         "1e8",
-    "1e11",      "1e12",         "0x7fffffff",  "1e-15",         "1e15",
+    "0",
+    "-0",
+    "1e19",
+    "-1e19",
+    "1e-20",
+    "1e30",
+    "-1e30",
+    "1e-30",
+    "-1e-30",
+    "1e31",
+    "1e-31",
+    "9.99e29",
+    "1.01e-30",
+    "4.9e-324",
+    "2.2250738585072014e-308",
+    "1e308",
+    "1.7976931348623157e308",
+    "-1.7976931348623157e308",
+    "1e-300",
+    "1e300",
+    "nan",
+    "inf",
+    "-inf",
+    "9",
+    "-1",
+    "2",
+    "3",
+    "65536",
+    "2147483647",
+    "-2147483648",
+    "2147483648",
+    "4294967295",
+    "9223372036854775807",
+    "-9223372036854775808",
+    "18446744073709551615",
+    "1e8",
+    "1e11",
+    "1e12",
+    "0x7fffffff",
+    "1e-15",
+    "1e15",
 };
 
 // Numbers for an enum field: just outside the declared values, and the int32 extremes.
-inline constexpr const char* kEnumNumbers[] = {"-1", "3", "4", "5", "9", "99",
-                                               "2147483647", "-2147483648"};
+inline constexpr const char* kEnumNumbers[] = {"-1", "3",  "4",          "5",
+                                               "9",  "99", "2147483647", "-2147483648"};
 
 struct Token {
   std::size_t begin, end;
@@ -65,7 +97,8 @@ inline std::vector<Token> tokens(std::string_view s) {
       std::size_t j = i + 1;
       while (j < s.size() &&
              (digit(s[j]) || s[j] == '.' || s[j] == 'e' || s[j] == 'E' || s[j] == 'x' ||
-              s[j] == 'X' || ((s[j] == '-' || s[j] == '+') && (s[j - 1] == 'e' || s[j - 1] == 'E'))))
+              s[j] == 'X' ||
+              ((s[j] == '-' || s[j] == '+') && (s[j - 1] == 'e' || s[j - 1] == 'E'))))
         ++j;
       out.push_back({i, j, true});
       i = j;

@@ -159,7 +159,8 @@ void validateImpedances(const InverterParams& p, double dt_s, ProblemList& probl
   const double z_min = net::kMinImpedanceOhmPerVolt * v_peak;
   const std::string why = " ohm, " + pretty(net::kMinImpedanceOhmPerVolt) +
                           " ohm per volt of the inverter's largest voltage, " + pretty(v_peak) +
-                          " V" + (ideal ? " (its reference peak)" : " (dc link or reference peak)") +
+                          " V" +
+                          (ideal ? " (its reference peak)" : " (dc link or reference peak)") +
                           ": its current's rounding error is about 3e-16 V / z, 3e-6 A at the "
                           "bound";
   const FilterCompanion c = filterCompanion(f, ideal, dt_s);
@@ -244,12 +245,11 @@ void validate(const InverterParams& p, double dt_s, ProblemList& problems) {
   if (pwm && positive(p.pwm.f_carrier_Hz)) {
     const double half = 0.5 / p.pwm.f_carrier_Hz;
     // The bank counts a half carrier period in int steps too (the regular-sampled latch).
-    require(problems, half / dt_s <= kMaxStepsPerSample, inv, "pwm.f_carrier_Hz",
-            p.pwm.f_carrier_Hz,
-            ">= 1 / (2 * " + pretty(kMaxStepsPerSample) + " dt) = " +
-                pretty(0.5 / (kMaxStepsPerSample * dt_s)) +
-                " Hz (a half carrier period of at most " + pretty(kMaxStepsPerSample) +
-                " network steps)");
+    require(
+        problems, half / dt_s <= kMaxStepsPerSample, inv, "pwm.f_carrier_Hz", p.pwm.f_carrier_Hz,
+        ">= 1 / (2 * " + pretty(kMaxStepsPerSample) + " dt) = " +
+            pretty(0.5 / (kMaxStepsPerSample * dt_s)) + " Hz (a half carrier period of at most " +
+            pretty(kMaxStepsPerSample) + " network steps)");
     require(problems, t_di <= half * (1.0 + 1e-9), inv, "pwm.f_carrier_Hz", p.pwm.f_carrier_Hz,
             "<= 1 / (2 t_di) = " + pretty(0.5 / t_di) +
                 " Hz (the modulating signal is updated at least twice per carrier period)");

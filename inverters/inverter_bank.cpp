@@ -150,15 +150,15 @@ void InverterBank::layOutLanes() const {
   runs_.clear();
   for (int k = 0; k < n; ++k) {
     const Unit& u = units_[k];
-    const BridgeMode mode = u.ideal                            ? BridgeMode::kIdeal
+    const BridgeMode mode = u.ideal                              ? BridgeMode::kIdeal
                             : u.fidelity != Fidelity::kSwitching ? BridgeMode::kAveraged
                             : u.pwm                              ? BridgeMode::kPwm
                                                                  : BridgeMode::kHysteresis;
     Run r{k, k + 1, mode, u.has_coupling && !u.coupling_algebraic, u.eliminated, u.has_coupling};
     if (!runs_.empty()) {
       Run& last = runs_.back();
-      if (last.bridge == r.bridge && last.dyn_cpl == r.dyn_cpl &&
-          last.eliminated == r.eliminated && last.has_coupling == r.has_coupling) {
+      if (last.bridge == r.bridge && last.dyn_cpl == r.dyn_cpl && last.eliminated == r.eliminated &&
+          last.has_coupling == r.has_coupling) {
         last.end = k + 1;
         continue;
       }
@@ -586,9 +586,9 @@ void InverterBank::historyRun(const Run& r, int b, int e) {
   const bool ideal = r.bridge == BridgeMode::kIdeal;
   const int kind = (ideal ? 4 : 0) | (r.dyn_cpl ? 2 : 0) | (r.eliminated ? 1 : 0);
   switch (kind) {
-#define MG_HIST(K)                                                                      \
-  case K:                                                                               \
-    historyKernel<kTrap, ((K) & 4) != 0, ((K) & 2) != 0, ((K) & 1) != 0>(3 * b, 3 * e); \
+#define MG_HIST(K)                                                                \
+  case K:                                                                         \
+    historyKernel<kTrap, ((K)&4) != 0, ((K)&2) != 0, ((K)&1) != 0>(3 * b, 3 * e); \
     break;
     MG_HIST(0) MG_HIST(1) MG_HIST(2) MG_HIST(3) MG_HIST(4) MG_HIST(5) MG_HIST(6) MG_HIST(7)
 #undef MG_HIST
@@ -655,8 +655,7 @@ void InverterBank::updateInverters(int b, int e, const net::StepContext& step) {
     const double* uo = uo_lane + l0;
     const double* io = io_lane + l0;
     h.p = uo[0] * io[0] + uo[1] * io[1] + uo[2] * io[2];
-    h.q = kInvSqrt3 *
-          ((uo[1] - uo[2]) * io[0] + (uo[2] - uo[0]) * io[1] + (uo[0] - uo[1]) * io[2]);
+    h.q = kInvSqrt3 * ((uo[1] - uo[2]) * io[0] + (uo[2] - uo[0]) * io[1] + (uo[0] - uo[1]) * io[2]);
   }
 }
 
@@ -669,10 +668,18 @@ void InverterBank::beginStep(const net::StepContext& step, const double* v) {
       const int b = std::max(begin, r.begin), e = std::min(end, r.end);
       if (b >= e) continue;
       switch (r.bridge) {
-        case BridgeMode::kPwm: beginRun<BridgeMode::kPwm>(b, e, t0, t1); break;
-        case BridgeMode::kHysteresis: beginRun<BridgeMode::kHysteresis>(b, e, t0, t1); break;
-        case BridgeMode::kAveraged: beginRun<BridgeMode::kAveraged>(b, e, t0, t1); break;
-        case BridgeMode::kIdeal: beginRun<BridgeMode::kIdeal>(b, e, t0, t1); break;
+        case BridgeMode::kPwm:
+          beginRun<BridgeMode::kPwm>(b, e, t0, t1);
+          break;
+        case BridgeMode::kHysteresis:
+          beginRun<BridgeMode::kHysteresis>(b, e, t0, t1);
+          break;
+        case BridgeMode::kAveraged:
+          beginRun<BridgeMode::kAveraged>(b, e, t0, t1);
+          break;
+        case BridgeMode::kIdeal:
+          beginRun<BridgeMode::kIdeal>(b, e, t0, t1);
+          break;
       }
       historyRun<true>(r, b, e);
     }
@@ -747,9 +754,8 @@ void InverterBank::sampleAndControl(int k, double t_s) {
   if (cd.have_prev_sample) di_o = (i_o - cd.io_prev) / t_di;
 
   if (u.controller == ControllerKind::kPi) {
-    const PiDqInputs in{laneVec(kLuO, k),      laneVec(kLiF, k), i_o,
-                        cd.ref.amplitude_V,    r.sin_angle,      r.cos_angle,
-                        cd.ref.omega_rad_s,    v_dc};
+    const PiDqInputs in{laneVec(kLuO, k), laneVec(kLiF, k),   i_o, cd.ref.amplitude_V, r.sin_angle,
+                        r.cos_angle,      cd.ref.omega_rad_s, v_dc};
     cmd = step(u.pi, cd.pi, in);
   }
   switch (u.controller) {

@@ -168,7 +168,7 @@ class InverterBank : public net::Element {
     double t_control_s = 0;  // controller period: t_di, or 1/(2 f_carrier) for regular-sampled PWM
     net::Nodes3 node_f{}, node_bus{};
     bool has_coupling = false, coupling_algebraic = true, ideal = false, pwm = false;
-    bool eliminated = false;  // filter node solved locally (coupling present)
+    bool eliminated = false;                   // filter node solved locally (coupling present)
     double y_f = 0, k_f_trap = 0, k_f_be = 0;  // bridge branch companion
     double g_c = 0, a_c = 0;                   // C_f (+ R_cf) companion, a_c = dt/(2 C_f)
     double y_cpl = 0, k_cpl_trap = 0, k_cpl_be = 0;
@@ -220,17 +220,44 @@ class InverterBank : public net::Element {
   // filter arithmetic runs as flat (vectorised) loops over lanes.
   enum LaneVar {
     // state at the last solution
-    kLiF, kLuO, kLiC, kLuC, kLiCpl, kLuBus, kLiO,
+    kLiF,
+    kLuO,
+    kLiC,
+    kLuC,
+    kLiCpl,
+    kLuBus,
+    kLiO,
     // bridge over the current step, controller command, sign of the applied bridge
-    kLemf, kLbridge, kLcommand, kLlastSign,
+    kLemf,
+    kLbridge,
+    kLcommand,
+    kLlastSign,
     // history terms of the current interval; I_f and what the bank scatters into the rhs
-    kLjF, kLqC, kLjCpl, kLiNode, kLjInject,
+    kLjF,
+    kLqC,
+    kLjCpl,
+    kLiNode,
+    kLjInject,
     // u_d at the end of the current step (the recorded u_d); recorded e, s, s_err, margin
-    kLudEnd, kLe, kLs, kLserr, kLmargin,
+    kLudEnd,
+    kLe,
+    kLs,
+    kLserr,
+    kLmargin,
     // dc-side products b i_f at the start and end of the step (summed per inverter)
-    kLpf0, kLpf1,
+    kLpf0,
+    kLpf1,
     // companion constants
-    kCyF, kCkFtrap, kCkFbe, kCgC, kCaC, kCyCpl, kCkCplTrap, kCkCplBe, kCinvYff, kCcIn,
+    kCyF,
+    kCkFtrap,
+    kCkFbe,
+    kCgC,
+    kCaC,
+    kCyCpl,
+    kCkCplTrap,
+    kCkCplBe,
+    kCinvYff,
+    kCcIn,
     kLaneVarCount
   };
   double* lane(LaneVar v) { return lanes_.data() + static_cast<std::size_t>(v) * lane_stride_; }
@@ -321,8 +348,8 @@ class InverterBank : public net::Element {
   // is added.
   mutable std::vector<double> lanes_;
   mutable std::size_t lane_stride_ = 0;
-  mutable std::array<double*, kLaneVarCount> lp_{};  // start of each lane array
-  mutable int lane_inverters_ = 0;  // inverters the lanes hold
+  mutable std::array<double*, kLaneVarCount> lp_{};       // start of each lane array
+  mutable int lane_inverters_ = 0;                        // inverters the lanes hold
   mutable std::vector<int> node_bus_lane_, node_f_lane_;  // network nodes per lane
   // Rhs terms by node: rhs_node_[i] the network node, its terms rhs_term_[rhs_begin_[i] ..
   // rhs_begin_[i + 1]) (offsets into lanes_), its first and last inverter; rhs_order_ the slots

@@ -11,7 +11,12 @@ namespace mg::net {
 template <int N>
 RlBranch<N>::RlBranch(std::string name, std::array<NodeId, N> from, std::array<NodeId, N> to,
                       const Mat& r_ohm, const Mat& l_H, double dt_s)
-    : Element(std::move(name)), from_(from), to_(to), r_(r_ohm), l_(l_H), algebraic_(l_H.isZero(0.0)) {
+    : Element(std::move(name)),
+      from_(from),
+      to_(to),
+      r_(r_ohm),
+      l_(l_H),
+      algebraic_(l_H.isZero(0.0)) {
   const Mat z = r_ + (2.0 / dt_s) * l_;
   // Builders check R > 0 or L > 0; z is then symmetric positive definite.
   MG_ASSERT(z.determinant() > 0.0);

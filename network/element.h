@@ -100,9 +100,9 @@ class RlBranch : public Element {
   void update(const StepContext& step, const double* v) override;
   double storedEnergy() const override { return 0.5 * current_.dot(l_ * current_); }
 
-  const Vec& current() const { return current_; }       // [A] from f to t, at the last solve
+  const Vec& current() const { return current_; }  // [A] from f to t, at the last solve
   const double* currentPtr(int k) const { return &current_[k]; }
-  const Vec& branchVoltage() const { return v_; }       // [V] v_f - v_t
+  const Vec& branchVoltage() const { return v_; }  // [V] v_f - v_t
   const std::array<NodeId, N>& from() const { return from_; }
   const std::array<NodeId, N>& to() const { return to_; }
   const Mat& resistance() const { return r_; }
@@ -184,7 +184,7 @@ struct SwitchParams {
   double r_closed_ohm = 1e-4;  // [ohm]
   double r_open_ohm = 1e8;     // [ohm]
   bool interrupt_at_zero = true;
-  bool closed = false;         // initial state
+  bool closed = false;  // initial state
 };
 
 class Switch : public Element {

@@ -69,7 +69,8 @@ void Executor::workerLoop(int chunk, std::uint32_t seen) {
       if ((++spins & 255) != 0) continue;
       if (Clock::now() - spin_start < std::chrono::microseconds(kSpin_us)) continue;
       sleepers_.fetch_add(1, std::memory_order_seq_cst);
-      if (epoch_.load(std::memory_order_seq_cst) == seen) epoch_.wait(seen, std::memory_order_seq_cst);
+      if (epoch_.load(std::memory_order_seq_cst) == seen)
+        epoch_.wait(seen, std::memory_order_seq_cst);
       sleepers_.fetch_sub(1, std::memory_order_seq_cst);
       spin_start = Clock::now();
     }

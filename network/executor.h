@@ -40,7 +40,8 @@ class Executor {
       return;
     }
     using Fn = std::remove_reference_t<F>;
-    run(n, [](void* c, int b, int e) { (*static_cast<Fn*>(c))(b, e); }, static_cast<void*>(&f));
+    run(
+        n, [](void* c, int b, int e) { (*static_cast<Fn*>(c))(b, e); }, static_cast<void*>(&f));
   }
 
  private:

@@ -14,10 +14,14 @@ constexpr double kTwoPi = 2.0 * std::numbers::pi;
 
 int phaseIndex(char c) {
   switch (c) {
-    case 'a': return 0;
-    case 'b': return 1;
-    case 'c': return 2;
-    default: return -1;
+    case 'a':
+      return 0;
+    case 'b':
+      return 1;
+    case 'c':
+      return 2;
+    default:
+      return -1;
   }
 }
 
@@ -61,7 +65,8 @@ LineProbe Network::addLine(const std::string& name, const std::string& from_bus,
   ProblemList problems;
   if (p.r1_ohm < 0) problems.add("line '" + name + "': r1_ohm must be >= 0");
   if (p.l1_H < 0) problems.add("line '" + name + "': l1_H must be >= 0");
-  if (p.r1_ohm <= 0 && p.l1_H <= 0) problems.add("line '" + name + "': needs r1_ohm > 0 or l1_H > 0");
+  if (p.r1_ohm <= 0 && p.l1_H <= 0)
+    problems.add("line '" + name + "': needs r1_ohm > 0 or l1_H > 0");
   if (p.r0_ohm < 0 || p.l0_H < 0) problems.add("line '" + name + "': r0_ohm and l0_H must be >= 0");
   if (p.c1_F < 0 || p.c0_F < 0) problems.add("line '" + name + "': c1_F and c0_F must be >= 0");
   problems.throwIfAny();
@@ -90,8 +95,8 @@ LineSequences lineSequences(const LineParams& p) {
 
 LoadLeg loadLeg(const LoadParams& p) {
   const double w = kTwoPi * p.f_Hz;
-  const double v = p.connection == LoadConnection::kDelta ? p.v_ll_rms_V
-                                                          : p.v_ll_rms_V / std::sqrt(3.0);
+  const double v =
+      p.connection == LoadConnection::kDelta ? p.v_ll_rms_V : p.v_ll_rms_V / std::sqrt(3.0);
   const double pp = p.p_W / 3.0, qp = p.q_var / 3.0;
   LoadLeg leg;
   if (p.arrangement == LoadArrangement::kParallel) {
@@ -185,7 +190,8 @@ ThreePhaseSource* Network::addSource(const std::string& name, const std::string&
   if (p.f_Hz <= 0) problems.add("source '" + name + "': f_Hz must be > 0");
   if (p.r_ohm < 0 || p.l_H < 0) problems.add("source '" + name + "': r_ohm and l_H must be >= 0");
   if (p.r_ohm <= 0 && p.l_H <= 0)
-    problems.add("source '" + name + "': needs r_ohm > 0 or l_H > 0 (an ideal source has no Norton form)");
+    problems.add("source '" + name +
+                 "': needs r_ohm > 0 or l_H > 0 (an ideal source has no Norton form)");
   problems.throwIfAny();
   return add(std::make_unique<ThreePhaseSource>(name, bus(bus_name).nodes, p, dt_s_));
 }
@@ -208,12 +214,15 @@ SwitchGroup* Network::addFault(const std::string& name, const std::string& bus_n
   using Kind = FaultParams::Kind;
   std::vector<int> ph;
   for (char c : p.phases) ph.push_back(phaseIndex(c));
-  const std::size_t want = p.kind == Kind::kSlg ? 1 : (p.kind == Kind::kLl || p.kind == Kind::kLlg) ? 2 : 3;
+  const std::size_t want = p.kind == Kind::kSlg                            ? 1
+                           : (p.kind == Kind::kLl || p.kind == Kind::kLlg) ? 2
+                                                                           : 3;
   const bool distinct = std::count(ph.begin(), ph.end(), -1) == 0 &&
                         std::set<int>(ph.begin(), ph.end()).size() == ph.size();
   if (ph.size() != want || !distinct)
-    throw InputError("fault '" + name + "': phases '" + p.phases + "' do not fit the fault kind (needs " +
-                     std::to_string(want) + " distinct phases of a, b, c)");
+    throw InputError("fault '" + name + "': phases '" + p.phases +
+                     "' do not fit the fault kind (needs " + std::to_string(want) +
+                     " distinct phases of a, b, c)");
   if (p.r_fault_ohm <= 0) throw InputError("fault '" + name + "': r_fault_ohm must be > 0");
   const Nodes3 n = bus(bus_name).nodes;
   SwitchParams sp;

@@ -117,7 +117,7 @@ struct SourceParams {
 struct FaultParams {
   enum class Kind { kSlg, kLl, kLlg, kThreePhase, kThreePhaseGround };
   Kind kind = Kind::kSlg;
-  std::string phases = "a";  // SLG: one phase; LL and LLG: two; three-phase: "abc"
+  std::string phases = "a";   // SLG: one phase; LL and LLG: two; three-phase: "abc"
   double r_fault_ohm = 1e-3;  // [ohm] per faulted phase
   bool interrupt_at_zero = true;
 };
@@ -177,8 +177,8 @@ class Network {
   const std::vector<Switch*>& switches() const { return switches_; }
 
   // Three-phase builders. Lines and loads become items of the passive bank.
-  LineProbe addLine(const std::string& name, const std::string& from_bus,
-                    const std::string& to_bus, const LineParams& p);
+  LineProbe addLine(const std::string& name, const std::string& from_bus, const std::string& to_bus,
+                    const LineParams& p);
   void addLoad(const std::string& name, const std::string& bus, const LoadParams& p);
   ThreePhaseSource* addSource(const std::string& name, const std::string& bus,
                               const SourceParams& p);

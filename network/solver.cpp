@@ -100,8 +100,7 @@ void Solver::adaptThreads(std::int64_t n) {
     use_parallel_ = false;
     probe_t0_ = now;
   } else if (probe_ == Probe::kSerial && k >= 2 * kProbeSteps) {
-    const double serial_s =
-        std::chrono::duration<double>(SteadyClock::now() - probe_t0_).count();
+    const double serial_s = std::chrono::duration<double>(SteadyClock::now() - probe_t0_).count();
     use_parallel_ = probe_parallel_s_ < 0.97 * serial_s;
     probe_ = Probe::kNone;
     next_probe_ = n + kReprobeSteps;

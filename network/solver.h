@@ -1,9 +1,10 @@
 // The fixed-step EMT loop. Per step, always in this order:
 //   events due -> switches (topology change: restamp + klu_refactor) -> elements' beginStep
 //   (controllers due now) -> rhs -> solve -> element updates
-// After a topology change (and on the first step, energisation from zero) the step is taken as two backward-Euler half steps (critical damping
-// adjustment), which removes the trapezoidal rule's undamped oscillation on discontinuities;
-// L and C conductances are the same for both rules, so no extra factorisation is needed.
+// After a topology change (and on the first step, energisation from zero) the step is taken as two
+// backward-Euler half steps (critical damping adjustment), which removes the trapezoidal rule's
+// undamped oscillation on discontinuities; L and C conductances are the same for both rules, so no
+// extra factorisation is needed.
 //
 // Threads: the solver owns an Executor (executor.h) with SolverOptions::threads threads and
 // hands it to the elements in every StepContext; the serial parts (events, switches, rhs
@@ -22,8 +23,8 @@
 namespace mg::net {
 
 struct SolverOptions {
-  bool damp_discontinuities = true;  // critical damping adjustment after topology changes
-  double residual_tol = 1e-9;        // relative residual bound checked after each factorisation
+  bool damp_discontinuities = true;      // critical damping adjustment after topology changes
+  double residual_tol = 1e-9;            // relative residual bound checked after each factorisation
   double default_voltage_limit_V = 1e6;  // [V] divergence guard for nodes without their own limit
   int threads = 1;  // [-] >= 1: threads of the parallel element work (workers start on first use)
   // With threads > 1: time windows of kProbeSteps steps on all threads and on one, alternately
@@ -38,12 +39,12 @@ class Solver {
  public:
   Solver(Network& network, const SolverOptions& options = {});
 
-  void step();                       // advances the state by one dt
-  void runUntil(double t_end_s);     // steps until t >= t_end (to half a step)
+  void step();                    // advances the state by one dt
+  void runUntil(double t_end_s);  // steps until t >= t_end (to half a step)
 
   const Clock& clock() const { return clock_; }
   double t_s() const { return clock_.t_s(); }
-  const double* voltages() const { return x_.data(); }      // node voltages at t
+  const double* voltages() const { return x_.data(); }  // node voltages at t
   const double* voltagePtr(NodeId n) const { return &x_[n]; }
   double voltage(NodeId n) const { return n < 0 ? 0.0 : x_[n]; }
 

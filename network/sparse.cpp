@@ -103,7 +103,8 @@ void KluSolver::analyze(const SparseMatrix& a) {
   n_ = a.size();
   symbolic_ = klu_analyze(n_, const_cast<int*>(a.colPtr().data()),
                           const_cast<int*>(a.rowIdx().data()), &common_);
-  if (!symbolic_) throw NumericalError("KLU analysis failed (status " + std::to_string(common_.status) + ")");
+  if (!symbolic_)
+    throw NumericalError("KLU analysis failed (status " + std::to_string(common_.status) + ")");
 }
 
 void KluSolver::factor(const SparseMatrix& a) {
@@ -112,8 +113,8 @@ void KluSolver::factor(const SparseMatrix& a) {
   numeric_ = klu_factor(const_cast<int*>(a.colPtr().data()), const_cast<int*>(a.rowIdx().data()),
                         const_cast<double*>(a.values().data()), symbolic_, &common_);
   if (!numeric_ || common_.status != KLU_OK) {
-    const int col = common_.singular_col >= 0 && common_.singular_col < n_ ? common_.singular_col
-                                                                           : -1;
+    const int col =
+        common_.singular_col >= 0 && common_.singular_col < n_ ? common_.singular_col : -1;
     throw SingularMatrixError(
         "the network matrix is singular (a node without a path to ground through a conductance, "
         "or conductances so far apart that they round each other away); KLU status " +
@@ -127,13 +128,13 @@ void KluSolver::factor(const SparseMatrix& a) {
 
 void KluSolver::refactor(const SparseMatrix& a) {
   MG_ASSERT(numeric_ != nullptr);
-  const int ok = klu_refactor(const_cast<int*>(a.colPtr().data()),
-                              const_cast<int*>(a.rowIdx().data()),
-                              const_cast<double*>(a.values().data()), symbolic_, numeric_, &common_);
+  const int ok =
+      klu_refactor(const_cast<int*>(a.colPtr().data()), const_cast<int*>(a.rowIdx().data()),
+                   const_cast<double*>(a.values().data()), symbolic_, numeric_, &common_);
   ++refactorizations_;
   if (!ok || common_.status != KLU_OK) {
-    const int col = common_.singular_col >= 0 && common_.singular_col < n_ ? common_.singular_col
-                                                                           : -1;
+    const int col =
+        common_.singular_col >= 0 && common_.singular_col < n_ ? common_.singular_col : -1;
     throw SingularMatrixError("KLU refactorisation failed (status " +
                                   std::to_string(common_.status) +
                                   "): the network matrix became singular after a topology change",
@@ -166,11 +167,13 @@ void KluSolver::extract() {
   q_.resize(n);
   rs_.resize(n);
   block_.resize(nblocks + 1);
-  const int ok = klu_extract(numeric_, symbolic_, ex_lp_.data(), ex_li_.data(), ex_lx_.data(),
-                             ex_up_.data(), ex_ui_.data(), ex_ux_.data(), ex_fp_.data(),
-                             ex_fi_.data(), ex_fx_.data(), p_.data(), q_.data(), rs_.data(),
-                             block_.data(), &common_);
-  if (!ok) throw NumericalError("KLU factor extraction failed (status " + std::to_string(common_.status) + ")");
+  const int ok =
+      klu_extract(numeric_, symbolic_, ex_lp_.data(), ex_li_.data(), ex_lx_.data(), ex_up_.data(),
+                  ex_ui_.data(), ex_ux_.data(), ex_fp_.data(), ex_fi_.data(), ex_fx_.data(),
+                  p_.data(), q_.data(), rs_.data(), block_.data(), &common_);
+  if (!ok)
+    throw NumericalError("KLU factor extraction failed (status " + std::to_string(common_.status) +
+                         ")");
   MG_ASSERT(ex_lp_[n] == lnz && ex_up_[n] == unz && ex_fp_[n] == nzoff);
   factor_nnz_ = lnz + unz + nzoff;
 
@@ -278,9 +281,7 @@ void KluSolver::extract() {
   singletons_diagonal_ = scatter_in_loop_ && lp_[n] == 0;
 }
 
-void KluSolver::solveKlu(double* b) const {
-  klu_solve(symbolic_, numeric_, n_, 1, b, &common_);
-}
+void KluSolver::solveKlu(double* b) const { klu_solve(symbolic_, numeric_, n_, 1, b, &common_); }
 
 // The per-block loops below on 1x1 blocks, operation for operation: x = b[p] * (1 / rs); the F
 // entries subtracted in the same order; the L step's `acc -= lnear * prev` is -(0 * 0), which

@@ -61,7 +61,8 @@ class SparseMatrix {
   // Recording pass: the caller stamps into stamper() and then calls build(n).
   MatrixStamper& beginRecord();
   void build(int n);
-  // Restamp pass: values are zeroed; the caller stamps exactly the same sequence, then endRestamp().
+  // Restamp pass: values are zeroed; the caller stamps exactly the same sequence, then
+  // endRestamp().
   MatrixStamper& beginRestamp();
   void endRestamp();
 
@@ -188,12 +189,12 @@ class KluSolver {
   std::vector<int> ex_lp_, ex_li_, ex_up_, ex_ui_, ex_fp_, ex_fi_;
   std::vector<double> ex_lx_, ex_ux_, ex_fx_;
   // Repacked factors.
-  std::vector<int> p_, q_;        // x[k] = b[p_[k]] / rs_[k];  b[q_[k]] = x[k]
-  std::vector<double> rs_;        // row scale factors in pivotal order (1 when unscaled)
-  std::vector<int> block_;        // BTF block k spans rows block_[k] .. block_[k + 1] - 1
-  std::vector<int> lp_, lj_;      // per row: F entries (later blocks first), then strict L
+  std::vector<int> p_, q_;    // x[k] = b[p_[k]] / rs_[k];  b[q_[k]] = x[k]
+  std::vector<double> rs_;    // row scale factors in pivotal order (1 when unscaled)
+  std::vector<int> block_;    // BTF block k spans rows block_[k] .. block_[k + 1] - 1
+  std::vector<int> lp_, lj_;  // per row: F entries (later blocks first), then strict L
   std::vector<double> lx_;
-  std::vector<int> up_, uj_;      // per row: strict U, columns descending
+  std::vector<int> up_, uj_;  // per row: strict U, columns descending
   std::vector<double> ux_;
   std::vector<double> udiag_;
   std::vector<double> rs_inv_, udiag_inv_;  // 1 / rs_, 1 / udiag_: the solve multiplies
@@ -203,7 +204,7 @@ class KluSolver {
   // then end at lend_/uend_.
   std::vector<int> lend_, uend_;
   std::vector<double> lnear_, unear_;
-  std::vector<int> fill_;         // repack scratch
+  std::vector<int> fill_;  // repack scratch
   // Every block 1x1: row k of the permuted matrix, its F entries lj_/lx_[f_begin, f_end).
   struct SingletonRow {
     int p, q, f_begin, f_end;

@@ -19,7 +19,8 @@
 //      the previous sample (fixed order, secondary.h); PCC PLLs on both sides of the breaker and
 //      the synchroniser; when it reports ready (and auto_close), the breaker is commanded closed
 //      (it acts at the next step, network/solver.h) and the offsets are released;
-//   2. units, in parallel (the solver's executor, from kParallelMinUnits units on): meter -> controller with
+//   2. units, in parallel (the solver's executor, from kParallelMinUnits units on): meter ->
+//   controller with
 //      the supervisory offsets; each iteration writes only its own unit's state;
 //   3. references written to the target, serial, in unit order.
 // Results are bit-identical for any number of threads: no reductions in parallel.

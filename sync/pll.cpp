@@ -14,10 +14,10 @@ PllCoeffs makeCoeffs(const PllParams& p, double ts_s) {
   detail::requirePositive(problems, "PllParams.natural_Hz", p.natural_Hz);
   detail::requirePositive(problems, "PllParams.zeta", p.zeta);
   detail::requirePositive(problems, "PllParams.f_min_Hz", p.f_min_Hz);
-  detail::require(problems, p.f_max_Hz > p.f_nominal_Hz && p.f_nominal_Hz > p.f_min_Hz,
-                  "PllParams.f_max_Hz", p.f_max_Hz,
-                  "> f_nominal_Hz = " + shortest(p.f_nominal_Hz) +
-                      " > f_min_Hz = " + shortest(p.f_min_Hz));
+  detail::require(
+      problems, p.f_max_Hz > p.f_nominal_Hz && p.f_nominal_Hz > p.f_min_Hz, "PllParams.f_max_Hz",
+      p.f_max_Hz,
+      "> f_nominal_Hz = " + shortest(p.f_nominal_Hz) + " > f_min_Hz = " + shortest(p.f_min_Hz));
   detail::requirePositive(problems, "PllParams.u_min_V", p.u_min_V);
   detail::requirePositive(problems, "PllParams.lock_threshold_rad", p.lock_threshold_rad);
   detail::require(problems, p.unlock_threshold_rad >= p.lock_threshold_rad,

@@ -12,9 +12,8 @@ PowerMeterCoeffs makeCoeffs(const PowerMeterParams& p, double ts_s) {
   detail::requireSampleTime(problems, "PowerMeter", ts_s);
   detail::requirePositive(problems, "PowerMeterParams.cutoff_Hz", p.cutoff_Hz);
   if (problems.empty() && p.prewarp) {
-    detail::require(
-        problems, p.cutoff_Hz * ts_s < 0.5, "PowerMeterParams.cutoff_Hz", p.cutoff_Hz,
-        "below Nyquist 1/(2 Ts) = " + shortest(0.5 / ts_s) + " Hz for pre-warping");
+    detail::require(problems, p.cutoff_Hz * ts_s < 0.5, "PowerMeterParams.cutoff_Hz", p.cutoff_Hz,
+                    "below Nyquist 1/(2 Ts) = " + shortest(0.5 / ts_s) + " Hz for pre-warping");
   }
   problems.throwIfAny();
   return PowerMeterCoeffs{mg::makeCoeffs(lowPass1FromCutoff(p.cutoff_Hz, p.prewarp), ts_s)};

@@ -31,7 +31,7 @@ void validate(Checker& c) {
     c.positive(el, lbl, "r_closed_ohm", b.r_closed_ohm());
     if (b.r_closed_ohm() > 0 && !(b.r_open_ohm() > b.r_closed_ohm()))
       c.add(el("r_open_ohm"), lbl + ": field r_open_ohm must be > r_closed_ohm = " +
-                                num(b.r_closed_ohm()) + " (got " + num(b.r_open_ohm()) + ")");
+                                  num(b.r_closed_ohm()) + " (got " + num(b.r_open_ohm()) + ")");
   }
 }
 
@@ -39,9 +39,10 @@ void condition(Checker& c) {
   const Case& s = c.spec();
   for (int i = 0; i < s.breakers_size(); ++i) {
     const auto& b = s.breakers(i);
-    c.resolvable(P()("breakers", i)("r_closed_ohm"), Checker::label("breaker", "breakers", i, b.name()),
-               "field r_closed_ohm", b.r_closed_ohm(), std::max(c.busPeak(b.from()), c.busPeak(b.to())),
-               "raise r_closed_ohm");
+    c.resolvable(P()("breakers", i)("r_closed_ohm"),
+                 Checker::label("breaker", "breakers", i, b.name()), "field r_closed_ohm",
+                 b.r_closed_ohm(), std::max(c.busPeak(b.from()), c.busPeak(b.to())),
+                 "raise r_closed_ohm");
   }
 }
 

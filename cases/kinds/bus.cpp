@@ -2,8 +2,8 @@
 #include <array>
 
 #include "cases/checker.h"
-#include "cases/metrics.h"
 #include "cases/kinds.h"
+#include "cases/metrics.h"
 #include "cases/model.h"
 
 namespace mg::cases {
@@ -87,7 +87,6 @@ Json busesJson(const Model& m, std::int64_t reached) {
   }
   return buses;
 }
-
 
 const ElementKind kBusKind{"buses", "bus", nullptr, validate, nullptr, nullptr, build};
 const ProbeKind kBusProbe{"bus", "buses", "bus", check, resolve};

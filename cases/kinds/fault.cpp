@@ -54,8 +54,8 @@ void validate(Checker& c) {
                                      [](char ch) { return ch >= 'a' && ch <= 'c'; });
     if (f.phases().size() != want || ph.size() != want || !letters)
       c.add(el("phases"), lbl + ": field phases '" + f.phases() + "' does not fit kind " +
-                            Fault::Kind_Name(f.kind()) + " (needs " + std::to_string(want) +
-                            " distinct phases of a, b, c)");
+                              Fault::Kind_Name(f.kind()) + " (needs " + std::to_string(want) +
+                              " distinct phases of a, b, c)");
   }
 }
 
@@ -64,7 +64,7 @@ void condition(Checker& c) {
   for (int i = 0; i < s.faults_size(); ++i) {
     const auto& f = s.faults(i);
     c.resolvable(P()("faults", i)("r_fault_ohm"), Checker::label("fault", "faults", i, f.name()),
-               "field r_fault_ohm", f.r_fault_ohm(), c.busPeak(f.bus()), "raise r_fault_ohm");
+                 "field r_fault_ohm", f.r_fault_ohm(), c.busPeak(f.bus()), "raise r_fault_ohm");
   }
 }
 

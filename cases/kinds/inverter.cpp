@@ -6,9 +6,9 @@
 #include <algorithm>
 
 #include "cases/checker.h"
-#include "cases/metrics.h"
 #include "cases/inverter_params.h"
 #include "cases/kinds.h"
+#include "cases/metrics.h"
 #include "cases/model.h"
 #include "inverters/inverter.h"
 
@@ -96,8 +96,8 @@ void resolve(const Model& m, const ProbeSpec& p, ChannelSink& out) {
   }
   for (int ph = 0; ph < 3; ++ph) {
     if (p.phase >= 0 && p.phase != ph) continue;
-    out.push({inv::signalColumn(p.element, s, ph), m.bank->signal(k, s, ph), p.element,
-              p.quantity, kPhase[ph], unit, p.element + "_" + p.quantity});
+    out.push({inv::signalColumn(p.element, s, ph), m.bank->signal(k, s, ph), p.element, p.quantity,
+              kPhase[ph], unit, p.element + "_" + p.quantity});
   }
 }
 
@@ -149,7 +149,6 @@ Json phasesJson(const metrics::InverterWindow& r) {
   }
   return phases;
 }
-
 
 // Inverter `i`'s window; a unit with a droop or VSM outer loop joins the window's sharing.
 Json inverterWindowJson(const Model& m, int i, const WindowPlan& w,
@@ -208,8 +207,8 @@ void tapInverter(const Model& m, WindowPlan& plan, int i, const WindowSpan& span
   const std::int64_t from = span.lineFrom(f_line);
   for (int k = 0; k < 3; ++k) {
     t.uo[k] = plan.tap.add(bank->signal(i, inv::Signal::kUo, k));
-    t.e[k] = plan.tap.addError(bank->signal(i, inv::Signal::kE, k), from, span.band_V, line > 0,
-                               f_line);
+    t.e[k] =
+        plan.tap.addError(bank->signal(i, inv::Signal::kE, k), from, span.band_V, line > 0, f_line);
     t.i_f_peak[k] = plan.tap.addPeak(bank->signal(i, inv::Signal::kIf, k));
     t.margin_min[k] = plan.tap.addMinimum(bank->signal(i, inv::Signal::kMargin, k));
   }

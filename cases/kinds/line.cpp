@@ -47,7 +47,7 @@ void validate(Checker& c) {
     c.nonNegative(el, lbl, "c0_nF_per_km", t.c0_nf_per_km());
     if (t.r1_ohm_per_km() == 0 && t.x1_ohm_per_km() == 0)
       c.add(el,
-          lbl + ": r1_ohm_per_km and x1_ohm_per_km are both 0 (a line needs a series impedance)");
+            lbl + ": r1_ohm_per_km and x1_ohm_per_km are both 0 (a line needs a series impedance)");
   }
   for (int i = 0; i < s.lines_size(); ++i) {
     const auto& l = s.lines(i);
@@ -65,10 +65,10 @@ void validate(Checker& c) {
     if (!l.line_type().empty()) {
       if (!types.count(l.line_type()))
         c.add(el("line_type"), lbl + ": field line_type: no line type '" + l.line_type() +
-                                 "' (line types: " + nameList(s.line_types()) + ")");
+                                   "' (line types: " + nameList(s.line_types()) + ")");
       if (inline_data)
         c.add(el("line_type"),
-            lbl + ": give either line_type or the per-km data (r1_ohm_per_km, ...), not both");
+              lbl + ": give either line_type or the per-km data (r1_ohm_per_km, ...), not both");
     } else {
       c.nonNegative(el, lbl, "r1_ohm_per_km", l.r1_ohm_per_km());
       c.nonNegative(el, lbl, "x1_ohm_per_km", l.x1_ohm_per_km());
@@ -77,9 +77,10 @@ void validate(Checker& c) {
       c.nonNegative(el, lbl, "c1_nF_per_km", l.c1_nf_per_km());
       c.nonNegative(el, lbl, "c0_nF_per_km", l.c0_nf_per_km());
       if (l.r1_ohm_per_km() == 0 && l.x1_ohm_per_km() == 0)
-        c.add(el, lbl +
-                    ": r1_ohm_per_km and x1_ohm_per_km are both 0 (give the series impedance or a "
-                    "line_type)");
+        c.add(el,
+              lbl +
+                  ": r1_ohm_per_km and x1_ohm_per_km are both 0 (give the series impedance or a "
+                  "line_type)");
     }
   }
 }
@@ -107,34 +108,43 @@ void condition(Checker& c) {
     const net::LineSequences seq = net::lineSequences(p);
     const double v = std::max(c.busPeak(l.from()), c.busPeak(l.to()));
     const P at = t ? el("line_type") : el("r1_ohm_per_km");
-    const double z1 = c.rlImpedance(seq.positive.r_ohm, seq.positive.l_H), z0 = c.rlImpedance(seq.zero.r_ohm, seq.zero.l_H);
-    c.resolvable(at, lbl, "its positive-sequence series impedance (r1 + x1 / (pi f dt_s)) times length_km", z1, v,
-               "raise r1_ohm_per_km, x1_ohm_per_km or length_km");
+    const double z1 = c.rlImpedance(seq.positive.r_ohm, seq.positive.l_H),
+                 z0 = c.rlImpedance(seq.zero.r_ohm, seq.zero.l_H);
+    c.resolvable(at, lbl,
+                 "its positive-sequence series impedance (r1 + x1 / (pi f dt_s)) times length_km",
+                 z1, v, "raise r1_ohm_per_km, x1_ohm_per_km or length_km");
     if (p.r0_ohm != 0 || p.l0_H != 0)  // else the zero sequence is the positive one
-      c.resolvable(at, lbl, "its zero-sequence series impedance (r0 + x0 / (pi f dt_s)) times length_km", z0, v,
-                 "raise r0_ohm_per_km, x0_ohm_per_km or length_km");
+      c.resolvable(at, lbl,
+                   "its zero-sequence series impedance (r0 + x0 / (pi f dt_s)) times length_km", z0,
+                   v, "raise r0_ohm_per_km, x0_ohm_per_km or length_km");
     const double ratio = std::max(z0 / z1, z1 / z0);
     if (ratio > net::kMaxSequenceRatio)
-      c.add(at, lbl + ": its zero- and positive-sequence series impedances at the network step (" +
-                  Checker::approx(z0) + " and " + Checker::approx(z1) + " ohm) are a factor " + Checker::approx(ratio) +
-                  " apart, more than " + num(net::kMaxSequenceRatio) +
-                  " (the phase matrices hold both sequences, so the weaker one would be lost in "
-                  "the rounding of the stronger; real lines and cables stay within a factor 100)");
+      c.add(at,
+            lbl + ": its zero- and positive-sequence series impedances at the network step (" +
+                Checker::approx(z0) + " and " + Checker::approx(z1) + " ohm) are a factor " +
+                Checker::approx(ratio) + " apart, more than " + num(net::kMaxSequenceRatio) +
+                " (the phase matrices hold both sequences, so the weaker one would be lost in "
+                "the rounding of the stronger; real lines and cables stay within a factor 100)");
     if (seq.positive.c_F > 0) {
       // Half of the shunt capacitance at each end.
       const P at_c = t ? el("line_type") : el("c1_nF_per_km");
-      c.resolvable(at_c, lbl, "the impedance of its positive-sequence shunt capacitance", c.capacitorImpedance(0.5 * seq.positive.c_F), v,
-                 "lower c1_nF_per_km or length_km");
+      c.resolvable(at_c, lbl, "the impedance of its positive-sequence shunt capacitance",
+                   c.capacitorImpedance(0.5 * seq.positive.c_F), v,
+                   "lower c1_nF_per_km or length_km");
       if (p.c0_F > 0)  // else the zero sequence is the positive one
-        c.resolvable(at_c, lbl, "the impedance of its zero-sequence shunt capacitance", c.capacitorImpedance(0.5 * seq.zero.c_F), v,
-                   "lower c0_nF_per_km or length_km");
-      const double c_ratio = std::max(seq.zero.c_F / seq.positive.c_F, seq.positive.c_F / seq.zero.c_F);
+        c.resolvable(at_c, lbl, "the impedance of its zero-sequence shunt capacitance",
+                     c.capacitorImpedance(0.5 * seq.zero.c_F), v,
+                     "lower c0_nF_per_km or length_km");
+      const double c_ratio =
+          std::max(seq.zero.c_F / seq.positive.c_F, seq.positive.c_F / seq.zero.c_F);
       if (c_ratio > net::kMaxSequenceRatio)
         c.add(at_c, lbl + ": its zero- and positive-sequence shunt capacitances (" +
-                      Checker::approx(seq.zero.c_F) + " and " + Checker::approx(seq.positive.c_F) + " F) are a factor " +
-                      Checker::approx(c_ratio) + " apart, more than " + num(net::kMaxSequenceRatio) +
-                      " (the weaker sequence would be lost in the rounding of the stronger; real "
-                      "lines and cables stay within a factor 10)");
+                        Checker::approx(seq.zero.c_F) + " and " +
+                        Checker::approx(seq.positive.c_F) + " F) are a factor " +
+                        Checker::approx(c_ratio) + " apart, more than " +
+                        num(net::kMaxSequenceRatio) +
+                        " (the weaker sequence would be lost in the rounding of the stronger; real "
+                        "lines and cables stay within a factor 10)");
     }
   }
 }

@@ -43,7 +43,8 @@ void validate(Checker& c) {
     if (l.has_v_ll_rms_v()) c.positive(el, lbl, "v_ll_rms_V", l.v_ll_rms_v());
     c.nonNegative(el, lbl, "neutral_r_ohm", l.neutral_r_ohm());
     if (l.neutral_r_ohm() != 0 && l.connection() != Load::STAR_GROUNDED)
-      c.add(el("neutral_r_ohm"), lbl + ": field neutral_r_ohm applies to a STAR_GROUNDED load only");
+      c.add(el("neutral_r_ohm"),
+            lbl + ": field neutral_r_ohm applies to a STAR_GROUNDED load only");
   }
 }
 
@@ -60,19 +61,27 @@ void condition(Checker& c) {
     const double v = std::max(c.busPeak(l.bus()), std::sqrt(2.0 / 3.0) * l.v_ll_rms_v());
     const std::string fix = "lower p_W and q_var or raise v_ll_rms_V";
     if (p.arrangement == net::LoadArrangement::kParallel) {
-      c.resolvable(el("p_W"), lbl, "its resistance per phase (from p_W at v_ll_rms_V)", leg.r_ohm, v, fix);
+      c.resolvable(el("p_W"), lbl, "its resistance per phase (from p_W at v_ll_rms_V)", leg.r_ohm,
+                   v, fix);
       if (leg.l_H > 0)
-        c.resolvable(el("q_var"), lbl, "the impedance of its inductance per phase (from q_var at v_ll_rms_V)", c.rlImpedance(0.0, leg.l_H), v, fix);
+        c.resolvable(el("q_var"), lbl,
+                     "the impedance of its inductance per phase (from q_var at v_ll_rms_V)",
+                     c.rlImpedance(0.0, leg.l_H), v, fix);
     } else if (leg.c_F == 0) {
-      c.resolvable(el("p_W"), lbl, "its series R-L impedance per phase (from p_W and q_var at v_ll_rms_V)", c.rlImpedance(leg.r_ohm, leg.l_H), v, fix);
+      c.resolvable(el("p_W"), lbl,
+                   "its series R-L impedance per phase (from p_W and q_var at v_ll_rms_V)",
+                   c.rlImpedance(leg.r_ohm, leg.l_H), v, fix);
     } else {
-      c.resolvable(el("p_W"), lbl, "its resistance per phase (from p_W and q_var at v_ll_rms_V)", leg.r_ohm, v, fix);
+      c.resolvable(el("p_W"), lbl, "its resistance per phase (from p_W and q_var at v_ll_rms_V)",
+                   leg.r_ohm, v, fix);
     }
     if (leg.c_F > 0)
-      c.resolvable(el("q_var"), lbl, "the impedance of its capacitance per phase (from q_var at v_ll_rms_V)", c.capacitorImpedance(leg.c_F), v, fix);
+      c.resolvable(el("q_var"), lbl,
+                   "the impedance of its capacitance per phase (from q_var at v_ll_rms_V)",
+                   c.capacitorImpedance(leg.c_F), v, fix);
     if (l.neutral_r_ohm() > 0 && l.connection() == Load::STAR_GROUNDED)
       c.resolvable(el("neutral_r_ohm"), lbl, "field neutral_r_ohm", l.neutral_r_ohm(), v,
-                 "raise neutral_r_ohm, or set 0 for a solidly grounded star");
+                   "raise neutral_r_ohm, or set 0 for a solidly grounded star");
   }
 }
 

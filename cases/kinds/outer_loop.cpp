@@ -18,7 +18,7 @@ namespace {
 void validate(Checker& c) {
   for (const auto& p : validateOuterLoops(c.spec())) {
     P at = p.inverter >= 0 ? P()("inverters", p.inverter)(p.block.c_str()) : P()(p.block.c_str());
-    const pb::Descriptor* d = p.inverter >= 0  ? OuterLoop::descriptor()
+    const pb::Descriptor* d = p.inverter >= 0    ? OuterLoop::descriptor()
                               : p.block == "pcc" ? Pcc::descriptor()
                                                  : Secondary::descriptor();
     P candidate = at;
@@ -73,8 +73,8 @@ void fill(Case& c, const CaseDefaults&) { fillOuterLoopDefaults(c); }
 void Model::buildOuterLoops(std::unique_ptr<inv::InverterBank>& bank_owner) {
   if (!hasOuterLoops(spec)) return;
   outer_target = std::make_unique<sync::InverterBankTarget>(*bank_owner);
-  auto loops =
-      std::make_unique<sync::OuterLoops>("outer_loops", *outer_target, dt, toOuterLoopsParams(spec));
+  auto loops = std::make_unique<sync::OuterLoops>("outer_loops", *outer_target, dt,
+                                                  toOuterLoopsParams(spec));
   for (int i = 0; i < spec.inverters_size(); ++i)
     if (hasOuterLoop(spec.inverters(i)))
       loops->add(toOuterLoopParams(spec.inverters(i), i, spec.f_nominal_hz()));

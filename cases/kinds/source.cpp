@@ -36,7 +36,7 @@ void validate(Checker& c) {
     c.nonNegative(el, lbl, "l_H", s.l_h());
     if (s.r_ohm() == 0 && s.l_h() == 0)
       c.add(el("r_ohm"),
-          lbl + ": fields r_ohm and l_H are both 0 (an ideal source has no Norton form)");
+            lbl + ": fields r_ohm and l_H are both 0 (an ideal source has no Norton form)");
   }
 }
 
@@ -47,8 +47,8 @@ void condition(Checker& c) {
     if (!(s.r_ohm() >= 0) || !(s.l_h() >= 0)) continue;
     const double v = std::max(c.busPeak(s.bus()), std::sqrt(2.0 / 3.0) * s.v_ll_rms_v());
     c.resolvable(P()("sources", i)("r_ohm"), Checker::label("source", "sources", i, s.name()),
-               "its impedance r_ohm + 2 l_H / dt_s", c.rlImpedance(s.r_ohm(), s.l_h()), v,
-               "raise r_ohm or l_H");
+                 "its impedance r_ohm + 2 l_H / dt_s", c.rlImpedance(s.r_ohm(), s.l_h()), v,
+                 "raise r_ohm or l_H");
   }
 }
 

@@ -26,17 +26,17 @@ void validateWindows(Checker& c) {
     if (!(w.t0_s() >= 0))
       c.add(el("t0_s"), lbl + ": field t0_s must be >= 0 (got " + num(w.t0_s()) + ")");
     if (!(w.t1_s() > w.t0_s()))
-      c.add(el("t1_s"),
-          lbl + ": field t1_s must be > t0_s = " + num(w.t0_s()) + " (got " + num(w.t1_s()) + ")");
+      c.add(el("t1_s"), lbl + ": field t1_s must be > t0_s = " + num(w.t0_s()) + " (got " +
+                            num(w.t1_s()) + ")");
     else if (w.t1_s() > t_end + half_step)
-      c.add(el("t1_s"),
-          lbl + ": field t1_s must be <= t_end_s = " + num(t_end) + " (got " + num(w.t1_s()) + ")");
+      c.add(el("t1_s"), lbl + ": field t1_s must be <= t_end_s = " + num(t_end) + " (got " +
+                            num(w.t1_s()) + ")");
     if (w.has_band_v()) c.positive(el, lbl, "band_V", w.band_v());
     // RoCoF is the largest change of f over rocof_window_s inside the window (metrics.h); it is
     // null for a window shorter than that or shorter than one step.
     if (!(w.rocof_window_s() > 0))
       c.add(el("rocof_window_s"),
-          lbl + ": field rocof_window_s must be > 0 (got " + num(w.rocof_window_s()) + ")");
+            lbl + ": field rocof_window_s must be > 0 (got " + num(w.rocof_window_s()) + ")");
     for (int k = 0; k < w.elements_size(); ++k) {
       const std::string& e = w.elements(k);
       if (!hasName(s.buses(), e) && !hasName(s.inverters(), e))

@@ -7,8 +7,8 @@
 
 #include <chrono>
 #include <cstdlib>
-#include <thread>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -83,7 +83,9 @@ inline int runAndSignal(const std::string& cwd, const std::vector<std::string>& 
 }
 
 // A JSON output (summary.json), parsed: tests compare its values, never its text.
-inline nlohmann::json jsonFile(const std::string& path) { return nlohmann::json::parse(slurp(path)); }
+inline nlohmann::json jsonFile(const std::string& path) {
+  return nlohmann::json::parse(slurp(path));
+}
 
 inline std::vector<std::string> lines(const std::string& text) {
   std::vector<std::string> out;

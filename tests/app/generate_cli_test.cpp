@@ -53,7 +53,8 @@ TEST(GenerateCli, OneAndTwoThreadsGiveIdenticalSummaryAndWaveforms) {
   const nlohmann::json s2 = jsonFile(dir.path() + "/t2/summary.json");
   EXPECT_EQ(s2.at("threads"), 2);
   EXPECT_EQ(s2.at("overrides"), nlohmann::json({"solver.threads=2"}));
-  EXPECT_TRUE(s1.at("inverters").at(0).at("windows").at(0).at("phases").at(0).at("e_rms_V").is_number());
+  EXPECT_TRUE(
+      s1.at("inverters").at(0).at("windows").at(0).at("phases").at(0).at("e_rms_V").is_number());
   EXPECT_EQ(withoutRunFields(s1), withoutRunFields(s2));
   const std::string w1 = slurp(dir.path() + "/t1/waveforms.csv");
   EXPECT_GT(lines(w1).size(), 40u);  // a row every 100 us

@@ -205,13 +205,15 @@ TEST(CaseLoader, ImpedancesTooSmallToResolveAreRefusedAtTheirField) {
        "its positive-sequence series impedance (r1 + x1 / (pi f dt_s)) times length_km is 1e-30"},
       {"lines { name: \"l2\" from: \"b1\" to: \"b2\" length_km: 1 r1_ohm_per_km: 1 c1_nF_per_km: "
        "1e21 }\n",
-       "case.pbtxt:7:70: line 'l2': ", "the impedance of its positive-sequence shunt capacitance is 1e-17 ohm"},
+       "case.pbtxt:7:70: line 'l2': ",
+       "the impedance of its positive-sequence shunt capacitance is 1e-17 ohm"},
       {"loads { name: \"ld2\" bus: \"b2\" p_W: 1e30 }\n", "case.pbtxt:7:31: load 'ld2': ",
        "its resistance per phase (from p_W at v_ll_rms_V) is 1.6e-25 ohm"},
       {"loads { name: \"ld2\" bus: \"b2\" p_W: 1 q_var: 1e30 arrangement: SERIES }\n",
        "case.pbtxt:7:31: load 'ld2': ", "its series R-L impedance per phase"},
       {"loads { name: \"ld2\" bus: \"b2\" q_var: -1e25 connection: DELTA }\n",
-       "case.pbtxt:7:31: load 'ld2': ", "the impedance of its capacitance per phase (from q_var at v_ll_rms_V) is 7.54e-23 ohm"},
+       "case.pbtxt:7:31: load 'ld2': ",
+       "the impedance of its capacitance per phase (from q_var at v_ll_rms_V) is 7.54e-23 ohm"},
       {"loads { name: \"ld2\" bus: \"b2\" p_W: 1 neutral_r_ohm: 1e-20 }\n",
        "case.pbtxt:7:38: load 'ld2': ", "field neutral_r_ohm is 1e-20 ohm"},
   };
@@ -242,29 +244,38 @@ TEST(CaseLoader, ImpedanceBoundIsPerVoltOfThePeakPhaseVoltage) {
 // capacitances, in either direction.
 TEST(CaseLoader, LineSequencesTooFarApartAreRefused) {
   const std::string line = "lines { name: \"l2\" from: \"b1\" to: \"b2\" length_km: 1 ";
-  auto problems = [&](const std::string& data) { return problemsOf(kSmall + line + data + " }\n"); };
+  auto problems = [&](const std::string& data) {
+    return problemsOf(kSmall + line + data + " }\n");
+  };
   EXPECT_TRUE(problems("r1_ohm_per_km: 1 r0_ohm_per_km: 9e5").empty());
   EXPECT_TRUE(problems("r1_ohm_per_km: 9e5 r0_ohm_per_km: 1").empty());
-  for (const char* data : {"r1_ohm_per_km: 1 r0_ohm_per_km: 1.1e6",
-                           "r1_ohm_per_km: 1.1e6 r0_ohm_per_km: 1",
-                           "r1_ohm_per_km: 0.2 x1_ohm_per_km: 0.1 r0_ohm_per_km: 1e19 x0_ohm_per_km: 1e19"}) {
+  for (const char* data :
+       {"r1_ohm_per_km: 1 r0_ohm_per_km: 1.1e6", "r1_ohm_per_km: 1.1e6 r0_ohm_per_km: 1",
+        "r1_ohm_per_km: 0.2 x1_ohm_per_km: 0.1 r0_ohm_per_km: 1e19 x0_ohm_per_km: 1e19"}) {
     const auto p = problems(data);
     ASSERT_EQ(p.size(), 1u) << data;
     EXPECT_EQ(p[0].rfind("case.pbtxt:7:53: line 'l2': its zero- and positive-sequence series "
-                         "impedances at the network step (", 0), 0u) << p[0];
+                         "impedances at the network step (",
+                         0),
+              0u)
+        << p[0];
     EXPECT_NE(p[0].find("more than 1000000"), std::string::npos) << p[0];
   }
   EXPECT_TRUE(problems("r1_ohm_per_km: 1 c1_nF_per_km: 100 c0_nF_per_km: 1e-4").empty());
   const auto p = problems("r1_ohm_per_km: 1 c1_nF_per_km: 100 c0_nF_per_km: 1e-5");
   ASSERT_EQ(p.size(), 1u);
   EXPECT_EQ(p[0].rfind("case.pbtxt:7:70: line 'l2': its zero- and positive-sequence shunt "
-                       "capacitances (1e-14 and 1e-07 F) are a factor 1e+07 apart", 0), 0u) << p[0];
+                       "capacitances (1e-14 and 1e-07 F) are a factor 1e+07 apart",
+                       0),
+            0u)
+      << p[0];
   // Through a line type, the problem points at the line's line_type.
   const auto t = problemsOf(std::string(kSmall) +
-                            "line_types { name: \"t\" r1_ohm_per_km: 1 r0_ohm_per_km: 1e7 }\n" + line +
-                            "line_type: \"t\" }\n");
+                            "line_types { name: \"t\" r1_ohm_per_km: 1 r0_ohm_per_km: 1e7 }\n" +
+                            line + "line_type: \"t\" }\n");
   ASSERT_EQ(t.size(), 1u);
-  EXPECT_EQ(t[0].rfind("case.pbtxt:8:53: line 'l2': its zero- and positive-sequence", 0), 0u) << t[0];
+  EXPECT_EQ(t[0].rfind("case.pbtxt:8:53: line 'l2': its zero- and positive-sequence", 0), 0u)
+      << t[0];
 }
 
 // The inverter's filter branches against the same bound (inv::validate): their currents feed the
@@ -286,7 +297,8 @@ TEST(CaseLoader, InverterFilterImpedancesTooSmallToResolveAreRefused) {
            {"filter { r_coupling_ohm: 1e-20 }", "filter.r_coupling_ohm = 1e-20 is invalid"},
            {"filter { l_coupling_H: 1e-20 }", "filter.l_coupling_H = 1e-20 is invalid"},
            {"fidelity: IDEAL reference { v_rms_V: 1e6 }",
-            "reference.v_rms_V = 1000000 is invalid: must be at most 707107 V for fidelity IDEAL"}}) {
+            "reference.v_rms_V = 1000000 is invalid: must be at most 707107 V for fidelity "
+            "IDEAL"}}) {
     const auto q = problemsOf(inv + text + " }\n");
     ASSERT_GE(q.size(), 1u) << text;
     EXPECT_NE(q[0].find("inverter 'inv1': " + field), std::string::npos) << q[0];
@@ -294,21 +306,28 @@ TEST(CaseLoader, InverterFilterImpedancesTooSmallToResolveAreRefused) {
 }
 
 TEST(CaseLoader, DecisionIntervalOfMoreThan1e9StepsIsRefused) {
-  const std::string inv = std::string(kSmall) +
-                          "inverters { name: \"inv1\" bus: \"b2\" controller: SMC sampling { t_di_s: ";
+  const std::string inv =
+      std::string(kSmall) +
+      "inverters { name: \"inv1\" bus: \"b2\" controller: SMC sampling { t_di_s: ";
   const std::vector<std::string> long_run = {"solver.t_end_s=2e4"};
   EXPECT_TRUE(problemsOf(inv + "1e4 } }\n", long_run).empty());
   const auto p = problemsOf(inv + "1.1e4 } }\n", long_run);
   ASSERT_EQ(p.size(), 1u);
   EXPECT_EQ(p[0].rfind("case.pbtxt:7:63: inverter 'inv1': sampling.t_di_s = 11000 is invalid: "
-                       "must be at most 1e+09 network steps (10000 s)", 0), 0u) << p[0];
+                       "must be at most 1e+09 network steps (10000 s)",
+                       0),
+            0u)
+      << p[0];
 }
 
 TEST(CaseLoader, MoreThan1024ThreadsAreRefused) {
   EXPECT_TRUE(problemsOf(kSmall, {"solver.threads=1024"}).empty());
   const auto p = problemsOf(kSmall, {"solver.threads=1025"});
   ASSERT_EQ(p.size(), 1u);
-  EXPECT_EQ(p[0].rfind("--set 'solver.threads=1025': solver: field threads = 1025 is more than 1024", 0), 0u) << p[0];
+  EXPECT_EQ(
+      p[0].rfind("--set 'solver.threads=1025': solver: field threads = 1025 is more than 1024", 0),
+      0u)
+      << p[0];
 }
 
 }  // namespace

@@ -77,9 +77,9 @@ TEST(GenerateRadial, BadOptionsAreAllReported) {
 TEST(GenerateRadial, EveryInverterHasTheChosenOuterLoop) {
   RadialOptions o;
   o.inverters = 12;
-  for (const auto& [name, mode] : {std::pair{"DROOP", OuterLoop::DROOP},
-                                   std::pair{"VSM", OuterLoop::VSM},
-                                   std::pair{"NONE", OuterLoop::NONE}}) {
+  for (const auto& [name, mode] :
+       {std::pair{"DROOP", OuterLoop::DROOP}, std::pair{"VSM", OuterLoop::VSM},
+        std::pair{"NONE", OuterLoop::NONE}}) {
     o.outer = name;
     const Case c = generateRadial(o);
     for (const auto& inv : c.inverters()) {

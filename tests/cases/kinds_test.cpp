@@ -81,8 +81,8 @@ LoadedCase everyKind(const std::vector<std::string>& probes) {
 TEST(Kinds, EveryProbeKindResolvesToItsChannels) {
   // bus 3 phases, line 3, source 3, load 3, fault (SLG: one pole) 1, inv u_o phase b 1, outer f 1;
   // the breaker's 3 are already among the case's own probes (a column is recorded once).
-  const std::vector<std::string> probes = {"bus:b1:v",  "line:line1:i",  "source:utility:i",
-                                           "breaker:pcc:i", "load:load:i", "fault:f1:i",
+  const std::vector<std::string> probes = {"bus:b1:v",      "line:line1:i", "source:utility:i",
+                                           "breaker:pcc:i", "load:load:i",  "fault:f1:i",
                                            "inv:inv1:uo:b", "outer:inv2:f"};
   ASSERT_EQ(probes.size(), probeKinds().size());
   for (std::size_t k = 0; k < probes.size(); ++k)
@@ -125,7 +125,8 @@ TEST(Kinds, UnknownProbeKindListsEveryKind) {
   } catch (const InputError& e) {
     ASSERT_EQ(e.problems().size(), 1u);
     std::string kinds;
-    for (const ProbeKind* k : probeKinds()) kinds += (kinds.empty() ? "" : ", ") + std::string(k->name);
+    for (const ProbeKind* k : probeKinds())
+      kinds += (kinds.empty() ? "" : ", ") + std::string(k->name);
     EXPECT_EQ(e.problems()[0].substr(e.problems()[0].find("probes[")),
               "probes[5]: 'transformer:t1:i': unknown kind 'transformer' (kinds: " + kinds + ")");
   }
@@ -133,9 +134,14 @@ TEST(Kinds, UnknownProbeKindListsEveryKind) {
 
 TEST(Kinds, FindElementNamesTheKindOfEveryElement) {
   const LoadedCase c = everyKind({});
-  for (const auto& [name, noun] : std::vector<std::pair<std::string, std::string>>{
-           {"b1", "bus"}, {"line1", "line"}, {"load", "load"}, {"utility", "source"},
-           {"pcc", "breaker"}, {"f1", "fault"}, {"inv2", "inverter"}}) {
+  for (const auto& [name, noun] :
+       std::vector<std::pair<std::string, std::string>>{{"b1", "bus"},
+                                                        {"line1", "line"},
+                                                        {"load", "load"},
+                                                        {"utility", "source"},
+                                                        {"pcc", "breaker"},
+                                                        {"f1", "fault"},
+                                                        {"inv2", "inverter"}}) {
     const auto [kind, index] = findElement(c.spec, name);
     ASSERT_NE(kind, nullptr) << name;
     EXPECT_EQ(kind->noun, noun);

@@ -46,7 +46,8 @@ inverters { name: "inv2" bus: "b2" fidelity: )" +
 probes: "outer:inv1:P"
 probes: "outer:inv2:f"
 windows { name: "steady" t0_s: )" +
-         std::to_string(t_end > 0.4 ? t_end - 0.2 : 0.5 * t_end) + " t1_s: " + std::to_string(t_end) + " }\n";
+         std::to_string(t_end > 0.4 ? t_end - 0.2 : 0.5 * t_end) +
+         " t1_s: " + std::to_string(t_end) + " }\n";
 }
 
 const Json& windowOf(const Json& summary, int inverter, const std::string& window) {
@@ -119,8 +120,7 @@ TEST(OuterLoopSchema, PeriodLongerThanTheRunIsRefusedAtItsField) {
 // equations (tests/sync/phasor_droop.h) within 0.2 % of S_n in P and Q and 1e-4 Hz in f.
 TEST(OuterLoopCase, DroopSharingMatchesAnalyticDroopEquations) {
   for (const double s2 : {2000.0, 4000.0}) {
-    const LoadedCase c =
-        loadCaseText(twoInverterCase("IDEAL", 1.0, s2), "two.pbtxt", {}, "two");
+    const LoadedCase c = loadCaseText(twoInverterCase("IDEAL", 1.0, s2), "two.pbtxt", {}, "two");
     Simulation sim(c);
     const RunResult r = sim.run({});
     ASSERT_EQ(r.exit_code, 0) << r.error;
@@ -162,7 +162,7 @@ TEST(FrequencyMetrics, NadirAndRocofOfARamp) {
   EXPECT_NEAR(n.t_s, 0.5, 1e-12);
   EXPECT_NEAR(metrics::rocof(f, dt, 0.1), 2.0, 1e-9);
   EXPECT_NEAR(metrics::rocof(f, dt, 0.5), 2.0, 1e-9);
-  EXPECT_NEAR(metrics::rocof(f, dt, 1.0), 1.0, 1e-9);  // 1 Hz over 1 s
+  EXPECT_NEAR(metrics::rocof(f, dt, 1.0), 1.0, 1e-9);   // 1 Hz over 1 s
   EXPECT_TRUE(std::isnan(metrics::rocof(f, dt, 2.0)));  // window longer than the record
 }
 
@@ -179,7 +179,8 @@ TEST(FrequencyMetrics, SharingError) {
   const std::vector<double> p = {1000.0, 2100.0}, s = {1000.0, 2000.0};
   // |1 - 1.05| / (3100 / 3000)
   EXPECT_NEAR(metrics::sharingError(p, s), 0.05 / (3100.0 / 3000.0), 1e-15);
-  EXPECT_TRUE(std::isnan(metrics::sharingError(std::vector<double>{1.0}, std::vector<double>{1.0})));
+  EXPECT_TRUE(
+      std::isnan(metrics::sharingError(std::vector<double>{1.0}, std::vector<double>{1.0})));
 }
 
 TEST(Decouple, WritesEveryVariantAndIdealAgainstItselfIsZero) {
@@ -231,15 +232,18 @@ TEST(Decouple, WritesEveryVariantAndIdealAgainstItselfIsZero) {
   double best = 0.0;
   for (const auto& v : block.at("variants")) {
     const std::string name = v.at("name").get<std::string>();
-    const double score = v.at("max").at("p_nrmsd").get<double>() + v.at("max").at("q_nrmsd").get<double>();
+    const double score =
+        v.at("max").at("p_nrmsd").get<double>() + v.at("max").at("q_nrmsd").get<double>();
     if (name.rfind("switching_", 0) == 0 && (closest.empty() || score < best)) {
       closest = name;
       best = score;
     }
   }
   EXPECT_EQ(block.at("closest_switching_inner_loop").get<std::string>(), closest);
-  EXPECT_TRUE(std::filesystem::exists(std::filesystem::path(dir.path()) / "dec" / "decoupling.csv"));
-  EXPECT_TRUE(std::filesystem::exists(std::filesystem::path(dir.path()) / "dec" / "switching_pi" / "summary.json"));
+  EXPECT_TRUE(
+      std::filesystem::exists(std::filesystem::path(dir.path()) / "dec" / "decoupling.csv"));
+  EXPECT_TRUE(std::filesystem::exists(std::filesystem::path(dir.path()) / "dec" / "switching_pi" /
+                                      "summary.json"));
 }
 
 TEST(Decouple, RefusesACaseWithoutOuterLoops) {

@@ -127,8 +127,7 @@ TEST(Sweep, RunsShardsAndMergesThem) {
   const char* loads[] = {"10000", "20000", "30000"};
   for (int k = 0; k < 3; ++k) {
     ASSERT_TRUE(std::getline(rows, row));
-    const Json summary =
-        Json::parse(slurp(dir.file("all/" + caseDirName(k, 3) + "/summary.json")));
+    const Json summary = Json::parse(slurp(dir.file("all/" + caseDirName(k, 3) + "/summary.json")));
     EXPECT_EQ(summary.at("status").get<std::string>(), "ok");
     const Json& v_rms = summary.at("buses").at(1).at("windows").at(0).at("v_rms_V").at(0);
     EXPECT_GT(v_rms.get<double>(), 200.0);
@@ -162,27 +161,31 @@ TEST(Sweep, HugeGridsAreRefusedBeforeAnyCaseIsBuilt) {
     return std::vector<std::string>{"no InputError"};
   };
   const std::string f = dir.file("s.pbtxt");
-  auto p = problemsOf("axes { path: \"loads[ld1].p_W\" range { from: 1 to: 2 count: 2147483647 } }\n");
+  auto p =
+      problemsOf("axes { path: \"loads[ld1].p_W\" range { from: 1 to: 2 count: 2147483647 } }\n");
   ASSERT_EQ(p.size(), 1u);
   EXPECT_EQ(p[0], f + ": the grid has 2147483647 cases, more than a sweep may have (100000): "
                       "split it into several sweeps, or shard it and merge");
   std::string four;
-  for (const char* path : {"loads[ld1].p_W", "loads[ld1].q_var", "faults[f1].r_fault_ohm",
-                           "solver.voltage_limit_pu"})
+  for (const char* path :
+       {"loads[ld1].p_W", "loads[ld1].q_var", "faults[f1].r_fault_ohm", "solver.voltage_limit_pu"})
     four += "axes { path: \"" + std::string(path) + "\" range { from: 1 to: 2 count: 65536 } }\n";
   p = problemsOf(four);  // 2^64 cases: would count as 0 in 64-bit arithmetic
   ASSERT_EQ(p.size(), 1u);
   EXPECT_EQ(p[0], f + ": the grid has 65536 x 65536 x 65536 x 65536 cases, more than a sweep may "
                       "have (100000): split it into several sweeps, or shard it and merge");
-  p = problemsOf("axes { path: \"loads[ld1].p_W\" range { from: 1 to: 2 count: 400 } }\n"
-                 "axes { path: \"loads[ld1].q_var\" range { from: 1 to: 2 count: 400 } }\n");
+  p = problemsOf(
+      "axes { path: \"loads[ld1].p_W\" range { from: 1 to: 2 count: 400 } }\n"
+      "axes { path: \"loads[ld1].q_var\" range { from: 1 to: 2 count: 400 } }\n");
   ASSERT_EQ(p.size(), 1u);
-  EXPECT_EQ(p[0].substr(p[0].find(": the grid")), ": the grid has 400 x 400 cases, more than a "
-                                                   "sweep may have (100000): split it into "
-                                                   "several sweeps, or shard it and merge");
+  EXPECT_EQ(p[0].substr(p[0].find(": the grid")),
+            ": the grid has 400 x 400 cases, more than a "
+            "sweep may have (100000): split it into "
+            "several sweeps, or shard it and merge");
   // Its name becomes out/<name>: a plain name only.
   spit(dir.file("s.pbtxt"), "name: \"../../x\"\n" + sweepText("axes { path: \"loads[ld1].p_W\" "
-                                                               "values: \"1\" }\n").substr(10));
+                                                              "values: \"1\" }\n")
+                                                        .substr(10));
   try {
     loadSweep(dir.file("s.pbtxt"));
     FAIL();
@@ -204,7 +207,8 @@ TEST(Sweep, MergeChecksEveryRowAndWritesNothingWhenOneIsWrong) {
   const std::string shard0 = dir.file("sh/sweep_shard_0_of_2.csv");
   const std::string good = slurp(shard0);
   const std::string header = good.substr(0, good.find('\n') + 1);
-  const std::string row0 = good.substr(header.size(), good.find('\n', header.size()) + 1 - header.size());
+  const std::string row0 =
+      good.substr(header.size(), good.find('\n', header.size()) + 1 - header.size());
   const std::string rest = good.substr(header.size() + row0.size());
   auto replaceFirst = [](std::string text, const std::string& from, const std::string& to) {
     text.replace(text.find(from), from.size(), to);

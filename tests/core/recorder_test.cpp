@@ -16,8 +16,8 @@
 #include <string>
 #include <vector>
 
-#include "tests/support/alloc_counter.h"
 #include "core/error.h"
+#include "tests/support/alloc_counter.h"
 
 namespace mg {
 namespace {

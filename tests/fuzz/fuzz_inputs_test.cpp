@@ -87,9 +87,9 @@ TEST(FuzzDictionary, ListsEveryFieldAndEnumValueOfTheCaseAndSweepSchemas) {
   EXPECT_GT(names.size(), 150u);
   const std::set<std::string> dict = dictionary();
   for (const auto& n : names) EXPECT_TRUE(dict.count(n)) << n << " is not in fuzz/case.dict";
-  for (const char* extreme : {"1e19", "1e-20", "1e30", "-1e30", "1e-30", "4.9e-324",
-                              "1.7976931348623157e308", "9", "2147483647", "-2147483648",
-                              "9223372036854775807", "\n"})
+  for (const char* extreme :
+       {"1e19", "1e-20", "1e30", "-1e30", "1e-30", "4.9e-324", "1.7976931348623157e308", "9",
+        "2147483647", "-2147483648", "9223372036854775807", "\n"})
     EXPECT_TRUE(dict.count(extreme)) << extreme;
 }
 
@@ -141,9 +141,9 @@ TEST(FuzzMutator, ReplacesATokenByAnExtremeForAThirdOfTheSeeds) {
   // With no room to grow, a longer extreme is not written (the result never exceeds max_size).
   for (unsigned seed = 0; seed < 100; ++seed) {
     std::string buf = text;
-    EXPECT_LE(mutateText(reinterpret_cast<std::uint8_t*>(buf.data()), text.size(), text.size(),
-                         seed),
-              text.size());
+    EXPECT_LE(
+        mutateText(reinterpret_cast<std::uint8_t*>(buf.data()), text.size(), text.size(), seed),
+        text.size());
   }
 }
 

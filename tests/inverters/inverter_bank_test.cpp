@@ -363,7 +363,8 @@ std::vector<double> runFeeder(int threads) {
   solver.runUntil(0.0005);
   std::vector<double> out;
   for (int b = 0; b < 5; ++b)
-    for (int j = 0; j < 3; ++j) out.push_back(solver.voltage(net.bus("b" + std::to_string(b)).nodes[j]));
+    for (int j = 0; j < 3; ++j)
+      out.push_back(solver.voltage(net.bus("b" + std::to_string(b)).nodes[j]));
   for (int k = 0; k < 35; ++k)
     for (int j = 0; j < 3; ++j) {
       out.push_back(*bk->signal(k, Signal::kUo, j));

@@ -115,7 +115,7 @@ TEST(InverterParams, FilterImpedancesTooSmallToResolveAreRefused) {
   p.filter.r_lf_ohm = 1e-3;  // the ESR counts
   EXPECT_TRUE(problemsOf(p, 1e-6).empty());
   p = InverterParams{};
-  p.dc.v_dc_V = 1e6;  // the dc link sets the bound: 1e-4 ohm
+  p.dc.v_dc_V = 1e6;       // the dc link sets the bound: 1e-4 ohm
   p.filter.c_f_F = 0.004;  // dt / (2 C) = 1.25e-4 ohm
   EXPECT_TRUE(problemsOf(p, 1e-6).empty());
   p.filter.c_f_F = 0.006;  // 8.3e-5 ohm
@@ -150,8 +150,9 @@ TEST(InverterParams, DecisionIntervalOfAtMost1e9Steps) {
   p.sampling.t_di_s = 1.1e3;
   const auto items = problemsOf(p, 1e-6);
   ASSERT_EQ(items.size(), 1u);
-  EXPECT_EQ(items[0], "inverter 'inv1': sampling.t_di_s = 1100 is invalid: must be at most 1e+09 "
-                      "network steps (1000 s)");
+  EXPECT_EQ(items[0],
+            "inverter 'inv1': sampling.t_di_s = 1100 is invalid: must be at most 1e+09 "
+            "network steps (1000 s)");
   // A PWM controller's half carrier period likewise (its regular-sampled latch): at 1e-30 Hz it
   // was 5e35 steps, clamped to 2^30 by the bank while its PI loops used 5e29 s.
   p = InverterParams{};
@@ -162,8 +163,9 @@ TEST(InverterParams, DecisionIntervalOfAtMost1e9Steps) {
   p.pwm.f_carrier_Hz = 1e-30;
   const auto pwm = problemsOf(p, 1e-6);
   ASSERT_EQ(pwm.size(), 1u);
-  EXPECT_EQ(pwm[0], "inverter 'inv1': pwm.f_carrier_Hz = 1e-30 is invalid: must be >= 1 / (2 * "
-                    "1e+09 dt) = 0.0005 Hz (a half carrier period of at most 1e+09 network steps)");
+  EXPECT_EQ(pwm[0],
+            "inverter 'inv1': pwm.f_carrier_Hz = 1e-30 is invalid: must be >= 1 / (2 * "
+            "1e+09 dt) = 0.0005 Hz (a half carrier period of at most 1e+09 network steps)");
 }
 
 TEST(InverterParams, SignalNamesAndColumns) {

@@ -24,7 +24,8 @@ TEST(Companion, RlStepMatchesAnalytic) {
   const double dt = 1e-6, E = 100.0, R = 10.0, L = 10e-3;
   Network net(dt);
   const NodeId n1 = net.addNode("n1");
-  auto* src = net.add(std::make_unique<ControlledSource<1>>("src", kG, std::array{n1}, s(0), s(L), dt));
+  auto* src =
+      net.add(std::make_unique<ControlledSource<1>>("src", kG, std::array{n1}, s(0), s(L), dt));
   net.add(std::make_unique<RlBranch<1>>("r", std::array{n1}, kG, s(R), s(0), dt));
   src->setEmf(s(E));
   Solver solver(net);
@@ -43,7 +44,8 @@ TEST(Companion, RcChargeMatchesAnalytic) {
   const double dt = 1e-6, E = 50.0, R = 2.0, C = 500e-6;  // tau = 1 ms
   Network net(dt);
   const NodeId n1 = net.addNode("n1");
-  auto* src = net.add(std::make_unique<ControlledSource<1>>("src", kG, std::array{n1}, s(R), s(0), dt));
+  auto* src =
+      net.add(std::make_unique<ControlledSource<1>>("src", kG, std::array{n1}, s(R), s(0), dt));
   auto* cap = net.add(std::make_unique<Capacitor<1>>("c", std::array{n1}, kG, s(C), dt));
   src->setEmf(s(E));
   Solver solver(net);
@@ -65,7 +67,8 @@ TEST(Companion, SeriesRlcRingDownFrequencyAndDamping) {
   const double a = R / (2 * L), wd = std::sqrt(1.0 / (L * C) - a * a);
   Network net(dt);
   const NodeId n1 = net.addNode("n1");
-  auto* src = net.add(std::make_unique<ControlledSource<1>>("src", kG, std::array{n1}, s(R), s(L), dt));
+  auto* src =
+      net.add(std::make_unique<ControlledSource<1>>("src", kG, std::array{n1}, s(R), s(L), dt));
   auto* cap = net.add(std::make_unique<Capacitor<1>>("c", std::array{n1}, kG, s(C), dt));
   src->setEmf(s(E));
   Solver solver(net);
@@ -75,7 +78,8 @@ TEST(Companion, SeriesRlcRingDownFrequencyAndDamping) {
   for (int k = 1; k <= 8000; ++k) {
     solver.step();
     const double t = solver.t_s();
-    const double exact = E * (1 - std::exp(-a * t) * (std::cos(wd * t) + a / wd * std::sin(wd * t)));
+    const double exact =
+        E * (1 - std::exp(-a * t) * (std::cos(wd * t) + a / wd * std::sin(wd * t)));
     const double y = cap->voltage()[0] - E;
     worst = std::max(worst, std::abs(y + E - exact) / E);
     if ((prev < 0 && y >= 0) || (prev > 0 && y <= 0))
@@ -107,7 +111,7 @@ struct LcRun {
 LcRun runSwitchedLc(double dt) {
   const double Lf = 0.3e-3, Cf = 330e-6, Rl = 18.2, Ll = 29e-3, vdc = 400.0, tau = 10e-6;
   const int intervals = 1000;  // 10 ms
-  auto bridge = [&](int k) {  // T in {-1, +1} for decision interval k
+  auto bridge = [&](int k) {   // T in {-1, +1} for decision interval k
     const double t = k * tau;
     const double ref = 0.8 * std::sin(2 * std::numbers::pi * 50 * t);
     const double phase = std::fmod(t * 5e3, 1.0);  // 5 kHz triangle in [-1, 1]
@@ -134,7 +138,8 @@ LcRun runSwitchedLc(double dt) {
   // Engine.
   Network net(dt);
   const NodeId uo = net.addNode("uo");
-  auto* leg = net.add(std::make_unique<ControlledSource<1>>("leg", kG, std::array{uo}, s(0), s(Lf), dt));
+  auto* leg =
+      net.add(std::make_unique<ControlledSource<1>>("leg", kG, std::array{uo}, s(0), s(Lf), dt));
   net.add(std::make_unique<Capacitor<1>>("cf", std::array{uo}, kG, s(Cf), dt));
   net.add(std::make_unique<RlBranch<1>>("load", std::array{uo}, kG, s(Rl), s(Ll), dt));
   Solver solver(net);
@@ -171,7 +176,8 @@ TEST(Companion, LosslessLcNetworkConservesEnergy) {
   const double dt = 1e-6;
   Network net(dt);
   const NodeId n1 = net.addNode("n1"), n2 = net.addNode("n2");
-  auto* src = net.add(std::make_unique<ControlledSource<1>>("src", kG, std::array{n1}, s(0), s(1e-3), dt));
+  auto* src =
+      net.add(std::make_unique<ControlledSource<1>>("src", kG, std::array{n1}, s(0), s(1e-3), dt));
   net.add(std::make_unique<Capacitor<1>>("c1", std::array{n1}, kG, s(20e-6), dt));
   net.add(std::make_unique<RlBranch<1>>("l2", std::array{n1}, std::array{n2}, s(0), s(2e-3), dt));
   net.add(std::make_unique<Capacitor<1>>("c2", std::array{n2}, kG, s(10e-6), dt));

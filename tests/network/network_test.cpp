@@ -28,7 +28,8 @@ constexpr double kF = 50.0, kW = 2 * std::numbers::pi * kF, kVll = 400.0;
 struct Feeder {
   SourceParams src{kVll, kF, 0.3, 0.05, 0.5e-3};
   LineParams line{0.1, 0.5e-3, 0.3, 1.5e-3, 1e-6, 0.6e-6};
-  LoadParams load{30e3, 10e3, kVll, kF, LoadConnection::kStarGrounded, LoadArrangement::kParallel, 0.0};
+  LoadParams load{30e3, 10e3, kVll, kF, LoadConnection::kStarGrounded, LoadArrangement::kParallel,
+                  0.0};
   SwitchParams brk{1e-4, 1e8, true, true};
 };
 
@@ -120,7 +121,8 @@ TEST(Feeder, SteadyStateMatchesPhasorSolution) {
   Solver solver(*net);
   const auto sim = simulateTo(*net, solver, 0.2);
   const CVec ph = feederPhasor(f, true).solve();
-  for (int n = 0; n < 9; ++n) EXPECT_LT(std::abs(sim[n] - ph(n)), 1e-4 * amplitude(f)) << net->nodeName(n);
+  for (int n = 0; n < 9; ++n)
+    EXPECT_LT(std::abs(sim[n] - ph(n)), 1e-4 * amplitude(f)) << net->nodeName(n);
   EXPECT_EQ(solver.factorizations(), 1);
   EXPECT_EQ(solver.refactorizations(), 0);
 }
@@ -207,14 +209,14 @@ TEST_P(FaultKinds, PostFaultSteadyStateMatchesPhasorAndClears) {
 
   EXPECT_EQ(solver.refactorizations(), observed_changes);
   EXPECT_EQ(solver.topologyChanges(), observed_changes);
-  EXPECT_GE(observed_changes, 2);                       // applied, and at least one clearing step
+  EXPECT_GE(observed_changes, 2);  // applied, and at least one clearing step
   EXPECT_LE(observed_changes, 1 + static_cast<int>(phs.size()));
-  EXPECT_EQ(solver.factorizations(), 1);               // no residual fallback was needed
+  EXPECT_EQ(solver.factorizations(), 1);  // no residual fallback was needed
 }
 
 const FaultCase kFaultCases[] = {
-    {FaultParams::Kind::kSlg, "a"},  {FaultParams::Kind::kSlg, "c"},
-    {FaultParams::Kind::kLl, "ab"},  {FaultParams::Kind::kLlg, "bc"},
+    {FaultParams::Kind::kSlg, "a"},          {FaultParams::Kind::kSlg, "c"},
+    {FaultParams::Kind::kLl, "ab"},          {FaultParams::Kind::kLlg, "bc"},
     {FaultParams::Kind::kThreePhase, "abc"}, {FaultParams::Kind::kThreePhaseGround, "abc"}};
 
 std::string faultCaseName(const ::testing::TestParamInfo<FaultCase>& info) {
@@ -281,7 +283,8 @@ TEST_P(LoadKinds, DrawRatedPowerAtNominalVoltage) {
   net.addBus("b");
   SourceParams sp{kVll, kF, 0.0, 1e-6, 0.0};
   auto* src = net.addSource("stiff", "b", sp);
-  LoadParams lp{20e3, GetParam().q_var, kVll, kF, GetParam().connection, GetParam().arrangement, 0.0};
+  LoadParams lp{20e3, GetParam().q_var, kVll, kF, GetParam().connection, GetParam().arrangement,
+                0.0};
   net.addLoad("ld", "b", lp);
   Solver solver(net);
   solver.runUntil(0.3);
@@ -302,14 +305,13 @@ TEST_P(LoadKinds, DrawRatedPowerAtNominalVoltage) {
   EXPECT_NEAR(q, lp.q_var, 2e-4 * 20e3);
 }
 
-const LoadCase kLoadCases[] = {
-    {LoadConnection::kStarGrounded, LoadArrangement::kParallel, 8e3},
-    {LoadConnection::kStarGrounded, LoadArrangement::kSeries, 8e3},
-    {LoadConnection::kStarGrounded, LoadArrangement::kParallel, -6e3},
-    {LoadConnection::kStarGrounded, LoadArrangement::kSeries, -6e3},
-    {LoadConnection::kStarFloating, LoadArrangement::kParallel, 8e3},
-    {LoadConnection::kDelta, LoadArrangement::kParallel, 8e3},
-    {LoadConnection::kDelta, LoadArrangement::kSeries, -6e3}};
+const LoadCase kLoadCases[] = {{LoadConnection::kStarGrounded, LoadArrangement::kParallel, 8e3},
+                               {LoadConnection::kStarGrounded, LoadArrangement::kSeries, 8e3},
+                               {LoadConnection::kStarGrounded, LoadArrangement::kParallel, -6e3},
+                               {LoadConnection::kStarGrounded, LoadArrangement::kSeries, -6e3},
+                               {LoadConnection::kStarFloating, LoadArrangement::kParallel, 8e3},
+                               {LoadConnection::kDelta, LoadArrangement::kParallel, 8e3},
+                               {LoadConnection::kDelta, LoadArrangement::kSeries, -6e3}};
 
 INSTANTIATE_TEST_SUITE_P(AllKinds, LoadKinds, ::testing::ValuesIn(kLoadCases));
 
@@ -323,14 +325,31 @@ TEST(Network, ResultsIndependentOfDeclarationOrder) {
     if (reversed) std::reverse(buses.begin(), buses.end());
     for (auto& b : buses) net->addBus(b);
     std::vector<std::function<void()>> adds = {
-        [&] { net->addSource("grid", "s", SourceParams{kVll, kF, 0.1, 0.02, 0.3e-3}); },
-        [&] { net->addLine("l1", "s", "m1", LineParams{0.05, 0.2e-3, 0.15, 0.6e-3, 0.5e-6, 0.3e-6}); },
-        [&] { net->addLine("l2", "m1", "m2", LineParams{0.08, 0.3e-3, 0.2, 0.9e-3, 0, 0}); },
-        [&] { net->addLine("l3", "m1", "m3", LineParams{0.04, 0.1e-3, 0.1, 0.3e-3, 0, 0}); },
-        [&] { net->addLoad("ld2", "m2", LoadParams{15e3, 5e3, kVll, kF, LoadConnection::kStarGrounded, LoadArrangement::kParallel, 0}); },
-        [&] { net->addLoad("ld3", "m3", LoadParams{8e3, -2e3, kVll, kF, LoadConnection::kDelta, LoadArrangement::kSeries, 0}); },
         [&] {
-          SwitchGroup* g = net->addFault("f", "m2", FaultParams{FaultParams::Kind::kLlg, "ab", 0.3, true});
+          net->addSource("grid", "s", SourceParams{kVll, kF, 0.1, 0.02, 0.3e-3});
+        },
+        [&] {
+          net->addLine("l1", "s", "m1", LineParams{0.05, 0.2e-3, 0.15, 0.6e-3, 0.5e-6, 0.3e-6});
+        },
+        [&] {
+          net->addLine("l2", "m1", "m2", LineParams{0.08, 0.3e-3, 0.2, 0.9e-3, 0, 0});
+        },
+        [&] {
+          net->addLine("l3", "m1", "m3", LineParams{0.04, 0.1e-3, 0.1, 0.3e-3, 0, 0});
+        },
+        [&] {
+          net->addLoad("ld2", "m2",
+                       LoadParams{15e3, 5e3, kVll, kF, LoadConnection::kStarGrounded,
+                                  LoadArrangement::kParallel, 0});
+        },
+        [&] {
+          net->addLoad(
+              "ld3", "m3",
+              LoadParams{8e3, -2e3, kVll, kF, LoadConnection::kDelta, LoadArrangement::kSeries, 0});
+        },
+        [&] {
+          SwitchGroup* g =
+              net->addFault("f", "m2", FaultParams{FaultParams::Kind::kLlg, "ab", 0.3, true});
           net->schedule(0.02, "on", [g](double) { g->command(true); });
           net->schedule(0.04, "off", [g](double) { g->command(false); });
         }};
@@ -346,7 +365,8 @@ TEST(Network, ResultsIndependentOfDeclarationOrder) {
     sb.step();
     for (const Bus& bus : a->buses())
       for (int p = 0; p < 3; ++p)
-        worst = std::max(worst, std::abs(sa.voltage(bus.nodes[p]) - sb.voltage(b->bus(bus.name).nodes[p])));
+        worst = std::max(
+            worst, std::abs(sa.voltage(bus.nodes[p]) - sb.voltage(b->bus(bus.name).nodes[p])));
   }
   EXPECT_LE(worst, 1e-9 * kVll);
   EXPECT_EQ(sa.topologyChanges(), sb.topologyChanges());
@@ -363,8 +383,10 @@ TEST(Solver, CriticalDampingRemovesTrapezoidalRinging) {
     Network net(dt);
     net.addBus("b");
     net.addSource("grid", "b", SourceParams{kVll, kF, 1.0, 0.05, 1e-3});
-    auto* cap = net.add(std::make_unique<Capacitor<3>>("c", net.bus("b").nodes, kGround3, Mat3::Identity() * 20e-6, dt));
-    SwitchGroup* g = net.addFault("f", "b", FaultParams{FaultParams::Kind::kThreePhaseGround, "abc", 1e-3, true});
+    auto* cap = net.add(std::make_unique<Capacitor<3>>("c", net.bus("b").nodes, kGround3,
+                                                       Mat3::Identity() * 20e-6, dt));
+    SwitchGroup* g = net.addFault(
+        "f", "b", FaultParams{FaultParams::Kind::kThreePhaseGround, "abc", 1e-3, true});
     net.schedule(0.0203, "on", [g](double) { g->command(true); });
     SolverOptions opt;
     opt.damp_discontinuities = damp;
@@ -385,7 +407,8 @@ TEST(Solver, CriticalDampingRemovesTrapezoidalRinging) {
 TEST(Solver, StepLoopDoesNotAllocate) {
   Feeder f;
   auto net = buildFeeder(f, 10e-6);
-  SwitchGroup* fault = net->addFault("flt", "b2", FaultParams{FaultParams::Kind::kLl, "ab", 0.5, true});
+  SwitchGroup* fault =
+      net->addFault("flt", "b2", FaultParams{FaultParams::Kind::kLl, "ab", 0.5, true});
   net->schedule(0.01, "apply", [fault](double) { fault->command(true); });
   net->schedule(0.02, "clear", [fault](double) { fault->command(false); });
   Solver solver(*net);
@@ -401,7 +424,8 @@ TEST(Solver, DivergenceGuardNamesNodeTimeAndValue) {
   Network net(dt);
   net.addBus("b");
   net.addSource("grid", "b", SourceParams{kVll, kF, 0.0, 0.1, 1e-3});
-  net.add(std::make_unique<RlBranch<1>>("neg", std::array{net.bus("b").nodes[0]}, std::array{kGround},
+  net.add(std::make_unique<RlBranch<1>>("neg", std::array{net.bus("b").nodes[0]},
+                                        std::array{kGround},
                                         Eigen::Matrix<double, 1, 1>::Constant(-0.5),
                                         Eigen::Matrix<double, 1, 1>::Constant(1e-3), dt));
   Solver solver(net);
@@ -421,7 +445,8 @@ TEST(Network, BadBuilderInputNamesElementAndField) {
   Network net(1e-6);
   net.addBus("b");
   try {
-    net.addLoad("ld", "b", LoadParams{-5, 0, 0, kF, LoadConnection::kDelta, LoadArrangement::kSeries, 0});
+    net.addLoad("ld", "b",
+                LoadParams{-5, 0, 0, kF, LoadConnection::kDelta, LoadArrangement::kSeries, 0});
     FAIL();
   } catch (const InputError& e) {
     ASSERT_EQ(e.problems().size(), 2u);
@@ -429,7 +454,8 @@ TEST(Network, BadBuilderInputNamesElementAndField) {
     EXPECT_EQ(e.problems()[1], "load 'ld': v_ll_rms_V must be > 0");
   }
   EXPECT_THROW(net.addLine("l", "b", "nowhere", LineParams{1, 0, 0, 0, 0, 0}), InputError);
-  EXPECT_THROW(net.addFault("f", "b", FaultParams{FaultParams::Kind::kLl, "aa", 1, true}), InputError);
+  EXPECT_THROW(net.addFault("f", "b", FaultParams{FaultParams::Kind::kLl, "aa", 1, true}),
+               InputError);
   EXPECT_THROW(net.addBus("b"), InputError);
 }
 
@@ -460,8 +486,9 @@ TEST(Network, SourceCurrentErrorIsTheVoltageRoundingOverTheImpedance) {
   };
   for (double r = 1e-3; r > 1e-21; r /= 10) {
     const double worst = worstError(r);
-    std::printf("source r = %.0e ohm: max |i - e / (r + r_load)| = %.3g A (1e-16 e_peak / r = %.3g A)\n",
-                r, worst, 1e-16 * e_peak / r);
+    std::printf(
+        "source r = %.0e ohm: max |i - e / (r + r_load)| = %.3g A (1e-16 e_peak / r = %.3g A)\n", r,
+        worst, 1e-16 * e_peak / r);
     EXPECT_LT(worst, 10.0 * 1e-16 * e_peak / r + 1e-12) << "r = " << r;
   }
   const double r_min = kMinImpedanceOhmPerVolt * e_peak;
@@ -491,8 +518,8 @@ TEST(Network, SlgFaultCurrentErrorGrowsWithTheSequenceRatio) {
     double worst = 0.0, peak = 0.0;
     for (int n = 0; n < 2000; ++n) {
       solver.step();
-      const double i = 3.0 * src->emfAt(solver.t_s())[0] /
-                       (2.0 * (r_s + r1) + (r_s + ratio * r1) + 3.0 * r_f);
+      const double i =
+          3.0 * src->emfAt(solver.t_s())[0] / (2.0 * (r_s + r1) + (r_s + ratio * r1) + 3.0 * r_f);
       worst = std::max(worst, std::abs(f->poles[0]->current() - i));
       peak = std::max(peak, std::abs(i));
     }

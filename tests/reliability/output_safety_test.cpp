@@ -11,8 +11,8 @@
 
 #include <algorithm>
 #include <chrono>
-#include <map>
 #include <filesystem>
+#include <map>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -66,14 +66,13 @@ TEST(OutputSafety, OutThatNormalisesToTheCurrentFolderIsRefusedAndNothingIsRemov
   spit(dir.file("run1/my_notes.txt"), "mine");
   const auto before = tree(dir.file("run1"));
   // From inside an earlier run's folder: "nosuch/.." and "../run1" are that folder.
-  for (const std::string out : {"nosuch/..", ".", "./", "../run1", "nosuch/../../run1", "..",
-                                "/"}) {
+  for (const std::string out :
+       {"nosuch/..", ".", "./", "../run1", "nosuch/../../run1", "..", "/"}) {
     r = microgrid({"run", "../case.pbtxt", "--out", out, "--force", "--quiet"}, dir.file("run1"));
     EXPECT_EQ(r.code, 2) << out << ": " << r.err;
     ASSERT_EQ(errLines(r).size(), 1u) << r.err;
-    EXPECT_EQ(errLines(r)[0].rfind("--out '" + out + "': is the current folder or one above it (",
-                                   0),
-              0u)
+    EXPECT_EQ(
+        errLines(r)[0].rfind("--out '" + out + "': is the current folder or one above it (", 0), 0u)
         << r.err;
     EXPECT_EQ(tree(dir.file("run1")), before) << out;
     EXPECT_FALSE(fs::exists(dir.file("run1/nosuch"))) << out;
@@ -106,13 +105,13 @@ TEST(OutputSafety, ForceRemovesOnlyWhatMicrogridWritesAndNamesTheRest) {
     const auto before = tree(dir.file("o2"));
     r = microgrid({"run", "case.pbtxt", "--out", "o2", "--force", "--quiet"}, dir.path());
     EXPECT_EQ(r.code, 2) << mine;
-    const std::string shown = mine.find('/') != std::string::npos &&
-                                      mine.rfind("plots_extra", 0) == 0
-                                  ? "plots_extra/"
-                                  : mine;
-    EXPECT_TRUE(hasLine(r, "--out 'o2': --force replaces only what microgrid writes, and the "
-                           "folder also holds " +
-                               shown + ": move them away or choose another --out"))
+    const std::string shown =
+        mine.find('/') != std::string::npos && mine.rfind("plots_extra", 0) == 0 ? "plots_extra/"
+                                                                                 : mine;
+    EXPECT_TRUE(hasLine(r,
+                        "--out 'o2': --force replaces only what microgrid writes, and the "
+                        "folder also holds " +
+                            shown + ": move them away or choose another --out"))
         << r.err;
     EXPECT_EQ(tree(dir.file("o2")), before) << mine;
     fs::remove_all(dir.file("o2"));
@@ -122,8 +121,9 @@ TEST(OutputSafety, ForceRemovesOnlyWhatMicrogridWritesAndNamesTheRest) {
   spit(dir.file("thesis/main.tex"), "precious");
   r = microgrid({"run", "case.pbtxt", "--out", "thesis", "--force", "--quiet"}, dir.path());
   EXPECT_EQ(r.code, 2);
-  EXPECT_TRUE(hasLine(r, "--out 'thesis': --force replaces only what microgrid writes, and the "
-                         "folder also holds main.tex: move them away or choose another --out"))
+  EXPECT_TRUE(hasLine(r,
+                      "--out 'thesis': --force replaces only what microgrid writes, and the "
+                      "folder also holds main.tex: move them away or choose another --out"))
       << r.err;
   EXPECT_EQ(slurp(dir.file("thesis/main.tex")), "precious");
 }
@@ -146,8 +146,9 @@ TEST(OutputSafety, LinkAsOutIsFollowedAndKeptDanglingLinkIsRefused) {
   fs::create_directory_symlink("nowhere", dir.file("dangling"));
   r = microgrid({"run", "case.pbtxt", "--out", "dangling", "--quiet"}, dir.path());
   EXPECT_EQ(r.code, 2);
-  EXPECT_TRUE(hasLine(r, "--out 'dangling': is a symbolic link to 'nowhere', which does not "
-                         "exist: create that folder or choose another --out"))
+  EXPECT_TRUE(hasLine(r,
+                      "--out 'dangling': is a symbolic link to 'nowhere', which does not "
+                      "exist: create that folder or choose another --out"))
       << r.err;
   EXPECT_TRUE(fs::is_symlink(dir.file("dangling")));
   EXPECT_FALSE(fs::exists(dir.file("nowhere")));
@@ -181,8 +182,7 @@ TEST(OutputSafety, FullDiskKeepsSummaryAndWholeRowsAndExitsOne) {
   SmallDisk disk(dir.file("disk"), 512);
   if (!disk.mounted()) GTEST_SKIP() << "needs root to mount a small tmpfs";
   spit(dir.file("case.pbtxt"), kLong);
-  const Result r =
-      microgrid({"run", "case.pbtxt", "--out", "disk/o", "--quiet"}, dir.path());
+  const Result r = microgrid({"run", "case.pbtxt", "--out", "disk/o", "--quiet"}, dir.path());
   EXPECT_EQ(r.code, 1) << r.err;
   const std::string text = slurp(dir.file("disk/o/summary.json"));
   ASSERT_FALSE(text.empty()) << r.err;

@@ -98,9 +98,8 @@ int runLongAndSignal(const TempDir& dir, int sig) {
 void expectInterrupted(const TempDir& dir, const char* signal_name) {
   const nlohmann::json s = summaryOf(dir.file("out/summary.json"));
   EXPECT_EQ(s.at("status"), "interrupted") << s;
-  EXPECT_EQ(s.at("error").get<std::string>().rfind(std::string("interrupted by ") + signal_name +
-                                                   " at t = ",
-                                                   0),
+  EXPECT_EQ(s.at("error").get<std::string>().rfind(
+                std::string("interrupted by ") + signal_name + " at t = ", 0),
             0u)
       << s;
   const double t_reached = number(s, "t_reached_s");
@@ -193,8 +192,8 @@ TEST(OutputFolder, SweepCaseFoldersFollowTheSameRule) {
   spit(dir.file("sweep.pbtxt"), R"(name: "s" base_case: "case.pbtxt"
 axes { path: "loads[ld].p_W" values: "1000" values: "2000" }
 metrics: "steps")");
-  Result r = microgrid({"sweep", "sweep.pbtxt", "--out", "sw", "--quiet", "--jobs", "2"},
-                       dir.path());
+  Result r =
+      microgrid({"sweep", "sweep.pbtxt", "--out", "sw", "--quiet", "--jobs", "2"}, dir.path());
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(fs::exists(dir.file("sw/case_0000/summary.json")));
   EXPECT_TRUE(fs::exists(dir.file("sw/case_0001/summary.json")));

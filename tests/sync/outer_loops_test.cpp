@@ -2,7 +2,6 @@
 // allocation-free steps and results independent of the number of threads.
 #include "sync/outer_loops.h"
 
-
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -172,7 +171,8 @@ TEST(OuterLoops, ParametersOfTheModeInUseAreCheckedAndSetModeChecksTheNewOnes) {
     loops.setMode(0, OuterMode::kVsm);
     FAIL() << "switched to a VSM with zero inertia";
   } catch (const InputError& e) {
-    EXPECT_EQ(std::string(e.what()), "VsmParams.inertia_H_s = 0 is invalid: must be finite and > 0");
+    EXPECT_EQ(std::string(e.what()),
+              "VsmParams.inertia_H_s = 0 is invalid: must be finite and > 0");
   }
   EXPECT_EQ(loops.mode(0), OuterMode::kDroop);
   loops.setMode(0, OuterMode::kIsochronous);
