@@ -96,7 +96,7 @@ std::string notAnOption(const std::string& s) {
 CLI::Validator wholeNumber(long most) {
   return CLI::Validator(
       [most](std::string& s) -> std::string {
-        if (const std::string why = notAnOption(s); !why.empty()) return why;
+        if (std::string why = notAnOption(s); !why.empty()) return why;
         char* end = nullptr;
         errno = 0;
         const long n = std::strtol(s.c_str(), &end, 10);
@@ -114,7 +114,7 @@ CLI::Validator wholeNumber(long most) {
 CLI::Validator number(bool zero_allowed) {
   return CLI::Validator(
       [zero_allowed](std::string& s) -> std::string {
-        if (const std::string why = notAnOption(s); !why.empty()) return why;
+        if (std::string why = notAnOption(s); !why.empty()) return why;
         char* end = nullptr;
         const double x = std::strtod(s.c_str(), &end);
         if (s.empty() || *end != '\0' || !std::isfinite(x) || !(zero_allowed ? x >= 0 : x > 0))

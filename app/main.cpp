@@ -142,7 +142,7 @@ int validate(const app::ValidateArgs& a) {
 // The sweep's name: its name: field, else the file's; it names the default folder out/<name>.
 std::string sweepName(const app::SweepArgs& a, const mc::LoadedSweep& sw) {
   const std::string& file = a.files[0];
-  const std::string name =
+  std::string name =
       sw.spec.name().empty() ? std::filesystem::path(file).stem().string() : sw.spec.name();
   if (!a.out)
     if (const std::string why = mc::outputNameProblem(name, false, 200); !why.empty())

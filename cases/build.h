@@ -62,7 +62,9 @@ struct RunOptions {
   const std::atomic<int>* interrupt = nullptr;
 };
 
-struct RunResult {
+// NOLINT below: clang-tidy 14 reports the implicit noexcept move of this struct's nlohmann::json
+// member as throwing (a false positive of its look into basic_json's move constructor).
+struct RunResult {  // NOLINT(bugprone-exception-escape)
   // 0 ok, 1 the run failed or diverged or an output could not be written (disk full), 128 + the
   // signal number if interrupted (130 SIGINT, 143 SIGTERM, 129 SIGHUP). An InputError during
   // build or from the output folder rule is thrown before anything runs.

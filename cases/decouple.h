@@ -61,9 +61,11 @@ struct Deviation {
 Deviation outerDeviation(const OuterTrace& ref, const OuterTrace& v, int i, double s_rated_VA,
                          double df_n_Hz, double from_s);
 
-struct DecoupleResult {
-  int exit_code = 0;  // 0 ok, 1 a variant failed
-  Json summary;       // what summary.json holds
+// NOLINT below: clang-tidy 14 reports the implicit noexcept move of this struct's nlohmann::json
+// member as throwing (a false positive of its look into basic_json's move constructor).
+struct DecoupleResult {  // NOLINT(bugprone-exception-escape)
+  int exit_code = 0;     // 0 ok, 1 a variant failed
+  Json summary;          // what summary.json holds
 };
 // Throws InputError if the case has no inverter with an outer loop.
 DecoupleResult runDecouple(const LoadedCase& loaded, const DecoupleOptions& options);

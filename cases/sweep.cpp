@@ -217,7 +217,9 @@ void checkCases(const LoadedSweep& sweep, const std::vector<SweepCase>& cases,
   if (!problems.empty()) throw InputError(problems);
 }
 
-struct CaseRun {
+// NOLINT below: clang-tidy 14 reports the implicit noexcept move of this struct's nlohmann::json
+// member as throwing (a false positive of its look into basic_json's move constructor).
+struct CaseRun {  // NOLINT(bugprone-exception-escape)
   RunResult result;
   std::string status;  // the CSV's status column
 };

@@ -178,8 +178,8 @@ TEST(GoldenCompare, NamesTheGoldenFilePathAndBothValues) {
                                     "a.new": 4}, "case_0002/summary.json": {}})");
   const auto problems = compareOutputs("demo", golden, run, t);
   const std::vector<std::string> expected = {
-      "demo: summary.json: a.e_V: golden 1.0, run 1.001 (difference 0.001, allowed 1e-09: rel "
-      "1e-09, abs 1e-12)",
+      std::string("demo: summary.json: a.e_V: golden 1.0, run 1.001 (difference 0.001, ") +
+          "allowed 1e-09: rel 1e-09, abs 1e-12)",
       "demo: summary.json: a.s: golden \"ok\", run \"failed\"",
       "demo: summary.json: a.n: golden null, run 3",
       "demo: summary.json: a.gone: golden 2, missing in the run",
