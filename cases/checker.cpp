@@ -62,6 +62,15 @@ P P::operator()(const char* name, int index) const {
   return out;
 }
 
+std::optional<P> P::dotted(const std::string& dotted) const {
+  P out = *this;
+  for (const auto& part : split(dotted, '.')) {
+    if (!out.d_ || !out.d_->FindFieldByName(part)) return std::nullopt;
+    out = out(part.c_str());
+  }
+  return out;
+}
+
 void Checker::positive(const P& el, const std::string& lbl, const char* field, double v) {
   if (!(v > 0)) add(el(field), lbl + ": field " + field + " must be > 0 (got " + num(v) + ")");
 }

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <map>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -50,6 +51,9 @@ class P {
  public:
   P();
   P operator()(const char* name, int index = -1) const;
+  // The path one level of fields deeper per part of `dotted` ("sampling.t_di_s"), or nullopt if a
+  // part is not a field there.
+  std::optional<P> dotted(const std::string& dotted) const;
   const FieldPath& path() const { return path_; }
 
  private:

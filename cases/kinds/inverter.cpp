@@ -36,20 +36,7 @@ void validate(Checker& c) {
       const auto colon = problem.find("': ");
       const auto eq = problem.find(" = ", colon == std::string::npos ? 0 : colon);
       if (colon != std::string::npos && eq != std::string::npos) {
-        const auto parts = split(problem.substr(colon + 3, eq - colon - 3), '.');
-        const pb::Descriptor* d = Inverter::descriptor();
-        P candidate = el;
-        bool found = true;
-        for (const auto& part : parts) {
-          const auto* f = d ? d->FindFieldByName(part) : nullptr;
-          if (!f) {
-            found = false;
-            break;
-          }
-          candidate = candidate(part.c_str());
-          d = f->message_type();
-        }
-        if (found) at = candidate;
+        if (const auto field = el.dotted(problem.substr(colon + 3, eq - colon - 3))) at = *field;
       }
       c.add(at, problem);
     }

@@ -18,21 +18,8 @@ namespace {
 void validate(Checker& c) {
   for (const auto& p : validateOuterLoops(c.spec())) {
     P at = p.inverter >= 0 ? P()("inverters", p.inverter)(p.block.c_str()) : P()(p.block.c_str());
-    const pb::Descriptor* d = p.inverter >= 0    ? OuterLoop::descriptor()
-                              : p.block == "pcc" ? Pcc::descriptor()
-                                                 : Secondary::descriptor();
-    P candidate = at;
-    bool found = !p.field.empty();
-    for (const auto& part : split(p.field, '.')) {
-      const auto* f = d ? d->FindFieldByName(part) : nullptr;
-      if (!f) {
-        found = false;
-        break;
-      }
-      candidate = candidate(part.c_str());
-      d = f->message_type();
-    }
-    c.add(found ? candidate : at, p.message);
+    const std::optional<P> field = p.field.empty() ? std::nullopt : at.dotted(p.field);
+    c.add(field ? *field : at, p.message);
   }
 }
 
