@@ -22,7 +22,8 @@ const char* const kIntro =
 
 const char* const kSynopsis = R"(
 Usage:
-  microgrid run [CASE.pbtxt] [--out DIR] [--force] [--threads N] [--set PATH=VALUE ...] [--plot] [--quiet]
+  microgrid run [CASE.pbtxt] [--out DIR] [--force] [--threads N] [--set PATH=VALUE ...] [--plot]
+                [--snapshot-at T] [--from-snapshot FILE] [--quiet]
   microgrid validate CASE.pbtxt [--set PATH=VALUE ...]
   microgrid sweep SWEEP.pbtxt [--out DIR] [--force] [--shard I/N] [--jobs N] [--quiet]
   microgrid sweep SWEEP.pbtxt --merge [--out DIR] [--quiet]
@@ -256,6 +257,15 @@ void declareRun(CLI::App* run, RunArgs& a) {
          wholeNumber(kMaxJobs));
   addSets(run, a.sets);
   flag(run, "--plot", a.plot, "Also writes PNG plots of the probed signals (gnuplot).");
+  option(run, "--snapshot-at", a.snapshot_at_s, "T",
+         "Writes the complete state at time T [s] to DIR/snapshot.bin (same as\n"
+         "--set outputs.snapshot_at_s=T; a whole multiple of dt in (0, t_end]).",
+         number(false));
+  option(run, "--from-snapshot", a.from_snapshot, "FILE",
+         "Starts the case from the snapshot FILE, at its time (a snapshot of the same\n"
+         "topology: time step, nodes, elements); the run is bit-identical to the\n"
+         "uninterrupted one from there on.",
+         text());
   flag(run, "-q,--quiet", a.quiet, kQuietHelp);
 }
 

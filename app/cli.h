@@ -30,6 +30,8 @@ struct RunArgs {
   std::optional<std::string> out;
   std::optional<int> threads;  // [1, kMaxJobs]
   std::vector<std::string> sets;
+  std::optional<double> snapshot_at_s;  // --snapshot-at T: outputs.snapshot_at_s=T
+  std::optional<std::string> from_snapshot;
   bool force = false, plot = false, quiet = false;
 };
 

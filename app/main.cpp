@@ -76,6 +76,8 @@ mc::LoadedCase load(const std::optional<std::string>& path, const std::vector<st
 int run(const app::RunArgs& a) {
   std::vector<std::string> sets = a.sets;
   if (a.threads) sets.push_back("solver.threads=" + std::to_string(*a.threads));
+  if (a.snapshot_at_s)
+    sets.push_back("outputs.snapshot_at_s=" + mc::formatNumber(*a.snapshot_at_s));
   const std::optional<std::string> path =
       a.files.empty() ? std::nullopt : std::optional(a.files[0]);
   const mc::LoadedCase c = load(path, sets);
@@ -85,6 +87,7 @@ int run(const app::RunArgs& a) {
   options.plot = a.plot;
   options.force = a.force;
   options.interrupt = catchInterrupts();
+  if (a.from_snapshot) options.from_snapshot = *a.from_snapshot;
   mc::Simulation sim(c);
   const mc::RunResult r = sim.run(options);
   // As the user wrote it, unless the outputs stayed in the working folder.

@@ -43,6 +43,7 @@ add_library(mg_cases STATIC
   summary.cpp
   records.cpp
   outputs.cpp
+  snapshot.cpp
   sweep.cpp
   inverter_params.cpp
   generate.cpp

@@ -60,6 +60,9 @@ struct RunOptions {
   // Polled every step: when it holds a signal number (SIGINT, SIGTERM) the run stops after the
   // step, keeps its outputs, and summary.json says "status": "interrupted". May be null.
   const std::atomic<int>* interrupt = nullptr;
+  // A snapshot file (cases/snapshot.h) to start from, at its time, instead of t = 0 ("" none).
+  // InputError (before any output) if it is unreadable, corrupt or of another topology.
+  std::string from_snapshot;
 };
 
 // NOLINT below: clang-tidy 14 reports the implicit noexcept move of this struct's nlohmann::json

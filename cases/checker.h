@@ -132,6 +132,7 @@ class Checker {
   void threads();
   void probes();
   void comtrade();
+  void outputs();
 
   const Case& c_;
   const SourceMap& s_;

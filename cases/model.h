@@ -65,6 +65,12 @@ struct Model {
   double dt = 0.0;
   std::int64_t last_step = 0;
   bool ran = false;
+  // Snapshots (cases/snapshot.h): the step the run starts from (0, or the restored snapshot's),
+  // the snapshot it continues ("" from t = 0), and the step at which it writes one (-1: none).
+  std::int64_t start_step = 0;
+  std::string continued_from;
+  std::int64_t snapshot_step = -1;
+  bool snapshot_written = false;
 
   // The outer loops' target refers to the bank; it outlives the network that owns both.
   std::unique_ptr<sync::InverterBankTarget> outer_target;

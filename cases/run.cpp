@@ -13,11 +13,13 @@
 #include <functional>
 #include <new>
 #include <string>
+#include <vector>
 
 #include "cases/build.h"
 #include "cases/model.h"
 #include "cases/outputs.h"
 #include "cases/records.h"
+#include "cases/snapshot.h"
 #include "cases/summary.h"
 #include "core/error.h"
 #include "core/recorder.h"
@@ -165,9 +167,12 @@ void recordFailure(const Model& m, const std::exception& e, RunResult& result, E
   }
 }
 
-// Steps from t = 0 to t_end, or until an interrupt, writing `csv_path` (if not empty) as it goes.
+// Steps from the start (t = 0 or a snapshot's time) to t_end, or until an interrupt, writing
+// `csv_path` (if not empty) as it goes and the snapshot at its step to `snapshot_path` (if not
+// empty).
 void stepToEnd(Model& m, const RunOptions& options, bool can_run, const std::string& csv_path,
-               Progress& progress, RunResult& result, Ending& end) {
+               const std::string& snapshot_path, Progress& progress, RunResult& result,
+               Ending& end) {
   const auto& so = m.spec.solver();
   Recorder recorder;
   try {
@@ -175,8 +180,8 @@ void stepToEnd(Model& m, const RunOptions& options, bool can_run, const std::str
     for (const auto& c : m.channels) recorder.addChannel(c.column, c.source);
     recorder.setDecimation(so.record_every());
     if (!csv_path.empty()) recorder.openCsv(csv_path);
-    recorder.sample(0, 0.0);
-    m.sample(0);
+    recorder.sample(m.start_step, m.solver->t_s());
+    m.sample(m.start_step);
     while (m.solver->clock().step < m.last_step) {
       if (options.interrupt && options.interrupt->load(std::memory_order_relaxed) != 0) break;
       m.solver->step();
@@ -184,6 +189,10 @@ void stepToEnd(Model& m, const RunOptions& options, bool can_run, const std::str
       if (n % kStateCheckSteps == 0 || n == m.last_step) m.checkStates(m.solver->t_s());
       recorder.sample(n, m.solver->t_s());
       m.sample(n);
+      if (n == m.snapshot_step && !snapshot_path.empty()) {
+        writeSnapshot(m, snapshot_path);
+        m.snapshot_written = true;
+      }
       if ((n & 1023) == 0) progress.update(m.solver->t_s());
     }
     recorder.close();
@@ -235,6 +244,37 @@ void finishOutputs(OutputCommit& commit, Json& s, RunResult& result, const std::
       replaceReservedFile(summary_path, jsonText(s), shortSummary(s, result.error));
     } catch (const std::exception&) {
     }
+  }
+}
+
+// Restores the snapshot `path` into the model before its first step; the metric windows that
+// begin before its time are left out (their samples are the first run's).
+void continueFrom(Model& m, const std::string& path) {
+  m.start_step = restoreSnapshot(m, path);
+  m.continued_from = path;
+  // Such a window is moved past the end of the run: it samples nothing and, never reached, is
+  // not reported (the kinds' metrics report the windows with n1 <= the step reached).
+  for (WindowPlan& w : m.windows)
+    if (w.tap.n0 < m.start_step) w.tap.n0 = w.tap.n1 = INT64_MAX;
+  if (m.snapshot_step >= 0 && m.snapshot_step <= m.start_step)
+    throw InputError("outputs.snapshot_at_s = " + formatNumber(m.spec.outputs().snapshot_at_s()) +
+                     " s is not after the time of --from-snapshot '" + path +
+                     "', t = " + formatNumber(m.solver->t_s()) + " s");
+}
+
+// summary.json's account of the snapshots: the one the run continued and the one it wrote.
+void snapshotSummary(const Model& m, bool written, Json& s) {
+  if (!m.continued_from.empty()) {
+    Json c = Json::object();
+    c["file"] = m.continued_from;
+    c["t_s"] = m.dt * static_cast<double>(m.start_step);
+    s["continued_from"] = std::move(c);
+  }
+  if (written) {
+    Json w = Json::object();
+    w["file"] = kSnapshotFile;
+    w["t_s"] = m.dt * static_cast<double>(m.snapshot_step);
+    s["snapshot"] = std::move(w);
   }
 }
 
@@ -304,6 +344,9 @@ RunResult Simulation::run(const RunOptions& options) {
   MG_ASSERT(!m.ran);  // a Simulation runs once: build another for another run
   m.ran = true;
   const auto& so = m.spec.solver();
+  if (m.spec.outputs().snapshot_at_s() > 0)
+    m.snapshot_step = m.solver->clock().stepsIn(m.spec.outputs().snapshot_at_s());
+  if (!options.from_snapshot.empty()) continueFrom(m, options.from_snapshot);
   const bool write = !options.out_dir.empty();
   const bool plot = options.plot || m.spec.outputs().plot();
   const bool csv = write && m.spec.outputs().waveforms_csv();
@@ -322,8 +365,9 @@ RunResult Simulation::run(const RunOptions& options) {
   Ending end;
   const bool can_run = !write || startOutputs(m, dir, result, end);
   Progress progress(!options.quiet, so.t_end_s());
-  stepToEnd(m, options, can_run, csv ? (dir / "waveforms.csv").string() : "", progress, result,
-            end);
+  const std::string snapshot_path = write ? (dir / kSnapshotFile).string() : "";
+  stepToEnd(m, options, can_run, csv ? (dir / "waveforms.csv").string() : "", snapshot_path,
+            progress, result, end);
   progress.finish();
   const double wall = progress.elapsed();
   const std::int64_t rows = m.solver->clock().step / so.record_every() + 1;
@@ -334,6 +378,7 @@ RunResult Simulation::run(const RunOptions& options) {
   bool metrics_ok = true;
   Json s = runSummary(m, end.status, result.error, end.divergence, wall, &metrics_ok);
   if (!metrics_ok) result.exit_code = 1;
+  snapshotSummary(m, m.snapshot_written, s);
   // A later failure keeps "diverged" or "interrupted", which say more, and their exit code.
   auto fail = [&](const std::string& what) {
     if (result.exit_code == 0) result.exit_code = 1;

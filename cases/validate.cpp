@@ -8,6 +8,7 @@
 #include "cases/checker.h"
 #include "cases/kinds.h"
 #include "cases/outputs.h"
+#include "core/clock.h"
 #include "core/error.h"
 
 namespace mg::cases {
@@ -167,6 +168,21 @@ void Checker::comtrade() {
   for (const auto& [k, p] : problems) add(el("channels", k), p);
 }
 
+// outputs.snapshot_at_s: 0 (none), or a step of the run after t = 0.
+void Checker::outputs() {
+  const double t = c_.outputs().snapshot_at_s();
+  const auto& so = c_.solver();
+  if (t == 0 || !(so.dt_s() > 0) || !(so.t_end_s() > 0)) return;
+  const P el = P()("outputs")("snapshot_at_s");
+  const Clock clock{so.dt_s(), 0};
+  if (t < 0 || t > so.t_end_s())
+    add(el, "outputs: field snapshot_at_s = " + num(t) +
+                " must be in (0, t_end_s = " + num(so.t_end_s()) + "] (0: no snapshot)");
+  else if (!clock.divides(t))
+    add(el, "outputs: field snapshot_at_s = " + num(t) + " is not a whole multiple of dt_s = " +
+                num(so.dt_s()) + " (the snapshot is taken between steps)");
+}
+
 // Every number of the case: finite, and 0 or within [1e-30, 1e30] in magnitude, so no product
 // or determinant of them over- or underflows into an assertion or a silent Inf in the matrix.
 void Checker::ranges(const pb::Message& m, FieldPath& path) {
@@ -220,6 +236,7 @@ std::vector<std::string> Checker::run() {
   validateWindows(*this);
   probes();
   comtrade();
+  outputs();
   return problems_;
 }
 

@@ -845,4 +845,77 @@ double InverterBank::storedEnergy() const {
   return e;
 }
 
+namespace {
+
+void writeVec3(StateWriter& w, const Eigen::Vector3d& x) {
+  for (int k = 0; k < 3; ++k) w.f64(x[k]);
+}
+void readVec3(StateReader& r, Eigen::Vector3d& x) {
+  for (int k = 0; k < 3; ++k) x[k] = r.f64();
+}
+
+}  // namespace
+
+// The state of a Hot, not its per-step constants (a sweep may change the parameters).
+template <class F>
+void InverterBank::hotFields(Hot& h, const F& f) {
+  f(h.to_sample);
+  f(h.to_latch);
+  f(h.steps_since_exact);
+  f(h.ref_changed);
+  f(h.vdc_ramp);
+  for (double* x :
+       {&h.ref_sn, &h.ref_cs, &h.rot_c, &h.rot_s, &h.amplitude_V, &h.dc.v_dc_V, &h.dc.i_src_A,
+        &h.dc.i_dc_A, &h.p, &h.q, &h.vdc_src_from, &h.vdc_src_to, &h.vdc_ramp_t0, &h.vdc_ramp_len})
+    f(*x);
+}
+
+void InverterBank::saveState(StateWriter& w) const {
+  ensureLanes();
+  const std::size_t lanes = 3 * static_cast<std::size_t>(size());
+  w.i64(static_cast<std::int64_t>(lanes));
+  for (int v = kLiF; v <= kLpf1; ++v)
+    w.bytes(lane(static_cast<LaneVar>(v)), lanes * sizeof(double));
+  const StateSave save{w};
+  for (const Hot& h : hot_) hotFields(const_cast<Hot&>(h), save);
+  for (const Cold& c : cold_) {
+    w.pod(c.smc);
+    w.pod(c.ssmc);
+    w.pod(c.pi);
+    w.pod(c.precision);
+    writeVec3(w, c.io_prev);
+    w.boolean(c.have_prev_sample);
+    writeVec3(w, c.command_delayed);
+    for (int k = 0; k < 3; ++k) w.i64(c.dead_left[k]);
+    writeVec3(w, c.dead_from);
+    w.pod(c.ref);
+  }
+  w.i64s(transitions_);
+  w.i64s(outside_samples_);
+}
+
+void InverterBank::restoreState(StateReader& r) {
+  ensureLanes();
+  const std::size_t lanes = 3 * static_cast<std::size_t>(size());
+  r.expect(lanes, "inverter phase lanes");
+  for (int v = kLiF; v <= kLpf1; ++v)
+    r.bytes(lane(static_cast<LaneVar>(v)), lanes * sizeof(double));
+  const StateLoad load{r};
+  for (Hot& h : hot_) hotFields(h, load);  // its per-step constants stay the case's own
+  for (Cold& c : cold_) {
+    r.pod(c.smc);
+    r.pod(c.ssmc);
+    r.pod(c.pi);
+    r.pod(c.precision);
+    readVec3(r, c.io_prev);
+    c.have_prev_sample = r.boolean();
+    readVec3(r, c.command_delayed);
+    for (int k = 0; k < 3; ++k) load(c.dead_left[k]);
+    readVec3(r, c.dead_from);
+    r.pod(c.ref);
+  }
+  r.i64s(transitions_);
+  r.i64s(outside_samples_);
+}
+
 }  // namespace mg::inv

@@ -155,6 +155,9 @@ class InverterBank : public net::Element {
   bool parallelUpdate() const override { return size() >= updateThreshold(); }
   void updateChunk(const net::StepContext& step, const double* v, int chunk, int chunks) override;
   double storedEnergy() const override;
+  // The lanes' state (kLiF .. kLpf1), each inverter's step and controller state, the counters.
+  void saveState(StateWriter& w) const override;
+  void restoreState(StateReader& r) override;
 
  private:
   // Constants of one inverter used while stepping, computed at add() (the full parameters are
@@ -317,6 +320,8 @@ class InverterBank : public net::Element {
   template <ControllerKind kC, bool kSwitching>
   void controlKernel(int k, const ReferenceSample& r, const Vec3& di_o, double v_dc, Vec3& cmd);
   double dcSourceAt(const Hot& h, double t_s) const;
+  template <class F>
+  static void hotFields(Hot& h, const F& f);
   void sampleAndControl(int k, double t_s);
   Vec3 laneVec(LaneVar v, int k) const {
     const double* p = lane(v) + 3 * k;

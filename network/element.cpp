@@ -1,5 +1,7 @@
 #include "network/element.h"
 
+#include <cstdint>
+#include <string>
 #include <typeinfo>
 
 #include <Eigen/LU>
@@ -72,6 +74,24 @@ void RlBranch<N>::update(const StepContext&, const double* v) {
 }
 
 template <int N>
+void RlBranch<N>::saveState(StateWriter& w) const {
+  for (int k = 0; k < N; ++k) {
+    w.f64(current_[k]);
+    w.f64(v_[k]);
+    w.f64(j_hist_[k]);
+  }
+}
+
+template <int N>
+void RlBranch<N>::restoreState(StateReader& r) {
+  for (int k = 0; k < N; ++k) {
+    current_[k] = r.f64();
+    v_[k] = r.f64();
+    j_hist_[k] = r.f64();
+  }
+}
+
+template <int N>
 Capacitor<N>::Capacitor(std::string name, std::array<NodeId, N> from, std::array<NodeId, N> to,
                         const Mat& c_F, double dt_s)
     : Element(std::move(name)), from_(from), to_(to), c_(c_F), gc_((2.0 / dt_s) * c_F) {}
@@ -100,6 +120,24 @@ void Capacitor<N>::update(const StepContext&, const double* v) {
   current_ = gc_ * v_ + j_hist_;
 }
 
+template <int N>
+void Capacitor<N>::saveState(StateWriter& w) const {
+  for (int k = 0; k < N; ++k) {
+    w.f64(current_[k]);
+    w.f64(v_[k]);
+    w.f64(j_hist_[k]);
+  }
+}
+
+template <int N>
+void Capacitor<N>::restoreState(StateReader& r) {
+  for (int k = 0; k < N; ++k) {
+    current_[k] = r.f64();
+    v_[k] = r.f64();
+    j_hist_[k] = r.f64();
+  }
+}
+
 template class RlBranch<1>;
 template class RlBranch<3>;
 template class Capacitor<1>;
@@ -116,6 +154,27 @@ void Switch::update(const StepContext&, const double* v) {
   previous_current_ = current_;
   current_ = (nodeValue(v, from_) - nodeValue(v, to_)) /
              (closed_ ? params_.r_closed_ohm : params_.r_open_ohm);
+}
+
+void Switch::saveState(StateWriter& w) const {
+  w.boolean(closed_);
+  w.boolean(pending_);
+  w.boolean(target_);
+  w.f64(current_);
+  w.f64(previous_current_);
+  w.i64(operations_);
+}
+
+void Switch::restoreState(StateReader& r) {
+  closed_ = r.boolean();
+  pending_ = r.boolean();
+  target_ = r.boolean();
+  current_ = r.f64();
+  previous_current_ = r.f64();
+  const std::int64_t ops = r.i64();
+  if (ops < 0 || ops > INT32_MAX)
+    throw StateFormatError("a switch operation count of " + std::to_string(ops));
+  operations_ = static_cast<int>(ops);
 }
 
 void Switch::command(bool close) {

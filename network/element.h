@@ -16,6 +16,7 @@
 
 #include <Eigen/Core>
 
+#include "core/state_io.h"
 #include "network/executor.h"
 #include "network/sparse.h"
 
@@ -51,6 +52,15 @@ class Element {
   virtual void update(const StepContext& step, const double* v) = 0;
   // Stored energy [J] in the element's L and C, for energy-balance checks.
   virtual double storedEnergy() const { return 0.0; }
+
+  // Snapshots (cases/snapshot.h): the element's dynamic state, everything the step loop (and
+  // the events and outer loops acting on it) changes and none of what the build computes from
+  // the case (companion constants, parameters), written between steps and read back in the same
+  // order into an element built from the same topology, so that the next step is bit-identical
+  // to the uninterrupted run's. restoreState throws StateFormatError on a record that does not
+  // fit. (Kept apart from any steady-state initialisation: these copy state, they compute none.)
+  virtual void saveState(StateWriter& w) const = 0;
+  virtual void restoreState(StateReader& r) = 0;
 
   // Parallel update (optional). An element whose update() splits into independent parts says
   // so, chunkedUpdate() true, and whether it is large enough for a fork-join to pay on its own,
@@ -99,6 +109,8 @@ class RlBranch : public Element {
   void stampRhs(const StepContext& step, double* rhs) override;
   void update(const StepContext& step, const double* v) override;
   double storedEnergy() const override { return 0.5 * current_.dot(l_ * current_); }
+  void saveState(StateWriter& w) const override;
+  void restoreState(StateReader& r) override;
 
   const Vec& current() const { return current_; }  // [A] from f to t, at the last solve
   const double* currentPtr(int k) const { return &current_[k]; }
@@ -137,6 +149,14 @@ class ControlledSource : public RlBranch<N> {
   using RlBranch<N>::RlBranch;
   void setEmf(const Vec& e) { e_ = e; }
   const Vec& emfValue() const { return e_; }
+  void saveState(StateWriter& w) const override {
+    RlBranch<N>::saveState(w);
+    for (int k = 0; k < N; ++k) w.f64(e_[k]);
+  }
+  void restoreState(StateReader& r) override {
+    RlBranch<N>::restoreState(r);
+    for (int k = 0; k < N; ++k) e_[k] = r.f64();
+  }
 
  protected:
   void emf(const StepContext&, Vec& e0, Vec& e1) const override {
@@ -164,6 +184,8 @@ class Capacitor : public Element {
   void stampRhs(const StepContext& step, double* rhs) override;
   void update(const StepContext& step, const double* v) override;
   double storedEnergy() const override { return 0.5 * v_.dot(c_ * v_); }
+  void saveState(StateWriter& w) const override;
+  void restoreState(StateReader& r) override;
 
   const Vec& current() const { return current_; }
   const Vec& voltage() const { return v_; }
@@ -194,6 +216,8 @@ class Switch : public Element {
   void stampMatrix(MatrixStamper& g) const override;
   void stampRhs(const StepContext&, double*) override {}
   void update(const StepContext& step, const double* v) override;
+  void saveState(StateWriter& w) const override;
+  void restoreState(StateReader& r) override;
 
   void command(bool close);  // takes effect at the next step (an open may wait for a zero)
   // Applies a pending command at the start of a step; true if the conductance changed.

@@ -173,6 +173,18 @@ void ThreePhaseSource::setFrequency(double f_Hz, double t_s) {
   omega_ = kTwoPi * f_Hz;
 }
 
+// The branch's state, then what the events changed (amplitude, frequency with its angle
+// reference, phase).
+void ThreePhaseSource::saveState(StateWriter& w) const {
+  RlBranch<3>::saveState(w);
+  for (const double x : {amplitude_, omega_, phase_, theta_ref_, t_ref_}) w.f64(x);
+}
+
+void ThreePhaseSource::restoreState(StateReader& r) {
+  RlBranch<3>::restoreState(r);
+  for (double* x : {&amplitude_, &omega_, &phase_, &theta_ref_, &t_ref_}) *x = r.f64();
+}
+
 Vec3 ThreePhaseSource::emfAt(double t_s) const {
   const double th = angle(t_s);
   return amplitude_ * Vec3(std::sin(th), std::sin(th - kTwoPi / 3.0), std::sin(th + kTwoPi / 3.0));

@@ -132,6 +132,8 @@ class ThreePhaseSource : public RlBranch<3> {
   void setPhase(double phase_rad) { phase_ = phase_rad; }
   double angle(double t_s) const { return theta_ref_ + omega_ * (t_s - t_ref_) + phase_; }
   Vec3 emfAt(double t_s) const;
+  void saveState(StateWriter& w) const override;
+  void restoreState(StateReader& r) override;
 
  protected:
   void emf(const StepContext& step, Vec& e0, Vec& e1) const override;

@@ -392,3 +392,48 @@ double PassiveBank::voltage(Item item, int k) const {
 }
 
 }  // namespace mg::net
+
+namespace mg::net {
+
+// Every item's branch voltage, current and history term, kind by kind in insertion order.
+void PassiveBank::saveState(StateWriter& w) const {
+  for (const auto* a : {&r_v_, &r_i_, &rl_v_, &rl_i_, &rl_j_, &c_v_, &c_i_, &c_j_}) w.f64s(*a);
+  w.i64(static_cast<std::int64_t>(rl3_.size()));
+  for (const Rl3& x : rl3_) {
+    for (int k = 0; k < 3; ++k) {
+      w.f64(x.v[k]);
+      w.f64(x.j[k]);
+      w.f64(x.i[k]);
+    }
+  }
+  w.i64(static_cast<std::int64_t>(c3_.size()));
+  for (const C3& x : c3_) {
+    for (int k = 0; k < 3; ++k) {
+      w.f64(x.v[k]);
+      w.f64(x.i[k]);
+      w.f64(x.j[k]);
+    }
+  }
+}
+
+void PassiveBank::restoreState(StateReader& r) {
+  for (auto* a : {&r_v_, &r_i_, &rl_v_, &rl_i_, &rl_j_, &c_v_, &c_i_, &c_j_}) r.f64s(*a);
+  r.expect(rl3_.size(), "three-phase R-L items");
+  for (Rl3& x : rl3_) {
+    for (int k = 0; k < 3; ++k) {
+      x.v[k] = r.f64();
+      x.j[k] = r.f64();
+      x.i[k] = r.f64();
+    }
+  }
+  r.expect(c3_.size(), "three-phase capacitances");
+  for (C3& x : c3_) {
+    for (int k = 0; k < 3; ++k) {
+      x.v[k] = r.f64();
+      x.i[k] = r.f64();
+      x.j[k] = r.f64();
+    }
+  }
+}
+
+}  // namespace mg::net

@@ -105,6 +105,8 @@ class PassiveBank : public Element {
     updateSlice(chunk, chunks, v);
   }
   double storedEnergy() const override;
+  void saveState(StateWriter& w) const override;
+  void restoreState(StateReader& r) override;
 
   // The threshold itself, for the benchmark that places it. Set it before the Solver is built
   // (the solver sorts the elements by chunkedUpdate() once), or call update() directly: a bank

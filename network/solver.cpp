@@ -1,8 +1,11 @@
 #include "network/solver.h"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
+#include <cstdint>
 #include <string>
+#include <vector>
 
 #include "core/error.h"
 
@@ -135,6 +138,55 @@ void Solver::step() {
     solveInterval(full);
   }
   ++clock_.step;
+}
+
+void Solver::saveState(StateWriter& w) const {
+  w.i64(clock_.step);
+  w.f64s(x_);
+  w.i64(topology_changes_);
+  w.i64(system_.residualFallbacks());
+  w.i64(static_cast<std::int64_t>(network_.elements().size()));
+  for (const auto& e : network_.elements()) {
+    w.text(e->name());
+    e->saveState(w);
+  }
+}
+
+void Solver::restoreState(StateReader& r) {
+  MG_ASSERT(clock_.step == 0);
+  const std::int64_t step = r.i64();
+  if (step < 0) throw StateFormatError("a step count of " + std::to_string(step));
+  r.f64s(x_);
+  const std::int64_t changes = r.i64(), fallbacks = r.i64();
+  if (changes < 0 || changes > INT32_MAX || fallbacks < 0 || fallbacks > INT32_MAX)
+    throw StateFormatError("a count of topology changes or fallbacks out of range");
+  r.expect(network_.elements().size(), "elements");
+  std::vector<bool> stamped;
+  for (const Switch* s : network_.switches()) stamped.push_back(s->closed());
+  for (const auto& e : network_.elements()) {
+    const std::string name = r.text();
+    if (name != e->name())
+      throw StateFormatError("element '" + name + "' where '" + e->name() + "' was expected");
+    e->restoreState(r);
+  }
+  bool moved = changes > 0;
+  for (std::size_t k = 0; k < stamped.size(); ++k)
+    moved = moved || stamped[k] != network_.switches()[k]->closed();
+  clock_.step = step;
+  topology_changes_ = static_cast<int>(changes);
+  system_.setResidualFallbacks(static_cast<int>(fallbacks));
+  const auto& events = network_.events();
+  next_event_ = 0;
+  while (next_event_ < events.size() && events[next_event_].step < step) ++next_event_;
+  if (!moved) return;
+  SparseMatrix& a = system_.matrix();
+  MatrixStamper& g = a.beginRestamp();
+  for (const auto& e : network_.elements()) e->stampMatrix(g);
+  a.endRestamp();
+  if (fallbacks > 0)
+    system_.factorAfresh();
+  else
+    system_.refactor();
 }
 
 void Solver::runUntil(double t_end_s) {

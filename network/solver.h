@@ -42,6 +42,17 @@ class Solver {
   void step();                    // advances the state by one dt
   void runUntil(double t_end_s);  // steps until t >= t_end (to half a step)
 
+  // Snapshots (cases/snapshot.h), between steps: the step count, the solution, the topology
+  // changes so far and every element's state (Element::saveState, each under its name).
+  // restoreState, on a solver built from the same topology before its first step, continues
+  // bit-identically: the events of the network from the restored step on are the ones still to
+  // run (those before it are taken as run), and the matrix is restamped from the restored
+  // switches and refactored when the topology changed, with the pivots of the first
+  // factorisation as the uninterrupted run has them (after a residual fallback, a fresh
+  // factorisation: identical when the fallback was at the last topology change, the usual case).
+  void saveState(StateWriter& w) const;
+  void restoreState(StateReader& r);
+
   const Clock& clock() const { return clock_; }
   double t_s() const { return clock_.t_s(); }
   const double* voltages() const { return x_.data(); }  // node voltages at t

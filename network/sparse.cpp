@@ -393,6 +393,13 @@ void LinearSystem::refactor() {
   fresh_factor_ = false;
 }
 
+void LinearSystem::factorAfresh() {
+  klu_.factor(a_);
+  norm_a_ = a_.normInf();
+  check_next_ = true;
+  fresh_factor_ = true;
+}
+
 double LinearSystem::relativeResidual(const double* x) const {
   const int n = a_.size();
   double* ax = const_cast<double*>(work_.data());

@@ -230,6 +230,9 @@ class LinearSystem {
   void initialise(double residual_tol = 1e-9);
   // After a restamp: refactor (same pivots).
   void refactor();
+  // Factor afresh with new pivots (a snapshot's restore after a residual fallback).
+  void factorAfresh();
+  void setResidualFallbacks(int n) { fallbacks_ = n; }
   // Solves A x = b in place. No allocation.
   void solve(double* b) {
     if (check_next_)

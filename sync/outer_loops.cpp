@@ -168,6 +168,97 @@ void OuterLoops::setMode(int unit, OuterMode mode) {
   st.mode = mode;
 }
 
+namespace {
+
+// The state structs' fields, once for saving and restoring (core/state_io.h StateSave, StateLoad).
+template <class E, class F>
+void enumField(E& e, int count, const F& f) {
+  int k = static_cast<int>(e);
+  f(k);
+  if (k < 0 || k >= count) throw StateFormatError("an enumerator of " + std::to_string(k));
+  e = static_cast<E>(k);
+}
+template <class F>
+void rotorFields(Rotor& r, const F& f) {
+  f(r.theta.hi);
+  f(r.theta.lo);
+  f(r.w_rad_s);
+  f(r.started);
+}
+template <class F>
+void pllFields(PllState& p, const F& f) {
+  rotorFields(p.rotor, f);
+  f(p.pi.integral);
+  f(p.f_lp.s);
+  f(p.u_lp.s);
+  f(p.within);
+  f(p.locked);
+}
+template <class F>
+void syncFields(SynchroniserState& s, SynchroniserOutputs& o, const F& f) {
+  enumField(s.phase, 2, f);
+  f(s.angle.integral);
+  f(s.voltage.integral);
+  f(s.df_Hz);
+  f(s.de_V);
+  f(s.within);
+  f(s.ready);
+  for (double* x : {&o.df_Hz, &o.de_V, &o.angle_error_rad, &o.f_error_Hz, &o.v_error_V}) f(*x);
+  f(o.ready);
+}
+
+}  // namespace
+
+template <class F>
+void OuterLoops::unitFields(UnitState& st, const F& f) {
+  enumField(st.mode, 3, f);
+  for (double* x : {&st.setpoints.p_W, &st.setpoints.q_var, &st.setpoints.e_V, &st.setpoints.f_Hz,
+                    &st.meter.p.s, &st.meter.q.s, &st.meter.u.s, &st.cmd.e_V, &st.cmd.w_rad_s,
+                    &st.cmd.theta_rad})
+    f(*x);
+  rotorFields(st.droop.rotor, f);
+  rotorFields(st.vsm.rotor, f);
+  rotorFields(st.iso.rotor, f);
+  f(st.sampled);
+  for (double& x : st.out) f(x);
+}
+
+template <class F>
+void OuterLoops::supervisoryFields(const F& f) {
+  f(secondary_on_);
+  f(secondary_state_.pi.integral);
+  f(secondary_df_Hz_);
+  pllFields(grid_pll_, f);
+  pllFields(local_pll_, f);
+  syncFields(sync_state_, pcc_out_, f);
+  f(close_time_s_);
+  for (double& x : pcc_signals_) f(x);
+}
+
+void OuterLoops::saveState(StateWriter& w) const {
+  // The fields are read only: the visitors are shared with restoreState.
+  auto& self = const_cast<OuterLoops&>(*this);
+  const StateSave f{w};
+  w.i64(size());
+  for (UnitState& st : self.states_) unitFields(st, f);
+  w.boolean(has_pcc_);
+  self.supervisoryFields(f);
+}
+
+void OuterLoops::restoreState(StateReader& r) {
+  r.expect(static_cast<std::size_t>(size()), "outer-loop units");
+  const StateLoad f{r};
+  for (int k = 0; k < size(); ++k) {
+    UnitState st = states_[k];
+    unitFields(st, f);
+    setMode(k, st.mode);  // that mode's coefficients, as the event that set it built them
+    states_[k] = st;
+  }
+  if (r.boolean() != has_pcc_)
+    throw StateFormatError("a PCC synchroniser where the case has none, or none where it has one");
+  supervisoryFields(f);
+}
+
 const double* OuterLoops::signal(int unit, OuterSignal s) const {
   MG_ASSERT(unit >= 0 && unit < size() && s != OuterSignal::kCount);
   return &states_[unit].out[static_cast<int>(s)];

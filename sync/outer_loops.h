@@ -153,6 +153,10 @@ class OuterLoops : public net::Element {
   void beginStep(const net::StepContext& step, const double* v) override;
   void stampRhs(const net::StepContext&, double*) override {}
   void update(const net::StepContext&, const double*) override {}
+  // Each unit's mode, setpoints, meter, controller and outputs; the secondary control and the
+  // PCC (PLLs, synchroniser, close time).
+  void saveState(StateWriter& w) const override;
+  void restoreState(StateReader& r) override;
 
  private:
   struct Unit {
@@ -179,6 +183,10 @@ class OuterLoops : public net::Element {
   };
 
   void stepUnit(int k, double df_Hz, double de_V, const double* v);
+  template <class F>
+  static void unitFields(UnitState& st, const F& f);
+  template <class F>
+  void supervisoryFields(const F& f);
   Rotor rotorForMode(int k) const;
 
   GfmTarget& target_;

@@ -79,6 +79,8 @@ class ExecutorSpy : public Element {
   }
   void stampRhs(const StepContext&, double*) override {}
   void update(const StepContext&, const double*) override {}
+  void saveState(StateWriter&) const override {}
+  void restoreState(StateReader&) override {}
   int parallel = 0, serial = 0;
 };
 
