@@ -3,8 +3,10 @@
 #include <array>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <system_error>
 #include <typeinfo>
 #include <vector>
 
@@ -42,12 +44,22 @@ std::string hex(std::uint64_t v) {
 }
 
 std::vector<unsigned char> readAll(const std::string& path) {
+  const std::string where = "--from-snapshot '" + path + "': ";
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec))
+    throw InputError(where + (std::filesystem::exists(path, ec)
+                                  ? "cannot be read: not a file"
+                                  : "cannot be opened: no such file"));
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError("--from-snapshot '" + path + "': cannot be opened");
-  std::vector<unsigned char> data((std::istreambuf_iterator<char>(in)),
-                                  std::istreambuf_iterator<char>());
-  if (in.bad()) throw InputError("--from-snapshot '" + path + "': cannot be read");
-  return data;
+  if (!in) throw InputError(where + "cannot be opened");
+  try {
+    std::vector<unsigned char> data((std::istreambuf_iterator<char>(in)),
+                                    std::istreambuf_iterator<char>());
+    if (in.bad()) throw InputError(where + "cannot be read");
+    return data;
+  } catch (const std::ios_base::failure& e) {
+    throw InputError(where + "cannot be read (" + e.what() + ")");
+  }
 }
 
 // The header's checks, in the order that gives the most useful message; the payload's span.
