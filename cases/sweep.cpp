@@ -6,6 +6,7 @@
 #include <map>
 #include <mutex>
 #include <set>
+#include <system_error>
 
 #include "cases/build.h"
 #include "cases/case_loader.h"
@@ -59,6 +60,18 @@ void readBaseCase(const std::string& path, LoadedSweep& out, ProblemList& proble
   } catch (const InputError& e) {
     problems.add(path + ": field base_case: " + e.what());
   }
+}
+
+// The snapshot's path, resolved against the sweep file's folder; it must be a file (its content
+// is checked by each case, against its topology).
+void resolveSnapshot(const std::string& path, LoadedSweep& out, ProblemList& problems) {
+  if (out.spec.snapshot().empty()) return;
+  fs::path snap = out.spec.snapshot();
+  if (snap.is_relative()) snap = fs::path(path).parent_path() / snap;
+  out.snapshot_path = snap.lexically_normal().string();
+  std::error_code ec;
+  if (!fs::is_regular_file(out.snapshot_path, ec))
+    problems.add(path + ": field snapshot: '" + out.snapshot_path + "' is not a file");
 }
 
 // The grid's size, counted from the axes' sizes before any value is built, without overflow:
@@ -155,6 +168,7 @@ LoadedSweep loadSweep(const std::string& path) {
   ProblemList problems;
   const auto& s = out.spec;
   readBaseCase(path, out, problems);
+  resolveSnapshot(path, out, problems);
   if (!s.name().empty())
     if (const std::string why = outputNameProblem(s.name(), false, 200); !why.empty())
       problems.add(path + ": field name '" + s.name() + "' " + why +
@@ -241,6 +255,7 @@ CaseRun runSweepCase(const LoadedSweep& sweep, const SweepCase& c, const SweepOp
     run_options.quiet = true;
     run_options.force = options.force;
     run_options.interrupt = options.interrupt;
+    run_options.from_snapshot = sweep.snapshot_path;
     LoadedCase loaded =
         loadCaseText(sweep.base_text, sweep.base_path, c.overrides, defaultName(sweep));
     loaded.path = sweep.base_path;

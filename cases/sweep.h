@@ -24,9 +24,10 @@ struct SweepCase {
 
 struct LoadedSweep {
   Sweep spec;
-  std::string path;       // the sweep file
-  std::string base_path;  // the base case file, resolved against the sweep file's directory
-  std::string base_text;  // its content
+  std::string path;           // the sweep file
+  std::string base_path;      // the base case file, resolved against the sweep file's directory
+  std::string base_text;      // its content
+  std::string snapshot_path;  // the snapshot every case starts from, resolved likewise ("" none)
   std::vector<SweepCase> grid;
 };
 

@@ -263,5 +263,39 @@ TEST(Snapshot, SnapshotTimeMustFollowTheContinuedOne) {
   EXPECT_FALSE(fs::exists(s.dir.file("out")));
 }
 
+// A sweep naming one snapshot: its cases branch from it, and the metrics of the windows after
+// the snapshot's time are those of the same sweep run from t = 0, exactly.
+TEST(Snapshot, SweepBranchesFromOneSnapshot) {
+  TempDir dir;
+  const std::string base = (kCases / "network_demo.pbtxt").string();
+  const Result settle =
+      microgrid({"run", base, "--out", "settle", "--quiet", "--snapshot-at", "0.05"}, dir.path());
+  ASSERT_EQ(settle.code, 0) << settle.err;
+  const std::string sweep = "name: \"s\"\nbase_case: \"" + base + R"("
+axes { path: "faults[f1].r_fault_ohm" values: "0.1" values: "2" }
+metrics: "buses[b2].windows[fault].v_rms_V[0]"
+metrics: "buses[b2].windows[postfault].v_rms_V[1]"
+)";
+  spit(dir.file("zero.pbtxt"), sweep);
+  spit(dir.file("snap.pbtxt"), sweep + "snapshot: \"settle/snapshot.bin\"\n");
+  spit(dir.file("missing.pbtxt"), sweep + "snapshot: \"nowhere.bin\"\n");
+  for (const char* s : {"zero", "snap"}) {
+    const Result r =
+        microgrid({"sweep", std::string(s) + ".pbtxt", "--out", s, "--quiet"}, dir.path());
+    ASSERT_EQ(r.code, 0) << s << ": " << r.err;
+  }
+  const auto zero = lines(slurp(dir.file("zero/sweep.csv")));
+  const auto snap = lines(slurp(dir.file("snap/sweep.csv")));
+  ASSERT_EQ(zero.size(), 3u);
+  EXPECT_EQ(zero, snap);  // the same numbers, printed round-trip
+  EXPECT_EQ(jsonFile(dir.file("snap/case_0001/summary.json")).at("continued_from").at("file"),
+            "settle/snapshot.bin");  // resolved against the sweep file's folder, "" here
+  const Result missing = microgrid({"sweep", "missing.pbtxt", "--out", "m", "--quiet"}, dir.path());
+  EXPECT_EQ(missing.code, 2) << missing.err;
+  EXPECT_NE(missing.err.find("missing.pbtxt: field snapshot: 'nowhere.bin' is not a file"),
+            std::string::npos)
+      << missing.err;
+}
+
 }  // namespace
 }  // namespace mg::app::testing
