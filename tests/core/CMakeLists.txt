@@ -5,6 +5,7 @@ add_executable(core_tests
   tasks_test.cpp
   comtrade_test.cpp
   error_test.cpp
+  state_io_test.cpp
 )
 target_link_libraries(core_tests PRIVATE mg_core mg_test_support GTest::gtest_main)
 include(GoogleTest)
