@@ -153,6 +153,12 @@ TEST(Snapshot, ContinuationIsBitIdenticalDuringAFault) {
   expectBitIdenticalContinuation("network_demo", "0.08", "0.16", {"postfault"});
 }
 
+// Droop units and a load step at exactly the snapshot's time: the event runs in the continued
+// run (at the start of its first step), as in the uninterrupted one.
+TEST(Snapshot, ContinuationIsBitIdenticalWithAnEventAtTheSnapshotTime) {
+  expectBitIdenticalContinuation("microgrid/two_inverter_sharing", "1", "2", {"step", "steady2"});
+}
+
 // A case with kShort's topology, its snapshot at 5 ms.
 struct Snap {
   TempDir dir;
