@@ -370,7 +370,9 @@ RunResult Simulation::run(const RunOptions& options) {
             progress, result, end);
   progress.finish();
   const double wall = progress.elapsed();
-  const std::int64_t rows = m.solver->clock().step / so.record_every() + 1;
+  // waveforms.csv rows: the steps in [start, reached] that are multiples of record_every.
+  const std::int64_t every = so.record_every();
+  const std::int64_t rows = m.solver->clock().step / every - (m.start_step + every - 1) / every + 1;
 
   // Messages name the folder the outputs will be in, not the working folder (if moving them
   // fails, that failure says where they are).
