@@ -1,6 +1,7 @@
 #include "cases/snapshot.h"
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -91,6 +92,15 @@ void checkHeader(const std::vector<unsigned char>& data, const std::string& path
                      "elements (names, kinds and counts)");
 }
 
+// The case's events before step `n` (the ones a run from t = 0 has run by then), each as its text
+// in case order: they must be the same in a case that continues a snapshot taken at n.
+std::uint64_t eventsBefore(const Model& m, std::int64_t n) {
+  std::uint64_t h = fnv1a("events", 6);
+  for (const auto& e : m.spec.events())
+    if (std::llround(e.t_s() / m.dt) < n) hashText(h, e.ShortDebugString());
+  return h;
+}
+
 }  // namespace
 
 std::uint64_t topologyHash(const Model& m) {
@@ -115,6 +125,7 @@ void writeSnapshot(const Model& m, const std::string& path) {
   StateWriter payload;
   payload.i64(m.solver->clock().step);
   payload.f64(m.solver->t_s());
+  payload.i64(static_cast<std::int64_t>(eventsBefore(m, m.solver->clock().step)));
   m.solver->saveState(payload);
   const auto& p = payload.buffer();
   StateWriter file;
@@ -138,6 +149,11 @@ std::int64_t restoreSnapshot(Model& m, const std::string& path) {
       throw StateFormatError("its time t = " + formatNumber(t_s) + " s (step " +
                              std::to_string(step) + ") is outside this case's run, 0 to " +
                              formatNumber(m.spec.solver().t_end_s()) + " s");
+    if (static_cast<std::uint64_t>(r.i64()) != eventsBefore(m, step))
+      throw InputError("--from-snapshot '" + path +
+                       "': this case's events before t = " + formatNumber(t_s) +
+                       " s differ from those of the run that wrote the snapshot (their effects "
+                       "are in its state): a case continuing it may change only later events");
     m.solver->restoreState(r);
     if (m.solver->clock().step != step) throw StateFormatError("the solver's step differs");
     if (r.left() != 0)

@@ -7,14 +7,16 @@
 //   topology hash           u64, topologyHash(): what decides the state's layout
 //   payload length          u64, bytes after the header
 //   payload checksum        u64, FNV-1a of the payload
-//   payload: the step n (i64) and t = n dt (f64), then the solver's state (net::Solver::
+//   payload: the step n (i64) and t = n dt (f64), a hash of the case's events before n (u64,
+//            each event's text in case order), then the solver's state (net::Solver::
 //            saveState: the node voltages, topology changes, every element's state by name).
 // The topology hash covers the time step (its bits), every network node's name, and each
 // element's class, name and state length (so the kinds, names and counts of the items and
 // inverters): a snapshot of another case is refused, while a case differing only in events,
 // fault or load parameters, windows or t_end is accepted (a sweep branching from one state).
 // The parameters of the continuing case are its own (restore copies state, never constants);
-// events before the snapshot's time are not replayed: their effects are in the state.
+// events before the snapshot's time are not replayed (their effects are in the state), and must
+// be those of the run that wrote it (the events hash), else the snapshot is refused.
 #pragma once
 
 #include <cstdint>
@@ -32,7 +34,8 @@ std::uint64_t topologyHash(const Model& m);
 void writeSnapshot(const Model& m, const std::string& path);
 // Restores the model (built, not yet stepped) from `path`. InputError naming the file for a file
 // that cannot be read, is not a snapshot, is truncated or corrupt, of another version, or of
-// another topology. Returns the step restored.
+// another topology, or whose events before the snapshot's time differ. Returns the step
+// restored.
 std::int64_t restoreSnapshot(Model& m, const std::string& path);
 
 }  // namespace mg::cases

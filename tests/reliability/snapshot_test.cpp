@@ -216,6 +216,18 @@ TEST(Snapshot, ACaseDifferingInLaterEventsAndEndIsAccepted) {
   ASSERT_FALSE(c.rows.empty());
   EXPECT_EQ(c.rows.front().front(), 0.005);
   EXPECT_EQ(c.rows.back().front(), 0.02);
+  // An event before the snapshot's time that the first run did not have: its effect would be
+  // missing from the state, so the snapshot is refused.
+  fs::remove_all(s.dir.file("out"));
+  spit(s.dir.file("early.pbtxt"),
+       kShort + R"(events { t_s: 0.002 source { source: "g" v_ll_rms_V: 380 } })");
+  const Result early = s.continueFrom(s.file, "early.pbtxt");
+  EXPECT_EQ(early.code, 2) << early.err;
+  EXPECT_NE(early.err.find("this case's events before t = 0.005 s differ from those of the run "
+                           "that wrote the snapshot"),
+            std::string::npos)
+      << early.err;
+  EXPECT_FALSE(fs::exists(s.dir.file("out")));
 }
 
 TEST(Snapshot, HostileFilesAreRefusedNamingTheFile) {
