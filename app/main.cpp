@@ -20,6 +20,7 @@
 #include "cases/case_loader.h"
 #include "cases/decouple.h"
 #include "cases/generate.h"
+#include "cases/health.h"
 #include "cases/outputs.h"
 #include "cases/sweep.h"
 #include "core/emergency.h"
@@ -69,6 +70,18 @@ std::string closestInnerLoop(const mc::Json& summary) {
   return closest && closest->is_string() ? closest->get<std::string>() : "-";
 }
 
+// The health findings (summary.json "health") as warnings on stderr; the exit code stays.
+void printHealth(const std::string& name, const mc::Json& summary) {
+  const mc::Json* findings = mc::at(summary, "health.findings", nullptr);
+  if (findings == nullptr || !findings->is_array()) return;
+  for (const auto& f : *findings)
+    std::fprintf(stderr, "microgrid run: %s: warning: %s\n", name.c_str(),
+                 f.at("message").get<std::string>().c_str());
+  if (!findings->empty())
+    std::fprintf(stderr, "microgrid run: %s: health verdict suspect (%zu findings)\n", name.c_str(),
+                 findings->size());
+}
+
 mc::LoadedCase load(const std::optional<std::string>& path, const std::vector<std::string>& sets) {
   return path ? mc::loadCaseFile(*path, sets) : mc::loadDefaultCase(sets);
 }
@@ -89,6 +102,7 @@ int run(const app::RunArgs& a) {
   const mc::RunResult r = sim.run(options);
   // As the user wrote it, unless the outputs stayed in the working folder.
   const std::string where = r.in_work_dir ? r.out_dir : options.out_dir;
+  printHealth(c.spec.metadata().name(), r.summary);
   if (r.exit_code != 0) {
     const bool stopped = r.exit_code > 128;
     std::fprintf(stderr, "microgrid run: %s: %s: %s\n", c.spec.metadata().name().c_str(),
@@ -136,6 +150,8 @@ int validate(const app::ValidateArgs& a) {
         i.v_dc_V >= i.vdc_min_precision_V ? "above" : "BELOW",
         std::abs(i.v_dc_V - i.vdc_min_precision_V));
   }
+  for (const std::string& w : mc::designWarnings(c.spec))
+    std::fprintf(stderr, "%s: warning: %s\n", a.files[0].c_str(), w.c_str());
   return kOk;
 }
 

@@ -38,6 +38,8 @@ add_library(mg_cases STATIC
   kinds/window.cpp
   overrides.cpp
   metrics.cpp
+  window_health.cpp
+  health.cpp
   build.cpp
   run.cpp
   summary.cpp

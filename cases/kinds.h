@@ -121,6 +121,8 @@ std::span<const EventKind> eventKinds();
 // The case's events and metric windows (cases/kinds/event.cpp, cases/kinds/window.cpp).
 void validateEvents(Checker& c);
 void validateWindows(Checker& c);
+// Whether the health verdict treats window `w` as steady (case.proto Window.steady).
+bool steadyWindow(const Case& c, const Window& w);
 
 // The descriptors, each defined in its file of cases/kinds/.
 extern const ElementKind kBusKind, kLineKind, kLoadKind, kSourceKind, kBreakerKind, kFaultKind,

@@ -51,6 +51,12 @@ struct WindowPlan {
     int p = 0, q = 0;  // sums
     int f_outer = -1;  // the outer loop's f (series), if it has one
     std::array<std::int64_t, 3> transitions_at_t0{}, transitions{};
+    // The bank's other counters over the window (inverter_bank.h): transitions the limiter
+    // caused, steps it overrode, samples outside the precision region, samples taken.
+    std::array<std::int64_t, 3> limiter_at_t0{}, limiter{}, outside_at_t0{}, outside{};
+    std::int64_t limited_at_t0 = 0, limited = 0, samples_at_t0 = 0, samples = 0;
+    int p_cycles = -1, q_cycles = -1, f_cycles = -1;  // block means (Tap::blockMeans)
+    std::int64_t cycle_steps = 0;                     // steps per nominal cycle
   };
   std::vector<BusTap> buses;
   std::vector<InverterTap> inverters;
@@ -113,6 +119,7 @@ struct Model {
 
   // Run (cases/run.cpp).
   void sample(std::int64_t n);
+  void snapshotCounters(WindowPlan::InverterTap& t, bool at_t0, bool at_t1) const;
   void checkStates(double t_s) const;
 
   // Summary (cases/summary.cpp): the windows' metrics, for the steps reached so far.

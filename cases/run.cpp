@@ -240,6 +240,21 @@ void finishOutputs(OutputCommit& commit, Json& s, RunResult& result, const std::
 
 }  // namespace
 
+// The bank's counters at a window's first step (at_t0) and their change at its last (at_t1).
+void Model::snapshotCounters(WindowPlan::InverterTap& t, bool at_t0, bool at_t1) const {
+  auto mark = [&](std::int64_t c, std::int64_t& start, std::int64_t& delta) {
+    if (at_t0) start = c;
+    if (at_t1) delta = c - start;
+  };
+  for (int k = 0; k < 3; ++k) {
+    mark(bank->transitions(t.inv, k), t.transitions_at_t0[k], t.transitions[k]);
+    mark(bank->limiterTransitions(t.inv, k), t.limiter_at_t0[k], t.limiter[k]);
+    mark(bank->samplesOutsideRegion(t.inv, k), t.outside_at_t0[k], t.outside[k]);
+  }
+  mark(bank->limitedSteps(t.inv), t.limited_at_t0, t.limited);
+  mark(bank->samplesTaken(t.inv), t.samples_at_t0, t.samples);
+}
+
 void Model::sample(std::int64_t n) {
   if (trace_every > 0 && n % trace_every == 0) {
     trace.t_s.push_back(static_cast<double>(n) * dt);
@@ -255,13 +270,7 @@ void Model::sample(std::int64_t n) {
   for (auto& w : windows) {
     w.tap.sample(n);
     if (n == w.tap.n0 || n == w.tap.n1) {
-      for (auto& t : w.inverters) {
-        for (int k = 0; k < 3; ++k) {
-          const std::int64_t c = bank->transitions(t.inv, k);
-          if (n == w.tap.n0) t.transitions_at_t0[k] = c;
-          if (n == w.tap.n1) t.transitions[k] = c - t.transitions_at_t0[k];
-        }
-      }
+      for (auto& t : w.inverters) snapshotCounters(t, n == w.tap.n0, n == w.tap.n1);
     }
   }
   if (!ct_channels.empty() && n % ct_every == 0) {

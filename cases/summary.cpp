@@ -6,6 +6,7 @@
 #include <map>
 #include <vector>
 
+#include "cases/health.h"
 #include "cases/metrics.h"
 #include "cases/model.h"
 #include "cases/outputs.h"
@@ -59,6 +60,7 @@ Json runSummary(const Model& m, const std::string& status, const std::string& er
     s["inverters"] = std::move(metrics["inverters"]);
     s["buses"] = std::move(metrics["buses"]);
     if (!metrics["sharing"].empty()) s["sharing"] = std::move(metrics["sharing"]);
+    s["health"] = healthJson(m, s["inverters"]);
   } catch (const std::exception& e) {
     s["status"] = "failed";
     s["error"] = std::string("metrics: ") + e.what();

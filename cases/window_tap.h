@@ -41,6 +41,17 @@ class Tap {
   int addError(const double* p, std::int64_t from, double band, bool fundamental, double f_Hz) {
     return bank_.addError(p, from, band, fundamental, f_Hz);
   }
+  // Means of consecutive blocks of `block` steps from the window's start (cycle means,
+  // window_health.h), kept as they complete: a sum per source in the step loop, a mean stored
+  // every `block` steps into room reserve() allocates.
+  int addBlockMean(const double* p, std::int64_t block) {
+    blocks_.push_back({p, std::max<std::int64_t>(block, 1)});
+    return static_cast<int>(blocks_.size()) - 1;
+  }
+  std::span<const double> blockMeans(int i) const {
+    const Blocks& b = blocks_[static_cast<std::size_t>(i)];
+    return {block_means_.data() + b.offset, b.stored};
+  }
   void setDt(double dt_s) { bank_.setDt(dt_s); }
   // Series kept whole (one double per step each); the reductions hold a few doubles apiece.
   std::size_t seriesCount() const { return series_sources_.size(); }
@@ -52,6 +63,12 @@ class Tap {
     series_.allocate(series_sources_.size() * static_cast<std::size_t>(length()));
     block_.assign(series_sources_.size() * kBlockRows, 0.0);
     bank_.reserve();
+    std::size_t offset = 0;
+    for (Blocks& b : blocks_) {
+      b.offset = offset;
+      offset += static_cast<std::size_t>(length() / b.block);
+    }
+    block_means_.assign(offset, 0.0);
   }
   void sample(std::int64_t n) {
     if (n < n0 || n > n1) return;
@@ -65,6 +82,14 @@ class Tap {
       }
     }
     bank_.sample(n - n0);
+    for (Blocks& b : blocks_) {
+      b.sum += *b.source;
+      if (++b.in_block == b.block) {
+        block_means_[b.offset + b.stored++] = b.sum / static_cast<double>(b.block);
+        b.sum = 0.0;
+        b.in_block = 0;
+      }
+    }
     ++rows_;
     if (rows_ == kBlockRows || n == n1) flush();
   }
@@ -142,6 +167,15 @@ class Tap {
   int rows_ = 0;
   std::size_t stored_ = 0;  // samples per series in series_
   metrics::RunningBank bank_;
+  struct Blocks {
+    const double* source;
+    std::int64_t block;
+    double sum = 0.0;
+    std::int64_t in_block = 0;
+    std::size_t offset = 0, stored = 0;  // in block_means_
+  };
+  std::vector<Blocks> blocks_;
+  std::vector<double> block_means_;
 };
 
 }  // namespace mg::cases

@@ -114,7 +114,11 @@ int InverterBank::add(const InverterParams& p) {
   for (int j = 0; j < 3; ++j) {
     transitions_.push_back(0);
     outside_samples_.push_back(0);
+    limiter_transitions_.push_back(0);
+    limited_prev_.push_back(0);
   }
+  limited_steps_.push_back(0);
+  samples_taken_.push_back(0);
   return k;
 }
 
@@ -263,8 +267,8 @@ std::size_t InverterBank::hotBytesPerInverter() {
   return 3 * kLaneVarCount * sizeof(double) + sizeof(Hot);
 }
 std::size_t InverterBank::bytesPerInverter() {
-  return hotBytesPerInverter() + 3 * 2 * sizeof(std::int64_t) + sizeof(Unit) + sizeof(Cold) +
-         sizeof(InverterParams);
+  return hotBytesPerInverter() + 3 * (3 * sizeof(std::int64_t) + sizeof(std::uint8_t)) +
+         2 * sizeof(std::int64_t) + sizeof(Unit) + sizeof(Cold) + sizeof(InverterParams);
 }
 
 void InverterBank::setLocalElimination(bool on) {
@@ -458,6 +462,7 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
     }
     const CurrentLimitCoeffs limit = h.limit;
     const int dead_steps = h.dead_steps;
+    bool any_limited = false;
     for (int j = 0; j < 3; ++j) {
       const int l = l0 + j;
       const double cmd = command[l], i_f = i_f_lane[l];
@@ -485,6 +490,10 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
         br = std::clamp(cmd, -1.0, 1.0);
       }
       const double limited = limitBridge(limit, br, i_f, u_o[l], v_dc, switching);
+      const bool by_limiter = limited != br || limited_prev_[l] != 0;
+      limited_prev_[l] = limited != br ? 1 : 0;
+      any_limited = any_limited || limited != br;
+      const std::int64_t before = transitions[l];
       if constexpr (kMode == BridgeMode::kPwm) {
         const double f_c = units_[k].f_carrier_Hz;
         if (limited == br) {
@@ -503,9 +512,11 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
         transitions[l] += sg * last_sign[l] < 0.0 ? 1 : 0;
         last_sign[l] = sg;
       }
+      if (by_limiter) limiter_transitions_[l] += transitions[l] - before;
       bridge[l] = limited;
       emf[l] = limited * v_dc;
     }
+    if (any_limited) ++limited_steps_[k];
   }
 }
 
@@ -749,6 +760,7 @@ void InverterBank::sampleAndControl(int k, double t_s) {
   const bool switching = u.fidelity == Fidelity::kSwitching;
   const ReferenceSample r = fromSinCos(cd.ref, h.ref_sn, h.ref_cs);  // at t_s
   const Vec3 i_o = laneVec(kLiO, k);
+  ++samples_taken_[k];
   Vec3 cmd = Vec3::Zero();
   Vec3 di_o = Vec3::Zero();
   if (cd.have_prev_sample) di_o = (i_o - cd.io_prev) / t_di;

@@ -130,10 +130,21 @@ class InverterBank : public net::Element {
   static const char* signalUnit(Signal s) { return inv::signalUnit(s); }
   // Bridge leg transitions so far (f_sw = transitions / (2 t)).
   std::int64_t transitions(int inv, int phase) const { return transitions_[3 * inv + phase]; }
+  // Of those, the transitions the current limiter caused: at a step where it overrode the
+  // controller's command, or the step after (its release back to the command). The limiter acts
+  // at every network step (current_limit.h, cycle by cycle), so under limiting a leg can switch
+  // up to 1 / (2 dt), above the controller's 1 / (2 t_di).
+  std::int64_t limiterTransitions(int inv, int phase) const {
+    return limiter_transitions_[3 * inv + phase];
+  }
+  // Steps at which the limiter overrode the command of at least one phase, per inverter.
+  std::int64_t limitedSteps(int inv) const { return limited_steps_[inv]; }
   // Samples at which the precision margin was negative, per phase.
   std::int64_t samplesOutsideRegion(int inv, int phase) const {
     return outside_samples_[3 * inv + phase];
   }
+  // Controller samples taken so far, per inverter (the margin's samples).
+  std::int64_t samplesTaken(int inv) const { return samples_taken_[inv]; }
   // Bytes per inverter held by the bank. Hot: the lane arrays (state, history terms, recorded
   // signals and companion constants of the three phases) and the per-inverter step state, all
   // touched every step. All: plus the transition and precision counters, the unit's constants
@@ -360,7 +371,9 @@ class InverterBank : public net::Element {
   mutable std::vector<int> rhs_order_, rhs_by_last_, rhs_owner_;
   mutable std::vector<double> rhs_sum_;
   mutable int rhs_chunks_ = 1;
-  std::vector<std::int64_t> transitions_, outside_samples_;  // per lane
+  std::vector<std::int64_t> transitions_, outside_samples_, limiter_transitions_;  // per lane
+  std::vector<std::uint8_t> limited_prev_;  // per lane: the limiter overrode at the last step
+  std::vector<std::int64_t> limited_steps_, samples_taken_;  // per inverter
   mutable std::vector<Run> runs_;
   std::unordered_map<std::string, int> index_;
 };

@@ -6,6 +6,7 @@
 #include <algorithm>
 
 #include "cases/checker.h"
+#include "cases/health.h"
 #include "cases/inverter_params.h"
 #include "cases/kinds.h"
 #include "cases/metrics.h"
@@ -150,6 +151,7 @@ Json inverterWindowJson(const Model& m, int i, const WindowPlan& w,
   wj["q_var"] = numberOrNull(r.q_var);
   wj["f_Hz"] = numberOrNull(r.f_Hz);
   wj["i_peak_A"] = numberOrNull(r.i_peak_A);
+  addWindowHealth(m, w, static_cast<int>(&t - w.inverters.data()), wj);
   if (t.f_outer < 0) return wj;
   const double s_n = m.spec.inverters(i).outer_loop().s_rated_va();
   wj["p_pu"] = numberOrNull(r.p_W / s_n);
@@ -201,6 +203,9 @@ void tapInverter(const Model& m, WindowPlan& plan, int i, const WindowSpan& span
   }
   t.p = plan.tap.addSum(bank->signal(i, inv::Signal::kP), from);
   t.q = plan.tap.addSum(bank->signal(i, inv::Signal::kQ), from);
+  t.cycle_steps = std::max<std::int64_t>(1, std::llround(1.0 / (f_line * span.dt_s)));
+  t.p_cycles = plan.tap.addBlockMean(bank->signal(i, inv::Signal::kP), t.cycle_steps);
+  t.q_cycles = plan.tap.addBlockMean(bank->signal(i, inv::Signal::kQ), t.cycle_steps);
   if (m.outer && m.outer->unitOf(i) >= 0)
     t.f_outer = plan.tap.add(m.outer->signal(m.outer->unitOf(i), sync::OuterSignal::kF));
   plan.inverters.push_back(t);

@@ -45,6 +45,16 @@ void validateWindows(Checker& c) {
   }
 }
 
+bool steadyWindow(const Case& c, const Window& w) {
+  if (w.has_steady()) return w.steady();
+  if (!(w.t0_s() > 0)) return false;
+  for (const auto& e : c.events()) {
+    const double end = e.t_s() + (e.has_dc_ramp() ? e.dc_ramp().duration_s() : 0.0);
+    if (e.t_s() < w.t1_s() && end >= w.t0_s()) return false;
+  }
+  return true;
+}
+
 std::int64_t WindowSpan::lineFrom(double f_Hz) const {
   const std::size_t m = metrics::lineSpanSamples(length, dt_s, f_Hz);
   return static_cast<std::int64_t>(m > 0 ? length - m : 0);
