@@ -133,6 +133,9 @@ namespace {
 Json finding(const std::string& kind, const std::string& window, const std::string& inverter,
              const std::string& message) {
   Json f = Json::object();
+  // A unique key (one finding per kind, window and inverter; an oscillation per window).
+  f["name"] =
+      kind + (window.empty() ? "" : ":" + window) + (inverter.empty() ? "" : ":" + inverter);
   f["kind"] = kind;
   if (!window.empty()) f["window"] = window;
   Json names = Json::array();

@@ -15,7 +15,8 @@
 //   switching_ripple    per inverter: the estimated peak-to-peak ripple of i_f (hysteresis
 //                       controllers v_dc t_di / L_f, sine-PWM v_dc / (2 L_f f_carrier)) above
 //                       kRippleShare of the rated peak current sqrt2 S / (3 V_rms).
-// The verdict is "suspect" with any finding, else "ok".
+// Each finding has a name, "<kind>[:<window>][:<inverter>]", unique in the run. The verdict is
+// "suspect" with any finding, else "ok".
 #pragma once
 
 #include <string>
