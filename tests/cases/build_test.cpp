@@ -83,7 +83,8 @@ TEST(Build, SummaryHasTheDocumentedKeysInOrder) {
                                          "t_end_s",        "t_reached_s",      "steps",
                                          "wall_s",         "realtime_factor",  "threads",
                                          "factorizations", "refactorizations", "topology_changes",
-                                         "overrides",      "inverters",        "buses"};
+                                         "overrides",      "inverters",        "buses",
+                                         "health"};
   EXPECT_EQ(keys, want);
   EXPECT_EQ(r.summary.at("status").get<std::string>(), "ok");
   EXPECT_EQ(r.summary.at("steps").get<std::int64_t>(), 16000);
