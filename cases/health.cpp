@@ -91,6 +91,8 @@ Json modeJson(const WindowPlan& w, const WindowPlan::InverterTap& t, double cycl
   j["swing_pu"] = numberOrNull(st.oscillation / s_va);
   j["f_Hz"] = mode.found ? numberOrNull(mode.f_Hz) : Json(nullptr);
   j["damping_ratio"] = mode.found ? numberOrNull(mode.zeta) : Json(nullptr);
+  j["phase_deg"] =
+      mode.found ? numberOrNull(metrics::modePhaseDeg(y, cycle_s, mode.f_Hz)) : Json(nullptr);
   return j;
 }
 
@@ -227,23 +229,37 @@ void oscillationFindings(const Json& inverters, Json& out) {
   for (const auto& win : order) {
     const auto& units = by_window[win];
     const Json* top = units.front().second;
-    Json names = Json::array();
-    std::string list;
+    for (const auto& u : units)
+      if (num(*u.second, "swing_pu") > num(*top, "swing_pu")) top = u.second;
+    Json list = Json::array();
+    std::string names;
+    bool against = false;
     for (const auto& [n, pm] : units) {
-      if (num(*pm, "swing_pu") > num(*top, "swing_pu")) top = pm;
-      names.push_back(n);
-      list += (list.empty() ? "'" : ", '") + n + "'";
+      // Phase relative to the largest swing, in (-180, 180].
+      double rel = std::remainder(num(*pm, "phase_deg") - num(*top, "phase_deg"), 360.0);
+      if (rel <= -180.0) rel += 360.0;
+      against = against || std::abs(rel) > 90.0;
+      Json u = Json::object();
+      u["name"] = n;
+      u["swing_pu"] = num(*pm, "swing_pu");
+      u["phase_deg"] = numberOrNull(rel);
+      list.push_back(std::move(u));
+      names += (names.empty() ? "'" : ", '") + n + "' (" + formatNumber(std::round(rel)) + " deg)";
     }
     Json f = finding("oscillation", win, "",
                      "window '" + win + "': poorly damped oscillation of " +
                          formatNumber(std::round(num(*top, "f_Hz") * 100) / 100) +
                          " Hz, damping ratio " +
                          formatNumber(std::round(num(*top, "damping_ratio") * 1000) / 1000) +
-                         " (below " + formatNumber(health::kPoorDamping) + "), P of " + list +
-                         " swinging up to " + pct(num(*top, "swing_pu")) + " of its rating");
-    f["inverters"] = std::move(names);
+                         " (below " + formatNumber(health::kPoorDamping) + "), P of " + names +
+                         (against ? ", units swinging against each other" : ", swinging together") +
+                         ", up to " + pct(num(*top, "swing_pu")) + " of a rating peak to peak");
+    Json in = Json::array();
+    for (const auto& u : units) in.push_back(u.first);
+    f["inverters"] = std::move(in);
     f["f_Hz"] = num(*top, "f_Hz");
     f["damping_ratio"] = num(*top, "damping_ratio");
+    f["units"] = std::move(list);
     out.push_back(std::move(f));
   }
 }

@@ -100,4 +100,16 @@ DampedMode dampedMode(std::span<const double> y, double cycle_s) {
   return m;
 }
 
+double modePhaseDeg(std::span<const double> y, double cycle_s, double f_Hz) {
+  if (y.empty() || !(f_Hz > 0)) return kNaN;
+  double mean = 0.0;
+  for (double v : y) mean += v;
+  mean /= static_cast<double>(y.size());
+  std::complex<double> sum = 0.0;
+  const double w = 2.0 * std::numbers::pi * f_Hz * cycle_s;
+  for (std::size_t k = 0; k < y.size(); ++k)
+    sum += (y[k] - mean) * std::polar(1.0, -w * static_cast<double>(k));
+  return std::arg(sum) * 180.0 / std::numbers::pi;
+}
+
 }  // namespace mg::cases::metrics

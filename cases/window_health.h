@@ -48,5 +48,10 @@ struct DampedMode {
 };
 // `cycle_s`: the spacing T of the cycle means. Needs kMinCycles means.
 DampedMode dampedMode(std::span<const double> cycle_means, double cycle_s);
+// Phase [deg] of the component at f_Hz of the cycle means about their mean:
+// arg sum_k (y_k - mean) exp(-j 2 pi f k T), so y_k = c + A cos(2 pi f k T + phi) gives phi
+// exactly over a whole number of periods. Units of one window compared by it swing together
+// (near 0) or against each other (near 180).
+double modePhaseDeg(std::span<const double> cycle_means, double cycle_s, double f_Hz);
 
 }  // namespace mg::cases::metrics

@@ -57,6 +57,15 @@ TEST(DampedMode, CycleMeansOfASampledSignalKeepTheMode) {
   EXPECT_NEAR(m.zeta, zeta, 1e-7);
 }
 
+// Over whole periods the mean-removed DFT at f sees only the cosine: its phase, to rounding.
+TEST(DampedMode, PhaseOfACosineOverWholePeriods) {
+  for (const double phi : {0.0, 0.7, -2.5, 3.0}) {
+    std::vector<double> y;
+    for (int k = 0; k < 40; ++k) y.push_back(5.0 + 2.0 * std::cos(2 * kPi * 2.5 * k * 0.02 + phi));
+    EXPECT_NEAR(metrics::modePhaseDeg(y, 0.02, 2.5), phi * 180.0 / kPi, 1e-9);
+  }
+}
+
 TEST(DampedMode, NoModeInAnExponentialOrTooShort) {
   std::vector<double> y;
   for (int k = 0; k < 30; ++k) y.push_back(1.0 + std::exp(-0.2 * k));
@@ -190,6 +199,9 @@ TEST(Health, ShippedThreeDroopCaseIsOk) {
   EXPECT_FALSE(w["settled"]["ok"].get<bool>());
 }
 
+// The twin's P-f mode: 9.36-9.38 Hz from the peak spacing of the recorded outer-loop P in
+// 2.3-2.5 s (docs/microgrid_cases.md), inv15 in antiphase with inv5 and inv10 there (correlation
+// -1.00); the detector must agree to 0.2 Hz and find it at most barely damped.
 TEST(Health, UnderDampedTwinNamesTheOscillation) {
   const RunResult r = runCase(
       loadCaseFile(
@@ -197,18 +209,27 @@ TEST(Health, UnderDampedTwinNamesTheOscillation) {
       {"", true, false});
   EXPECT_EQ(r.summary["status"], "ok");
   EXPECT_EQ(r.summary["health"]["verdict"], "suspect");
+  const Json* after_fault = nullptr;
   int oscillations = 0;
   for (const auto& f : r.summary["health"]["findings"]) {
+    EXPECT_NE(f["kind"], "current_limited");  // an oscillation, not a unit at its limit
     if (f["kind"] != "oscillation") continue;
     ++oscillations;
     EXPECT_LT(f["damping_ratio"].get<double>(), health::kPoorDamping);
-    EXPECT_GT(f["f_Hz"].get<double>(), 1.0);
-    EXPECT_LT(f["f_Hz"].get<double>(), 10.0);
-    EXPECT_FALSE(f["inverters"].empty());
+    EXPECT_NEAR(f["f_Hz"].get<double>(), 9.37, 0.2);
+    EXPECT_EQ(f["inverters"].size(), 3u);
+    if (f["window"] == "after_fault") after_fault = &f;
   }
-  EXPECT_GE(oscillations, 1);
+  EXPECT_EQ(oscillations, 3);  // load_step, after_step, after_fault
+  ASSERT_NE(after_fault, nullptr);
+  for (const auto& u : (*after_fault)["units"]) {
+    const double phase = std::abs(u["phase_deg"].get<double>());
+    if (u["name"] == "inv15")
+      EXPECT_GT(phase, 160.0);
+    else
+      EXPECT_LT(phase, 20.0);
+  }
   const auto k = kinds(r.summary);
-  EXPECT_NE(std::find(k.begin(), k.end(), "current_limited"), k.end());
   EXPECT_NE(std::find(k.begin(), k.end(), "not_settled"), k.end());
 }
 
