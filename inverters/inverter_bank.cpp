@@ -267,7 +267,7 @@ std::size_t InverterBank::hotBytesPerInverter() {
   return 3 * kLaneVarCount * sizeof(double) + sizeof(Hot);
 }
 std::size_t InverterBank::bytesPerInverter() {
-  return hotBytesPerInverter() + 3 * (3 * sizeof(std::int64_t) + sizeof(std::uint8_t)) +
+  return hotBytesPerInverter() + 3 * (3 * sizeof(std::int64_t) + sizeof(std::int32_t)) +
          2 * sizeof(std::int64_t) + sizeof(Unit) + sizeof(Cold) + sizeof(InverterParams);
 }
 
@@ -416,6 +416,9 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
   double* emf = L[kLemf];
   double* ud_end = L[kLudEnd];
   std::int64_t* transitions = transitions_.data();
+  std::int64_t* limiter_transitions = limiter_transitions_.data();
+  std::int64_t* limited_steps = limited_steps_.data();
+  std::int32_t* limited_prev = limited_prev_.data();
   for (int k = b; k < e; ++k) {
     Hot& h = hot_[k];
     if (h.vdc_ramp && !h.dc_capacitor) h.dc.v_dc_V = dcSourceAt(h, t0);
@@ -462,6 +465,7 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
     }
     const CurrentLimitCoeffs limit = h.limit;
     const int dead_steps = h.dead_steps;
+    const bool limiting = limit.i_peak_A > 0.0;
     bool any_limited = false;
     for (int j = 0; j < 3; ++j) {
       const int l = l0 + j;
@@ -490,9 +494,6 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
         br = std::clamp(cmd, -1.0, 1.0);
       }
       const double limited = limitBridge(limit, br, i_f, u_o[l], v_dc, switching);
-      const bool by_limiter = limited != br || limited_prev_[l] != 0;
-      limited_prev_[l] = limited != br ? 1 : 0;
-      any_limited = any_limited || limited != br;
       const std::int64_t before = transitions[l];
       if constexpr (kMode == BridgeMode::kPwm) {
         const double f_c = units_[k].f_carrier_Hz;
@@ -512,11 +513,16 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
         transitions[l] += sg * last_sign[l] < 0.0 ? 1 : 0;
         last_sign[l] = sg;
       }
-      if (by_limiter) limiter_transitions_[l] += transitions[l] - before;
+      if (limiting) {  // the limiter's bookkeeping (inverter_bank.h), only where it can act
+        const bool overrode = limited != br;
+        if (overrode || limited_prev[l] != 0) limiter_transitions[l] += transitions[l] - before;
+        limited_prev[l] = overrode ? 1 : 0;
+        any_limited = any_limited || overrode;
+      }
       bridge[l] = limited;
       emf[l] = limited * v_dc;
     }
-    if (any_limited) ++limited_steps_[k];
+    if (any_limited) ++limited_steps[k];
   }
 }
 

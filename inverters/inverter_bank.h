@@ -372,7 +372,9 @@ class InverterBank : public net::Element {
   mutable std::vector<double> rhs_sum_;
   mutable int rhs_chunks_ = 1;
   std::vector<std::int64_t> transitions_, outside_samples_, limiter_transitions_;  // per lane
-  std::vector<std::uint8_t> limited_prev_;  // per lane: the limiter overrode at the last step
+  // Per lane: 1 when the limiter overrode at the last step (int, not a char type, so that its
+  // stores do not alias everything the step loop reads).
+  std::vector<std::int32_t> limited_prev_;
   std::vector<std::int64_t> limited_steps_, samples_taken_;  // per inverter
   mutable std::vector<Run> runs_;
   std::unordered_map<std::string, int> index_;

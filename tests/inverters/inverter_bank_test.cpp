@@ -227,6 +227,44 @@ TEST(InverterBank, CurrentLimitHoldsDuringBoltedFault) {
   }
 }
 
+// The limiter's counters (inverter_bank.h): nothing in 0.04-0.06 s (the load's peak current is
+// far below 60 A), then limiting through the bolted fault, the leg switching at the network step
+// under it (its transitions alone above the controller's 1/(2 t_di) = 50 kHz), and one controller
+// sample every t_di / dt = 10 steps from step 0 (exact).
+TEST(InverterBank, LimiterCountersSplitTheTransitionsByCause) {
+  InverterParams p;
+  p.current_limit.i_peak_A = 60.0;
+  Rig rig({p});
+  net::FaultParams fp;
+  fp.kind = net::FaultParams::Kind::kThreePhaseGround;
+  fp.phases = "abc";
+  fp.r_fault_ohm = 1e-3;
+  auto* fault = rig.net->addFault("f1", "bus1", fp);
+  rig.net->schedule(0.06, "fault", [fault](double) { fault->command(true); });
+  rig.runUntil(0.04);  // the start-up from zero state is limited; 0.04-0.06 s is not
+  const std::int64_t limited_at = rig.bank->limitedSteps(0);
+  std::array<std::int64_t, 3> limiter_at{};
+  for (int k = 0; k < 3; ++k) limiter_at[k] = rig.bank->limiterTransitions(0, k);
+  rig.runUntil(0.06);
+  EXPECT_EQ(rig.bank->limitedSteps(0), limited_at);
+  std::array<std::int64_t, 3> before{}, limiter_before{};
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(rig.bank->limiterTransitions(0, k), limiter_at[k]);
+    before[k] = rig.bank->transitions(0, k);
+    limiter_before[k] = rig.bank->limiterTransitions(0, k);
+  }
+  EXPECT_EQ(rig.bank->samplesTaken(0), 6000);
+  rig.runUntil(0.1);
+  EXPECT_GT(rig.bank->limitedSteps(0) - limited_at, 30000);  // of the 40000 steps of the fault
+  for (int k = 0; k < 3; ++k) {
+    const std::int64_t all = rig.bank->transitions(0, k) - before[k];
+    const std::int64_t by_limiter = rig.bank->limiterTransitions(0, k) - limiter_before[k];
+    EXPECT_LE(by_limiter, all);
+    EXPECT_GT(static_cast<double>(by_limiter) / 2.0 / 0.04, 50e3);
+  }
+  EXPECT_EQ(rig.bank->samplesTaken(0), 10000);
+}
+
 // DC capacitor link: the bridge's dc current sum_k b_k i_f,k carries the ac power, so the source
 // behind r_source delivers, on average over whole cycles, what the load takes (the bridge is
 // lossless, ESR 0; the capacitor's and filter's energies are periodic): 1 % tolerance for the
