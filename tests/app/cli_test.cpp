@@ -127,10 +127,17 @@ TEST(Cli, RunDefaultCase) {
   const Result r = microgrid({"run", "--out", "out", "--quiet"}, dir.path());
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(r.out, "");
-  EXPECT_EQ(r.err, "");
   const std::string csv = slurp(dir.file("out/waveforms.csv"));
   EXPECT_EQ(csv.rfind("t_s,inv1_uo_a_V,inv1_uo_b_V,inv1_uo_c_V,inv1_ud_a_V,", 0), 0u);
   const nlohmann::json summary = jsonFile(dir.file("out/summary.json"));
+  // Quiet leaves only the health findings on stderr, one warning each, then the verdict (the
+  // Table I filter at 400 V ripples 58 % of the rated peak current: one finding).
+  const auto& findings = summary.at("health").at("findings");
+  ASSERT_EQ(findings.size(), 1u);
+  EXPECT_EQ(findings[0].at("kind"), "switching_ripple");
+  EXPECT_EQ(r.err,
+            "microgrid run: ssmc_table1: warning: " + findings[0].at("message").get<std::string>() +
+                "\nmicrogrid run: ssmc_table1: health verdict suspect (1 findings)\n");
   EXPECT_EQ(summary.at("case"), "ssmc_table1");
   EXPECT_EQ(summary.at("status"), "ok");
   EXPECT_EQ(summary.at("dt_s"), 1e-6);
