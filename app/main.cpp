@@ -150,6 +150,7 @@ int validate(const app::ValidateArgs& a) {
         i.v_dc_V >= i.vdc_min_precision_V ? "above" : "BELOW",
         std::abs(i.v_dc_V - i.vdc_min_precision_V));
   }
+  std::fflush(stdout);  // the warnings after the report, also when both go to one terminal
   for (const std::string& w : mc::designWarnings(c.spec))
     std::fprintf(stderr, "%s: warning: %s\n", a.files[0].c_str(), w.c_str());
   return kOk;
