@@ -67,7 +67,7 @@ int InverterBank::add(const InverterParams& p) {
   u.k_f_trap = fc.k_f_trap;
   u.k_f_be = fc.k_f_be;
   u.a_c = fc.a_c;
-  u.g_c = fc.g_c;
+  u.g_c = u.ideal ? 0.0 : fc.g_c;
   if (u.has_coupling) {
     u.coupling_algebraic = f.l_coupling_H == 0.0;
     u.y_cpl = fc.y_cpl;
@@ -77,6 +77,12 @@ int InverterBank::add(const InverterParams& p) {
     u.inv_y_ff = 1.0 / (y_shunt + u.y_cpl);
     u.y_eq = u.y_cpl * y_shunt * u.inv_y_ff;
     u.c_in = u.y_cpl * u.inv_y_ff;
+  }
+  if (u.ideal) {  // C_f integrated exactly (idealCapacitor), not through a companion
+    u.c_f = f.c_f_F;
+    u.tau_c = (kIdealSourceR_ohm + f.r_cf_ohm) * f.c_f_F;
+    u.decay_c = std::exp(-dt / u.tau_c);
+    u.decay_c_half = std::exp(-0.5 * dt / u.tau_c);
   }
   u.smc = makeSmcCoeffs(p.smc, f);
   if (p.controller == ControllerKind::kSsmc)
@@ -439,6 +445,7 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
     }
     // (sin, cos) from t0 to t1 = t0 + dt, and u_d at t1 for the recorded u_d and e (continuous;
     // the controllers use exact values at their samples).
+    const double sn0 = h.ref_sn, cs0 = h.ref_cs;
     const double sn = h.ref_sn * h.rot_c + h.ref_cs * h.rot_s;
     const double cs = h.ref_cs * h.rot_c - h.ref_sn * h.rot_s;
     h.ref_sn = sn;
@@ -450,10 +457,9 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
     ud_end[l0 + 2] = a * (-0.5 * sn + kHalfSqrt3 * cs);
 
     if constexpr (kMode == BridgeMode::kIdeal) {
-      for (int j = 0; j < 3; ++j) {
-        emf[l0 + j] = ud_end[l0 + j];  // E1 of the algebraic branch: u_d(t1)
-        bridge[l0 + j] = v_dc > 0.0 ? emf[l0 + j] / v_dc : 0.0;
-      }
+      // E1 of the algebraic branch, u_d(t1), and C_f over [t0, t1] (sn0, cs0: at t0)
+      idealCapacitor(k, sn0, cs0, sn, cs, units_[k].decay_c);
+      for (int j = 0; j < 3; ++j) bridge[l0 + j] = v_dc > 0.0 ? emf[l0 + j] / v_dc : 0.0;
       continue;
     }
     const CurrentLimitCoeffs limit = h.limit;
@@ -526,7 +532,8 @@ template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
     j_cpl = kTrap ? L[kCyCpl][i] * (L[kLuO][i] - L[kLuBus][i]) + L[kCkCplTrap][i] * L[kLiCpl][i]
                   : L[kCkCplBe][i] * L[kLiCpl][i];
   }
-  const double i_node = j_f + L[kCgC][i] * q_c - j_cpl;
+  // (ideal: G = 0, and C_f's exact current leaves the node)
+  const double i_node = j_f + L[kCgC][i] * q_c - j_cpl - (kIdeal ? L[kLicEnd][i] : 0.0);
   L[kLjF][i] = j_f;
   L[kLqC][i] = q_c;
   L[kLjCpl][i] = j_cpl;
@@ -535,7 +542,7 @@ template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
 }
 
 // One lane's filter branches at t1 from the solution v; the dc-side products b i_f at both ends.
-template <bool kTrap, bool kElim, bool kCpl>
+template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
 [[gnu::always_inline]] inline void InverterBank::updateLane(double* const* L, const int* node_bus,
                                                             const int* node_f, int i,
                                                             const double* v) {
@@ -547,10 +554,16 @@ template <bool kTrap, bool kElim, bool kCpl>
   } else {
     u1 = v[node_f[i]];
   }
-  const double i_f0 = L[kLiF][i], i_c0 = L[kLiC][i], br = L[kLbridge][i];
+  const double i_f0 = L[kLiF][i], br = L[kLbridge][i];
   const double i_f1 = L[kLjF][i] - L[kCyF][i] * u1;
-  const double i_c1 = L[kCgC][i] * (u1 - L[kLqC][i]);
-  L[kLuC][i] += L[kCaC][i] * (kTrap ? i_c0 + i_c1 : i_c1);
+  double i_c1;
+  if constexpr (kIdeal) {
+    i_c1 = L[kLicEnd][i];
+    L[kLuC][i] = L[kLucEnd][i];
+  } else {
+    i_c1 = L[kCgC][i] * (u1 - L[kLqC][i]);
+    L[kLuC][i] += L[kCaC][i] * (kTrap ? L[kLiC][i] + i_c1 : i_c1);
+  }
   if constexpr (kCpl) {
     L[kLuBus][i] = vb;
     L[kLiCpl][i] = L[kCyCpl][i] * (u1 - vb) + L[kLjCpl][i];
@@ -603,17 +616,17 @@ void InverterBank::historyLanes(int begin, int end) {
   }
 }
 
-template <bool kTrap, bool kElim, bool kCpl>
+template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
 void InverterBank::updateKernel(int lb, int le, const double* v) {
   double* const* L = lp_.data();
   const int* node_bus = node_bus_lane_.data();
   const int* node_f = node_f_lane_.data();
   if (le - lb < kSimdMinLanes) {
-    for (int i = lb; i < le; ++i) updateLane<kTrap, kElim, kCpl>(L, node_bus, node_f, i, v);
+    for (int i = lb; i < le; ++i) updateLane<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, i, v);
     return;
   }
 #pragma omp simd
-  for (int i = lb; i < le; ++i) updateLane<kTrap, kElim, kCpl>(L, node_bus, node_f, i, v);
+  for (int i = lb; i < le; ++i) updateLane<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, i, v);
 }
 
 // Inverters [begin, end): each run's lanes, then its inverters (dc link, powers).
@@ -622,12 +635,16 @@ void InverterBank::updateRuns(int begin, int end, const double* v, const net::St
   for (const Run& r : runs_) {
     const int b = std::max(begin, r.begin), e = std::min(end, r.end);
     if (b >= e) continue;
+    const bool ideal = r.bridge == BridgeMode::kIdeal;
     if (r.eliminated) {
-      updateKernel<kTrap, true, true>(3 * b, 3 * e, v);
+      ideal ? updateKernel<kTrap, true, true, true>(3 * b, 3 * e, v)
+            : updateKernel<kTrap, false, true, true>(3 * b, 3 * e, v);
     } else if (r.has_coupling) {
-      updateKernel<kTrap, false, true>(3 * b, 3 * e, v);
+      ideal ? updateKernel<kTrap, true, false, true>(3 * b, 3 * e, v)
+            : updateKernel<kTrap, false, false, true>(3 * b, 3 * e, v);
     } else {
-      updateKernel<kTrap, false, false>(3 * b, 3 * e, v);
+      ideal ? updateKernel<kTrap, true, false, false>(3 * b, 3 * e, v)
+            : updateKernel<kTrap, false, false, false>(3 * b, 3 * e, v);
     }
     updateInverters(b, e, step);
   }
@@ -656,6 +673,54 @@ void InverterBank::updateInverters(int b, int e, const net::StepContext& step) {
     const double* io = io_lane + l0;
     h.p = uo[0] * io[0] + uo[1] * io[1] + uo[2] * io[2];
     h.q = kInvSqrt3 * ((uo[1] - uo[2]) * io[0] + (uo[2] - uo[0]) * io[1] + (uo[0] - uo[1]) * io[2]);
+  }
+}
+
+// An ideal inverter's C_f over one interval whose reference angle has sine and cosine sn0, cs0
+// at its start and sn1, cs1 at its end: the exact solution of tau du_c/dt = u_d - u_c for the
+// sinusoidal u_d (amplitude a, angular frequency w), the steady state
+//     u_ss = (u_d - tau du_d/dt) / (1 + (w tau)^2),  i_ss = C_f (du_d/dt + w^2 tau u_d) / (1 + (w
+//     tau)^2)
+// plus the transient u_c0 - u_ss(t0), decayed by `decay` = exp(-interval / tau). Writes u_d at
+// the end (the emf of the algebraic bridge branch) and C_f's current and voltage there.
+void InverterBank::idealCapacitor(int k, double sn0, double cs0, double sn1, double cs1,
+                                  double decay) {
+  constexpr double kHalfSqrt3 = 0.8660254037844386;
+  const Unit& u = units_[k];
+  const double a = hot_[k].amplitude_V, w = cold_[k].ref.omega_rad_s, tau = u.tau_c;
+  const double den = 1.0 / (1.0 + w * w * tau * tau);
+  // sin and cos of the angles of phases a, b, c (theta, theta - 2 pi / 3, theta + 2 pi / 3)
+  auto phase = [&](double sn, double cs, int j, double& s, double& c) {
+    s = j == 0 ? sn : j == 1 ? -0.5 * sn - kHalfSqrt3 * cs : -0.5 * sn + kHalfSqrt3 * cs;
+    c = j == 0 ? cs : j == 1 ? -0.5 * cs + kHalfSqrt3 * sn : -0.5 * cs - kHalfSqrt3 * sn;
+  };
+  double* const* L = lp_.data();
+  for (int j = 0; j < 3; ++j) {
+    const int l = 3 * k + j;
+    double s0, c0, s1, c1;
+    phase(sn0, cs0, j, s0, c0);
+    phase(sn1, cs1, j, s1, c1);
+    const double u_ss0 = a * (s0 - tau * w * c0) * den;
+    const double u_ss1 = a * (s1 - tau * w * c1) * den;
+    const double i_ss1 = u.c_f * a * (w * c1 + w * w * tau * s1) * den;
+    const double x1 = decay * (L[kLuC][l] - u_ss0);
+    L[kLemf][l] = a * s1;
+    L[kLucEnd][l] = u_ss1 + x1;
+    L[kLicEnd][l] = i_ss1 - u.c_f / tau * x1;
+  }
+}
+
+// A damping half step of the ideal inverters in [b, e): u_d at the half step's end and C_f
+// over the half step (the first from t0, the second from the first's solution).
+void InverterBank::idealHalfStep(int b, int e, const net::StepContext& step) {
+  for (const Run& r : runs_) {
+    if (r.bridge != BridgeMode::kIdeal) continue;
+    for (int k = std::max(b, r.begin); k < std::min(e, r.end); ++k) {
+      const ReferenceState& ref = cold_[k].ref;
+      const double th0 = angle(ref, step.t0_s), th1 = angle(ref, step.t1_s);
+      idealCapacitor(k, std::sin(th0), std::cos(th0), std::sin(th1), std::cos(th1),
+                     units_[k].decay_c_half);
+    }
   }
 }
 
@@ -794,6 +859,7 @@ void InverterBank::stampRhs(const net::StepContext& step, double* rhs) {
     // Damping half steps: the history terms of beginStep were for the trapezoidal rule.
     assignRhsOwners(chunksFor(step, updateThreshold()));
     forChunks(step, updateThreshold(), [&](int b, int e) {
+      idealHalfStep(b, e, step);
       historyLanes<false>(b, e);
       sumRhs(b, e);
     });

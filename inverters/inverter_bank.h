@@ -16,10 +16,20 @@
 //   bridge leg + L_f, R_lf: branch ground -> filter node f, series emf E (held over the step):
 //     trapezoidal  i_f1 = Y (E0 + E1 - u_0 - u_1) + Y (2L/dt - R) i_f0,   Y = 1/(R + 2L/dt)
 //     BE (dt/2)    i_f1 = Y (E1 - u_1) + Y (2L/dt) i_f0
-//     ideal        i_f1 = (u_d(t1) - u_1) / kIdealSourceR_ohm             (algebraic)
+//     ideal        i_f1 = (u_d(t1) - u_1) / kIdealSourceR_ohm             (algebraic; in a
+//                  damping half step u_d at that half step's end)
 //   C_f with damping R_cf, node f -> ground (u_c the capacitor voltage), G = 1/(R_cf + dt/(2C)):
 //     trapezoidal  i_c1 = G (u_1 - u_c0 - dt/(2C) i_c0),  u_c1 = u_c0 + dt/(2C) (i_c0 + i_c1)
 //     BE (dt/2)    i_c1 = G (u_1 - u_c0),                 u_c1 = u_c0 + dt/(2C) i_c1
+//     ideal        no companion (G = 0 in the matrix): C_f charged from u_d through
+//                  tau = (kIdealSourceR_ohm + R_cf) C_f, integrated exactly for the sinusoidal
+//                  u_d between events (idealCapacitor), i_c1 a known current out of node f.
+//                  tau is 33 ns for Table I, far below any dt: through a companion this stiff
+//                  mode rings at (1 - dt/2tau)/(1 + dt/2tau), close to -1, after every
+//                  discontinuity (a restart, an energisation from zero, a phase jump), hundreds
+//                  of amperes in i_f; exactly it decays by exp(-dt/tau) per step. Neglected:
+//                  the drop kIdealSourceR_ohm i_o in the voltage that charges C_f (a few
+//                  mV; an error w C_f R i_o in i_c, 4e-4 A at 40 A, 1e-5 of i_f).
 //   coupling R-L, node f -> bus node (as RlBranch<1>), when present.
 // Local elimination (default, setLocalElimination): with a coupling impedance the filter node f
 // is not a network node. Its nodal equation, per phase,
@@ -173,6 +183,9 @@ class InverterBank : public net::Element {
     double g_c = 0, a_c = 0;                   // C_f (+ R_cf) companion, a_c = dt/(2 C_f)
     double y_cpl = 0, k_cpl_trap = 0, k_cpl_be = 0;
     double inv_y_ff = 0, y_eq = 0, c_in = 0;  // 1/Y_ff, Norton conductance, y_cpl / Y_ff
+    // ideal: C_f charged through kIdealSourceR_ohm + R_cf, tau = (R + R_cf) C_f, and its decay
+    // over a step and over a damping half step
+    double c_f = 0, tau_c = 0, decay_c = 0, decay_c_half = 0;
     DcLinkCoeffs dc;
     SmcCoeffs smc;
     SsmcCoeffs ssmc;
@@ -240,6 +253,9 @@ class InverterBank : public net::Element {
     kLjInject,
     // u_d at the end of the current step (the recorded u_d); recorded e, s, s_err, margin
     kLudEnd,
+    // ideal only: C_f's current and voltage at the end of the interval (exact, idealCapacitor)
+    kLicEnd,
+    kLucEnd,
     kLe,
     kLs,
     kLserr,
@@ -298,7 +314,7 @@ class InverterBank : public net::Element {
   static constexpr int kSimdMinLanes = 24;
   template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
   static void historyLane(double* const* lanes, int i);
-  template <bool kTrap, bool kElim, bool kCpl>
+  template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
   static void updateLane(double* const* lanes, const int* node_bus, const int* node_f, int i,
                          const double* v);
   template <BridgeMode kMode>
@@ -309,11 +325,13 @@ class InverterBank : public net::Element {
   void historyRun(const Run& r, int b, int e);
   template <bool kTrap>
   void historyLanes(int begin, int end);  // inverters [begin, end)
-  template <bool kTrap, bool kElim, bool kCpl>
+  template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
   void updateKernel(int lane_begin, int lane_end, const double* v);
   template <bool kTrap>
   void updateRuns(int begin, int end, const double* v, const net::StepContext& step);
   void updateInverters(int b, int e, const net::StepContext& step);
+  void idealCapacitor(int k, double sn0, double cs0, double sn1, double cs1, double decay);
+  void idealHalfStep(int b, int e, const net::StepContext& step);
   template <ControllerKind kC, bool kSwitching>
   void controlKernel(int k, const ReferenceSample& r, const Vec3& di_o, double v_dc, Vec3& cmd);
   double dcSourceAt(const Hot& h, double t_s) const;

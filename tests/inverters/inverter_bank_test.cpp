@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "core/error.h"
 #include "tests/inverters/rig.h"
 #include "tests/support/alloc_counter.h"
 
@@ -146,6 +147,88 @@ TEST(InverterBank, IdealImposesTheReference) {
     for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(*rig.sig(Signal::kUo, k) - ud[k]));
   });
   EXPECT_LT(worst, 0.01);
+}
+
+// The exact solution of the ideal inverter's circuit, per phase: u_d behind kIdealSourceR_ohm
+// into node u, C_f and a resistance r_load from u to ground, and a second resistance r_step
+// (through the breaker's r_closed) switched in at a step. Every element is algebraic but C_f,
+// whose mode (R_s || r_load) C_f is about 33 ns, so 1 us after any discontinuity (exp(-30)) the
+// exact solution is the sinusoidal steady state of the circuit as it then is:
+//     U = (U_d / R_s) / (1 / R_s + G + j w C_f),   I_f = (U_d - U) / R_s.
+double exactIf(double amplitude_V, double phase_rad, double g_load_S, double t_s, int j) {
+  const double w = 2.0 * kPi * 50.0, c_f = 330e-6, r_s = kIdealSourceR_ohm;
+  const std::complex<double> ud = std::polar(amplitude_V, phase_rad - 2.0 * kPi / 3.0 * j);
+  const std::complex<double> u = (ud / r_s) / std::complex<double>(1.0 / r_s + g_load_S, w * c_f);
+  return std::imag((ud - u) / r_s * std::polar(1.0, w * t_s));
+}
+
+struct IdealRun {
+  double worst_A = 0.0;  // max |i_f - exact| over all phases and samples compared
+  double peak_A = 0.0;   // max |exact i_f|
+  bool diverged = false;
+};
+
+// One ideal inverter on a resistive load at dt; at t_step a second equal load is switched in
+// (a topology change: a damping restart), at t_jump the reference steps to 50 % and +90 deg (a
+// discontinuity of u_d without a restart). i_f compared with exactIf from the first step on,
+// except for the step that holds each discontinuity, until t_end.
+IdealRun idealAgainstExact(double dt, double t_step, double t_jump, double t_end) {
+  InverterParams p;
+  p.fidelity = Fidelity::kIdeal;
+  RigOptions o;
+  o.dt_s = dt;
+  o.load_q_var = 0.0;  // resistive: no slow state, the steady state holds after 1 us
+  Rig rig({p}, o);
+  const double v_ll = o.v_ll_rms_V, r_load = v_ll * v_ll / o.load_p_W;
+  rig.net->addBus("bus2");
+  net::LoadParams lp;
+  lp.p_W = o.load_p_W;
+  lp.v_ll_rms_V = v_ll;
+  rig.net->addLoad("step", "bus2", lp);
+  const net::SwitchParams sp{1e-4, 1e8, false, false};
+  net::SwitchGroup* brk = rig.net->addBreaker("brk", "bus1", "bus2", sp);
+  rig.net->schedule(t_step, "load step", [brk](double) { brk->command(true); });
+  InverterBank* bank = rig.bank;
+  rig.net->schedule(t_jump, "jump",
+                    [bank](double t) { bank->setReference(0, 55.0, kPi / 2.0, 50.0, t); });
+  IdealRun out;
+  const double a = 110.0 * std::sqrt(2.0), g_open = 1.0 / (sp.r_open_ohm + r_load),
+               g_closed = 1.0 / (sp.r_closed_ohm + r_load);
+  try {
+    rig.runUntil(t_end, [&](double t) {
+      const bool after_step = t > t_step + 0.5 * dt, after_jump = t > t_jump + 0.5 * dt;
+      const double g = 1.0 / r_load + (after_step ? g_closed : g_open);
+      for (int j = 0; j < 3; ++j) {
+        const double exact =
+            after_jump ? exactIf(0.5 * a, kPi / 2.0, g, t, j) : exactIf(a, 0.0, g, t, j);
+        out.peak_A = std::max(out.peak_A, std::abs(exact));
+        const double err = std::abs(*rig.sig(Signal::kIf, j) - exact);
+        out.worst_A = std::max(out.worst_A, err);
+      }
+    });
+  } catch (const DivergenceError&) {
+    out.diverged = true;
+  }
+  return out;
+}
+
+// fidelity IDEAL against the exact solution of its circuit (exactIf), at every step: after the
+// energisation from zero, after a load step (a damping restart: its two backward-Euler half
+// steps take u_d at each half step's end) and after a phase jump of the reference. C_f is
+// integrated exactly (InverterBank::idealCapacitor); the error left is the drop R_s i_o
+// neglected in the voltage that charges C_f, w C_f R_s |i_o| = 4.3e-4 A at the 41 A after the
+// load step (1e-5 of i_f, measured 4.26e-4 A at both steps), and rounding (y_f = 1e4 S:
+// ~1e-9 A); 1e-3 A holds it with a margin of two. Through the trapezoidal companion the 33 ns
+// mode rang for hundreds of steps after each discontinuity: amperes at dt 10 us, and at dt 1 us
+// the energisation alone reached 699 A at 16 us (a false divergence in a case).
+TEST(InverterBank, IdealMatchesTheExactCircuitAcrossDiscontinuities) {
+  for (const double dt : {10e-6, 1e-6}) {
+    const IdealRun r = idealAgainstExact(dt, 0.0101, 0.0152, 0.02);
+    EXPECT_FALSE(r.diverged) << "dt " << dt;
+    EXPECT_LT(r.worst_A, 1e-3) << "dt " << dt << ": max |i_f - exact| [A], exact peak " << r.peak_A;
+    std::printf("ideal dt %g: max |i_f - exact| = %.3g A (exact peak %.1f A)\n", dt, r.worst_A,
+                r.peak_A);
+  }
 }
 
 // DM: reference / nominal v_dc, so the output amplitude follows v_dc (the dc coupling of the
