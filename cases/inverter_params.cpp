@@ -95,6 +95,7 @@ inv::InverterParams toInverterParams(const Inverter& m) {
   p.pi.kp_i_V_per_A = m.pi().kp_i_v_per_a();
   p.pi.ki_i_V_per_As = m.pi().ki_i_v_per_as();
   p.pi.feed_forward = m.pi().feed_forward();
+  p.pi.feed_forward_gain = m.pi().feed_forward_gain();
   p.pi.decoupling = m.pi().decoupling();
 
   p.current_limit.i_peak_A = m.current_limit().i_peak_a();
@@ -156,6 +157,7 @@ Inverter fromInverterParams(const inv::InverterParams& p) {
   pi->set_kp_i_v_per_a(p.pi.kp_i_V_per_A);
   pi->set_ki_i_v_per_as(p.pi.ki_i_V_per_As);
   pi->set_feed_forward(p.pi.feed_forward);
+  pi->set_feed_forward_gain(p.pi.feed_forward_gain);
   pi->set_decoupling(p.pi.decoupling);
 
   m.mutable_current_limit()->set_i_peak_a(p.current_limit.i_peak_A);

@@ -96,6 +96,8 @@ void validate(const PiLoopParams& p, std::string_view inv, ProblemList& problems
   require(problems, nonNegative(p.ki_v_A_per_Vs), inv, "pi.ki_v_A_per_Vs", p.ki_v_A_per_Vs, ">= 0");
   require(problems, nonNegative(p.kp_i_V_per_A), inv, "pi.kp_i_V_per_A", p.kp_i_V_per_A, ">= 0");
   require(problems, nonNegative(p.ki_i_V_per_As), inv, "pi.ki_i_V_per_As", p.ki_i_V_per_As, ">= 0");
+  require(problems, nonNegative(p.feed_forward_gain) && p.feed_forward_gain <= 1.0, inv,
+          "pi.feed_forward_gain", p.feed_forward_gain, "in [0, 1]");
 }
 
 void validate(const CurrentLimitParams& p, std::string_view inv, ProblemList& problems) {

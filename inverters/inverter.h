@@ -92,7 +92,11 @@ struct PiLoopParams {
   double kp_i_V_per_A = 3.770;    // [V/A] current loop proportional gain
   double ki_i_V_per_As = 4737.0;  // [V/(A s)] current loop integral gain
   bool feed_forward = true;       // i_o into the current reference, u_o into the bridge voltage
-  bool decoupling = true;         // cross-coupling terms w C_f u_o and w L_f i_f
+  // [-] F: the gain of the i_o feed-forward into the current reference, in [0, 1] (the PI-
+  // controlled microgrid benchmarks, Pogaku et al. 2007 and after, use F = 0.75); ignored
+  // without feed_forward. 1: the full feed-forward (the behaviour before the gain existed).
+  double feed_forward_gain = 1.0;
+  bool decoupling = true;  // cross-coupling terms w C_f u_o and w L_f i_f
 };
 
 struct CurrentLimitParams {

@@ -44,8 +44,10 @@ int InverterBank::add(const InverterParams& p) {
   u.dead_time_s = p.sampling.dead_time_s;
   u.pwm = !isSliding(p.controller);
   // Regular-sampled PWM controllers sample and update at the carrier peaks and valleys only
-  // (the textbook DSP arrangement: the sampled current is then the ripple-free average).
-  u.t_control_s = u.pwm && p.pwm.regular_sampled
+  // (the textbook DSP arrangement: the sampled current is then the ripple-free average), at
+  // switching fidelity: there is no carrier at averaged fidelity, whose controllers run every
+  // t_di (beginRun), so their discrete gains (ki Ts) are computed from t_di.
+  u.t_control_s = u.pwm && p.pwm.regular_sampled && p.fidelity == Fidelity::kSwitching
                       ? std::max(p.sampling.t_di_s, 0.5 / p.pwm.f_carrier_Hz)
                       : p.sampling.t_di_s;
   u.v_nominal_V = p.dc.v_nominal_V;

@@ -175,7 +175,8 @@ class InverterBank : public net::Element {
     ControllerKind controller = ControllerKind::kSsmc;
     int delay_samples = 0;
     double f_carrier_Hz = 0, dead_time_s = 0, v_nominal_V = 0;
-    double t_control_s = 0;  // controller period: t_di, or 1/(2 f_carrier) for regular-sampled PWM
+    double t_control_s = 0;  // controller period: t_di, or 1/(2 f_carrier) for regular-sampled
+                             // PWM at switching fidelity
     net::Nodes3 node_f{}, node_bus{};
     bool has_coupling = false, coupling_algebraic = true, ideal = false, pwm = false;
     bool eliminated = false;                   // filter node solved locally (coupling present)

@@ -6,7 +6,9 @@
 // Plant in dq (w the reference frequency):
 //     L_f di_d/dt = v_d - u_d + w L_f i_q,   L_f di_q/dt = v_q - u_q - w L_f i_d
 //     C_f du_d/dt = i_d - i_od + w C_f u_q,  C_f du_q/dt = i_q - i_oq - w C_f u_d
-// Voltage loop:  i*_d = PI_v(A - u_d) + i_od - w C_f u_q,   i*_q = PI_v(0 - u_q) + i_oq + w C_f u_d
+// Voltage loop:  i*_d = PI_v(A - u_d) + F i_od - w C_f u_q,   i*_q = PI_v(0 - u_q) + F i_oq + w C_f
+// u_d
+//                (F = feed_forward_gain, 1 by default; 0 without feed_forward)
 //                |i*| clamped to i_peak (when set), the PI integrators held (anti-windup)
 // Current loop:  v_d = PI_i(i*_d - i_d) + u_d - w L_f i_q,  v_q = PI_i(i*_q - i_q) + u_q + w L_f
 // i_d Modulation:    m_k = v_k / v_dc_measured (sine-PWM). Design (Table I filter): the current
@@ -35,7 +37,8 @@ struct PiDqCoeffs {
   PiCoeffs voltage, current;
   double l_f_H = 0.3e-3, c_f_F = 330e-6;
   bool feed_forward = true, decoupling = true;
-  double i_peak_A = 0.0;  // 0: no reference clamp
+  double feed_forward_gain = 1.0;  // F on the i_o feed-forward (PiLoopParams)
+  double i_peak_A = 0.0;           // 0: no reference clamp
 };
 
 // The current loop's output is limited to +/- 2 v_dc_nominal per axis, the voltage loop's to
@@ -53,6 +56,7 @@ inline PiDqCoeffs makePiDqCoeffs(const PiLoopParams& p, const FilterParams& f,
   c.l_f_H = f.l_f_H;
   c.c_f_F = f.c_f_F;
   c.feed_forward = p.feed_forward;
+  c.feed_forward_gain = p.feed_forward_gain;
   c.decoupling = p.decoupling;
   c.i_peak_A = lim.i_peak_A;
   return c;
@@ -96,9 +100,10 @@ inline Eigen::Vector3d step(const PiDqCoeffs& c, PiDqState& st, const PiDqInputs
   const DqPair u = park(x.u_o_V, sn, cs), i = park(x.i_f_A, sn, cs), io = park(x.i_o_A, sn, cs);
   const double w = x.omega_rad_s;
   const double ff = c.feed_forward ? 1.0 : 0.0, dec = c.decoupling ? 1.0 : 0.0;
+  const double ff_io = c.feed_forward ? c.feed_forward_gain : 0.0;
   DqPair i_ref{
-      mg::step(c.voltage, st.v_d, x.amplitude_V - u.d) + ff * io.d - dec * w * c.c_f_F * u.q,
-      mg::step(c.voltage, st.v_q, -u.q) + ff * io.q + dec * w * c.c_f_F * u.d};
+      mg::step(c.voltage, st.v_d, x.amplitude_V - u.d) + ff_io * io.d - dec * w * c.c_f_F * u.q,
+      mg::step(c.voltage, st.v_q, -u.q) + ff_io * io.q + dec * w * c.c_f_F * u.d};
   if (c.i_peak_A > 0.0) {
     const double mag = std::hypot(i_ref.d, i_ref.q);
     if (mag > c.i_peak_A) {

@@ -1,7 +1,10 @@
 #include "cases/case_loader.h"
+#include "cases/inverter_params.h"
 #include "cases/kinds.h"
 
 #include <gtest/gtest.h>
+#include <fstream>
+#include <regex>
 
 #include <google/protobuf/util/message_differencer.h>
 
@@ -328,6 +331,99 @@ TEST(CaseLoader, MoreThan1024ThreadsAreRefused) {
       p[0].rfind("--set 'solver.threads=1025': solver: field threads = 1025 is more than 1024", 0),
       0u)
       << p[0];
+}
+
+// The inverter's defaults have one source, InverterParams{} (inverters/inverter.h), which
+// fillDefaults applies through fromInverterParams; case.proto documents them in comments
+// ("default X" on a field's line or in the comment block just above it). Every optional field
+// of message Inverter and its nested messages must document its default, and the value must be
+// the C++ one (numbers to 1e-12 relative, bools, enum names): a stale comment (case.proto said
+// 20000 Hz and false for the carrier and regular_sampled while the code used 25000 and true)
+// fails here.
+TEST(CaseProto, InverterDefaultsDocumentedAsTheCodeHasThem) {
+  std::ifstream in(std::string(MG_SOURCE_DIR) + "/cases/case.proto");
+  ASSERT_TRUE(in.good());
+  const Inverter defaults = fromInverterParams(inv::InverterParams{});
+  const auto* top = Inverter::descriptor();
+  const std::regex field_re(R"(^\s*optional\s+\w+\s+(\w+)\s*=\s*\d+;\s*(//(.*))?$)");
+  const std::regex default_re(R"(default ([-+0-9.eE]+|true|false|[A-Z_]+))");
+  std::string line, block;
+  int depth = 0, checked = 0;
+  bool inside = false;
+  const google::protobuf::Descriptor* nested = nullptr;  // the nested message we are in
+  std::smatch m;
+  while (std::getline(in, line)) {
+    if (!inside) {
+      inside = line.rfind("message Inverter {", 0) == 0;
+      depth = inside ? 1 : 0;
+      continue;
+    }
+    const std::string trimmed = line.substr(std::min(line.find_first_not_of(' '), line.size()));
+    if (trimmed.rfind("message ", 0) == 0) {
+      const std::string type = trimmed.substr(8, trimmed.find(' ', 8) - 8);
+      nested = top->FindNestedTypeByName(type);
+      ++depth;
+      block.clear();
+      continue;
+    }
+    if (trimmed.rfind("enum ", 0) == 0) ++depth;
+    if (trimmed == "}") {
+      if (--depth == 0) break;
+      if (depth == 1) nested = nullptr;
+      block.clear();
+      continue;
+    }
+    if (trimmed.rfind("//", 0) == 0) {
+      block += trimmed + " ";
+      continue;
+    }
+    if (std::regex_match(line, m, field_re)) {
+      const std::string name = m[1], comment = block + std::string(m[3]);
+      block.clear();
+      const google::protobuf::Message* msg = &defaults;
+      const google::protobuf::Descriptor* d = top;
+      if (nested) {  // the field of Inverter holding that message
+        const google::protobuf::FieldDescriptor* holder = nullptr;
+        for (int i = 0; i < top->field_count(); ++i)
+          if (top->field(i)->message_type() == nested) holder = top->field(i);
+        ASSERT_NE(holder, nullptr) << nested->name();
+        msg = &defaults.GetReflection()->GetMessage(defaults, holder);
+        d = nested;
+      }
+      const auto* f = d->FindFieldByName(name);
+      ASSERT_NE(f, nullptr) << name;
+      std::smatch dm;
+      ASSERT_TRUE(std::regex_search(comment, dm, default_re))
+          << d->name() << "." << name << ": no \"default X\" in case.proto";
+      const std::string doc = dm[1];
+      const auto* r = msg->GetReflection();
+      using FD = google::protobuf::FieldDescriptor;
+      switch (f->cpp_type()) {
+        case FD::CPPTYPE_DOUBLE: {
+          const double code = r->GetDouble(*msg, f), documented = std::stod(doc);
+          EXPECT_LE(std::abs(code - documented), 1e-12 * std::abs(code))
+              << d->name() << "." << name << ": case.proto says " << doc << ", the code " << code;
+          break;
+        }
+        case FD::CPPTYPE_INT32:
+          EXPECT_EQ(std::to_string(r->GetInt32(*msg, f)), doc) << d->name() << "." << name;
+          break;
+        case FD::CPPTYPE_BOOL:
+          EXPECT_EQ(r->GetBool(*msg, f) ? "true" : "false", doc) << d->name() << "." << name;
+          break;
+        case FD::CPPTYPE_ENUM:
+          EXPECT_EQ(r->GetEnum(*msg, f)->name(), doc) << d->name() << "." << name;
+          break;
+        default:
+          ADD_FAILURE() << d->name() << "." << name << ": unexpected type";
+      }
+      ++checked;
+      continue;
+    }
+    block.clear();
+  }
+  EXPECT_GE(checked, 40) << "fields checked";
+  RecordProperty("fields_checked", checked);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <complex>
+#include <limits>
 #include <memory>
 #include <numbers>
 #include <string>
@@ -228,6 +229,43 @@ TEST(InverterBank, IdealMatchesTheExactCircuitAcrossDiscontinuities) {
     EXPECT_LT(r.worst_A, 1e-3) << "dt " << dt << ": max |i_f - exact| [A], exact peak " << r.peak_A;
     std::printf("ideal dt %g: max |i_f - exact| = %.3g A (exact peak %.1f A)\n", dt, r.worst_A,
                 r.peak_A);
+  }
+}
+
+// The cascaded dq PI at averaged fidelity runs every t_di (there is no carrier to latch to), so
+// its discrete integral gains ki Ts must use Ts = t_di: computed from half a carrier period
+// (20 us at the default 25 kHz with regular sampling on) they were 2x too large at t_di 10 us and
+// 10x at 2 us. So at averaged fidelity regular_sampled must change nothing, bit for bit (it
+// did: the loops ran every t_di with gains for 20 us). And with Ts = t_di the integrators remove
+// the steady-state error in dq: the fundamental of u_o is the reference (110 V rms, phase 0) to
+// 0.1 % and 0.1 deg (measured 0.005 % and 0.0000 deg: the averaged loop has no ripple).
+TEST(InverterBank, AveragedPiGainsUseTheDecisionInterval) {
+  for (const double t_di : {2e-6, 10e-6}) {
+    std::vector<double> trace[2];
+    std::complex<double> ph;
+    for (const bool regular : {true, false}) {
+      InverterParams p;
+      p.fidelity = Fidelity::kAveraged;
+      p.controller = ControllerKind::kPi;
+      p.sampling.t_di_s = t_di;
+      p.pwm.regular_sampled = regular;
+      RigOptions o;
+      o.dt_s = t_di;
+      Rig rig({p}, o);
+      Trace u(0.06, 0.1);
+      rig.runUntil(0.1, [&](double t) {
+        u.take(t, *rig.sig(Signal::kUo, 0));
+        trace[regular ? 0 : 1].push_back(*rig.sig(Signal::kUo, 0));
+      });
+      if (regular) ph = u.phasor(50.0) * std::polar(1.0, kPi / 2.0);  // sin(w t): at -90 deg
+    }
+    EXPECT_TRUE(trace[0] == trace[1])
+        << "t_di " << t_di << ": regular_sampled moved the averaged PI";
+    const double amp = std::abs(ph) / (110.0 * std::sqrt(2.0)) - 1.0;
+    EXPECT_LT(std::abs(amp), 1e-3) << "t_di " << t_di;
+    EXPECT_LT(std::abs(std::arg(ph)) * 180.0 / kPi, 0.1) << "t_di " << t_di;
+    std::printf("averaged PI t_di %g: |u| %+.4f %%, phase %+.4f deg\n", t_di, 100 * amp,
+                std::arg(ph) * 180.0 / kPi);
   }
 }
 
