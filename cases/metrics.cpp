@@ -230,6 +230,41 @@ double fundamentalFrequency(std::span<const double> x, double dt_s, double f0_Hz
   return f;
 }
 
+double spaceVectorFrequency(const std::array<std::span<const double>, 3>& u, double dt_s,
+                            double f0_Hz) {
+  const std::size_t n = u[0].size();
+  if (u[1].size() != n || u[2].size() != n || !(dt_s > 0) || !(f0_Hz > 0)) return kNaN;
+  if (n < 3 || static_cast<double>(n - 1) * dt_s < 0.5 / f0_Hz) return kNaN;
+  constexpr double kInvSqrt3 = 0.57735026918962576;
+  double largest = 0.0, smallest = std::numeric_limits<double>::infinity();
+  // Least squares of theta_k = a + b k over k = 0 .. n-1, theta unwrapped sample to sample;
+  // sums about the first sample's angle keep the rounding small.
+  double prev = 0.0, theta = 0.0, sk = 0.0, st = 0.0, skk = 0.0, skt = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double al = (2.0 * u[0][k] - u[1][k] - u[2][k]) / 3.0;
+    const double be = (u[1][k] - u[2][k]) * kInvSqrt3;
+    const double mag = std::hypot(al, be);
+    largest = std::max(largest, mag);
+    smallest = std::min(smallest, mag);
+    const double ang = std::atan2(be, al);
+    if (k > 0) {
+      double d = ang - prev;
+      d -= 2.0 * std::numbers::pi * std::round(d / (2.0 * std::numbers::pi));
+      theta += d;
+    }
+    prev = ang;
+    const double x = static_cast<double>(k);
+    sk += x;
+    st += theta;
+    skk += x * x;
+    skt += x * theta;
+  }
+  if (!(largest > 0) || !(smallest >= 0.1 * largest)) return kNaN;
+  const double m = static_cast<double>(n);
+  const double slope = (m * skt - sk * st) / (m * skk - sk * sk);  // [rad per sample]
+  return slope / (2.0 * std::numbers::pi * dt_s);
+}
+
 Nadir frequencyNadir(std::span<const double> f, double dt_s) {
   Nadir out;
   if (f.empty()) return out;
@@ -294,8 +329,7 @@ InverterWindow inverterWindow(const InverterSamples& s, double dt_s, double wind
   const auto q_line = lineSpan(s.q, dt_s, f_line_Hz);
   out.p_W = mean(p_line.empty() ? s.p : p_line);
   out.q_var = mean(q_line.empty() ? s.q : q_line);
-  out.f_Hz = fundamentalFrequency(s.uo[0], dt_s, f_line_Hz);
-  if (std::isnan(out.f_Hz)) out.f_Hz = zeroCrossingFrequency(s.uo[0], dt_s);
+  out.f_Hz = spaceVectorFrequency(s.uo, dt_s, f_line_Hz);
   out.i_peak_A = s.i_f[0].empty() ? kNaN : i_peak;
   if (!s.f_outer.empty()) {
     const Nadir n = frequencyNadir(s.f_outer, dt_s);

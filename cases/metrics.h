@@ -10,8 +10,17 @@
 //   thdPercent: 100 sqrt(sum_{h=2..50} A_h^2) / A_1, harmonics above Nyquist left out.
 //   settleTime: time from the first sample until |e| stays within the band for the rest of the
 //     samples (0: always within; NaN: outside at the last sample).
-//   f_Hz of an inverter: fundamentalFrequency of u_o,a, or zeroCrossingFrequency when the
-//     window holds fewer than two cycles.
+//   f_Hz of an inverter: spaceVectorFrequency of u_o (all three phases); of a bus, that of its
+//     voltages, whose whole cycles then make the bus's line span.
+//   spaceVectorFrequency: the least-squares slope / 2 pi of the unwrapped angle of the space
+//     vector u_alpha + j u_beta (Clarke: (2 u_a - u_b - u_c) / 3, (u_b - u_c) / sqrt 3) over the
+//     window. Exact (to rounding, tested to 1e-9 Hz) for a balanced sinusoid of any frequency
+//     in any window of at least half a cycle. A negative-sequence share k (unbalance) adds a
+//     ripple k sin(2 w t + phi) to the angle, whose least-squares slope error is at most
+//     6 k / (pi 2 w T^2) Hz over T s (0.8 mHz for k = 1 % over 0.2 s at 50 Hz, 12 mHz over
+//     50 ms); harmonics likewise, at their own frequencies. NaN (null) under half a nominal cycle,
+//     or when |u| falls below 10 % of its largest value in the window (the angle is undefined: a
+//     collapsed voltage).
 //   zeroCrossingFrequency: (upward zero crossings - 1) / (time between the first and the last),
 //     crossings linearly interpolated, re-armed only after the signal falls below -half its
 //     peak, so switching ripple around zero does not count twice.
@@ -52,6 +61,10 @@ double zeroCrossingFrequency(std::span<const double> x, double dt_s);
 // Switching ripple barely moves it (each cycle's DFT filters it). Needs two cycles (else NaN);
 // valid for |f - f0| < f0 / 2.
 double fundamentalFrequency(std::span<const double> x, double dt_s, double f0_Hz);
+// The frequency of a three-phase set from its space vector's angle (definition above); f0_Hz
+// the nominal frequency (only for the shortest window).
+double spaceVectorFrequency(const std::array<std::span<const double>, 3>& u, double dt_s,
+                            double f0_Hz);
 
 // Frequency events of a frequency signal f (an outer loop's f, held between its samples):
 //   nadir: the smallest f in the window and when (from the first sample);

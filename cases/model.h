@@ -40,8 +40,8 @@ struct WindowPlan {
   const Window* spec = nullptr;
   Tap tap;
   struct BusTap {
-    int bus = 0;  // index in the case
-    std::array<int, 3> v_peak{}, v_sum{};
+    int bus = 0;                       // index in the case
+    std::array<int, 3> v_peak{}, v{};  // reductions (peak), series (rms over measured cycles)
   };
   struct InverterTap {
     int inv = 0;              // index in the bank and the case

@@ -1,5 +1,7 @@
 // Buses: three-phase nodes (a, b, c; the neutral is ground) with a nominal line-to-line voltage.
 #include <array>
+#include <cmath>
+#include <span>
 
 #include "cases/checker.h"
 #include "cases/kinds.h"
@@ -41,32 +43,36 @@ Json triple(const std::array<double, 3>& x) {
   return list;
 }
 
-// A bus's window (metrics::busWindow), from the running reductions of the tap.
-Json busWindowJson(const WindowPlan& w, const WindowPlan::BusTap& t) {
-  metrics::BusWindow r;
-  for (int k = 0; k < 3; ++k) {
-    r.v_rms_V[k] = w.tap.sum(t.v_sum[k]).rms();
-    r.v_peak_V[k] = w.tap.peak(t.v_peak[k]).value();
-  }
+// A bus's window: its frequency (metrics::spaceVectorFrequency of the three voltages; the
+// nominal where that is undefined), the rms over the whole cycles of that frequency ending at t1
+// (metrics::busWindow) and the peak from the tap's running reduction.
+Json busWindowJson(const Model& m, const WindowPlan& w, const WindowPlan::BusTap& t) {
+  const std::array<std::span<const double>, 3> v{w.tap.span(t.v[0]), w.tap.span(t.v[1]),
+                                                 w.tap.span(t.v[2])};
+  const double f_nominal = m.spec.f_nominal_hz();
+  const double f = metrics::spaceVectorFrequency(v, m.dt, f_nominal);
+  metrics::BusWindow r = metrics::busWindow(v, m.dt, std::isnan(f) ? f_nominal : f);
+  for (int k = 0; k < 3; ++k) r.v_peak_V[k] = w.tap.peak(t.v_peak[k]).value();
   Json j = Json::object();
   j["name"] = w.spec->name();
   j["v_rms_V"] = triple(r.v_rms_V);
   j["v_peak_V"] = triple(r.v_peak_V);
+  j["f_Hz"] = numberOrNull(f);
   return j;
 }
 
 }  // namespace
 
-// A window's reductions of the bus's phase voltages: peak, and rms over the line span.
-void tapBus(const Model& m, WindowPlan& plan, int b, const WindowSpan& span) {
+// A window's series of the bus's phase voltages (the frequency, and the rms over its whole
+// cycles, are known only at the window's end) and their peak reductions.
+void tapBus(const Model& m, WindowPlan& plan, int b, const WindowSpan&) {
   WindowPlan::BusTap t;
   t.bus = b;
   const auto& nodes = m.net->bus(m.spec.buses(b).name()).nodes;
-  const std::int64_t from = span.lineFrom(m.spec.f_nominal_hz());
   for (int k = 0; k < 3; ++k) {
     const double* v = m.solver->voltagePtr(nodes[k]);
     t.v_peak[k] = plan.tap.addPeak(v);
-    t.v_sum[k] = plan.tap.addSum(v, from);
+    t.v[k] = plan.tap.add(v);
   }
   plan.buses.push_back(t);
 }
@@ -80,7 +86,7 @@ Json busesJson(const Model& m, std::int64_t reached) {
     for (const auto& w : m.windows) {
       if (w.tap.n1 > reached) continue;
       for (const auto& t : w.buses)
-        if (t.bus == b) list.push_back(busWindowJson(w, t));
+        if (t.bus == b) list.push_back(busWindowJson(m, w, t));
     }
     bus["windows"] = std::move(list);
     buses.push_back(std::move(bus));

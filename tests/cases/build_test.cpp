@@ -144,6 +144,28 @@ probes: "fault:f:i"
   }
 }
 
+// A bus's v_rms_V spans whole cycles of its measured frequency (it spanned f_nominal_Hz's: at
+// 49.14 Hz a 0.2 s window held 9.83 cycles and each phase read up to 0.8 % wrong). A source at
+// 49.14 Hz behind 1 mohm into a resistive load: every phase's rms is the divider's
+// 400/sqrt 3 * R / (R + r) exactly, up to the span rounded to a whole step (at most half a step
+// of v^2 in 0.2 s: 5e-5 relative; 1e-4 asked), and the bus's f_Hz is 49.14 (1e-6 Hz).
+TEST(Build, BusRmsOverWholeCyclesOfTheMeasuredFrequency) {
+  const RunResult r = runCase(loadCaseText(R"pb(solver { dt_s: 2e-5 t_end_s: 0.3 }
+                                                buses { name: "b1" v_ll_rms_V: 400 }
+                                                sources { name: "g" bus: "b1" f_Hz: 49.14 r_ohm: 1e-3 }
+                                                loads { name: "ld" bus: "b1" p_W: 3000 }
+                                                windows { name: "w" t0_s: 0.1 t1_s: 0.3 })pb",
+                                           "bus_rms", {}, "bus_rms"),
+                              {"", true, false});
+  ASSERT_EQ(r.exit_code, 0) << r.error;
+  const double r_load = 400.0 * 400.0 / 3000.0;
+  const double expected = 400.0 / std::sqrt(3.0) * r_load / (r_load + 1e-3);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_NEAR(busRms(r.summary, "b1", "w", k) / expected - 1.0, 0.0, 1e-4) << k;
+  EXPECT_NEAR(r.summary.at("buses").at(0).at("windows").at(0).at("f_Hz").get<double>(), 49.14,
+              1e-6);
+}
+
 TEST(Build, OutputsInTheDirectory) {
   TempDir dir;
   const RunResult r =
@@ -339,14 +361,16 @@ TEST(Build, RunsAreDeterministic) {
 
 TEST(Build, MetricMemoryIsBounded) {
   // 1000 s of windows at 1 us is far beyond the bound: an InputError at build, not an OOM. The
-  // bound counts what the window keeps whole, the inverter's three u_o series (1e9 samples of 8
-  // bytes each: 24 GB), not the signals it reduces as they come.
+  // bound counts what the window keeps whole, the inverter's three u_o series and its bus's three
+  // voltages (the bus's frequency and its rms over whole cycles of it are known only at the
+  // window's end): 6 x 1e9 samples of 8 bytes each, 48 GB; not the signals it reduces as they
+  // come.
   try {
     Simulation sim(loadCaseText(kInverterCase, "case.pbtxt",
                                 {"solver.t_end_s=1000", "windows[steady].t1_s=1000"}, "x"));
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("would hold 24 GB of full-rate samples (at most 4 GiB)"),
+    EXPECT_NE(std::string(e.what()).find("would hold 48 GB of full-rate samples (at most 4 GiB)"),
               std::string::npos)
         << e.what();
   }

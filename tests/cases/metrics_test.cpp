@@ -132,6 +132,58 @@ TEST(Metrics, FrequencyFromTheFundamentalPhaseDrift) {
     EXPECT_TRUE(std::isnan(fundamentalFrequency(x, kDt, f0))) << f0;
 }
 
+// A balanced set at frequency f, amplitude 155 V, with a negative-sequence share k_neg and a
+// fifth harmonic (negative sequence) of share h5, n samples at kDt.
+std::array<std::vector<double>, 3> threePhase(std::size_t n, double f, double k_neg, double h5) {
+  std::array<std::vector<double>, 3> u;
+  for (int p = 0; p < 3; ++p)
+    u[p] = sampled(n, [&](double t) {
+      const double th = 2 * kPi * f * t + 0.3, sh = p * 2 * kPi / 3;
+      return 155.0 * (std::sin(th - sh) + k_neg * std::sin(th + sh + 1.0) +
+                      h5 * std::sin(5.0 * th + sh + 0.2));
+    });
+  return u;
+}
+
+// spaceVectorFrequency (metrics.h) on synthetic sets of known frequency: exact to rounding for
+// a balanced sinusoid at the droop frequencies of the issue, in 20 ms, 50 ms and 0.2 s windows
+// (1e-9 Hz: the least squares over up to 20000 angles, each rounded to ~1e-16 rad); within the
+// stated bound with 1 % negative sequence and a 3 % fifth harmonic over 0.2 s (0.76 + 0.76 mHz:
+// 2 mHz); NaN under half a nominal cycle and for a collapsed or absent voltage.
+TEST(Metrics, SpaceVectorFrequencyOfKnownSets) {
+  for (const double f : {49.14, 49.935, 50.0, 50.3}) {
+    for (const double window : {0.02, 0.05, 0.2}) {
+      const auto u = threePhase(static_cast<std::size_t>(window / kDt) + 1, f, 0.0, 0.0);
+      EXPECT_NEAR(spaceVectorFrequency({u[0], u[1], u[2]}, kDt, kF), f, 1e-9) << f << " " << window;
+    }
+  }
+  const auto dirty = threePhase(200001, 49.935, 0.01, 0.03);
+  EXPECT_NEAR(spaceVectorFrequency({dirty[0], dirty[1], dirty[2]}, kDt, kF), 49.935, 2e-3);
+  const auto short_set = threePhase(static_cast<std::size_t>(0.4 / kF / kDt), 50.0, 0.0, 0.0);
+  EXPECT_TRUE(
+      std::isnan(spaceVectorFrequency({short_set[0], short_set[1], short_set[2]}, kDt, kF)));
+  const std::vector<double> zero(2000, 0.0);
+  EXPECT_TRUE(std::isnan(spaceVectorFrequency({zero, zero, zero}, kDt, kF)));
+  auto collapsed = threePhase(4001, 50.0, 0.0, 0.0);  // the voltage collapses half-way
+  for (auto& x : collapsed)
+    for (std::size_t k = 2000; k < x.size(); ++k) x[k] *= 0.01;
+  EXPECT_TRUE(
+      std::isnan(spaceVectorFrequency({collapsed[0], collapsed[1], collapsed[2]}, kDt, kF)));
+}
+
+// The inverter window's f_Hz is the space vector's (it read 0.1-0.2 Hz high in 50 ms windows
+// at droop frequencies, and 0 in a 20 ms window, from u_o,a's phase drift over cycles of the
+// nominal frequency): to 1e-9 Hz for a balanced u_o at 49.14 Hz in both.
+TEST(Metrics, InverterWindowFrequencyExactInShortWindows) {
+  for (const double window : {0.02, 0.05}) {
+    const auto u = threePhase(static_cast<std::size_t>(window / kDt) + 1, 49.14, 0.0, 0.0);
+    InverterSamples s;
+    for (int k = 0; k < 3; ++k) s.uo[k] = u[k];
+    const InverterWindow r = inverterWindow(s, kDt, window, kF, kNaN);
+    EXPECT_NEAR(r.f_Hz, 49.14, 1e-9) << window;
+  }
+}
+
 TEST(Metrics, BusWindowRmsOverWholeCyclesPeakOverAll) {
   std::vector<std::vector<double>> v(3);
   for (int k = 0; k < 3; ++k)

@@ -255,5 +255,32 @@ TEST(Decouple, RefusesACaseWithoutOuterLoops) {
   EXPECT_THROW(runDecouple(c, DecoupleOptions{}), InputError);
 }
 
+// f_Hz of a settled droop case against its outer loop's frequency: the shipped two-inverter
+// case settles at 49.418 Hz (0.8-1.0 s) and 49.141 Hz (1.8-2.0 s), where the outer loops' f is
+// constant (its window minimum, f_nadir_Hz, is that value). The space-vector frequency of u_o,
+// and of the buses' voltages, agree with it to 1e-6 Hz (measured 1e-11 Hz), 2e-6 of the droop
+// deviation; the previous metric read 4.6 mHz high there (7 % of the deviation).
+TEST(OuterLoopCases, SettledDroopFrequencyMetricIsTheOuterLoops) {
+  const RunResult r = runCase(
+      loadCaseFile(std::string(MG_SOURCE_DIR) + "/cases/microgrid/two_inverter_sharing.pbtxt", {}),
+      {"", true, false});
+  ASSERT_EQ(r.exit_code, 0) << r.error;
+  int checked = 0;
+  for (const auto& inv : r.summary.at("inverters")) {
+    for (const auto& w : inv.at("windows")) {
+      const std::string name = w.at("name").get<std::string>();
+      if (name != "steady" && name != "steady2") continue;
+      const double f_outer = w.at("f_nadir_Hz").get<double>();
+      EXPECT_LT(std::abs(f_outer - 50.0), 1.0) << name;  // a droop deviation to measure
+      EXPECT_NEAR(w.at("f_Hz").get<double>(), f_outer, 1e-6) << name;
+      for (const auto& bus : r.summary.at("buses"))
+        for (const auto& bw : bus.at("windows"))
+          if (bw.at("name") == name) EXPECT_NEAR(bw.at("f_Hz").get<double>(), f_outer, 1e-6);
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 4);
+}
+
 }  // namespace
 }  // namespace mg::cases
