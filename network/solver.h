@@ -1,6 +1,9 @@
 // The fixed-step EMT loop. Per step, always in this order:
 //   events due -> switches (topology change: restamp + klu_refactor) -> elements' beginStep
 //   (controllers due now) -> rhs -> solve -> element updates
+// So at an event instant t0 the controllers sampled in beginStep read the solution at t0, from
+// before the event acted (the sample precedes the switching): at a load step they see the new
+// current one sample later (cases/README.md, Events; pinned by an inverters test).
 // After a topology change (and on the first step, energisation from zero) the step is taken as two
 // backward-Euler half steps (critical damping adjustment), which removes the trapezoidal rule's
 // undamped oscillation on discontinuities; L and C conductances are the same for both rules, so no

@@ -269,6 +269,56 @@ TEST(InverterBank, AveragedPiGainsUseTheDecisionInterval) {
   }
 }
 
+// The convention at an event instant (network/solver.h): an event at t_e acts on the network
+// from t_e on, and a controller sample due at t_e reads the solution at t_e, the state just
+// before the breaker operated (the sample precedes the switching in the step, as an ADC sample
+// taken at the instant of the event precedes its effect). So the sample at t_e sees i_o
+// without the load switched in, and the next sample (t_e + t_di) the first post-event solution.
+// Pinned through the recorded s of the DM controller, which is the formula
+//     s = (i_f - i_o) / C_f - du_d/dt + lambda (u_o - u_d)
+// of the sampled values: at t_e it equals that of the solution at t_e to rounding.
+TEST(InverterBank, SampleAtAnEventInstantReadsThePreEventSolution) {
+  InverterParams p;
+  p.fidelity = Fidelity::kAveraged;
+  p.controller = ControllerKind::kDm;
+  p.sampling.t_di_s = 10e-6;
+  RigOptions o;
+  o.dt_s = 1e-6;
+  Rig rig({p}, o);
+  rig.net->addBus("bus2");
+  net::LoadParams lp;
+  lp.p_W = 4800.0;
+  lp.v_ll_rms_V = o.v_ll_rms_V;
+  rig.net->addLoad("step", "bus2", lp);
+  net::SwitchGroup* brk =
+      rig.net->addBreaker("brk", "bus1", "bus2", net::SwitchParams{1e-4, 1e8, false, false});
+  const double t_e = 0.015;  // a sample instant (15000 steps, t_di / dt = 10) at u_a's peak
+  rig.net->schedule(t_e, "load step", [brk](double) { brk->command(true); });
+  double i_f = 0, i_o = 0, u_o = 0, s_event = 0, i_o_after = 0, s_next = 0;
+  rig.runUntil(t_e + 3 * p.sampling.t_di_s, [&](double t) {
+    if (std::abs(t - t_e) < 0.5 * o.dt_s) {  // the solution at t_e: before the breaker closes
+      i_f = *rig.sig(Signal::kIf, 0);
+      i_o = *rig.sig(Signal::kIo, 0);
+      u_o = *rig.sig(Signal::kUo, 0);
+    }
+    if (std::abs(t - t_e - o.dt_s) < 0.5 * o.dt_s) {
+      s_event = *rig.sig(Signal::kS, 0);  // written by the sample at t_e
+      i_o_after = *rig.sig(Signal::kIo, 0);
+    }
+    if (std::abs(t - t_e - p.sampling.t_di_s - o.dt_s) < 0.5 * o.dt_s)
+      s_next = *rig.sig(Signal::kS, 0);
+  });
+  const double w = 2.0 * kPi * 50.0, a = 110.0 * std::sqrt(2.0);
+  const double u_d = a * std::sin(w * t_e), du_d = a * w * std::cos(w * t_e);
+  const double s_pre = (i_f - i_o) / p.filter.c_f_F - du_d + p.smc.lambda_per_s * (u_o - u_d);
+  // s ~ 1e5 V/s; the terms are ~ 1e6 V/s, so rounding is ~1e-9 V/s: 1e-6 V/s relative to them
+  EXPECT_NEAR(s_event, s_pre, 1e-6 * (std::abs(i_f / p.filter.c_f_F) + std::abs(du_d)));
+  // The load step is visible in i_o right after the event (one more 7.56 ohm: 20.5 A at the
+  // peak), and in the next sample's s, which differs from s_pre by about (delta i_o) / C_f.
+  EXPECT_GT(std::abs(i_o_after - i_o), 15.0);
+  EXPECT_GT(std::abs(s_next - s_pre), 1e3);
+}
+
 // DM: reference / nominal v_dc, so the output amplitude follows v_dc (the dc coupling of the
 // paper's ref. [4]); CM divides by the measured v_dc and removes it. v_dc 290 -> 400 V: DM's
 // fundamental rises by 400/290 (within 1 %), CM's stays within 0.5 %.
