@@ -40,8 +40,8 @@ Case variantCase(const Case& base, const DecoupleVariant& v, double switching_dt
     s->set_record_every(
         std::max<int>(1, static_cast<int>(std::llround(s->record_every() * dt / switching_dt_s))));
   }
-  // An ideal or averaged inverter needs no step below its decision interval; at the 1-2 us of a
-  // switching case the ideal source's start against the filter capacitor diverges.
+  // An ideal or averaged inverter needs no step below its decision interval (it would only cost
+  // time: the ideal source's start against the filter capacitor no longer rings at 1-2 us).
   const double t_di = base.inverters_size() > 0 ? base.inverters(0).sampling().t_di_s() : dt;
   if (!switching && t_di > dt) {
     auto* s = c.mutable_solver();
