@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <complex>
+#include <limits>
 #include <memory>
 #include <numbers>
 #include <string>
@@ -13,6 +14,7 @@
 #include <gtest/gtest.h>
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "core/error.h"
 #include "tests/inverters/rig.h"
 #include "tests/support/alloc_counter.h"
 
@@ -146,6 +148,175 @@ TEST(InverterBank, IdealImposesTheReference) {
     for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(*rig.sig(Signal::kUo, k) - ud[k]));
   });
   EXPECT_LT(worst, 0.01);
+}
+
+// The exact solution of the ideal inverter's circuit, per phase: u_d behind kIdealSourceR_ohm
+// into node u, C_f and a resistance r_load from u to ground, and a second resistance r_step
+// (through the breaker's r_closed) switched in at a step. Every element is algebraic but C_f,
+// whose mode (R_s || r_load) C_f is about 33 ns, so 1 us after any discontinuity (exp(-30)) the
+// exact solution is the sinusoidal steady state of the circuit as it then is:
+//     U = (U_d / R_s) / (1 / R_s + G + j w C_f),   I_f = (U_d - U) / R_s.
+double exactIf(double amplitude_V, double phase_rad, double g_load_S, double t_s, int j) {
+  const double w = 2.0 * kPi * 50.0, c_f = 330e-6, r_s = kIdealSourceR_ohm;
+  const std::complex<double> ud = std::polar(amplitude_V, phase_rad - 2.0 * kPi / 3.0 * j);
+  const std::complex<double> u = (ud / r_s) / std::complex<double>(1.0 / r_s + g_load_S, w * c_f);
+  return std::imag((ud - u) / r_s * std::polar(1.0, w * t_s));
+}
+
+struct IdealRun {
+  double worst_A = 0.0;  // max |i_f - exact| over all phases and samples compared
+  double peak_A = 0.0;   // max |exact i_f|
+  bool diverged = false;
+};
+
+// One ideal inverter on a resistive load at dt; at t_step a second equal load is switched in
+// (a topology change: a damping restart), at t_jump the reference steps to 50 % and +90 deg (a
+// discontinuity of u_d without a restart). i_f compared with exactIf from the first step on,
+// except for the step that holds each discontinuity, until t_end.
+IdealRun idealAgainstExact(double dt, double t_step, double t_jump, double t_end) {
+  InverterParams p;
+  p.fidelity = Fidelity::kIdeal;
+  RigOptions o;
+  o.dt_s = dt;
+  o.load_q_var = 0.0;  // resistive: no slow state, the steady state holds after 1 us
+  Rig rig({p}, o);
+  const double v_ll = o.v_ll_rms_V, r_load = v_ll * v_ll / o.load_p_W;
+  rig.net->addBus("bus2");
+  net::LoadParams lp;
+  lp.p_W = o.load_p_W;
+  lp.v_ll_rms_V = v_ll;
+  rig.net->addLoad("step", "bus2", lp);
+  const net::SwitchParams sp{1e-4, 1e8, false, false};
+  net::SwitchGroup* brk = rig.net->addBreaker("brk", "bus1", "bus2", sp);
+  rig.net->schedule(t_step, "load step", [brk](double) { brk->command(true); });
+  InverterBank* bank = rig.bank;
+  rig.net->schedule(t_jump, "jump",
+                    [bank](double t) { bank->setReference(0, 55.0, kPi / 2.0, 50.0, t); });
+  IdealRun out;
+  const double a = 110.0 * std::sqrt(2.0), g_open = 1.0 / (sp.r_open_ohm + r_load),
+               g_closed = 1.0 / (sp.r_closed_ohm + r_load);
+  try {
+    rig.runUntil(t_end, [&](double t) {
+      const bool after_step = t > t_step + 0.5 * dt, after_jump = t > t_jump + 0.5 * dt;
+      const double g = 1.0 / r_load + (after_step ? g_closed : g_open);
+      for (int j = 0; j < 3; ++j) {
+        const double exact =
+            after_jump ? exactIf(0.5 * a, kPi / 2.0, g, t, j) : exactIf(a, 0.0, g, t, j);
+        out.peak_A = std::max(out.peak_A, std::abs(exact));
+        const double err = std::abs(*rig.sig(Signal::kIf, j) - exact);
+        out.worst_A = std::max(out.worst_A, err);
+      }
+    });
+  } catch (const DivergenceError&) {
+    out.diverged = true;
+  }
+  return out;
+}
+
+// fidelity IDEAL against the exact solution of its circuit (exactIf), at every step: after the
+// energisation from zero, after a load step (a damping restart: its two backward-Euler half
+// steps take u_d at each half step's end) and after a phase jump of the reference. C_f is
+// integrated exactly (InverterBank::idealCapacitor); the error left is the drop R_s i_o
+// neglected in the voltage that charges C_f, w C_f R_s |i_o| = 4.3e-4 A at the 41 A after the
+// load step (1e-5 of i_f, measured 4.26e-4 A at both steps), and rounding (y_f = 1e4 S:
+// ~1e-9 A); 1e-3 A holds it with a margin of two. Through the trapezoidal companion the 33 ns
+// mode rang for hundreds of steps after each discontinuity: amperes at dt 10 us, and at dt 1 us
+// the energisation alone reached 699 A at 16 us (a false divergence in a case).
+TEST(InverterBank, IdealMatchesTheExactCircuitAcrossDiscontinuities) {
+  for (const double dt : {10e-6, 1e-6}) {
+    const IdealRun r = idealAgainstExact(dt, 0.0101, 0.0152, 0.02);
+    EXPECT_FALSE(r.diverged) << "dt " << dt;
+    EXPECT_LT(r.worst_A, 1e-3) << "dt " << dt << ": max |i_f - exact| [A], exact peak " << r.peak_A;
+    std::printf("ideal dt %g: max |i_f - exact| = %.3g A (exact peak %.1f A)\n", dt, r.worst_A,
+                r.peak_A);
+  }
+}
+
+// The cascaded dq PI at averaged fidelity runs every t_di (there is no carrier to latch to), so
+// its discrete integral gains ki Ts must use Ts = t_di: computed from half a carrier period
+// (20 us at the default 25 kHz with regular sampling on) they were 2x too large at t_di 10 us and
+// 10x at 2 us. So at averaged fidelity regular_sampled must change nothing, bit for bit (it
+// did: the loops ran every t_di with gains for 20 us). And with Ts = t_di the integrators remove
+// the steady-state error in dq: the fundamental of u_o is the reference (110 V rms, phase 0) to
+// 0.1 % and 0.1 deg (measured 0.005 % and 0.0000 deg: the averaged loop has no ripple).
+TEST(InverterBank, AveragedPiGainsUseTheDecisionInterval) {
+  for (const double t_di : {2e-6, 10e-6}) {
+    std::vector<double> trace[2];
+    std::complex<double> ph;
+    for (const bool regular : {true, false}) {
+      InverterParams p;
+      p.fidelity = Fidelity::kAveraged;
+      p.controller = ControllerKind::kPi;
+      p.sampling.t_di_s = t_di;
+      p.pwm.regular_sampled = regular;
+      RigOptions o;
+      o.dt_s = t_di;
+      Rig rig({p}, o);
+      Trace u(0.06, 0.1);
+      rig.runUntil(0.1, [&](double t) {
+        u.take(t, *rig.sig(Signal::kUo, 0));
+        trace[regular ? 0 : 1].push_back(*rig.sig(Signal::kUo, 0));
+      });
+      if (regular) ph = u.phasor(50.0) * std::polar(1.0, kPi / 2.0);  // sin(w t): at -90 deg
+    }
+    EXPECT_TRUE(trace[0] == trace[1])
+        << "t_di " << t_di << ": regular_sampled moved the averaged PI";
+    const double amp = std::abs(ph) / (110.0 * std::sqrt(2.0)) - 1.0;
+    EXPECT_LT(std::abs(amp), 1e-3) << "t_di " << t_di;
+    EXPECT_LT(std::abs(std::arg(ph)) * 180.0 / kPi, 0.1) << "t_di " << t_di;
+    std::printf("averaged PI t_di %g: |u| %+.4f %%, phase %+.4f deg\n", t_di, 100 * amp,
+                std::arg(ph) * 180.0 / kPi);
+  }
+}
+
+// The convention at an event instant (network/solver.h): an event at t_e acts on the network
+// from t_e on, and a controller sample due at t_e reads the solution at t_e, the state just
+// before the breaker operated (the sample precedes the switching in the step, as an ADC sample
+// taken at the instant of the event precedes its effect). So the sample at t_e sees i_o
+// without the load switched in, and the next sample (t_e + t_di) the first post-event solution.
+// Pinned through the recorded s of the DM controller, which is the formula
+//     s = (i_f - i_o) / C_f - du_d/dt + lambda (u_o - u_d)
+// of the sampled values: at t_e it equals that of the solution at t_e to rounding.
+TEST(InverterBank, SampleAtAnEventInstantReadsThePreEventSolution) {
+  InverterParams p;
+  p.fidelity = Fidelity::kAveraged;
+  p.controller = ControllerKind::kDm;
+  p.sampling.t_di_s = 10e-6;
+  RigOptions o;
+  o.dt_s = 1e-6;
+  Rig rig({p}, o);
+  rig.net->addBus("bus2");
+  net::LoadParams lp;
+  lp.p_W = 4800.0;
+  lp.v_ll_rms_V = o.v_ll_rms_V;
+  rig.net->addLoad("step", "bus2", lp);
+  net::SwitchGroup* brk =
+      rig.net->addBreaker("brk", "bus1", "bus2", net::SwitchParams{1e-4, 1e8, false, false});
+  const double t_e = 0.015;  // a sample instant (15000 steps, t_di / dt = 10) at u_a's peak
+  rig.net->schedule(t_e, "load step", [brk](double) { brk->command(true); });
+  double i_f = 0, i_o = 0, u_o = 0, s_event = 0, i_o_after = 0, s_next = 0;
+  rig.runUntil(t_e + 3 * p.sampling.t_di_s, [&](double t) {
+    if (std::abs(t - t_e) < 0.5 * o.dt_s) {  // the solution at t_e: before the breaker closes
+      i_f = *rig.sig(Signal::kIf, 0);
+      i_o = *rig.sig(Signal::kIo, 0);
+      u_o = *rig.sig(Signal::kUo, 0);
+    }
+    if (std::abs(t - t_e - o.dt_s) < 0.5 * o.dt_s) {
+      s_event = *rig.sig(Signal::kS, 0);  // written by the sample at t_e
+      i_o_after = *rig.sig(Signal::kIo, 0);
+    }
+    if (std::abs(t - t_e - p.sampling.t_di_s - o.dt_s) < 0.5 * o.dt_s)
+      s_next = *rig.sig(Signal::kS, 0);
+  });
+  const double w = 2.0 * kPi * 50.0, a = 110.0 * std::sqrt(2.0);
+  const double u_d = a * std::sin(w * t_e), du_d = a * w * std::cos(w * t_e);
+  const double s_pre = (i_f - i_o) / p.filter.c_f_F - du_d + p.smc.lambda_per_s * (u_o - u_d);
+  // s ~ 1e5 V/s; the terms are ~ 1e6 V/s, so rounding is ~1e-9 V/s: 1e-6 V/s relative to them
+  EXPECT_NEAR(s_event, s_pre, 1e-6 * (std::abs(i_f / p.filter.c_f_F) + std::abs(du_d)));
+  // The load step is visible in i_o right after the event (one more 7.56 ohm: 20.5 A at the
+  // peak), and in the next sample's s, which differs from s_pre by about (delta i_o) / C_f.
+  EXPECT_GT(std::abs(i_o_after - i_o), 15.0);
+  EXPECT_GT(std::abs(s_next - s_pre), 1e3);
 }
 
 // DM: reference / nominal v_dc, so the output amplitude follows v_dc (the dc coupling of the
