@@ -15,6 +15,7 @@
 #include "cases/model.h"
 #include "cases/outer_loop_params.h"
 #include "core/error.h"
+#include "sync/load_flow.h"
 
 namespace mg::cases {
 
@@ -71,6 +72,7 @@ void Model::build(const LoadedCase& loaded) {
   buildNetwork();
   scheduleEvents();
   buildSolver(loaded.sources);
+  initialise(loaded.sources);
   channels = resolve(parseProbes(spec, spec.probes(), "probes", nullptr));
   planWindows();
   nominalStates();
@@ -97,6 +99,21 @@ void Model::buildSolver(const SourceMap& sources) {
   for (const auto& b : spec.buses()) {
     const double limit = spec.solver().voltage_limit_pu() * std::sqrt(2.0 / 3.0) * b.v_ll_rms_v();
     for (net::NodeId node : net->bus(b.name()).nodes) solver->setVoltageLimit(node, limit);
+  }
+}
+
+// solver.init STEADY_STATE: the load flow and every state at t = 0 from it (sync/load_flow.h).
+// A load flow that fails refuses the run, located at solver.init.
+void Model::initialise(const SourceMap& sources) {
+  if (spec.solver().init() != Solver::STEADY_STATE) return;
+  try {
+    const sync::LoadFlowResult lf = sync::loadFlow(*net, bank, outer);
+    sync::setSteadyState(lf, *solver, *net, bank, outer);
+  } catch (const InputError& e) {
+    const auto* solver_field = Case::descriptor()->FindFieldByName("solver");
+    const auto* init_field = Solver::descriptor()->FindFieldByName("init");
+    throw InputError(sources.where({{solver_field, -1}, {init_field, -1}}) +
+                     ": solver.init STEADY_STATE: " + e.what());
   }
 }
 

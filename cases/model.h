@@ -102,6 +102,7 @@ struct Model {
   void buildOuterLoops(std::unique_ptr<inv::InverterBank>& bank_owner);  // kinds/outer_loop.cpp
   void scheduleEvents();                                                 // kinds/event.cpp
   void buildSolver(const SourceMap& sources);
+  void initialise(const SourceMap& sources);  // solver.init STEADY_STATE (cases/build.cpp)
   std::vector<Channel> resolve(const std::vector<ProbeSpec>& probes) const;  // cases/kinds.cpp
   void planWindows();                                                        // kinds/window.cpp
   void nominalStates();

@@ -44,6 +44,11 @@ void Checker::solver() {
   if (v.threads() < 1)
     add(s("threads"),
         "solver: field threads must be >= 1 (got " + std::to_string(v.threads()) + ")");
+  if (v.init() == Solver::STEADY_STATE &&
+      (c_.has_pcc() || (c_.has_secondary() && c_.secondary().enabled())))
+    add(s("init"), std::string("solver: init STEADY_STATE does not model ") +
+                       (c_.has_pcc() ? "a PCC synchroniser (pcc)" : "secondary control") +
+                       ": use init FLAT");
   if (!(c_.f_nominal_hz() > 0))
     add(P()("f_nominal_Hz"),
         "case: field f_nominal_Hz must be > 0 (got " + num(c_.f_nominal_hz()) + ")");

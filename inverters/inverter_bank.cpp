@@ -828,6 +828,71 @@ void InverterBank::updateChunk(const net::StepContext& step, const double* v, in
   trap ? updateRuns<true>(b, e, v, step) : updateRuns<false>(b, e, v, step);
 }
 
+void InverterBank::setSteadyState(int inv, const std::array<net::Complex, 3>& u_o,
+                                  const std::array<net::Complex, 3>& i_o,
+                                  const std::array<net::Complex, 3>& u_bus,
+                                  const net::PhasorSolution& s) {
+  using net::Complex;
+  ensureLanes();
+  const FilterParams& f = params_[inv].filter;
+  const Unit& u = units_[inv];
+  Hot& h = hot_[inv];
+  Cold& cd = cold_[inv];
+  const double w = s.omega_eff_rad_s;
+  const Complex z_c = Complex(f.r_cf_ohm, -1.0 / (w * f.c_f_F));
+  const Complex z_f = u.ideal ? Complex(kIdealSourceR_ohm) : Complex(f.r_lf_ohm, w * f.l_f_H);
+  // i_o one controller period before t0, for the first sample's di_o/dt.
+  const Complex back = std::polar(1.0, -s.omega_rad_s * u.t_control_s);
+  const int l0 = 3 * inv;
+  for (int j = 0; j < 3; ++j) {
+    const Complex ic = u_o[j] / z_c, uc = u_o[j] - f.r_cf_ohm * ic, i_f = i_o[j] + ic;
+    const Complex e = u_o[j] + z_f * i_f;
+    const int l = l0 + j;
+    lane(kLiF)[l] = s.instant(i_f);
+    lane(kLuO)[l] = s.instant(u_o[j]);
+    lane(kLiC)[l] = s.instant(ic);
+    lane(kLuC)[l] = s.instant(uc);
+    lane(kLiCpl)[l] = u.has_coupling ? s.instant(i_o[j]) : 0.0;
+    lane(kLuBus)[l] = s.instant(u_bus[j]);
+    lane(kLiO)[l] = s.instant(i_o[j]);
+    lane(kLemf)[l] = s.instant(e);
+    lane(kLudEnd)[l] = s.instant(u_o[j]);
+    lane(kLe)[l] = 0.0;
+    const double v_dc = std::max(h.dc.v_dc_V, 1.0);
+    lane(kLbridge)[l] = std::clamp(s.instant(e) / v_dc, -1.0, 1.0);
+    lane(kLcommand)[l] = u.fidelity == Fidelity::kAveraged ? lane(kLbridge)[l] : 0.0;
+    cd.io_prev[j] = s.instant(i_o[j] * back);
+    cd.command_delayed[j] = lane(kLcommand)[l];
+    cd.smc[j] = SmcState{};
+    cd.ssmc[j] = SsmcState{};
+    cd.precision[j] = PrecisionState{};
+  }
+  cd.have_prev_sample = true;
+  double p = 0.0, q = 0.0;
+  const double* uo = lane(kLuO) + l0;
+  const double* io = lane(kLiO) + l0;
+  p = uo[0] * io[0] + uo[1] * io[1] + uo[2] * io[2];
+  q = kInvSqrt3 * ((uo[1] - uo[2]) * io[0] + (uo[2] - uo[0]) * io[1] + (uo[0] - uo[1]) * io[2]);
+  h.p = p;
+  h.q = q;
+  // The dc link: its capacitor at the voltage that carries the bridge's mean power from the
+  // source through r_source (v (v_src - v) / r = P_bridge, the larger root).
+  Complex s_bridge = 0.0;
+  for (int j = 0; j < 3; ++j) {
+    const Complex ic = u_o[j] / z_c, i_f = i_o[j] + ic;
+    s_bridge += (u_o[j] + z_f * i_f) * std::conj(i_f);
+  }
+  if (h.dc_capacitor && !u.ideal) {
+    const double vs = dcSourceAt(h, s.t0_s), r = units_[inv].dc.r_source_ohm;
+    const double disc = vs * vs - 4.0 * r * s_bridge.real();
+    if (disc > 0.0) {
+      h.dc.v_dc_V = 0.5 * (vs + std::sqrt(disc));
+      h.dc.i_src_A = (vs - h.dc.v_dc_V) / r;
+    }
+  }
+  h.dc.i_dc_A = h.dc.v_dc_V > 0.0 ? s_bridge.real() / h.dc.v_dc_V : 0.0;
+}
+
 double InverterBank::storedEnergy() const {
   ensureLanes();
   double e = 0.0;

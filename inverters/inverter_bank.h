@@ -146,6 +146,17 @@ class InverterBank : public net::Element {
   const net::Nodes3& filterNodes(int inv) const { return units_[inv].node_f; }
   const net::Nodes3& busNodes(int inv) const { return units_[inv].node_bus; }
 
+  // Steady-state initialisation (sync/load_flow.h), apart from any save/restore: inverter `inv`
+  // as if it had run at s.omega_rad_s with the rms phasors u_o (its filter node), i_o (out of it)
+  // and u_bus (network/phasor.h) up to s.t0_s: i_c, u_c from C_f (+ R_cf), i_f = i_o + i_c, the
+  // bridge emf E = u_o + (R_lf + j X_f) i_f (for the record), the coupling current, i_o at the
+  // previous sample (for di_o/dt), the sliding controllers inside their band (s = 0, band-pass
+  // at rest, hysteresis memory +1), the PI integrators holding the steady-state references, the
+  // dc link at its steady voltage and the instantaneous powers. The reference is set apart
+  // (setReference, or the outer loop's setSteadyState).
+  void setSteadyState(int inv, const std::array<net::Complex, 3>& u_o,
+                      const std::array<net::Complex, 3>& i_o,
+                      const std::array<net::Complex, 3>& u_bus, const net::PhasorSolution& s);
   // net::Element
   void stampMatrix(net::MatrixStamper& g) const override;
   void beginStep(const net::StepContext& step, const double* v) override;

@@ -72,6 +72,62 @@ void RlBranch<N>::update(const StepContext&, const double* v) {
 }
 
 template <int N>
+Eigen::Matrix<Complex, N, N> RlBranch<N>::phasorAdmittance(double omega_eff) const {
+  const Eigen::Matrix<Complex, N, N> z =
+      r_.template cast<Complex>() + Complex(0.0, omega_eff) * l_.template cast<Complex>();
+  return z.inverse();
+}
+
+template <int N>
+void RlBranch<N>::stampPhasor(PhasorStamper& y, const PhasorSolution& at) const {
+  const Eigen::Matrix<Complex, N, N> ya = phasorAdmittance(at.omega_eff_rad_s);
+  y.admittance<N>(from_.data(), to_.data(), ya);
+  // i (f -> t) = Y (v_f - v_t + E): the emf is a Norton source Y E from f into t.
+  const Eigen::Matrix<Complex, N, 1> j = ya * emfPhasor(at);
+  for (int k = 0; k < N; ++k) {
+    y.inject(from_[k], -j[k]);
+    y.inject(to_[k], j[k]);
+  }
+}
+
+template <int N>
+Eigen::Matrix<Complex, N, 1> RlBranch<N>::currentPhasor(const PhasorSolution& s) const {
+  Eigen::Matrix<Complex, N, 1> u;
+  for (int k = 0; k < N; ++k) u[k] = s.at(from_[k]) - s.at(to_[k]);
+  return phasorAdmittance(s.omega_eff_rad_s) * (u + emfPhasor(s));
+}
+
+template <int N>
+void RlBranch<N>::setSteadyState(const PhasorSolution& s) {
+  const Eigen::Matrix<Complex, N, 1> i = currentPhasor(s);
+  for (int k = 0; k < N; ++k) {
+    v_[k] = s.voltage(from_[k]) - s.voltage(to_[k]);
+    current_[k] = s.instant(i[k]);
+  }
+  j_hist_.setZero();  // recomputed by the next stampRhs
+}
+
+template <int N>
+void Capacitor<N>::stampPhasor(PhasorStamper& y, const PhasorSolution& at) const {
+  const Eigen::Matrix<Complex, N, N> yc =
+      Complex(0.0, at.omega_eff_rad_s) * c_.template cast<Complex>();
+  y.admittance<N>(from_.data(), to_.data(), yc);
+}
+
+template <int N>
+void Capacitor<N>::setSteadyState(const PhasorSolution& s) {
+  Eigen::Matrix<Complex, N, 1> u;
+  for (int k = 0; k < N; ++k) u[k] = s.at(from_[k]) - s.at(to_[k]);
+  const Eigen::Matrix<Complex, N, 1> i =
+      (Complex(0.0, s.omega_eff_rad_s) * c_.template cast<Complex>()) * u;
+  for (int k = 0; k < N; ++k) {
+    v_[k] = s.instant(u[k]);
+    current_[k] = s.instant(i[k]);
+  }
+  j_hist_.setZero();
+}
+
+template <int N>
 Capacitor<N>::Capacitor(std::string name, std::array<NodeId, N> from, std::array<NodeId, N> to,
                         const Mat& c_F, double dt_s)
     : Element(std::move(name)), from_(from), to_(to), c_(c_F), gc_((2.0 / dt_s) * c_F) {}
@@ -116,6 +172,18 @@ void Switch::update(const StepContext&, const double* v) {
   previous_current_ = current_;
   current_ = (nodeValue(v, from_) - nodeValue(v, to_)) /
              (closed_ ? params_.r_closed_ohm : params_.r_open_ohm);
+}
+
+void Switch::stampPhasor(PhasorStamper& y, const PhasorSolution&) const {
+  y.admittance(from_, to_, Complex(1.0 / (closed_ ? params_.r_closed_ohm : params_.r_open_ohm)));
+}
+
+void Switch::setSteadyState(const PhasorSolution& s) {
+  const Complex i =
+      (s.at(from_) - s.at(to_)) / (closed_ ? params_.r_closed_ohm : params_.r_open_ohm);
+  current_ = s.instant(i);
+  // The step before t0, for an opening that waits for the current's zero.
+  previous_current_ = s.instant(i * std::polar(1.0, -s.omega_rad_s * s.dt_s));
 }
 
 void Switch::command(bool close) {

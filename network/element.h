@@ -17,6 +17,7 @@
 #include <Eigen/Core>
 
 #include "network/executor.h"
+#include "network/phasor.h"
 #include "network/sparse.h"
 
 namespace mg::net {
@@ -51,6 +52,16 @@ class Element {
   virtual void update(const StepContext& step, const double* v) = 0;
   // Stored energy [J] in the element's L and C, for energy-balance checks.
   virtual double storedEnergy() const { return 0.0; }
+
+  // Steady-state initialisation (network/phasor.h, sync/load_flow.h), separate from any
+  // save/restore of the state. hasPhasorModel(): the element has the two methods below (an
+  // element without them cannot be started in steady state; the load flow refuses the case).
+  // stampPhasor: its admittances at at.omega_eff_rad_s and its sources' current phasors (at.v
+  // is not read). setSteadyState: its state at at.t0_s from the solved node phasors, as if the
+  // network had been running in that steady state, so that the next step continues it.
+  virtual bool hasPhasorModel() const { return false; }
+  virtual void stampPhasor(PhasorStamper& y, const PhasorSolution& at) const {}
+  virtual void setSteadyState(const PhasorSolution& s) {}
 
   // Parallel update (optional). An element whose update() splits into independent parts says
   // so, chunkedUpdate() true, and whether it is large enough for a fork-join to pay on its own,
@@ -99,6 +110,11 @@ class RlBranch : public Element {
   void stampRhs(const StepContext& step, double* rhs) override;
   void update(const StepContext& step, const double* v) override;
   double storedEnergy() const override { return 0.5 * current_.dot(l_ * current_); }
+  bool hasPhasorModel() const override { return true; }
+  void stampPhasor(PhasorStamper& y, const PhasorSolution& at) const override;
+  void setSteadyState(const PhasorSolution& s) override;
+  // The current phasors from f to t in the solved steady state.
+  Eigen::Matrix<Complex, N, 1> currentPhasor(const PhasorSolution& s) const;
 
   const Vec& current() const { return current_; }  // [A] from f to t, at the last solve
   const double* currentPtr(int k) const { return &current_[k]; }
@@ -114,6 +130,11 @@ class RlBranch : public Element {
     e0.setZero();
     e1.setZero();
   }
+  // The series emf's phasors in a steady state at at.omega_rad_s (none by default).
+  virtual Eigen::Matrix<Complex, N, 1> emfPhasor(const PhasorSolution& at) const {
+    return Eigen::Matrix<Complex, N, 1>::Zero();
+  }
+  Eigen::Matrix<Complex, N, N> phasorAdmittance(double omega_eff) const;
 
  private:
   std::array<NodeId, N> from_, to_;
@@ -136,6 +157,8 @@ class ControlledSource : public RlBranch<N> {
   using typename RlBranch<N>::Mat;
   using RlBranch<N>::RlBranch;
   void setEmf(const Vec& e) { e_ = e; }
+  // Its emf is whatever the owner sets: no steady state of its own.
+  bool hasPhasorModel() const override { return false; }
   const Vec& emfValue() const { return e_; }
 
  protected:
@@ -164,6 +187,9 @@ class Capacitor : public Element {
   void stampRhs(const StepContext& step, double* rhs) override;
   void update(const StepContext& step, const double* v) override;
   double storedEnergy() const override { return 0.5 * v_.dot(c_ * v_); }
+  bool hasPhasorModel() const override { return true; }
+  void stampPhasor(PhasorStamper& y, const PhasorSolution& at) const override;
+  void setSteadyState(const PhasorSolution& s) override;
 
   const Vec& current() const { return current_; }
   const Vec& voltage() const { return v_; }
@@ -196,6 +222,9 @@ class Switch : public Element {
   void update(const StepContext& step, const double* v) override;
 
   void command(bool close);  // takes effect at the next step (an open may wait for a zero)
+  bool hasPhasorModel() const override { return true; }
+  void stampPhasor(PhasorStamper& y, const PhasorSolution& at) const override;
+  void setSteadyState(const PhasorSolution& s) override;  // its initial state, no command
   // Applies a pending command at the start of a step; true if the conductance changed.
   bool advance();
   bool closed() const { return closed_; }

@@ -183,6 +183,12 @@ void ThreePhaseSource::emf(const StepContext& step, Vec& e0, Vec& e1) const {
   e1 = emfAt(step.t1_s);
 }
 
+Eigen::Matrix<Complex, 3, 1> ThreePhaseSource::emfPhasor(const PhasorSolution& at) const {
+  // e_a(t) = A sin(angle(t)) = sqrt2 Im(E_a e^{j w t}) with E_a = A/sqrt2 e^{j (angle(t0) - w t0)}.
+  const Complex ea = std::polar(amplitude_ / std::sqrt(2.0), angle(at.t0_s) - omega_ * at.t0_s);
+  return {ea, ea * std::polar(1.0, -kTwoPi / 3.0), ea * std::polar(1.0, kTwoPi / 3.0)};
+}
+
 ThreePhaseSource* Network::addSource(const std::string& name, const std::string& bus_name,
                                      const SourceParams& p) {
   ProblemList problems;

@@ -132,9 +132,13 @@ class ThreePhaseSource : public RlBranch<3> {
   void setPhase(double phase_rad) { phase_ = phase_rad; }
   double angle(double t_s) const { return theta_ref_ + omega_ * (t_s - t_ref_) + phase_; }
   Vec3 emfAt(double t_s) const;
+  double omega_rad_s() const { return omega_; }
+  double amplitude_V() const { return amplitude_; }  // [V] phase peak
 
  protected:
   void emf(const StepContext& step, Vec& e0, Vec& e1) const override;
+  // The emf's phasors at its own frequency (the load flow runs the network at it).
+  Eigen::Matrix<Complex, 3, 1> emfPhasor(const PhasorSolution& at) const override;
 
  private:
   double amplitude_, omega_, phase_;

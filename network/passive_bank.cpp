@@ -86,6 +86,7 @@ PassiveBank::Item PassiveBank::addRl(NodeId f, NodeId t, double r_ohm, double l_
     rl_k_trap_.push_back(c.k_trap);
     rl_k_be_.push_back(c.k_be);
     rl_l_.push_back(l_H);
+    rl_r_.push_back(r_ohm);
     rl_v_.push_back(0.0);
     rl_i_.push_back(0.0);
     rl_j_.push_back(0.0);
@@ -124,6 +125,10 @@ PassiveBank::Item PassiveBank::addRl3(const std::array<NodeId, 3>& f,
   copy3(sequenceToPhase(c1.k_be, c0.k_be), b.k_be);
   copy3(sequenceToPhase(l1_H, l0_H), b.l);
   b.algebraic = l1_H == 0.0 && l0_H == 0.0;
+  b.r1 = r1_ohm;
+  b.l1 = l1_H;
+  b.r0 = r0_ohm;
+  b.l0 = l0_H;
   b.i = rl3_current_.emplace_back(std::array<double, 3>{0.0, 0.0, 0.0}).data();
   const Item item{Kind::kRl3, static_cast<int>(rl3_.size())};
   rl3_.push_back(b);
@@ -173,6 +178,106 @@ void PassiveBank::stampMatrix(MatrixStamper& g) const {
         stamp3(g, c3_[n].f, c3_[n].t, c3_[n].gc);
         break;
     }
+  }
+}
+
+namespace {
+
+using CMat3 = Eigen::Matrix<Complex, 3, 3>;
+using CVec3 = Eigen::Matrix<Complex, 3, 1>;
+
+// The phasor admittance of a coupled three-phase R-L item, from its sequences (as addRl3).
+CMat3 rl3Phasor(double r1, double l1, double r0, double l0, double w) {
+  const Complex y1 = 1.0 / Complex(r1, w * l1), y0 = 1.0 / Complex(r0, w * l0);
+  CMat3 m;
+  m.setConstant((y0 - y1) / 3.0);
+  m.diagonal().setConstant((2.0 * y1 + y0) / 3.0);
+  return m;
+}
+
+CMat3 c3Phasor(const double* c, double w) {
+  CMat3 m;
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) m(r, k) = Complex(0.0, w * c[3 * r + k]);
+  return m;
+}
+
+CVec3 across(const PhasorSolution& s, const std::array<NodeId, 3>& f,
+             const std::array<NodeId, 3>& t) {
+  return {s.at(f[0]) - s.at(t[0]), s.at(f[1]) - s.at(t[1]), s.at(f[2]) - s.at(t[2])};
+}
+
+}  // namespace
+
+void PassiveBank::stampPhasor(PhasorStamper& y, const PhasorSolution& at) const {
+  const double w = at.omega_eff_rad_s;
+  for (const Item& it : order_) {
+    const int n = it.index;
+    switch (it.kind) {
+      case Kind::kResistor:
+        y.admittance(r_f_[n], r_t_[n], Complex(r_g_[n]));
+        break;
+      case Kind::kRl:
+        y.admittance(rl_f_[n], rl_t_[n], 1.0 / Complex(rl_r_[n], w * rl_l_[n]));
+        break;
+      case Kind::kCapacitor:
+        y.admittance(c_f_[n], c_t_[n], Complex(0.0, w * c_c_[n]));
+        break;
+      case Kind::kRl3: {
+        const Rl3& b = rl3_[n];
+        y.admittance<3>(b.f.data(), b.t.data(), rl3Phasor(b.r1, b.l1, b.r0, b.l0, w));
+        break;
+      }
+      case Kind::kCapacitor3:
+        y.admittance<3>(c3_[n].f.data(), c3_[n].t.data(), c3Phasor(c3_[n].c, w));
+        break;
+    }
+  }
+}
+
+// Each item's voltage and current at t0 and the trapezoidal history of the next interval, the
+// arithmetic of updateSlice.
+void PassiveBank::setSteadyState(const PhasorSolution& s) {
+  const double w = s.omega_eff_rad_s;
+  for (std::size_t n = 0; n < r_g_.size(); ++n) {
+    r_v_[n] = s.voltage(r_f_[n]) - s.voltage(r_t_[n]);
+    r_i_[n] = r_g_[n] * r_v_[n];
+  }
+  for (std::size_t n = 0; n < rl_y_.size(); ++n) {
+    const Complex u = s.at(rl_f_[n]) - s.at(rl_t_[n]);
+    rl_v_[n] = s.instant(u);
+    rl_i_[n] = s.instant(u / Complex(rl_r_[n], w * rl_l_[n]));
+    rl_j_[n] = rl_y_[n] * rl_v_[n] + rl_k_trap_[n] * rl_i_[n];
+  }
+  for (std::size_t n = 0; n < c_gc_.size(); ++n) {
+    const Complex u = s.at(c_f_[n]) - s.at(c_t_[n]);
+    c_v_[n] = s.instant(u);
+    c_i_[n] = s.instant(Complex(0.0, w * c_c_[n]) * u);
+    c_j_[n] = -c_gc_[n] * c_v_[n] - c_i_[n];
+  }
+  for (Rl3& b : rl3_) {
+    const CVec3 u = across(s, b.f, b.t);
+    const CVec3 i = rl3Phasor(b.r1, b.l1, b.r0, b.l0, w) * u;
+    double yu[3];
+    for (int k = 0; k < 3; ++k) {
+      b.v[k] = s.instant(u[k]);
+      b.i[k] = s.instant(i[k]);
+    }
+    mul3(b.y, b.v, yu);
+    double ki[3];
+    mul3(b.k_trap, b.i, ki);
+    for (int k = 0; k < 3; ++k) b.j[k] = b.algebraic ? 0.0 : yu[k] + ki[k];
+  }
+  for (C3& b : c3_) {
+    const CVec3 u = across(s, b.f, b.t);
+    const CVec3 i = c3Phasor(b.c, w) * u;
+    for (int k = 0; k < 3; ++k) {
+      b.v[k] = s.instant(u[k]);
+      b.i[k] = s.instant(i[k]);
+    }
+    double gu[3];
+    mul3(b.gc, b.v, gu);
+    for (int k = 0; k < 3; ++k) b.j[k] = -gu[k] - b.i[k];
   }
 }
 

@@ -105,6 +105,9 @@ class PassiveBank : public Element {
     updateSlice(chunk, chunks, v);
   }
   double storedEnergy() const override;
+  bool hasPhasorModel() const override { return true; }
+  void stampPhasor(PhasorStamper& y, const PhasorSolution& at) const override;
+  void setSteadyState(const PhasorSolution& s) override;
 
   // The threshold itself, for the benchmark that places it. Set it before the Solver is built
   // (the solver sorts the elements by chunkedUpdate() once), or call update() directly: a bank
@@ -121,6 +124,7 @@ class PassiveBank : public Element {
   struct Rl3 {
     std::array<NodeId, 3> f, t;
     double y[9], k_trap[9], k_be[9], l[9];
+    double r1, l1, r0, l0;  // the sequence data, for the phasor model
     double v[3], j[3];
     double* i;  // in rl3_current_, stable
     bool algebraic;
@@ -149,7 +153,7 @@ class PassiveBank : public Element {
   std::vector<double> r_g_, r_v_, r_i_;
   // Scalar R-L with L > 0.
   std::vector<NodeId> rl_f_, rl_t_;
-  std::vector<double> rl_y_, rl_k_trap_, rl_k_be_, rl_l_, rl_v_, rl_i_, rl_j_;
+  std::vector<double> rl_y_, rl_k_trap_, rl_k_be_, rl_l_, rl_r_, rl_v_, rl_i_, rl_j_;
   // Scalar capacitors.
   std::vector<NodeId> c_f_, c_t_;
   std::vector<double> c_gc_, c_c_, c_v_, c_i_, c_j_;

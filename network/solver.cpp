@@ -127,7 +127,7 @@ void Solver::step() {
   const StepContext full{t0, t1, dt, Integration::kTrapezoidal, ex};
   for (const auto& e : network_.elements()) e->beginStep(full, x_.data());
   // Energising from the zero state at t = 0 is a discontinuity too.
-  if ((changed || n == 0) && options_.damp_discontinuities) {
+  if ((changed || (n == 0 && !steady_start_)) && options_.damp_discontinuities) {
     const double tm = t0 + 0.5 * dt;
     solveInterval({t0, tm, 0.5 * dt, Integration::kBackwardEuler, ex});
     solveInterval({tm, t1, 0.5 * dt, Integration::kBackwardEuler, ex});
@@ -135,6 +135,13 @@ void Solver::step() {
     solveInterval(full);
   }
   ++clock_.step;
+}
+
+void Solver::setSteadyState(const PhasorSolution& s) {
+  MG_ASSERT(clock_.step == 0);
+  for (std::size_t n = 0; n < x_.size(); ++n) x_[n] = s.voltage(static_cast<NodeId>(n));
+  for (const auto& e : network_.elements()) e->setSteadyState(s);
+  steady_start_ = true;
 }
 
 void Solver::runUntil(double t_end_s) {

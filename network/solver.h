@@ -39,7 +39,12 @@ class Solver {
  public:
   Solver(Network& network, const SolverOptions& options = {});
 
-  void step();                    // advances the state by one dt
+  void step();  // advances the state by one dt
+  // Steady-state initialisation (sync/load_flow.h), before the first step: the node voltages
+  // and every element's state (Element::setSteadyState) at s.t0_s (the solver's t = 0) from the
+  // solved phasors; the first step is then a plain trapezoidal step (no energisation from zero
+  // to damp).
+  void setSteadyState(const PhasorSolution& s);
   void runUntil(double t_end_s);  // steps until t >= t_end (to half a step)
 
   const Clock& clock() const { return clock_; }
@@ -95,6 +100,7 @@ class Solver {
   std::vector<double> limit_;
   std::size_t next_event_ = 0;
   int topology_changes_ = 0;
+  bool steady_start_ = false;  // setSteadyState ran: step 0 is no discontinuity
 };
 
 }  // namespace mg::net

@@ -12,6 +12,7 @@ add_library(mg_sync STATIC
   ideal_gfm.cpp
   outer_loops.cpp
   inverter_bank_target.cpp
+  load_flow.cpp
 )
 target_include_directories(mg_sync PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(mg_sync PUBLIC mg_inverters mg_network mg_core)

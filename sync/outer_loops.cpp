@@ -115,6 +115,26 @@ int OuterLoops::add(const OuterLoopParams& p) {
   return size() - 1;
 }
 
+void OuterLoops::setSteadyState(int unit, const UnitSteadyState& s, double t0_s) {
+  const Unit& u = units_[unit];
+  UnitState& st = states_[unit];
+  initSteadyState(u.meter, st.meter, s.p_W, s.q_var, s.u_V);
+  const double t_first = static_cast<double>(rate_.offset) * dt_s_;
+  const double theta_first = wrapToPi(s.theta_rad + s.w_rad_s * (t_first - t0_s));
+  st.droop.rotor = st.vsm.rotor = st.iso.rotor = rotorAt(theta_first, s.w_rad_s);
+  st.cmd = {s.e_V, s.w_rad_s, theta_first};
+  double* out = st.out;
+  out[static_cast<int>(OuterSignal::kP)] = s.p_W;
+  out[static_cast<int>(OuterSignal::kQ)] = s.q_var;
+  out[static_cast<int>(OuterSignal::kPinst)] = s.p_W;
+  out[static_cast<int>(OuterSignal::kQinst)] = s.q_var;
+  out[static_cast<int>(OuterSignal::kU)] = s.u_V;
+  out[static_cast<int>(OuterSignal::kE)] = s.e_V;
+  out[static_cast<int>(OuterSignal::kF)] = s.w_rad_s / kTwoPi;
+  out[static_cast<int>(OuterSignal::kTheta)] = wrapToPi(s.theta_rad);
+  target_.setReference(u.params.inverter, {s.e_V, s.w_rad_s, wrapToPi(s.theta_rad)}, t0_s);
+}
+
 void OuterLoops::setPcc(const PccParams& p, net::SwitchGroup* breaker) {
   ProblemList problems;
   const std::string who = "outer loops '" + name() + "' PCC: ";

@@ -134,6 +134,16 @@ class OuterLoops : public net::Element {
   OuterMode mode(int unit) const { return states_[unit].mode; }
   // Off freezes the secondary offset at its present value (the integrator holds); on resumes.
   void setSecondaryEnabled(bool on) { secondary_on_ = on; }
+  bool secondaryEnabled() const { return secondary_on_; }
+  // Steady-state initialisation (sync/load_flow.h), apart from any save/restore: the unit runs
+  // in a steady state at t0_s with these filtered powers and |u|, reference magnitude e_V,
+  // frequency w and angle theta (at t0): meter filters holding P, Q, U, every mode's rotor at
+  // the angle of the first sample turning at w, the recorded signals, and the target's
+  // reference. Call before the first step.
+  struct UnitSteadyState {
+    double p_W = 0.0, q_var = 0.0, u_V = 0.0, e_V = 0.0, w_rad_s = 0.0, theta_rad = 0.0;
+  };
+  void setSteadyState(int unit, const UnitSteadyState& s, double t0_s);
   void startSynchronising();   // matching again (after islanding), from the present offsets
   void releaseSynchroniser();  // offsets decay (the breaker was closed by someone else)
   bool synchronised() const { return pcc_out_.ready; }

@@ -1,0 +1,512 @@
+#include "sync/load_flow.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <memory>
+
+#include <Eigen/Dense>
+#include <Eigen/SparseLU>
+
+#include "core/error.h"
+
+namespace mg::sync {
+namespace {
+
+using net::Complex;
+using CVec = Eigen::VectorXcd;
+using SpMat = Eigen::SparseMatrix<Complex>;
+
+constexpr double kTwoPiLF = 6.283185307179586;
+const Complex kA2 = std::polar(1.0, -kTwoPiLF / 3.0);  // phase b of a positive set
+const Complex kA1 = std::polar(1.0, kTwoPiLF / 3.0);   // phase c
+const std::array<Complex, 3> kPhase{Complex(1.0), kA2, kA1};
+
+std::string fmt(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", x);
+  return b;
+}
+
+enum class Law { kDroop, kVsm, kIsochronous, kFixed };
+
+// One inverter as the load flow sees it.
+struct Unit {
+  std::string name;
+  Law law = Law::kFixed;
+  std::array<int, 3> src{};  // the nodes its source holds (filter node), in the phasor system
+  double f_set = 50, e_set = 0, p_set = 0, q_set = 0;
+  double k_f = 0;  // [Hz/W] frequency droop (droop m_p, VSM f_n / (D S_n))
+  double n_q = 0;  // [V/var]
+  double f_min = 0, f_max = 1e30, e_min = 0, e_max = 1e30;
+  double theta_fixed = 0;  // [rad] fixed reference's angle at t0 (or theta0)
+  bool angle_free = false, mag_free = false;
+  int x_angle = -1, x_mag = -1;  // unknown indices
+};
+
+// The phasor system: the network's nodes, then 3 per eliminated filter node. Rows of the nodes
+// an inverter holds are replaced by identity rows (their voltage is given).
+class PhasorSystem {
+ public:
+  PhasorSystem(const net::Network& net, const inv::InverterBank* bank, const OuterLoops* outer,
+               std::vector<Unit>& units, double omega, double omega_eff, double t0)
+      : at_{nullptr, omega, omega_eff, t0, 0.0} {
+    int n = net.nodeCount();
+    if (bank)
+      for (int k = 0; k < bank->size(); ++k)
+        if (bank->filterNodes(k)[0] < 0 && inv::hasCoupling(bank->params(k).filter)) n += 3;
+    n_ = n;
+    net::PhasorStamper y(n);
+    for (const auto& e : net.elements()) {
+      if (e.get() == bank || e.get() == outer) continue;
+      if (!e->hasPhasorModel())
+        throw InputError("steady-state initialisation: element '" + e->name() +
+                         "' has no phasor model (use solver.init FLAT)");
+      e->stampPhasor(y, at_);
+    }
+    int extra = net.nodeCount();
+    fixed_.assign(n, -1);
+    if (bank) {
+      for (int k = 0; k < bank->size(); ++k) {
+        const auto& f = bank->params(k).filter;
+        const auto bus = bank->busNodes(k);
+        std::array<int, 3> src{};
+        if (inv::hasCoupling(f)) {
+          const auto fn = bank->filterNodes(k);
+          for (int p = 0; p < 3; ++p) src[p] = fn[p] >= 0 ? fn[p] : extra++;
+          const Complex yc = 1.0 / Complex(f.r_coupling_ohm, omega_eff * f.l_coupling_H);
+          for (int p = 0; p < 3; ++p) y.admittance(src[p], bus[p], yc);
+        } else {
+          for (int p = 0; p < 3; ++p) src[p] = bus[p];
+        }
+        for (int p = 0; p < 3; ++p) {
+          if (fixed_[src[p]] >= 0)
+            throw InputError("steady-state initialisation: inverters '" +
+                             units[fixed_[src[p]]].name + "' and '" + units[k].name +
+                             "' both hold the voltage of node " + net.nodeName(bus[p]) +
+                             " (no impedance between them)");
+          fixed_[src[p]] = k;
+        }
+        units[k].src = src;
+      }
+    }
+    rhs_ = CVec::Zero(n);
+    for (int i = 0; i < n; ++i) rhs_[i] = y.rhs()[i];
+    y_.resize(n, n);
+    y_.setFromTriplets(y.triplets().begin(), y.triplets().end());
+    std::vector<Eigen::Triplet<Complex>> t;
+    t.reserve(y.triplets().size() + n);
+    for (const auto& x : y.triplets())
+      if (fixed_[x.row()] < 0) t.push_back(x);
+    for (int i = 0; i < n; ++i) {
+      if (fixed_[i] >= 0) t.emplace_back(i, i, Complex(1.0));
+      if (fixed_[i] < 0) t.emplace_back(i, i, Complex(0.0));  // keep the diagonal in the pattern
+    }
+    SpMat a(n, n);
+    a.setFromTriplets(t.begin(), t.end());
+    a.makeCompressed();
+    lu_.analyzePattern(a);
+    lu_.factorize(a);
+    if (lu_.info() != Eigen::Success)
+      throw InputError(
+          "steady-state initialisation: the phasor network is singular (an island with no "
+          "source or inverter, or with no path to ground?)");
+  }
+
+  int nodes() const { return n_; }
+  // The node phasors for the inverters' sources V (phase a) and the grid sources (grid: their
+  // currents included).
+  CVec solve(const std::vector<Unit>& units, const std::vector<Complex>& v_src, bool grid) const {
+    CVec b = CVec::Zero(n_);
+    for (int i = 0; i < n_; ++i)
+      if (fixed_[i] < 0 && grid) b[i] = rhs_[i];
+    for (std::size_t k = 0; k < units.size(); ++k)
+      for (int p = 0; p < 3; ++p) b[units[k].src[p]] = v_src[k] * kPhase[p];
+    return lu_.solve(b);
+  }
+  // The currents each inverter injects into its source nodes for the node phasors x.
+  std::array<Complex, 3> currents(const CVec& x, const Unit& u, bool grid) const {
+    std::array<Complex, 3> out{};
+    for (int p = 0; p < 3; ++p) {
+      const int r = u.src[p];
+      out[p] = row(r, x) - (grid ? rhs_[r] : Complex(0.0));
+    }
+    return out;
+  }
+  const net::PhasorSolution& at() const { return at_; }
+
+ private:
+  Complex row(int r, const CVec& x) const {
+    // y_ is column-major: the row through the transpose, kept once.
+    if (yt_.rows() == 0) yt_ = y_.transpose();
+    Complex s = 0.0;
+    for (SpMat::InnerIterator it(yt_, r); it; ++it) s += it.value() * x[it.index()];
+    return s;
+  }
+  net::PhasorSolution at_;
+  int n_ = 0;
+  std::vector<int> fixed_;
+  CVec rhs_;
+  SpMat y_;
+  mutable SpMat yt_;
+  Eigen::SparseLU<SpMat> lu_;
+};
+
+// J_k = sum_p conj(a_p) I_kp: S_k = V_k conj(J_k) for a balanced source V_k.
+Complex seqCurrent(const std::array<Complex, 3>& i) {
+  return std::conj(kPhase[0]) * i[0] + std::conj(kPhase[1]) * i[1] + std::conj(kPhase[2]) * i[2];
+}
+
+// The reduced network at one frequency: J = Y V + Jg.
+struct Reduced {
+  Eigen::MatrixXcd y;
+  CVec jg;
+};
+
+Reduced reduce(const PhasorSystem& sys, const std::vector<Unit>& units) {
+  const int n = static_cast<int>(units.size());
+  Reduced r;
+  r.y.resize(n, n);
+  r.jg.resize(n);
+  std::vector<Complex> v(n, Complex(0.0));
+  const CVec xg = sys.solve(units, v, true);
+  for (int k = 0; k < n; ++k) r.jg[k] = seqCurrent(sys.currents(xg, units[k], true));
+  for (int j = 0; j < n; ++j) {
+    v.assign(n, Complex(0.0));
+    v[j] = 1.0;
+    const CVec x = sys.solve(units, v, false);
+    for (int k = 0; k < n; ++k) r.y(k, j) = seqCurrent(sys.currents(x, units[k], false));
+  }
+  return r;
+}
+
+// The units of the bank with their laws (InputError for what the load flow does not model).
+std::vector<Unit> makeUnits(const inv::InverterBank* bank, const OuterLoops* outer) {
+  std::vector<Unit> units;
+  if (!bank) return units;
+  if (outer && outer->hasPcc())
+    throw InputError(
+        "steady-state initialisation does not model a PCC synchroniser: use solver.init FLAT");
+  if (outer && outer->secondaryEnabled())
+    throw InputError(
+        "steady-state initialisation does not model secondary frequency restoration: use "
+        "solver.init FLAT");
+  for (int k = 0; k < bank->size(); ++k) {
+    Unit u;
+    const auto& ip = bank->params(k);
+    u.name = ip.name;
+    const int m = outer ? outer->unitOf(k) : -1;
+    if (m < 0) {
+      u.law = Law::kFixed;
+      u.f_set = ip.reference.f_Hz;
+      u.e_set = ip.reference.v_rms_V;
+      u.theta_fixed = bank->referenceAngle(k, 0.0);
+      units.push_back(u);
+      continue;
+    }
+    const OuterLoopParams& op = outer->params(m);
+    const Setpoints& sp = outer->setpoints(m);
+    u.f_set = sp.f_Hz;
+    u.e_set = sp.e_V;
+    u.p_set = sp.p_W;
+    u.q_set = sp.q_var;
+    u.theta_fixed = op.theta0_rad;
+    switch (outer->mode(m)) {
+      case OuterMode::kDroop: {
+        const DroopParams& d = op.droop;
+        u.law = Law::kDroop;
+        u.k_f = d.p_droop_pct / 100.0 * d.rating.f_nominal_Hz / d.rating.s_rated_VA;
+        u.n_q = d.q_droop_pct / 100.0 * d.rating.e_nominal_V / d.rating.s_rated_VA;
+        u.f_min = d.f_min_Hz, u.f_max = d.f_max_Hz, u.e_min = d.e_min_V, u.e_max = d.e_max_V;
+        break;
+      }
+      case OuterMode::kVsm: {
+        const VsmParams& v = op.vsm;
+        if (!(v.damping_pu > 0.0))
+          throw InputError("steady-state initialisation: the VSM of '" + u.name +
+                           "' has no damping (damping_pu 0), so no steady-state droop: use "
+                           "solver.init FLAT");
+        u.law = Law::kVsm;
+        u.k_f = v.rating.f_nominal_Hz / (v.damping_pu * v.rating.s_rated_VA);
+        u.n_q = v.q_droop_pct / 100.0 * v.rating.e_nominal_V / v.rating.s_rated_VA;
+        u.f_min = v.f_min_Hz, u.f_max = v.f_max_Hz, u.e_min = v.e_min_V, u.e_max = v.e_max_V;
+        break;
+      }
+      case OuterMode::kIsochronous:
+        u.law = Law::kIsochronous;
+        break;
+    }
+    units.push_back(u);
+  }
+  return units;
+}
+
+std::vector<const net::ThreePhaseSource*> sourcesOf(const net::Network& net) {
+  std::vector<const net::ThreePhaseSource*> out;
+  for (const auto& e : net.elements())
+    if (const auto* s = dynamic_cast<const net::ThreePhaseSource*>(e.get())) out.push_back(s);
+  return out;
+}
+
+// The frequency the case fixes (NaN if none): sources, fixed references and isochronous units
+// must agree.
+double fixedOmega(const std::vector<const net::ThreePhaseSource*>& sources,
+                  const std::vector<Unit>& units) {
+  double w = std::nan("");
+  std::string who;
+  auto take = [&](double wk, const std::string& name) {
+    if (std::isnan(w)) {
+      w = wk;
+      who = name;
+    } else if (std::abs(wk - w) > 1e-12 * w) {
+      throw InputError("steady-state initialisation: " + who + " and " + name +
+                       " fix different frequencies (" + fmt(w / kTwoPiLF) + " and " +
+                       fmt(wk / kTwoPiLF) + " Hz): there is no steady state; use solver.init FLAT");
+    }
+  };
+  for (const auto* s : sources) take(s->omega_rad_s(), "source '" + s->name() + "'");
+  for (const Unit& u : units)
+    if (u.law == Law::kFixed || u.law == Law::kIsochronous)
+      take(kTwoPiLF * u.f_set, "inverter '" + u.name + "'");
+  return w;
+}
+
+struct Newton {
+  const net::Network& net;
+  const inv::InverterBank* bank;
+  const OuterLoops* outer;
+  double dt, t0;
+  std::vector<Unit>& units;
+  bool w_free = false;
+  int x_w = -1, nx = 0;
+  std::unique_ptr<PhasorSystem> sys;
+  Reduced red, red_h;  // at w and at w + h
+  double w_built = -1.0, h = 0.0;
+
+  double eff(double w) const { return dt > 0.0 ? net::warpedOmega(w, dt) : w; }
+  void build(double w) {
+    if (w == w_built) return;
+    sys = std::make_unique<PhasorSystem>(net, bank, outer, units, w, eff(w), t0);
+    red = reduce(*sys, units);
+    if (w_free) {
+      h = 1e-6 * w;
+      PhasorSystem sh(net, bank, outer, units, w + h, eff(w + h), t0);
+      red_h = reduce(sh, units);
+    }
+    w_built = w;
+  }
+};
+
+}  // namespace
+
+LoadFlowResult loadFlow(const net::Network& net, const inv::InverterBank* bank,
+                        const OuterLoops* outer, const LoadFlowOptions& o) {
+  std::vector<Unit> units = makeUnits(bank, outer);
+  const auto sources = sourcesOf(net);
+  const double w_fixed = fixedOmega(sources, units);
+  const int n = static_cast<int>(units.size());
+  Newton nw{net, bank, outer, o.discrete ? net.dt_s() : 0.0, o.t0_s, units};
+  nw.w_free = std::isnan(w_fixed);
+  // The angle reference: a source or fixed reference fixes angles; else the first isochronous
+  // unit, else the first unit, at its theta0.
+  bool angle_fixed = !sources.empty();
+  for (const Unit& u : units) angle_fixed = angle_fixed || u.law == Law::kFixed;
+  int ref = -1;
+  if (!angle_fixed) {
+    for (int k = 0; k < n && ref < 0; ++k)
+      if (units[k].law == Law::kIsochronous) ref = k;
+    if (ref < 0 && n > 0) ref = 0;
+  }
+  int eqs = 0;
+  for (int k = 0; k < n; ++k) {
+    Unit& u = units[k];
+    u.angle_free = u.law != Law::kFixed && k != ref;
+    u.mag_free = u.law != Law::kFixed;
+    if (u.angle_free) u.x_angle = nw.nx++;
+    if (u.mag_free) u.x_mag = nw.nx++;
+    eqs += u.law == Law::kDroop || u.law == Law::kVsm ? 2 : u.law == Law::kIsochronous ? 1 : 0;
+  }
+  if (nw.w_free) nw.x_w = nw.nx++;
+  if (eqs != nw.nx)
+    throw InputError(
+        "steady-state initialisation: the outer loops do not fix one operating point (" +
+        std::to_string(eqs) + " laws for " + std::to_string(nw.nx) +
+        " unknowns: two isochronous units, or an isochronous unit beside a grid source or a "
+        "fixed-reference inverter?); use solver.init FLAT");
+  if (n == 0 && sources.empty()) {
+    LoadFlowResult r;
+    r.v.assign(net.nodeCount(), Complex(0.0));
+    return r;
+  }
+  // Start: every angle at the reference's, magnitudes at E*, the first unit's f*.
+  double w = nw.w_free ? kTwoPiLF * units[0].f_set : w_fixed;
+  const double theta_start = ref >= 0 ? units[ref].theta_fixed
+                             : !sources.empty()
+                                 ? sources[0]->angle(o.t0_s) - sources[0]->omega_rad_s() * o.t0_s
+                                 : 0.0;
+  std::vector<double> delta(n), mag(n);
+  for (int k = 0; k < n; ++k) {
+    const Unit& u = units[k];
+    delta[k] = u.law == Law::kFixed || k == ref ? u.theta_fixed : theta_start;
+    mag[k] = std::max(u.e_set, 1e-3);
+  }
+  LoadFlowResult r;
+  std::vector<Complex> v(n);
+  CVec jn(n), s(n);
+  Eigen::VectorXd res(nw.nx);
+  Eigen::MatrixXd jac(nw.nx, nw.nx);
+  auto evaluate = [&] {
+    nw.build(w);
+    for (int k = 0; k < n; ++k) v[k] = std::polar(mag[k], delta[k]);
+    const CVec vv = Eigen::Map<const CVec>(v.data(), n);
+    jn = nw.red.y * vv + nw.red.jg;
+    for (int k = 0; k < n; ++k) s[k] = v[k] * std::conj(jn[k]);
+    int q = 0;
+    double worst = 0.0;
+    for (int k = 0; k < n; ++k) {
+      const Unit& u = units[k];
+      const double e_scale = std::max(u.e_set, 1.0);
+      if (u.law == Law::kDroop || u.law == Law::kVsm) {
+        res[q++] = w / kTwoPiLF - (u.f_set - u.k_f * (s[k].real() - u.p_set));
+        worst = std::max(worst, std::abs(res[q - 1]) / o.tol_Hz);
+      }
+      if (u.law != Law::kFixed) {
+        const double e_law =
+            u.law == Law::kIsochronous ? u.e_set : u.e_set - u.n_q * (s[k].imag() - u.q_set);
+        res[q++] = (mag[k] - e_law) / e_scale;
+        worst = std::max(worst, std::abs(res[q - 1]) / o.tol_pu);
+      }
+    }
+    return worst;
+  };
+  auto jacobian = [&] {
+    jac.setZero();
+    CVec ds(n);
+    auto column = [&](int col, double dfdw) {
+      int q = 0;
+      for (int k = 0; k < n; ++k) {
+        const Unit& u = units[k];
+        const double e_scale = std::max(u.e_set, 1.0);
+        if (u.law == Law::kDroop || u.law == Law::kVsm) jac(q++, col) = u.k_f * ds[k].real() + dfdw;
+        if (u.law != Law::kFixed)
+          jac(q++, col) = (col == u.x_mag ? 1.0 : 0.0) / e_scale +
+                          (u.law == Law::kIsochronous ? 0.0 : u.n_q * ds[k].imag() / e_scale);
+      }
+    };
+    for (int m = 0; m < n; ++m) {
+      const Unit& u = units[m];
+      for (int which = 0; which < 2; ++which) {
+        const int col = which == 0 ? u.x_angle : u.x_mag;
+        if (col < 0) continue;
+        const Complex dv = which == 0 ? Complex(0.0, 1.0) * v[m] : std::polar(1.0, delta[m]);
+        for (int k = 0; k < n; ++k)
+          ds[k] = v[k] * std::conj(nw.red.y(k, m) * dv) + (k == m ? dv * std::conj(jn[k]) : 0.0);
+        column(col, 0.0);
+      }
+    }
+    if (nw.w_free) {
+      const CVec vv = Eigen::Map<const CVec>(v.data(), n);
+      const CVec dj = (nw.red_h.y * vv + nw.red_h.jg - jn) / nw.h;
+      for (int k = 0; k < n; ++k) ds[k] = v[k] * std::conj(dj[k]);
+      column(nw.x_w, 1.0 / kTwoPiLF);
+    }
+  };
+  double worst = evaluate();
+  int it = 0;
+  for (; worst > 1.0 && it < o.max_iterations; ++it) {
+    jacobian();
+    Eigen::FullPivLU<Eigen::MatrixXd> lu(jac);
+    if (lu.rank() < nw.nx)
+      throw InputError("steady-state initialisation: the load flow's Jacobian is singular (" +
+                       std::to_string(nw.nx - lu.rank()) +
+                       " laws do not depend on the unknowns): use solver.init FLAT");
+    Eigen::VectorXd dx = -lu.solve(res);
+    // Step limit: angles 0.3 rad, magnitudes 20 % of E*, frequency 5 %.
+    double scale = 1.0;
+    for (const Unit& u : units) {
+      if (u.x_angle >= 0) scale = std::min(scale, 0.3 / std::max(std::abs(dx[u.x_angle]), 1e-300));
+      if (u.x_mag >= 0)
+        scale =
+            std::min(scale, 0.2 * std::max(u.e_set, 1.0) / std::max(std::abs(dx[u.x_mag]), 1e-300));
+    }
+    if (nw.w_free) scale = std::min(scale, 0.05 * w / std::max(std::abs(dx[nw.x_w]), 1e-300));
+    for (const Unit& u : units) {
+      const int k = static_cast<int>(&u - units.data());
+      if (u.x_angle >= 0) delta[k] += scale * dx[u.x_angle];
+      if (u.x_mag >= 0) mag[k] = std::max(1e-6, mag[k] + scale * dx[u.x_mag]);
+    }
+    if (nw.w_free) w += scale * dx[nw.x_w];
+    worst = evaluate();
+  }
+  if (worst > 1.0) {
+    int q = 0, at = 0;
+    double big = -1.0;
+    for (int k = 0; k < n; ++k) {
+      const Unit& u = units[k];
+      const int rows = u.law == Law::kDroop || u.law == Law::kVsm ? 2
+                       : u.law == Law::kIsochronous               ? 1
+                                                                  : 0;
+      for (int i = 0; i < rows; ++i, ++q)
+        if (std::abs(res[q]) > big) big = std::abs(res[q]), at = k;
+    }
+    throw InputError("steady-state initialisation: the load flow did not converge in " +
+                     std::to_string(o.max_iterations) +
+                     " Newton iterations; the largest mismatch of its law is at inverter '" +
+                     units[at].name + "' (" + fmt(big) +
+                     " Hz or per unit): can the units carry the load at their droops? (a "
+                     "start from the zero state is solver.init FLAT)");
+  }
+  // The solution: node phasors, each inverter's terminal quantities.
+  const CVec x = nw.sys->solve(units, v, true);
+  r.omega_rad_s = w;
+  r.omega_eff_rad_s = nw.eff(w);
+  r.iterations = it;
+  r.max_mismatch = 0.0;
+  for (int q = 0; q < nw.nx; ++q) r.max_mismatch = std::max(r.max_mismatch, std::abs(res[q]));
+  r.v.assign(x.data(), x.data() + x.size());
+  for (int k = 0; k < n; ++k) {
+    const Unit& u = units[k];
+    LoadFlowInverter li;
+    li.i_o = nw.sys->currents(x, u, true);
+    for (int p = 0; p < 3; ++p) {
+      li.u_o[p] = v[k] * kPhase[p];
+      li.u_bus[p] = x[bank->busNodes(k)[p]];
+    }
+    for (int p = 0; p < 3; ++p) {
+      li.p_W += std::real(li.u_o[p] * std::conj(li.i_o[p]));
+      li.q_var += std::real((li.u_o[(p + 1) % 3] - li.u_o[(p + 2) % 3]) * std::conj(li.i_o[p])) /
+                  std::sqrt(3.0);
+    }
+    li.e_V = mag[k];
+    li.theta_rad = delta[k] + w * o.t0_s;
+    const double f = w / kTwoPiLF;
+    if (u.law != Law::kFixed &&
+        (f < u.f_min || f > u.f_max || mag[k] < u.e_min || mag[k] > u.e_max))
+      throw InputError("steady-state initialisation: inverter '" + u.name + "' would run at " +
+                       fmt(f) + " Hz, " + fmt(mag[k]) +
+                       " V, outside its outer loop's limits: use solver.init FLAT");
+    r.inverters.push_back(li);
+  }
+  return r;
+}
+
+void setSteadyState(const LoadFlowResult& r, net::Solver& solver, net::Network& net,
+                    inv::InverterBank* bank, OuterLoops* outer, const LoadFlowOptions& o) {
+  net::PhasorSolution at{&r.v, r.omega_rad_s, r.omega_eff_rad_s, o.t0_s,
+                         o.discrete ? net.dt_s() : 0.0};
+  solver.setSteadyState(at);
+  if (!bank) return;
+  for (int k = 0; k < bank->size(); ++k) {
+    const LoadFlowInverter& li = r.inverters[k];
+    const int m = outer ? outer->unitOf(k) : -1;
+    if (m >= 0) {
+      double u_rms = 0.0;  // the meter's |u|: the positive-sequence magnitude, here E
+      u_rms = std::abs(li.u_o[0]);
+      outer->setSteadyState(m, {li.p_W, li.q_var, u_rms, li.e_V, r.omega_rad_s, li.theta_rad},
+                            o.t0_s);
+    }
+    bank->setSteadyState(k, li.u_o, li.i_o, li.u_bus, at);
+  }
+}
+
+}  // namespace mg::sync
