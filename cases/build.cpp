@@ -112,8 +112,7 @@ void Model::initialise(const SourceMap& sources) {
   } catch (const InputError& e) {
     const auto* solver_field = Case::descriptor()->FindFieldByName("solver");
     const auto* init_field = Solver::descriptor()->FindFieldByName("init");
-    throw InputError(sources.where({{solver_field, -1}, {init_field, -1}}) +
-                     ": solver.init STEADY_STATE: " + e.what());
+    throw InputError(sources.where({{solver_field, -1}, {init_field, -1}}) + ": " + e.what());
   }
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <memory>
 
@@ -124,6 +125,7 @@ class PhasorSystem {
       for (int p = 0; p < 3; ++p) b[units[k].src[p]] = v_src[k] * kPhase[p];
     return lu_.solve(b);
   }
+  Eigen::MatrixXcd solveBlock(const Eigen::MatrixXcd& b) const { return lu_.solve(b); }
   // The currents each inverter injects into its source nodes for the node phasors x.
   std::array<Complex, 3> currents(const CVec& x, const Unit& u, bool grid) const {
     std::array<Complex, 3> out{};
@@ -171,11 +173,20 @@ Reduced reduce(const PhasorSystem& sys, const std::vector<Unit>& units) {
   std::vector<Complex> v(n, Complex(0.0));
   const CVec xg = sys.solve(units, v, true);
   for (int k = 0; k < n; ++k) r.jg[k] = seqCurrent(sys.currents(xg, units[k], true));
-  for (int j = 0; j < n; ++j) {
-    v.assign(n, Complex(0.0));
-    v[j] = 1.0;
-    const CVec x = sys.solve(units, v, false);
-    for (int k = 0; k < n; ++k) r.y(k, j) = seqCurrent(sys.currents(x, units[k], false));
+  // One unit source at a time, solved in blocks of columns (the supernodal solve is much
+  // faster on a block than column by column).
+  constexpr int kBlock = 64;
+  Eigen::MatrixXcd b(sys.nodes(), kBlock);
+  for (int j0 = 0; j0 < n; j0 += kBlock) {
+    const int cols = std::min(kBlock, n - j0);
+    b.setZero();
+    for (int c = 0; c < cols; ++c)
+      for (int p = 0; p < 3; ++p) b(units[j0 + c].src[p], c) = kPhase[p];
+    const Eigen::MatrixXcd x = sys.solveBlock(b);
+    for (int c = 0; c < cols; ++c) {
+      const CVec xc = x.col(c);
+      for (int k = 0; k < n; ++k) r.y(k, j0 + c) = seqCurrent(sys.currents(xc, units[k], false));
+    }
   }
   return r;
 }
@@ -282,18 +293,21 @@ struct Newton {
   std::unique_ptr<PhasorSystem> sys;
   Reduced red, red_h;  // at w and at w + h
   double w_built = -1.0, h = 0.0;
+  bool need_derivative = false;  // the next build also reduces at w + h
 
   double eff(double w) const { return dt > 0.0 ? net::warpedOmega(w, dt) : w; }
   void build(double w) {
-    if (w == w_built) return;
-    sys = std::make_unique<PhasorSystem>(net, bank, outer, units, w, eff(w), t0);
-    red = reduce(*sys, units);
-    if (w_free) {
+    if (w != w_built) {
+      sys = std::make_unique<PhasorSystem>(net, bank, outer, units, w, eff(w), t0);
+      red = reduce(*sys, units);
+      w_built = w;
+    }
+    if (w_free && need_derivative) {
+      need_derivative = false;
       h = 1e-6 * w;
       PhasorSystem sh(net, bank, outer, units, w + h, eff(w + h), t0);
       red_h = reduce(sh, units);
     }
-    w_built = w;
   }
 };
 
@@ -413,14 +427,25 @@ LoadFlowResult loadFlow(const net::Network& net, const inv::InverterBank* bank,
   };
   double worst = evaluate();
   int it = 0;
+  // Newton, keeping the Jacobian's factorisation while the mismatch falls fast (a chord step
+  // costs one reduction and a back-substitution; a new Jacobian a dense LU of 2N unknowns).
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu;
+  bool fresh = false;
+  double previous = worst;
   for (; worst > 1.0 && it < o.max_iterations; ++it) {
-    jacobian();
-    Eigen::FullPivLU<Eigen::MatrixXd> lu(jac);
-    if (lu.rank() < nw.nx)
-      throw InputError("steady-state initialisation: the load flow's Jacobian is singular (" +
-                       std::to_string(nw.nx - lu.rank()) +
-                       " laws do not depend on the unknowns): use solver.init FLAT");
+    if (!fresh || worst > 0.1 * previous) {
+      nw.need_derivative = true;
+      nw.build(w);
+      jacobian();
+      lu.compute(jac);
+      fresh = true;
+    }
+    previous = worst;
     Eigen::VectorXd dx = -lu.solve(res);
+    if (!dx.allFinite())
+      throw InputError(
+          "steady-state initialisation: the load flow's Jacobian is singular (a law that does "
+          "not depend on the unknowns): use solver.init FLAT");
     // Step limit: angles 0.3 rad, magnitudes 20 % of E*, frequency 5 %.
     double scale = 1.0;
     for (const Unit& u : units) {

@@ -9,6 +9,7 @@ add_executable(cases_tests
   sweep_test.cpp
   generate_test.cpp
   outer_loop_test.cpp
+  steady_state_test.cpp
 )
 target_link_libraries(cases_tests PRIVATE mg_cases mg_test_support nlohmann_json::nlohmann_json
   GTest::gtest_main)

@@ -12,6 +12,7 @@ add_executable(sync_tests
   outer_loops_test.cpp
   microgrid_test.cpp
   inverter_bank_target_test.cpp
+  load_flow_test.cpp
 )
 target_link_libraries(sync_tests PRIVATE mg_sync mg_test_support GTest::gtest_main)
 # Prefixed so that `ctest -R sync` selects exactly this layer.

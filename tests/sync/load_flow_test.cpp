@@ -1,0 +1,218 @@
+// The load flow (sync/load_flow.h) against phasor solutions written out here, and the states it
+// sets against the stepped network.
+#include "sync/load_flow.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <complex>
+
+#include <Eigen/Dense>
+
+#include "core/error.h"
+#include "microgrid_rig.h"
+
+namespace mg::sync {
+namespace {
+
+using C = std::complex<double>;
+constexpr double kTwoPi = 6.283185307179586;
+
+// Two droop units (no coupling impedance: u_o is the bus) on lines 0.1 ohm + 2 mH and 0.2 ohm +
+// 4 mH to a series R-L load of 2.4 kW + 0.6 kvar at 190.5 V line-to-line.
+struct TwoDroop {
+  test::MicrogridRig rig{test::TargetKind::kBankAveraged, 10e-6};
+  TwoDroop() {
+    auto& net = rig.net();
+    for (const char* b : {"b1", "b2", "pcc"}) net.addBus(b);
+    net.addLine("l1", "b1", "pcc", {0.1, 2e-3, 0.0, 0.0, 0.0, 0.0});
+    net.addLine("l2", "b2", "pcc", {0.2, 4e-3, 0.0, 0.0, 0.0, 0.0});
+    net::LoadParams lp;
+    lp.p_W = 2400;
+    lp.q_var = 600;
+    lp.v_ll_rms_V = 190.52559;
+    lp.arrangement = net::LoadArrangement::kSeries;
+    net.addLoad("load", "pcc", lp);
+    rig.addInverter("inv1", "b1");
+    rig.addInverter("inv2", "b2");
+    std::vector<OuterLoopParams> units(2);
+    for (int k = 0; k < 2; ++k) {
+      units[k].inverter = k;
+      units[k].droop.rating.s_rated_VA = k == 0 ? 2000.0 : 3000.0;
+      units[k].setpoints.e_V = 110.0;
+    }
+    rig.addOuterLoops({}, units);
+  }
+};
+
+// The same circuit per phase, solved by Newton with a difference-quotient Jacobian over
+// (w, delta2, E1, E2), delta1 = 0: V_pcc = (V1/Z1 + V2/Z2) / (1/Z1 + 1/Z2 + 1/Z_L),
+// S_k = 3 V_k conj((V_k - V_pcc)/Z_k), f = 50 - m_p,k P_k, E = 110 - n_q,k Q_k.
+struct Independent {
+  double w, d2, e1, e2, p1, q1, p2, q2;
+};
+Independent independent() {
+  const net::LoadLeg leg =
+      net::loadLeg({2400, 600, 190.52559, 50.0, net::LoadConnection::kStarGrounded,
+                    net::LoadArrangement::kSeries, 0.0});
+  const double s_n[2] = {2000.0, 3000.0};
+  Eigen::Vector4d x(kTwoPi * 50, 0.0, 110.0, 110.0);
+  auto residual = [&](const Eigen::Vector4d& y, double* pq) {
+    const double w = y[0];
+    const C z1(0.1, w * 2e-3), z2(0.2, w * 4e-3), zl(leg.r_ohm, w * leg.l_H);
+    const C v1 = std::polar(y[2], 0.0), v2 = std::polar(y[3], y[1]);
+    const C vp = (v1 / z1 + v2 / z2) / (1.0 / z1 + 1.0 / z2 + 1.0 / zl);
+    const C s1 = 3.0 * v1 * std::conj((v1 - vp) / z1), s2 = 3.0 * v2 * std::conj((v2 - vp) / z2);
+    if (pq) pq[0] = s1.real(), pq[1] = s1.imag(), pq[2] = s2.real(), pq[3] = s2.imag();
+    const C s[2] = {s1, s2};
+    Eigen::Vector4d r;
+    for (int k = 0; k < 2; ++k) {
+      r[2 * k] = w / kTwoPi - (50.0 - 0.02 * 50.0 / s_n[k] * s[k].real());
+      r[2 * k + 1] = (k == 0 ? y[2] : y[3]) - (110.0 - 0.04 * 110.0 / s_n[k] * s[k].imag());
+    }
+    return r;
+  };
+  for (int it = 0; it < 50; ++it) {
+    const Eigen::Vector4d r = residual(x, nullptr);
+    Eigen::Matrix4d j;
+    for (int c = 0; c < 4; ++c) {
+      Eigen::Vector4d xh = x;
+      const double h = 1e-7 * std::max(1.0, std::abs(x[c]));
+      xh[c] += h;
+      j.col(c) = (residual(xh, nullptr) - r) / h;
+    }
+    x -= j.fullPivLu().solve(r);
+  }
+  double pq[4];
+  residual(x, pq);
+  return {x[0], x[1], x[2], x[3], pq[0], pq[1], pq[2], pq[3]};
+}
+
+TEST(LoadFlow, TwoDroopUnitsMatchAnIndependentPhasorSolution) {
+  TwoDroop c;
+  LoadFlowOptions o;
+  o.discrete = false;  // continuous phasors, as the solution above
+  const LoadFlowResult r = loadFlow(c.rig.net(), c.rig.bank(), &c.rig.loops(), o);
+  const Independent x = independent();
+  // Both solve the same equations to their Newton tolerance (1e-9 Hz, 1e-10 per unit here, the
+  // difference quotient's ~1e-8 there), so 1e-6 relative is a margin of about 100.
+  EXPECT_NEAR(r.omega_rad_s, x.w, 1e-6 * x.w);
+  EXPECT_NEAR(r.inverters[0].e_V, x.e1, 1e-6 * x.e1);
+  EXPECT_NEAR(r.inverters[1].e_V, x.e2, 1e-6 * x.e2);
+  EXPECT_NEAR(std::arg(r.inverters[1].u_o[0]) - std::arg(r.inverters[0].u_o[0]), x.d2, 1e-6);
+  EXPECT_NEAR(r.inverters[0].p_W, x.p1, 1e-6 * x.p1);
+  EXPECT_NEAR(r.inverters[0].q_var, x.q1, 1e-6 * std::hypot(x.p1, x.q1));
+  EXPECT_NEAR(r.inverters[1].p_W, x.p2, 1e-6 * x.p2);
+  EXPECT_NEAR(r.inverters[1].q_var, x.q2, 1e-6 * std::hypot(x.p2, x.q2));
+  // Droop sharing: P in proportion to the ratings (the frequency is common), to the frequency
+  // tolerance, 1e-9 Hz / m_p = 2e-6 W of about 1 kW per unit.
+  EXPECT_NEAR(r.inverters[1].p_W / r.inverters[0].p_W, 1.5, 1e-8);
+}
+
+// A grid source behind its impedance, a fixed-reference inverter behind a coupling inductor and
+// an unbalanced load (one R-L phase to ground): linear, so the node phasors are one complex 3x3
+// solve of the bus's phases, written out here.
+TEST(LoadFlow, GridSourceFixedInverterAndUnbalancedLoad) {
+  net::Network net(10e-6);
+  const auto& bus = net.addBus("b");
+  net::SourceParams sp;
+  sp.v_ll_rms_V = 400.0;
+  sp.r_ohm = 0.05;
+  sp.l_H = 1e-3;
+  sp.phase_rad = 0.3;
+  net.addSource("grid", "b", sp);
+  net.add(std::make_unique<net::RlBranch<1>>(
+      "ua", std::array{bus.nodes[0]}, std::array{net::kGround}, Eigen::Matrix<double, 1, 1>(5.0),
+      Eigen::Matrix<double, 1, 1>(10e-3), 10e-6));
+  auto bank = std::make_unique<inv::InverterBank>(net, 10e-6);
+  inv::InverterParams ip;
+  ip.name = "inv";
+  ip.bus = "b";
+  ip.fidelity = inv::Fidelity::kAveraged;
+  ip.reference.v_rms_V = 235.0;
+  ip.reference.phase_rad = 0.35;
+  ip.filter.r_coupling_ohm = 0.02;
+  ip.filter.l_coupling_H = 0.5e-3;
+  bank->add(ip);
+  const inv::InverterBank* b = net.add(std::move(bank));
+  LoadFlowOptions o;
+  o.discrete = false;
+  const LoadFlowResult r = loadFlow(net, b, nullptr, o);
+  const double w = kTwoPi * 50;
+  const C a2 = std::polar(1.0, -kTwoPi / 3), a1 = std::polar(1.0, kTwoPi / 3);
+  const C ps[3] = {1.0, a2, a1};
+  const C eg = std::polar(400.0 / std::sqrt(3.0), 0.3), ei = std::polar(235.0, 0.35);
+  const C ys = 1.0 / C(0.05, w * 1e-3), yc = 1.0 / C(0.02, w * 0.5e-3),
+          yu = 1.0 / C(5.0, w * 10e-3);
+  Eigen::Matrix3cd y = Eigen::Matrix3cd::Zero();
+  Eigen::Vector3cd j;
+  for (int p = 0; p < 3; ++p) {
+    y(p, p) = ys + yc + (p == 0 ? yu : 0.0);
+    j[p] = ys * eg * ps[p] + yc * ei * ps[p];
+  }
+  const Eigen::Vector3cd v = y.partialPivLu().solve(j);
+  EXPECT_NEAR(r.omega_rad_s, w, 1e-12 * w);
+  for (int p = 0; p < 3; ++p) {
+    EXPECT_NEAR(std::abs(r.v[bus.nodes[p]] - v[p]), 0.0, 1e-6 * std::abs(v[p])) << p;
+    const C io = yc * (ei * ps[p] - v[p]);
+    EXPECT_NEAR(std::abs(r.inverters[0].i_o[p] - io), 0.0, 1e-6 * std::abs(io)) << p;
+  }
+}
+
+// Set from the discrete phasors, the stepped network continues the sampled sinusoids: a source,
+// a line with shunt capacitance and a parallel load, 500 steps (5 cycles at 100 us).
+TEST(LoadFlow, SteppedNetworkContinuesTheSteadyState) {
+  const double dt = 100e-6;
+  net::Network net(dt);
+  net.addBus("a");
+  net.addBus("b");
+  net::SourceParams sp;
+  sp.l_H = 0.5e-3;
+  sp.phase_rad = 0.2;
+  auto* src = net.addSource("grid", "a", sp);
+  const auto line = net.addLine("l", "a", "b", {0.3, 1e-3, 0.9, 3e-3, 2e-6, 1e-6});
+  net::LoadParams lp;
+  lp.p_W = 20e3;
+  lp.q_var = 8e3;
+  net.addLoad("load", "b", lp);
+  net::Solver solver(net);
+  const LoadFlowResult r = loadFlow(net, nullptr, nullptr);
+  setSteadyState(r, solver, net, nullptr, nullptr);
+  // The line current's phasors from the solution, as the line sees them.
+  const auto& na = net.bus("a").nodes;
+  const auto& nb = net.bus("b").nodes;
+  const net::Complex y1 = 1.0 / net::Complex(0.3, r.omega_eff_rad_s * 1e-3);
+  const net::Complex y0 = 1.0 / net::Complex(0.9, r.omega_eff_rad_s * 3e-3);
+  double worst = 0.0, peak = 0.0;
+  for (int n = 1; n <= 500; ++n) {
+    solver.step();
+    const double t = n * dt;
+    for (int p = 0; p < 3; ++p) {
+      net::Complex i = 0.0;
+      for (int q = 0; q < 3; ++q) {
+        const net::Complex yy = p == q ? (2.0 * y1 + y0) / 3.0 : (y0 - y1) / 3.0;
+        i += yy * (r.v[na[q]] - r.v[nb[q]]);
+      }
+      const double expected = std::sqrt(2.0) * std::imag(i * std::polar(1.0, r.omega_rad_s * t));
+      worst = std::max(worst, std::abs(line.current()[p] - expected));
+      peak = std::max(peak, std::abs(expected));
+    }
+  }
+  (void)src;
+  // The trapezoidal recursion holds the warped sinusoid exactly: what is left is rounding.
+  EXPECT_LT(worst, 1e-9 * peak) << worst << " of " << peak;
+}
+
+TEST(LoadFlow, OverloadDoesNotConvergeAndNamesAUnit) {
+  TwoDroop c;
+  c.rig.net().addLoad("huge", "pcc", {2.4e6, 0.0, 190.52559});
+  try {
+    loadFlow(c.rig.net(), c.rig.bank(), &c.rig.loops());
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("inverter 'inv"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace mg::sync
