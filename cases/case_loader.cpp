@@ -350,11 +350,11 @@ void fillDefaults(Case& c, const std::string& default_name) {
   if (!s->has_threads()) s->set_threads(1);
   if (!s->has_damp_discontinuities()) s->set_damp_discontinuities(true);
   if (!s->has_voltage_limit_pu()) s->set_voltage_limit_pu(10.0);
-  if (!s->has_init()) {
-    const bool settled_start =
-        (hasOuterLoops(c) || c.sources_size() > 0) && !c.has_pcc() && !c.has_secondary();
-    s->set_init(settled_start ? Solver::STEADY_STATE : Solver::FLAT);
-  }
+  // FLAT stays unset (it is the zero value), so that the case as run of a FLAT case is the one
+  // it was before solver.init existed.
+  if (!s->has_init() && (hasOuterLoops(c) || c.sources_size() > 0) && !c.has_pcc() &&
+      !c.has_secondary())
+    s->set_init(Solver::STEADY_STATE);
 
   const CaseDefaults defaults(c);
   for (const ElementKind* k : elementKinds())
