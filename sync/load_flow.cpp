@@ -465,21 +465,22 @@ LoadFlowResult loadFlow(const net::Network& net, const inv::InverterBank* bank,
   }
   if (worst > 1.0) {
     int q = 0, at = 0;
-    double big = -1.0;
+    double big = -1.0, f_off = 0.0, e_off = 0.0;
     for (int k = 0; k < n; ++k) {
       const Unit& u = units[k];
-      const int rows = u.law == Law::kDroop || u.law == Law::kVsm ? 2
-                       : u.law == Law::kIsochronous               ? 1
-                                                                  : 0;
-      for (int i = 0; i < rows; ++i, ++q)
-        if (std::abs(res[q]) > big) big = std::abs(res[q]), at = k;
+      double fk = 0.0, ek = 0.0;
+      if (u.law == Law::kDroop || u.law == Law::kVsm) fk = res[q++];
+      if (u.law != Law::kFixed) ek = res[q++];
+      const double scaled = std::max(std::abs(fk) / o.tol_Hz, std::abs(ek) / o.tol_pu);
+      if (scaled > big) big = scaled, at = k, f_off = fk, e_off = ek;
     }
     throw InputError("steady-state initialisation: the load flow did not converge in " +
                      std::to_string(o.max_iterations) +
-                     " Newton iterations; the largest mismatch of its law is at inverter '" +
-                     units[at].name + "' (" + fmt(big) +
-                     " Hz or per unit): can the units carry the load at their droops? (a "
-                     "start from the zero state is solver.init FLAT)");
+                     " Newton iterations; the largest mismatch is at inverter '" + units[at].name +
+                     "' (its frequency law off by " + fmt(f_off) + " Hz, its magnitude law by " +
+                     fmt(100.0 * e_off) +
+                     " % of E*): can the units carry the load at their droops? (a start from the "
+                     "zero state is solver.init FLAT)");
   }
   // The solution: node phasors, each inverter's terminal quantities.
   const CVec x = nw.sys->solve(units, v, true);

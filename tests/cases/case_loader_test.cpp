@@ -46,7 +46,7 @@ TEST(CaseLoader, UnknownFieldListsTheValidFields) {
   EXPECT_EQ(p[0],
             "case.pbtxt:2:3: Message type \"mg.cases.Solver\" has no field named \"dtt\". Valid "
             "fields: dt_s, "
-            "t_end_s, record_every, threads, damp_discontinuities, voltage_limit_pu.");
+            "t_end_s, record_every, threads, damp_discontinuities, voltage_limit_pu, init.");
 }
 
 TEST(CaseLoader, BadEnumListsTheValidValues) {

@@ -128,7 +128,7 @@ TEST(Overrides, UnknownFieldListsTheValidOnes) {
   EXPECT_EQ(
       errorOf(c, "solver.dtt=1"),
       "--set 'solver.dtt=1': no field 'dtt' in solver; valid fields: dt_s, t_end_s, record_every, "
-      "threads, damp_discontinuities, voltage_limit_pu");
+      "threads, damp_discontinuities, voltage_limit_pu, init");
   EXPECT_EQ(errorOf(c, "solvr.dt_s=1")
                 .rfind("--set 'solvr.dt_s=1': no field 'solvr' in the case; valid fields: "
                        "metadata, solver, f_nominal_Hz, buses,",
@@ -152,7 +152,7 @@ TEST(Overrides, WrongShapeOfPath) {
   EXPECT_EQ(
       errorOf(c, "solver=1"),
       "--set 'solver=1': solver is a message; set one of its fields: dt_s, t_end_s, record_every, "
-      "threads, damp_discontinuities, voltage_limit_pu");
+      "threads, damp_discontinuities, voltage_limit_pu, init");
   EXPECT_EQ(
       errorOf(c, "loads.p_W=1"),
       "--set 'loads.p_W=1': loads is a list: select an element, e.g. loads[0] or loads[NAME]");
