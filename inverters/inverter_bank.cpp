@@ -891,6 +891,14 @@ void InverterBank::setSteadyState(int inv, const std::array<net::Complex, 3>& u_
     }
   }
   h.dc.i_dc_A = h.dc.v_dc_V > 0.0 ? s_bridge.real() / h.dc.v_dc_V : 0.0;
+  if (u.controller == ControllerKind::kPi) {
+    // At the reference's angle at t0 (set before this call), as the first sample sees it.
+    const double th = angle(cd.ref, s.t0_s);
+    const PiDqInputs in{laneVec(kLuO, inv), laneVec(kLiF, inv), laneVec(kLiO, inv),
+                        cd.ref.amplitude_V, std::sin(th),       std::cos(th),
+                        cd.ref.omega_rad_s, h.dc.v_dc_V};
+    initSteadyState(u.pi, cd.pi, in, laneVec(kLemf, inv));
+  }
 }
 
 double InverterBank::storedEnergy() const {

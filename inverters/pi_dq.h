@@ -112,4 +112,21 @@ inline Eigen::Vector3d step(const PiDqCoeffs& c, PiDqState& st, const PiDqInputs
   return inversePark(v, sn, cs) / vdc;
 }
 
+// Steady-state initialisation (sync/load_flow.h): the integrators that hold, with zero errors
+// (u_dq = (A, 0), i_dq = i*_dq), the references of a steady state whose plant values at the
+// sample are x (u_o, i_f, i_o, the angle and frequency) and whose bridge voltage is v_bridge:
+// i*_dq = i_f,dq and v_dq = v_bridge,dq, less the feed-forward and decoupling terms of step().
+inline void initSteadyState(const PiDqCoeffs& c, PiDqState& st, const PiDqInputs& x,
+                            const Eigen::Vector3d& v_bridge_V) {
+  const double sn = x.sin_theta, cs = x.cos_theta;
+  const DqPair u = park(x.u_o_V, sn, cs), i = park(x.i_f_A, sn, cs), io = park(x.i_o_A, sn, cs);
+  const DqPair v = park(v_bridge_V, sn, cs);
+  const double w = x.omega_rad_s;
+  const double ff = c.feed_forward ? 1.0 : 0.0, dec = c.decoupling ? 1.0 : 0.0;
+  mg::initSteadyState(c.voltage, st.v_d, i.d - ff * io.d + dec * w * c.c_f_F * u.q);
+  mg::initSteadyState(c.voltage, st.v_q, i.q - ff * io.q - dec * w * c.c_f_F * u.d);
+  mg::initSteadyState(c.current, st.i_d, v.d - ff * u.d + dec * w * c.l_f_H * i.q);
+  mg::initSteadyState(c.current, st.i_q, v.q - ff * u.q - dec * w * c.l_f_H * i.d);
+}
+
 }  // namespace mg::inv

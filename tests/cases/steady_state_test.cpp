@@ -104,6 +104,22 @@ INSTANTIATE_TEST_SUITE_P(Microgrid, AveragedStart,
                          ::testing::Values("two_inverter_sharing", "four_inverter_ratings",
                                            "cigre_lv_islanded"));
 
+// The cascaded dq PI inner loop (averaged): its integrators start holding the steady-state
+// references. Measured: 0.009 % in Q and 6e-6 Hz over the first 10 ms.
+TEST(SteadyStateStart, PiInnerLoopStaysAtItsSettledState) {
+  std::string text = shortened("two_inverter_sharing");
+  text = std::regex_replace(text, std::regex("fidelity: AVERAGED"),
+                            "fidelity: AVERAGED controller: PI");
+  const OuterTrace flat =
+      trace(text, {"solver.t_end_s=1.2", "solver.init=FLAT", "solver.record_every=1000"}, 1e-3);
+  const Settled settled = settledOf(flat, 1.0);
+  const OuterTrace start = trace(
+      text, {"solver.t_end_s=0.02", "solver.init=STEADY_STATE", "solver.record_every=1000"}, 1e-4);
+  const Deviation d = deviation(start, settled, 0.01);
+  EXPECT_LT(d.pq_rel, 0.005);
+  EXPECT_LT(d.f_Hz, 1e-3);
+}
+
 // Switching fidelity (hysteresis SSMC), t_di 4 us at dt 1 us. The switched state has no exact
 // steady state: a settled FLAT run of four_inverter_ratings wanders by +/- 11 mHz and +/- 2.7 %
 // in P (0.4-0.6 s, measured), its mean within 0.2 mHz and 0.05 % of the load flow. So the
