@@ -22,7 +22,7 @@ constexpr double kTwoPi = 6.283185307179586;
 // 4 mH to a series R-L load of 2.4 kW + 0.6 kvar at 190.5 V line-to-line.
 struct TwoDroop {
   test::MicrogridRig rig{test::TargetKind::kBankAveraged, 10e-6};
-  TwoDroop() {
+  explicit TwoDroop(OuterMode second = OuterMode::kDroop) {
     auto& net = rig.net();
     for (const char* b : {"b1", "b2", "pcc"}) net.addBus(b);
     net.addLine("l1", "b1", "pcc", {0.1, 2e-3, 0.0, 0.0, 0.0, 0.0});
@@ -41,6 +41,11 @@ struct TwoDroop {
       units[k].droop.rating.s_rated_VA = k == 0 ? 2000.0 : 3000.0;
       units[k].setpoints.e_V = 110.0;
     }
+    // A VSM with D = 50 has the steady-state droop of 100 / D = 2 % (vsm.h).
+    units[1].mode = second;
+    units[1].vsm.rating = units[1].droop.rating;
+    units[1].vsm.damping_pu = 50.0;
+    units[1].vsm.q_droop_pct = 4.0;
     rig.addOuterLoops({}, units);
   }
 };
@@ -88,8 +93,10 @@ Independent independent() {
   return {x[0], x[1], x[2], x[3], pq[0], pq[1], pq[2], pq[3]};
 }
 
-TEST(LoadFlow, TwoDroopUnitsMatchAnIndependentPhasorSolution) {
-  TwoDroop c;
+class TwoUnits : public ::testing::TestWithParam<OuterMode> {};
+
+TEST_P(TwoUnits, MatchAnIndependentPhasorSolution) {
+  TwoDroop c(GetParam());
   LoadFlowOptions o;
   o.discrete = false;  // continuous phasors, as the solution above
   const LoadFlowResult r = loadFlow(c.rig.net(), c.rig.bank(), &c.rig.loops(), o);
@@ -108,6 +115,8 @@ TEST(LoadFlow, TwoDroopUnitsMatchAnIndependentPhasorSolution) {
   // tolerance, 1e-9 Hz / m_p = 2e-6 W of about 1 kW per unit.
   EXPECT_NEAR(r.inverters[1].p_W / r.inverters[0].p_W, 1.5, 1e-8);
 }
+
+INSTANTIATE_TEST_SUITE_P(LoadFlow, TwoUnits, ::testing::Values(OuterMode::kDroop, OuterMode::kVsm));
 
 // A grid source behind its impedance, a fixed-reference inverter behind a coupling inductor and
 // an unbalanced load (one R-L phase to ground): linear, so the node phasors are one complex 3x3
