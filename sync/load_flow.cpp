@@ -433,7 +433,7 @@ LoadFlowResult loadFlow(const net::Network& net, const inv::InverterBank* bank,
   bool fresh = false;
   double previous = worst;
   for (; worst > 1.0 && it < o.max_iterations; ++it) {
-    if (!fresh || worst > 0.1 * previous) {
+    if (!fresh || worst > 0.5 * previous) {
       nw.need_derivative = true;
       nw.build(w);
       jacobian();
@@ -446,10 +446,10 @@ LoadFlowResult loadFlow(const net::Network& net, const inv::InverterBank* bank,
       throw InputError(
           "steady-state initialisation: the load flow's Jacobian is singular (a law that does "
           "not depend on the unknowns): use solver.init FLAT");
-    // Step limit: angles 0.3 rad, magnitudes 20 % of E*, frequency 5 %.
+    // Step limit: angles 0.6 rad, magnitudes 20 % of E*, frequency 5 %.
     double scale = 1.0;
     for (const Unit& u : units) {
-      if (u.x_angle >= 0) scale = std::min(scale, 0.3 / std::max(std::abs(dx[u.x_angle]), 1e-300));
+      if (u.x_angle >= 0) scale = std::min(scale, 0.6 / std::max(std::abs(dx[u.x_angle]), 1e-300));
       if (u.x_mag >= 0)
         scale =
             std::min(scale, 0.2 * std::max(u.e_set, 1.0) / std::max(std::abs(dx[u.x_mag]), 1e-300));
