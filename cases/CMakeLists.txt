@@ -38,11 +38,14 @@ add_library(mg_cases STATIC
   kinds/window.cpp
   overrides.cpp
   metrics.cpp
+  window_health.cpp
+  health.cpp
   build.cpp
   run.cpp
   summary.cpp
   records.cpp
   outputs.cpp
+  snapshot.cpp
   sweep.cpp
   inverter_params.cpp
   generate.cpp

@@ -114,7 +114,11 @@ int InverterBank::add(const InverterParams& p) {
   for (int j = 0; j < 3; ++j) {
     transitions_.push_back(0);
     outside_samples_.push_back(0);
+    limiter_transitions_.push_back(0);
+    limited_prev_.push_back(0);
   }
+  limited_steps_.push_back(0);
+  samples_taken_.push_back(0);
   return k;
 }
 
@@ -263,8 +267,8 @@ std::size_t InverterBank::hotBytesPerInverter() {
   return 3 * kLaneVarCount * sizeof(double) + sizeof(Hot);
 }
 std::size_t InverterBank::bytesPerInverter() {
-  return hotBytesPerInverter() + 3 * 2 * sizeof(std::int64_t) + sizeof(Unit) + sizeof(Cold) +
-         sizeof(InverterParams);
+  return hotBytesPerInverter() + 3 * (3 * sizeof(std::int64_t) + sizeof(std::int32_t)) +
+         2 * sizeof(std::int64_t) + sizeof(Unit) + sizeof(Cold) + sizeof(InverterParams);
 }
 
 void InverterBank::setLocalElimination(bool on) {
@@ -412,6 +416,9 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
   double* emf = L[kLemf];
   double* ud_end = L[kLudEnd];
   std::int64_t* transitions = transitions_.data();
+  std::int64_t* limiter_transitions = limiter_transitions_.data();
+  std::int64_t* limited_steps = limited_steps_.data();
+  std::int32_t* limited_prev = limited_prev_.data();
   for (int k = b; k < e; ++k) {
     Hot& h = hot_[k];
     if (h.vdc_ramp && !h.dc_capacitor) h.dc.v_dc_V = dcSourceAt(h, t0);
@@ -458,6 +465,8 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
     }
     const CurrentLimitCoeffs limit = h.limit;
     const int dead_steps = h.dead_steps;
+    const bool limiting = limit.i_peak_A > 0.0;
+    bool any_limited = false;
     for (int j = 0; j < 3; ++j) {
       const int l = l0 + j;
       const double cmd = command[l], i_f = i_f_lane[l];
@@ -485,6 +494,7 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
         br = std::clamp(cmd, -1.0, 1.0);
       }
       const double limited = limitBridge(limit, br, i_f, u_o[l], v_dc, switching);
+      const std::int64_t before = transitions[l];
       if constexpr (kMode == BridgeMode::kPwm) {
         const double f_c = units_[k].f_carrier_Hz;
         if (limited == br) {
@@ -503,9 +513,16 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
         transitions[l] += sg * last_sign[l] < 0.0 ? 1 : 0;
         last_sign[l] = sg;
       }
+      if (limiting) {  // the limiter's bookkeeping (inverter_bank.h), only where it can act
+        const bool overrode = limited != br;
+        if (overrode || limited_prev[l] != 0) limiter_transitions[l] += transitions[l] - before;
+        limited_prev[l] = overrode ? 1 : 0;
+        any_limited = any_limited || overrode;
+      }
       bridge[l] = limited;
       emf[l] = limited * v_dc;
     }
+    if (any_limited) ++limited_steps[k];
   }
 }
 
@@ -749,6 +766,7 @@ void InverterBank::sampleAndControl(int k, double t_s) {
   const bool switching = u.fidelity == Fidelity::kSwitching;
   const ReferenceSample r = fromSinCos(cd.ref, h.ref_sn, h.ref_cs);  // at t_s
   const Vec3 i_o = laneVec(kLiO, k);
+  ++samples_taken_[k];
   Vec3 cmd = Vec3::Zero();
   Vec3 di_o = Vec3::Zero();
   if (cd.have_prev_sample) di_o = (i_o - cd.io_prev) / t_di;
@@ -916,6 +934,87 @@ double InverterBank::storedEnergy() const {
     e += 0.5 * f.c_f_F * uC.squaredNorm() + 0.5 * f.l_coupling_H * iC.squaredNorm();
   }
   return e;
+}
+
+namespace {
+
+void writeVec3(StateWriter& w, const Eigen::Vector3d& x) {
+  for (int k = 0; k < 3; ++k) w.f64(x[k]);
+}
+void readVec3(StateReader& r, Eigen::Vector3d& x) {
+  for (int k = 0; k < 3; ++k) x[k] = r.f64();
+}
+
+}  // namespace
+
+// The state of a Hot, not its per-step constants (a sweep may change the parameters).
+template <class F>
+void InverterBank::hotFields(Hot& h, const F& f) {
+  f(h.to_sample);
+  f(h.to_latch);
+  f(h.steps_since_exact);
+  f(h.ref_changed);
+  f(h.vdc_ramp);
+  for (double* x :
+       {&h.ref_sn, &h.ref_cs, &h.rot_c, &h.rot_s, &h.amplitude_V, &h.dc.v_dc_V, &h.dc.i_src_A,
+        &h.dc.i_dc_A, &h.p, &h.q, &h.vdc_src_from, &h.vdc_src_to, &h.vdc_ramp_t0, &h.vdc_ramp_len})
+    f(*x);
+}
+
+void InverterBank::saveState(StateWriter& w) const {
+  ensureLanes();
+  const std::size_t lanes = 3 * static_cast<std::size_t>(size());
+  w.i64(static_cast<std::int64_t>(lanes));
+  for (int v = kLiF; v <= kLpf1; ++v)
+    w.bytes(lane(static_cast<LaneVar>(v)), lanes * sizeof(double));
+  const StateSave save{w};
+  for (const Hot& h : hot_) hotFields(const_cast<Hot&>(h), save);
+  for (const Cold& c : cold_) {
+    w.pod(c.smc);
+    w.pod(c.ssmc);
+    w.pod(c.pi);
+    w.pod(c.precision);
+    writeVec3(w, c.io_prev);
+    w.boolean(c.have_prev_sample);
+    writeVec3(w, c.command_delayed);
+    for (int k = 0; k < 3; ++k) w.i64(c.dead_left[k]);
+    writeVec3(w, c.dead_from);
+    w.pod(c.ref);
+  }
+  w.i64s(transitions_);
+  w.i64s(outside_samples_);
+  w.i64s(limiter_transitions_);
+  w.i64s(limited_steps_);
+  w.i64s(samples_taken_);
+  for (const std::int32_t l : limited_prev_) w.i64(l);
+}
+
+void InverterBank::restoreState(StateReader& r) {
+  ensureLanes();
+  const std::size_t lanes = 3 * static_cast<std::size_t>(size());
+  r.expect(lanes, "inverter phase lanes");
+  for (int v = kLiF; v <= kLpf1; ++v)
+    r.bytes(lane(static_cast<LaneVar>(v)), lanes * sizeof(double));
+  const StateLoad load{r};
+  for (Hot& h : hot_) hotFields(h, load);  // its per-step constants stay the case's own
+  for (Cold& c : cold_) {
+    r.pod(c.smc);
+    r.pod(c.ssmc);
+    r.pod(c.pi);
+    r.pod(c.precision);
+    readVec3(r, c.io_prev);
+    c.have_prev_sample = r.boolean();
+    readVec3(r, c.command_delayed);
+    for (int k = 0; k < 3; ++k) load(c.dead_left[k]);
+    readVec3(r, c.dead_from);
+    r.pod(c.ref);
+  }
+  r.i64s(transitions_);
+  r.i64s(outside_samples_);
+  r.i64s(limiter_transitions_);
+  r.i64s(limited_steps_);
+  r.i64s(samples_taken_);
+  for (std::int32_t& l : limited_prev_) l = r.i64() != 0 ? 1 : 0;
 }
 
 }  // namespace mg::inv

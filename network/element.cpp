@@ -1,5 +1,7 @@
 #include "network/element.h"
 
+#include <cstdint>
+#include <string>
 #include <typeinfo>
 
 #include <Eigen/LU>
@@ -91,6 +93,15 @@ void RlBranch<N>::stampPhasor(PhasorStamper& y, const PhasorSolution& at) const 
 }
 
 template <int N>
+void RlBranch<N>::saveState(StateWriter& w) const {
+  for (int k = 0; k < N; ++k) {
+    w.f64(current_[k]);
+    w.f64(v_[k]);
+    w.f64(j_hist_[k]);
+  }
+}
+
+template <int N>
 Eigen::Matrix<Complex, N, 1> RlBranch<N>::currentPhasor(const PhasorSolution& s) const {
   Eigen::Matrix<Complex, N, 1> u;
   for (int k = 0; k < N; ++k) u[k] = s.at(from_[k]) - s.at(to_[k]);
@@ -128,6 +139,15 @@ void Capacitor<N>::setSteadyState(const PhasorSolution& s) {
 }
 
 template <int N>
+void RlBranch<N>::restoreState(StateReader& r) {
+  for (int k = 0; k < N; ++k) {
+    current_[k] = r.f64();
+    v_[k] = r.f64();
+    j_hist_[k] = r.f64();
+  }
+}
+
+template <int N>
 Capacitor<N>::Capacitor(std::string name, std::array<NodeId, N> from, std::array<NodeId, N> to,
                         const Mat& c_F, double dt_s)
     : Element(std::move(name)), from_(from), to_(to), c_(c_F), gc_((2.0 / dt_s) * c_F) {}
@@ -154,6 +174,24 @@ template <int N>
 void Capacitor<N>::update(const StepContext&, const double* v) {
   for (int k = 0; k < N; ++k) v_[k] = nodeValue(v, from_[k]) - nodeValue(v, to_[k]);
   current_ = gc_ * v_ + j_hist_;
+}
+
+template <int N>
+void Capacitor<N>::saveState(StateWriter& w) const {
+  for (int k = 0; k < N; ++k) {
+    w.f64(current_[k]);
+    w.f64(v_[k]);
+    w.f64(j_hist_[k]);
+  }
+}
+
+template <int N>
+void Capacitor<N>::restoreState(StateReader& r) {
+  for (int k = 0; k < N; ++k) {
+    current_[k] = r.f64();
+    v_[k] = r.f64();
+    j_hist_[k] = r.f64();
+  }
 }
 
 template class RlBranch<1>;
@@ -184,6 +222,27 @@ void Switch::setSteadyState(const PhasorSolution& s) {
   current_ = s.instant(i);
   // The step before t0, for an opening that waits for the current's zero.
   previous_current_ = s.instant(i * std::polar(1.0, -s.omega_rad_s * s.dt_s));
+}
+
+void Switch::saveState(StateWriter& w) const {
+  w.boolean(closed_);
+  w.boolean(pending_);
+  w.boolean(target_);
+  w.f64(current_);
+  w.f64(previous_current_);
+  w.i64(operations_);
+}
+
+void Switch::restoreState(StateReader& r) {
+  closed_ = r.boolean();
+  pending_ = r.boolean();
+  target_ = r.boolean();
+  current_ = r.f64();
+  previous_current_ = r.f64();
+  const std::int64_t ops = r.i64();
+  if (ops < 0 || ops > INT32_MAX)
+    throw StateFormatError("a switch operation count of " + std::to_string(ops));
+  operations_ = static_cast<int>(ops);
 }
 
 void Switch::command(bool close) {

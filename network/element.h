@@ -16,6 +16,7 @@
 
 #include <Eigen/Core>
 
+#include "core/state_io.h"
 #include "network/executor.h"
 #include "network/phasor.h"
 #include "network/sparse.h"
@@ -62,6 +63,14 @@ class Element {
   virtual bool hasPhasorModel() const { return false; }
   virtual void stampPhasor(PhasorStamper& y, const PhasorSolution& at) const {}
   virtual void setSteadyState(const PhasorSolution& s) {}
+  // Snapshots (cases/snapshot.h): the element's dynamic state, everything the step loop (and
+  // the events and outer loops acting on it) changes and none of what the build computes from
+  // the case (companion constants, parameters), written between steps and read back in the same
+  // order into an element built from the same topology, so that the next step is bit-identical
+  // to the uninterrupted run's. restoreState throws StateFormatError on a record that does not
+  // fit. (Kept apart from any steady-state initialisation: these copy state, they compute none.)
+  virtual void saveState(StateWriter& w) const = 0;
+  virtual void restoreState(StateReader& r) = 0;
 
   // Parallel update (optional). An element whose update() splits into independent parts says
   // so, chunkedUpdate() true, and whether it is large enough for a fork-join to pay on its own,
@@ -115,6 +124,8 @@ class RlBranch : public Element {
   void setSteadyState(const PhasorSolution& s) override;
   // The current phasors from f to t in the solved steady state.
   Eigen::Matrix<Complex, N, 1> currentPhasor(const PhasorSolution& s) const;
+  void saveState(StateWriter& w) const override;
+  void restoreState(StateReader& r) override;
 
   const Vec& current() const { return current_; }  // [A] from f to t, at the last solve
   const double* currentPtr(int k) const { return &current_[k]; }
@@ -160,6 +171,14 @@ class ControlledSource : public RlBranch<N> {
   // Its emf is whatever the owner sets: no steady state of its own.
   bool hasPhasorModel() const override { return false; }
   const Vec& emfValue() const { return e_; }
+  void saveState(StateWriter& w) const override {
+    RlBranch<N>::saveState(w);
+    for (int k = 0; k < N; ++k) w.f64(e_[k]);
+  }
+  void restoreState(StateReader& r) override {
+    RlBranch<N>::restoreState(r);
+    for (int k = 0; k < N; ++k) e_[k] = r.f64();
+  }
 
  protected:
   void emf(const StepContext&, Vec& e0, Vec& e1) const override {
@@ -190,6 +209,8 @@ class Capacitor : public Element {
   bool hasPhasorModel() const override { return true; }
   void stampPhasor(PhasorStamper& y, const PhasorSolution& at) const override;
   void setSteadyState(const PhasorSolution& s) override;
+  void saveState(StateWriter& w) const override;
+  void restoreState(StateReader& r) override;
 
   const Vec& current() const { return current_; }
   const Vec& voltage() const { return v_; }
@@ -220,6 +241,8 @@ class Switch : public Element {
   void stampMatrix(MatrixStamper& g) const override;
   void stampRhs(const StepContext&, double*) override {}
   void update(const StepContext& step, const double* v) override;
+  void saveState(StateWriter& w) const override;
+  void restoreState(StateReader& r) override;
 
   void command(bool close);  // takes effect at the next step (an open may wait for a zero)
   bool hasPhasorModel() const override { return true; }

@@ -134,6 +134,8 @@ class ThreePhaseSource : public RlBranch<3> {
   Vec3 emfAt(double t_s) const;
   double omega_rad_s() const { return omega_; }
   double amplitude_V() const { return amplitude_; }  // [V] phase peak
+  void saveState(StateWriter& w) const override;
+  void restoreState(StateReader& r) override;
 
  protected:
   void emf(const StepContext& step, Vec& e0, Vec& e1) const override;

@@ -108,6 +108,8 @@ class PassiveBank : public Element {
   bool hasPhasorModel() const override { return true; }
   void stampPhasor(PhasorStamper& y, const PhasorSolution& at) const override;
   void setSteadyState(const PhasorSolution& s) override;
+  void saveState(StateWriter& w) const override;
+  void restoreState(StateReader& r) override;
 
   // The threshold itself, for the benchmark that places it. Set it before the Solver is built
   // (the solver sorts the elements by chunkedUpdate() once), or call update() directly: a bank
