@@ -128,8 +128,9 @@ inline void initSteadyState(const PiDqCoeffs& c, PiDqState& st, const PiDqInputs
   const DqPair v = park(v_bridge_V, sn, cs);
   const double w = x.omega_rad_s;
   const double ff = c.feed_forward ? 1.0 : 0.0, dec = c.decoupling ? 1.0 : 0.0;
-  mg::initSteadyState(c.voltage, st.v_d, i.d - ff * io.d + dec * w * c.c_f_F * u.q);
-  mg::initSteadyState(c.voltage, st.v_q, i.q - ff * io.q - dec * w * c.c_f_F * u.d);
+  const double ff_io = c.feed_forward ? c.feed_forward_gain : 0.0;  // as step() has it
+  mg::initSteadyState(c.voltage, st.v_d, i.d - ff_io * io.d + dec * w * c.c_f_F * u.q);
+  mg::initSteadyState(c.voltage, st.v_q, i.q - ff_io * io.q - dec * w * c.c_f_F * u.d);
   mg::initSteadyState(c.current, st.i_d, v.d - ff * u.d + dec * w * c.l_f_H * i.q);
   mg::initSteadyState(c.current, st.i_q, v.q - ff * u.q - dec * w * c.l_f_H * i.d);
 }
