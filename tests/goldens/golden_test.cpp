@@ -283,6 +283,9 @@ TEST(GoldenTables, FormatsAsTheDocsWrite) {
   EXPECT_EQ(formatValue(106.7, "%+.1f"), "+106.7");
   EXPECT_EQ(formatValue(-179.8, "%+.1f"), "-179.8");
   EXPECT_EQ(formatValue(Json("switching_pi"), "%s"), "switching_pi");
+  EXPECT_EQ(formatValue(Json(true), "%s"), "yes");
+  EXPECT_EQ(formatValue(Json(false), "%s"), "no");
+  EXPECT_THROW(formatValue(Json(nullptr), "%s"), GoldenError);
   EXPECT_THROW(formatValue(1.0, "%d"), GoldenError);
   EXPECT_THROW(formatValue(1.0, "%.2f V"), GoldenError);
   EXPECT_THROW(formatValue(Json(nullptr), "%.2f"), GoldenError);

@@ -503,7 +503,9 @@ std::string formatValue(const Json& value, const std::string& format) {
   if (!std::regex_match(format, kFormat))
     throw GoldenError("format '" + format + "' is not one of %f %e %g %s with a precision");
   if (format.back() == 's') {
-    if (!value.is_string()) throw GoldenError("%s needs a string, the value is " + describe(value));
+    if (value.is_boolean()) return value.get<bool>() ? "yes" : "no";  // a flag in a table
+    if (!value.is_string())
+      throw GoldenError("%s needs a string or a flag, the value is " + describe(value));
     return value.get<std::string>();
   }
   if (!value.is_number())
