@@ -230,39 +230,92 @@ double fundamentalFrequency(std::span<const double> x, double dt_s, double f0_Hz
   return f;
 }
 
+void RunningSpaceVector::add(double a, double b, double c) {
+  constexpr double kInvSqrt3 = 0.57735026918962576;
+  // Least squares of theta_k = a + b k over k = 0 .. n-1, theta unwrapped sample to sample;
+  // sums about the first sample's angle keep the rounding small.
+  const double al = (2.0 * a - b - c) / 3.0;
+  const double be = (b - c) * kInvSqrt3;
+  const double mag = std::hypot(al, be);
+  largest = std::max(largest, mag);
+  smallest = std::min(smallest, mag);
+  const double ang = std::atan2(be, al);
+  if (n > 0) {
+    double d = ang - prev;
+    d -= 2.0 * std::numbers::pi * std::round(d / (2.0 * std::numbers::pi));
+    theta += d;
+  }
+  prev = ang;
+  const double x = static_cast<double>(n);
+  sk += x;
+  st += theta;
+  skk += x * x;
+  skt += x * theta;
+  ++n;
+}
+
+double RunningSpaceVector::value(double dt_s, double f0_Hz) const {
+  if (!(dt_s > 0) || !(f0_Hz > 0)) return kNaN;
+  if (n < 3 || static_cast<double>(n - 1) * dt_s < 0.5 / f0_Hz) return kNaN;
+  if (!(largest > 0) || !(smallest >= 0.1 * largest)) return kNaN;
+  const double m = static_cast<double>(n);
+  const double slope = (m * skt - sk * st) / (m * skk - sk * sk);  // [rad per sample]
+  return slope / (2.0 * std::numbers::pi * dt_s);
+}
+
 double spaceVectorFrequency(const std::array<std::span<const double>, 3>& u, double dt_s,
                             double f0_Hz) {
   const std::size_t n = u[0].size();
   if (u[1].size() != n || u[2].size() != n || !(dt_s > 0) || !(f0_Hz > 0)) return kNaN;
   if (n < 3 || static_cast<double>(n - 1) * dt_s < 0.5 / f0_Hz) return kNaN;
-  constexpr double kInvSqrt3 = 0.57735026918962576;
-  double largest = 0.0, smallest = std::numeric_limits<double>::infinity();
-  // Least squares of theta_k = a + b k over k = 0 .. n-1, theta unwrapped sample to sample;
-  // sums about the first sample's angle keep the rounding small.
-  double prev = 0.0, theta = 0.0, sk = 0.0, st = 0.0, skk = 0.0, skt = 0.0;
-  for (std::size_t k = 0; k < n; ++k) {
-    const double al = (2.0 * u[0][k] - u[1][k] - u[2][k]) / 3.0;
-    const double be = (u[1][k] - u[2][k]) * kInvSqrt3;
-    const double mag = std::hypot(al, be);
-    largest = std::max(largest, mag);
-    smallest = std::min(smallest, mag);
-    const double ang = std::atan2(be, al);
-    if (k > 0) {
-      double d = ang - prev;
-      d -= 2.0 * std::numbers::pi * std::round(d / (2.0 * std::numbers::pi));
-      theta += d;
-    }
-    prev = ang;
-    const double x = static_cast<double>(k);
-    sk += x;
-    st += theta;
-    skk += x * x;
-    skt += x * theta;
+  RunningSpaceVector r;
+  for (std::size_t k = 0; k < n; ++k) r.add(u[0][k], u[1][k], u[2][k]);
+  return r.value(dt_s, f0_Hz);
+}
+
+std::size_t RunningBus::prefixSamples(std::size_t n, double dt_s, double f_min_Hz) {
+  if (!(dt_s > 0) || !(f_min_Hz > 0)) return n;
+  const double cycle = std::ceil(1.0 / (f_min_Hz * dt_s)) + 2.0;
+  return cycle >= static_cast<double>(n) ? n : static_cast<std::size_t>(cycle);
+}
+
+void RunningBus::add(double a, double b, double c) {
+  sv_.add(a, b, c);
+  const std::array<double, 3> v{a, b, c};
+  for (std::size_t k = 0; k < 3; ++k) {
+    const double s = v[k] * v[k];
+    all_[k] += s;
+    if (n_ < prefix_)
+      squares_[k * prefix_ + n_] = s;
+    else
+      rest_[k] += s;
   }
-  if (!(largest > 0) || !(smallest >= 0.1 * largest)) return kNaN;
-  const double m = static_cast<double>(n);
-  const double slope = (m * skt - sk * st) / (m * skk - sk * sk);  // [rad per sample]
-  return slope / (2.0 * std::numbers::pi * dt_s);
+  ++n_;
+}
+
+BusWindow RunningBus::value(double dt_s, double f_nominal_Hz, double f_min_Hz) const {
+  BusWindow out;
+  out.f_Hz = sv_.value(dt_s, f_nominal_Hz);
+  double f = out.f_Hz;
+  if (std::isnan(f) || (f > 0 && f < f_min_Hz)) f = f_nominal_Hz;
+  const std::size_t m = lineSpanSamples(n_, dt_s, f);
+  const std::size_t cut = n_ - m;  // the samples before the span
+  for (std::size_t k = 0; k < 3; ++k) {
+    if (n_ == 0) {
+      out.v_rms_V[k] = kNaN;
+    } else if (m == 0 || cut == 0) {  // the whole window: the batch sum itself
+      out.v_rms_V[k] = std::sqrt(all_[k] / static_cast<double>(n_));
+    } else if (cut > prefix_) {  // not reached with prefixSamples (f >= f_min)
+      out.v_rms_V[k] = kNaN;
+    } else {
+      double s = 0.0;
+      const std::size_t kept = std::min(prefix_, n_);
+      for (std::size_t i = cut; i < kept; ++i) s += squares_[k * prefix_ + i];
+      if (n_ > prefix_) s = cut == prefix_ ? rest_[k] : s + rest_[k];
+      out.v_rms_V[k] = std::sqrt(s / static_cast<double>(m));
+    }
+  }
+  return out;
 }
 
 Nadir frequencyNadir(std::span<const double> f, double dt_s) {

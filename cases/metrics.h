@@ -11,7 +11,8 @@
 //   settleTime: time from the first sample until |e| stays within the band for the rest of the
 //     samples (0: always within; NaN: outside at the last sample).
 //   f_Hz of an inverter: spaceVectorFrequency of u_o (all three phases); of a bus, that of its
-//     voltages, whose whole cycles then make the bus's line span.
+//     voltages, whose whole cycles then make the bus's line span (the nominal's where f_Hz is
+//     null or below f_nominal / 2; streamed by RunningBus).
 //   spaceVectorFrequency: the least-squares slope / 2 pi of the unwrapped angle of the space
 //     vector u_alpha + j u_beta (Clarke: (2 u_a - u_b - u_c) / 3, (u_b - u_c) / sqrt 3) over the
 //     window. Exact (to rounding, tested to 1e-9 Hz) for a balanced sinusoid of any frequency
@@ -249,8 +250,47 @@ class RunningBank {
 // One window of one bus.
 struct BusWindow {
   std::array<double, 3> v_rms_V{}, v_peak_V{};
+  double f_Hz = kNaN;  // RunningBus only
 };
 BusWindow busWindow(const std::array<std::span<const double>, 3>& v, double dt_s, double f_Hz);
+
+// spaceVectorFrequency fed one sample (u_a, u_b, u_c) at a time: the same operations in the same
+// order, so value() is, bit for bit, what spaceVectorFrequency gives on the same samples.
+struct RunningSpaceVector {
+  double largest = 0.0, smallest = std::numeric_limits<double>::infinity();
+  double prev = 0.0, theta = 0.0, sk = 0.0, st = 0.0, skk = 0.0, skt = 0.0;
+  std::size_t n = 0;
+  void add(double a, double b, double c);
+  double value(double dt_s, double f0_Hz) const;
+};
+
+// A bus's window streamed, O(one cycle) memory: f_Hz = spaceVectorFrequency of its voltages, and
+// each phase's rms over the whole cycles of f_Hz ending at the last sample (busWindow with that
+// f; the nominal where f_Hz is NaN or, the span's cut then lying past the samples kept, below
+// f_min_Hz). The span is the window less its first c samples, c < 1 / (f dt) + 2, so only the
+// squares of the first `prefix` samples are kept (prefixSamples); the rest are summed as they
+// come. The span's sum is then (sum of the kept squares from c on, in order) + (the running sum
+// from the prefix on): the batch sum reassociated once, equal to it within the rounding of the
+// sums themselves (no cancellation); bit for bit when c is 0 or the prefix. v_peak_V is not
+// computed here (the tap's peak reductions). reserve() allocates; add() never does.
+class RunningBus {
+ public:
+  // The squares kept for a window of n samples: min(n, ceil(1 / (f_min dt)) + 2).
+  static std::size_t prefixSamples(std::size_t n, double dt_s, double f_min_Hz);
+  void reserve(std::size_t prefix) {
+    prefix_ = prefix;
+    squares_.assign(3 * prefix, 0.0);
+  }
+  std::size_t prefix() const { return prefix_; }
+  void add(double a, double b, double c);
+  BusWindow value(double dt_s, double f_nominal_Hz, double f_min_Hz) const;
+
+ private:
+  RunningSpaceVector sv_;
+  std::array<double, 3> all_{}, rest_{};  // squares from sample 0 on, from the prefix on
+  std::vector<double> squares_;           // [phase][sample], the first prefix_ samples
+  std::size_t prefix_ = 0, n_ = 0;
+};
 
 // One window of one inverter.
 struct InverterPhaseWindow {

@@ -40,8 +40,9 @@ struct WindowPlan {
   const Window* spec = nullptr;
   Tap tap;
   struct BusTap {
-    int bus = 0;                       // index in the case
-    std::array<int, 3> v_peak{}, v{};  // reductions (peak), series (rms over measured cycles)
+    int bus = 0;                  // index in the case
+    std::array<int, 3> v_peak{};  // reductions (peak)
+    int stream = 0;               // Tap::bus: f_Hz and the rms over its cycles, streamed
   };
   struct InverterTap {
     int inv = 0;              // index in the bank and the case

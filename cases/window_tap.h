@@ -5,6 +5,7 @@
 #include <sys/mman.h>
 
 #include <algorithm>
+#include <array>
 #include <cstdint>
 #include <cstdlib>
 #include <new>
@@ -52,9 +53,23 @@ class Tap {
     const Blocks& b = blocks_[static_cast<std::size_t>(i)];
     return {block_means_.data() + b.offset, b.stored};
   }
+  // A bus's three phase voltages streamed into a metrics::RunningBus keeping the squares of the
+  // first `prefix` samples (RunningBus::prefixSamples).
+  int addBus(const std::array<const double*, 3>& v, std::size_t prefix) {
+    buses_.push_back({v, prefix, {}});
+    return static_cast<int>(buses_.size()) - 1;
+  }
+  const metrics::RunningBus& bus(int i) const { return buses_[static_cast<std::size_t>(i)].stream; }
   void setDt(double dt_s) { bank_.setDt(dt_s); }
   // Series kept whole (one double per step each); the reductions hold a few doubles apiece.
   std::size_t seriesCount() const { return series_sources_.size(); }
+  // Doubles held in proportion to the window's length or a cycle: the series and the buses'
+  // kept squares.
+  double keptDoubles() const {
+    double d = static_cast<double>(seriesCount()) * static_cast<double>(length());
+    for (const Bus& b : buses_) d += 3.0 * static_cast<double>(b.prefix);
+    return d;
+  }
 
   // Allocates everything sample() writes (it never allocates).
   void reserve() {
@@ -63,6 +78,7 @@ class Tap {
     series_.allocate(series_sources_.size() * static_cast<std::size_t>(length()));
     block_.assign(series_sources_.size() * kBlockRows, 0.0);
     bank_.reserve();
+    for (Bus& b : buses_) b.stream.reserve(b.prefix);
     std::size_t offset = 0;
     for (Blocks& b : blocks_) {
       b.offset = offset;
@@ -82,6 +98,7 @@ class Tap {
       }
     }
     bank_.sample(n - n0);
+    for (Bus& b : buses_) b.stream.add(*b.v[0], *b.v[1], *b.v[2]);
     for (Blocks& b : blocks_) {
       b.sum += *b.source;
       if (++b.in_block == b.block) {
@@ -104,6 +121,12 @@ class Tap {
 
  private:
   static constexpr int kBlockRows = 32;
+  struct Bus {
+    std::array<const double*, 3> v;
+    std::size_t prefix;  // allocated by reserve()
+    metrics::RunningBus stream;
+  };
+  std::vector<Bus> buses_;
 
   // Uninitialised doubles on large pages where the system offers them: a long window is
   // gigabytes, and 4 KiB pages would cost one fault and one TLB entry each.

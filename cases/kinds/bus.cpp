@@ -43,37 +43,41 @@ Json triple(const std::array<double, 3>& x) {
   return list;
 }
 
-// A bus's window: its frequency (metrics::spaceVectorFrequency of the three voltages; the
-// nominal where that is undefined), the rms over the whole cycles of that frequency ending at t1
-// (metrics::busWindow) and the peak from the tap's running reduction.
+// The lowest measured frequency whose cycles make a bus's rms span (below it, the nominal's):
+// it sizes the squares each bus window keeps (metrics::RunningBus).
+double lowestBusFrequency(const Model& m) { return 0.5 * m.spec.f_nominal_hz(); }
+
+// A bus's window: its frequency (metrics::spaceVectorFrequency of the three voltages) and the rms
+// over the whole cycles of that frequency ending at t1 (the nominal's where it is undefined or
+// below f_nominal / 2), both streamed in the window (metrics::RunningBus), and the peak from the
+// tap's running reduction.
 Json busWindowJson(const Model& m, const WindowPlan& w, const WindowPlan::BusTap& t) {
-  const std::array<std::span<const double>, 3> v{w.tap.span(t.v[0]), w.tap.span(t.v[1]),
-                                                 w.tap.span(t.v[2])};
-  const double f_nominal = m.spec.f_nominal_hz();
-  const double f = metrics::spaceVectorFrequency(v, m.dt, f_nominal);
-  metrics::BusWindow r = metrics::busWindow(v, m.dt, std::isnan(f) ? f_nominal : f);
+  metrics::BusWindow r =
+      w.tap.bus(t.stream).value(m.dt, m.spec.f_nominal_hz(), lowestBusFrequency(m));
   for (int k = 0; k < 3; ++k) r.v_peak_V[k] = w.tap.peak(t.v_peak[k]).value();
   Json j = Json::object();
   j["name"] = w.spec->name();
   j["v_rms_V"] = triple(r.v_rms_V);
   j["v_peak_V"] = triple(r.v_peak_V);
-  j["f_Hz"] = numberOrNull(f);
+  j["f_Hz"] = numberOrNull(r.f_Hz);
   return j;
 }
 
 }  // namespace
 
-// A window's series of the bus's phase voltages (the frequency, and the rms over its whole
-// cycles, are known only at the window's end) and their peak reductions.
-void tapBus(const Model& m, WindowPlan& plan, int b, const WindowSpan&) {
+// A window's stream of the bus's phase voltages (frequency and rms over its cycles, O(one cycle)
+// memory) and their peak reductions.
+void tapBus(const Model& m, WindowPlan& plan, int b, const WindowSpan& span) {
   WindowPlan::BusTap t;
   t.bus = b;
   const auto& nodes = m.net->bus(m.spec.buses(b).name()).nodes;
+  std::array<const double*, 3> v{};
   for (int k = 0; k < 3; ++k) {
-    const double* v = m.solver->voltagePtr(nodes[k]);
-    t.v_peak[k] = plan.tap.addPeak(v);
-    t.v[k] = plan.tap.add(v);
+    v[k] = m.solver->voltagePtr(nodes[k]);
+    t.v_peak[k] = plan.tap.addPeak(v[k]);
   }
+  t.stream = plan.tap.addBus(
+      v, metrics::RunningBus::prefixSamples(span.length, span.dt_s, lowestBusFrequency(m)));
   plan.buses.push_back(t);
 }
 

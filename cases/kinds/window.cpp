@@ -74,14 +74,14 @@ void Model::planWindows() {
     span.band_V = w.has_band_v() ? w.band_v() : metrics::kNaN;
     const std::set<std::string> only(w.elements().begin(), w.elements().end());
     auto wanted = [&](const std::string& n) { return only.empty() || only.count(n) > 0; };
-    // The memory bound counts the series kept whole (u_o, 3 per inverter, and the outer loop's f);
-    // everything else is reduced as it comes.
+    // The memory bound counts the series kept whole (u_o, 3 per inverter, and the outer loop's f)
+    // and each bus's squares of its first two nominal cycles (metrics::RunningBus); everything
+    // else is reduced as it comes.
     for (int b = 0; b < spec.buses_size(); ++b)
       if (wanted(spec.buses(b).name())) tapBus(*this, plan, b, span);
     for (int i = 0; i < spec.inverters_size(); ++i)
       if (wanted(spec.inverters(i).name())) tapInverter(*this, plan, i, span);
-    const auto length = span.length;
-    bytes += 8.0 * static_cast<double>(plan.tap.seriesCount()) * static_cast<double>(length);
+    bytes += 8.0 * plan.tap.keptDoubles();
     windows.push_back(std::move(plan));
   }
   if (bytes > kMaxMetricBytes) {

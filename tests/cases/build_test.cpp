@@ -362,16 +362,16 @@ TEST(Build, RunsAreDeterministic) {
 
 TEST(Build, MetricMemoryIsBounded) {
   // 1000 s of windows at 1 us is far beyond the bound: an InputError at build, not an OOM. The
-  // bound counts what the window keeps whole, the inverter's three u_o series and its bus's three
-  // voltages (the bus's frequency and its rms over whole cycles of it are known only at the
-  // window's end): 6 x 1e9 samples of 8 bytes each, 48 GB; not the signals it reduces as they
-  // come.
+  // bound counts what the window keeps whole, the inverter's three u_o series (3 x 1e9 samples of
+  // 8 bytes each, 24 GB), and its bus's squares of the first two nominal cycles (3 x 40002
+  // samples, 1 MB: the bus's f_Hz and rms over its cycles are streamed); not the signals it
+  // reduces as they come.
   try {
     Simulation sim(loadCaseText(kInverterCase, "case.pbtxt",
                                 {"solver.t_end_s=1000", "windows[steady].t1_s=1000"}, "x"));
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("would hold 48 GB of full-rate samples (at most 4 GiB)"),
+    EXPECT_NE(std::string(e.what()).find("would hold 24 GB of full-rate samples (at most 4 GiB)"),
               std::string::npos)
         << e.what();
   }

@@ -197,6 +197,36 @@ TEST(Metrics, BusWindowRmsOverWholeCyclesPeakOverAll) {
   }
 }
 
+// RunningBus (the bus window streamed, O(one cycle) memory) against the batch computation on
+// the whole series (spaceVectorFrequency, then busWindow over the cycles of that f) on an
+// unbalanced, distorted three-phase set at droop frequencies: f bit for bit (the same operations
+// in the same order); the rms to 1e-12 relative (its sum is the batch sum reassociated once at
+// the kept prefix, so the two differ by the sums' rounding, ~1e-16 x sqrt(2e5)). Windows shorter
+// than a cycle (all samples), shorter than the prefix (two nominal cycles, kept whole) and
+// longer; a set at 20 Hz (< f_nominal / 2) uses the nominal's cycles. add() never allocates.
+TEST(Metrics, RunningBusEqualsTheBatchBusWindow) {
+  for (const double f : {49.14, 50.3, 20.0}) {
+    for (const double window : {0.015, 0.03, 0.0537, 0.2}) {
+      const std::size_t n = static_cast<std::size_t>(window / kDt) + 1;
+      const auto v = threePhase(n, f, 0.01, 0.03);
+      RunningBus bus;
+      bus.reserve(RunningBus::prefixSamples(n, kDt, kF / 2));
+      const std::int64_t before = mg::test::allocationCount();
+      for (std::size_t k = 0; k < n; ++k) bus.add(v[0][k], v[1][k], v[2][k]);
+      EXPECT_EQ(mg::test::allocationCount(), before);
+      const BusWindow r = bus.value(kDt, kF, kF / 2);
+      const double f_batch = spaceVectorFrequency({v[0], v[1], v[2]}, kDt, kF);
+      EXPECT_EQ(std::bit_cast<std::uint64_t>(r.f_Hz), std::bit_cast<std::uint64_t>(f_batch));
+      const double f_span = std::isnan(f_batch) || f_batch < kF / 2 ? kF : f_batch;
+      const BusWindow b = busWindow({v[0], v[1], v[2]}, kDt, f_span);
+      for (int k = 0; k < 3; ++k)
+        EXPECT_NEAR(r.v_rms_V[k], b.v_rms_V[k], 1e-12 * b.v_rms_V[k]) << f << " " << window;
+    }
+  }
+  EXPECT_EQ(RunningBus::prefixSamples(1000, kDt, kF / 2), 1000u);
+  EXPECT_EQ(RunningBus::prefixSamples(200001, kDt, kF / 2), 40002u);
+}
+
 // The running forms are compared with == : the window metrics of a run use them in place of the
 // batch functions, and summary.json must not change by a bit.
 TEST(Metrics, RunningFormsEqualTheBatchFunctionsBitForBit) {
