@@ -352,8 +352,8 @@ void fillDefaults(Case& c, const std::string& default_name) {
   if (!s->has_voltage_limit_pu()) s->set_voltage_limit_pu(10.0);
   // FLAT stays unset (it is the zero value), so that the case as run of a FLAT case is the one
   // it was before solver.init existed.
-  if (!s->has_init() && (hasOuterLoops(c) || c.sources_size() > 0) && !c.has_pcc() &&
-      !c.has_secondary())
+  if (!s->has_init() && (hasOuterLoops(c) || c.sources_size() > 0) &&
+      (!c.has_pcc() || pccClosedAtStart(c)) && !c.has_secondary())
     s->set_init(Solver::STEADY_STATE);
 
   const CaseDefaults defaults(c);

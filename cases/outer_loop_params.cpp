@@ -70,6 +70,13 @@ bool hasOuterLoops(const Case& c) {
   return false;
 }
 
+bool pccClosedAtStart(const Case& c) {
+  if (!c.has_pcc()) return false;
+  for (const auto& b : c.breakers())
+    if (b.name() == c.pcc().breaker()) return b.closed();
+  return false;
+}
+
 sync::OuterMode toOuterMode(OuterLoop::Mode m) {
   switch (m) {
     case OuterLoop::VSM:

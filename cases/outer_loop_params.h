@@ -15,6 +15,9 @@ namespace mg::cases {
 bool hasOuterLoop(const Inverter& m);
 // True if any inverter of the case has one.
 bool hasOuterLoops(const Case& c);
+// True if the case has a pcc whose breaker exists and is closed at t = 0 (solver.init
+// STEADY_STATE models a PCC only then).
+bool pccClosedAtStart(const Case& c);
 sync::OuterMode toOuterMode(OuterLoop::Mode m);  // NONE is not a sync mode: MG_ASSERT
 
 // S_n, E_n, f_n of the percentage gains (OuterLoop.s_rated_VA, reference.v_rms_V, f_nominal).

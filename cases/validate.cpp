@@ -7,6 +7,7 @@
 
 #include "cases/checker.h"
 #include "cases/kinds.h"
+#include "cases/outer_loop_params.h"
 #include "cases/outputs.h"
 #include "core/clock.h"
 #include "core/error.h"
@@ -45,11 +46,15 @@ void Checker::solver() {
   if (v.threads() < 1)
     add(s("threads"),
         "solver: field threads must be >= 1 (got " + std::to_string(v.threads()) + ")");
-  if (v.init() == Solver::STEADY_STATE &&
-      (c_.has_pcc() || (c_.has_secondary() && c_.secondary().enabled())))
-    add(s("init"), std::string("solver: init STEADY_STATE does not model ") +
-                       (c_.has_pcc() ? "a PCC synchroniser (pcc)" : "secondary control") +
-                       ": use init FLAT");
+  if (v.init() == Solver::STEADY_STATE && c_.has_pcc() && !pccClosedAtStart(c_))
+    add(s("init"),
+        "solver: init STEADY_STATE does not model a PCC synchroniser (pcc) whose breaker is open "
+        "at t = 0 (the island and the grid run at different frequencies, and the synchroniser "
+        "has no equilibrium before they match): use init FLAT");
+  if (v.init() == Solver::STEADY_STATE && c_.has_secondary() && c_.secondary().enabled())
+    add(s("init"),
+        "solver: init STEADY_STATE does not model secondary control (the load flow does not "
+        "solve for the restoring offset): use init FLAT");
   if (!(c_.f_nominal_hz() > 0))
     add(P()("f_nominal_Hz"),
         "case: field f_nominal_Hz must be > 0 (got " + num(c_.f_nominal_hz()) + ")");

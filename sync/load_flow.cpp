@@ -195,9 +195,11 @@ Reduced reduce(const PhasorSystem& sys, const std::vector<Unit>& units) {
 std::vector<Unit> makeUnits(const inv::InverterBank* bank, const OuterLoops* outer) {
   std::vector<Unit> units;
   if (!bank) return units;
-  if (outer && outer->hasPcc())
+  if (outer && outer->hasPcc() && !outer->pccClosed())
     throw InputError(
-        "steady-state initialisation does not model a PCC synchroniser: use solver.init FLAT");
+        "steady-state initialisation does not model a PCC synchroniser with its breaker open "
+        "(the island and the grid run at different frequencies and the synchroniser has no "
+        "equilibrium before they match): use solver.init FLAT");
   if (outer && outer->secondaryEnabled())
     throw InputError(
         "steady-state initialisation does not model secondary frequency restoration: use "
@@ -521,6 +523,16 @@ void setSteadyState(const LoadFlowResult& r, net::Solver& solver, net::Network& 
   net::PhasorSolution at{&r.v, r.omega_rad_s, r.omega_eff_rad_s, o.t0_s,
                          o.discrete ? net.dt_s() : 0.0};
   solver.setSteadyState(at);
+  if (outer && outer->hasPcc()) {
+    // Positive sequence of each side, (V_a + a V_b + a^2 V_c) / 3 (a = e^{j 2 pi / 3}).
+    const auto positive = [&r](const net::Nodes3& n) {
+      const net::Complex a = std::polar(1.0, kTwoPiLF / 3.0);
+      const auto at_node = [&r](net::NodeId id) { return id < 0 ? net::Complex{} : r.v[id]; };
+      return (at_node(n[0]) + a * at_node(n[1]) + a * a * at_node(n[2])) / 3.0;
+    };
+    outer->setPccSteadyState(positive(outer->pcc().grid_nodes), positive(outer->pcc().local_nodes),
+                             r.omega_rad_s);
+  }
   if (!bank) return;
   for (int k = 0; k < bank->size(); ++k) {
     const LoadFlowInverter& li = r.inverters[k];

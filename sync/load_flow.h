@@ -27,9 +27,12 @@
 // w (one more factorisation per iteration). A case whose Newton does not converge is refused
 // with the unit of the largest mismatch (InputError); nothing falls back to the zero state.
 //
-// Not modelled (InputError from loadFlow): secondary frequency restoration, a PCC synchroniser,
-// frequency or magnitude limits active in the solution, a case whose laws do not fix a unique
-// operating point (two isochronous units, an isochronous unit beside a grid source).
+// A PCC synchroniser is modelled when its breaker is closed (setSteadyState locks both PLLs on
+// their sides' positive-sequence phasors, OuterLoops::setPccSteadyState).
+// Not modelled (InputError from loadFlow): secondary frequency restoration, a PCC synchroniser
+// whose breaker is open (island and grid at two frequencies), frequency or magnitude limits active
+// in the solution, a case whose laws do not fix a unique operating point (two isochronous units, an
+// isochronous unit beside a grid source).
 #pragma once
 #include <array>
 #include <string>
@@ -73,7 +76,7 @@ LoadFlowResult loadFlow(const net::Network& net, const inv::InverterBank* bank,
 
 // Sets every state at options.t0_s from the result: the solver's node voltages, each element's
 // (Element::setSteadyState), each inverter's filter and controller states, each outer loop's
-// meter, angle and frequency.
+// meter, angle and frequency, the PCC PLLs (locked) and synchroniser (offsets at zero).
 void setSteadyState(const LoadFlowResult& r, net::Solver& solver, net::Network& net,
                     inv::InverterBank* bank, OuterLoops* outer,
                     const LoadFlowOptions& options = {});

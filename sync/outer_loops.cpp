@@ -150,6 +150,25 @@ void OuterLoops::setPcc(const PccParams& p, net::SwitchGroup* breaker) {
   if (!p.matching) release(sync_state_);
 }
 
+bool OuterLoops::pccClosed() const {
+  if (!has_pcc_ || breaker_ == nullptr || breaker_->poles.empty()) return false;
+  for (const net::Switch* sw : breaker_->poles)
+    if (!sw->closed()) return false;
+  return true;
+}
+
+void OuterLoops::setPccSteadyState(std::complex<double> grid_V, std::complex<double> local_V,
+                                   double w_rad_s) {
+  if (!has_pcc_) return;
+  const double t_first = static_cast<double>(rate_.offset) * dt_s_;
+  setLocked(pll_, grid_pll_, std::arg(grid_V) + w_rad_s * t_first, w_rad_s, std::abs(grid_V));
+  setLocked(pll_, local_pll_, std::arg(local_V) + w_rad_s * t_first, w_rad_s, std::abs(local_V));
+  const SyncPhase phase = sync_state_.phase;
+  sync_state_ = SynchroniserState{};
+  sync_state_.phase = phase;
+  pcc_out_ = SynchroniserOutputs{};
+}
+
 void OuterLoops::startSynchronising() {
   if (has_pcc_) start(sync_, sync_state_);
 }

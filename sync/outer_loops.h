@@ -28,6 +28,8 @@
 // the last command (angle.h Rotor).
 #pragma once
 
+#include <complex>
+
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -124,6 +126,14 @@ class OuterLoops : public net::Element {
   // A PCC synchroniser; `breaker` (may be nullptr) is closed automatically when ready.
   void setPcc(const PccParams& p, net::SwitchGroup* breaker);
   bool hasPcc() const { return has_pcc_; }
+  const PccParams& pcc() const { return pcc_; }
+  // True while every pole of the PCC breaker is closed (false without a PCC or a breaker).
+  bool pccClosed() const;
+  // solver.init STEADY_STATE (sync/load_flow.h): both PCC PLLs locked at w onto the positive-
+  // sequence phasor of their side (rms, phase-a angle at t = 0; their first sample reads the
+  // angle at the first sample time) and the synchroniser's offsets and integrals at zero (the
+  // operating point of a breaker closed at t = 0, which the load flow solved without offsets).
+  void setPccSteadyState(std::complex<double> grid_V, std::complex<double> local_V, double w_rad_s);
 
   // Between steps (Network::schedule actions, cases):
   void setSetpoints(int unit, const Setpoints& sp) { states_[unit].setpoints = sp; }

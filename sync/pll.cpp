@@ -1,5 +1,6 @@
 #include "sync/pll.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/error.h"
@@ -54,6 +55,17 @@ PllState makePllState(const PllCoeffs& c, double theta0_rad) {
   mg::initSteadyState(c.report, s.f_lp, c.w_n_rad_s / kTwoPi);
   mg::initSteadyState(c.report, s.u_lp, 0.0);
   return s;
+}
+
+void setLocked(const PllCoeffs& c, PllState& s, double theta_next_rad, double w_rad_s,
+               double u_rms_V) {
+  const double dw = std::clamp(w_rad_s - c.w_n_rad_s, c.pi.u_min, c.pi.u_max);
+  mg::initSteadyState(c.pi, s.pi, dw);
+  s.rotor = rotorAt(wrapToPi(theta_next_rad), c.w_n_rad_s + dw);
+  mg::initSteadyState(c.report, s.f_lp, (c.w_n_rad_s + dw) / kTwoPi);
+  mg::initSteadyState(c.report, s.u_lp, u_rms_V);
+  s.within = c.dwell_samples;
+  s.locked = true;
 }
 
 PllOutputs step(const PllCoeffs& c, PllState& s, const PllInputs& in) {

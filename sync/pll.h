@@ -77,4 +77,12 @@ PllState makePllState(const PllCoeffs& c, double theta0_rad = 0.0);
 
 PllOutputs step(const PllCoeffs& c, PllState& s, const PllInputs& in);
 
+// A PLL locked onto a balanced voltage U sqrt2 cos(w t + phi) (solver.init STEADY_STATE): its
+// next step reads the angle theta_next_rad (the voltage's phase-a angle at that sample), the
+// frequency w (the integral holds w - w_n, clamped to the limits), the report filters at w / 2 pi
+// and u_rms_V, and lock counted (locked, dwell satisfied). Then e = 0 from the first step and
+// nothing moves but the angle.
+void setLocked(const PllCoeffs& c, PllState& s, double theta_next_rad, double w_rad_s,
+               double u_rms_V);
+
 }  // namespace mg::sync

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <regex>
 #include <sstream>
@@ -27,6 +28,16 @@ std::string shortened(const std::string& name) {
     if (!std::regex_search(line, dropped)) out += line + "\n";
   EXPECT_FALSE(out.empty()) << name;
   return out;
+}
+
+// grid_presync_islanding, shortened, with its PCC breaker closed at t = 0.
+std::string connectedPresync() {
+  std::string text = shortened("grid_presync_islanding");
+  const std::string open = "closed: false";
+  const auto at = text.find(open);
+  EXPECT_NE(at, std::string::npos);
+  if (at != std::string::npos) text.replace(at, open.size(), "closed: true");
+  return text;
 }
 
 OuterTrace trace(const std::string& text, const std::vector<std::string>& overrides,
@@ -204,6 +215,63 @@ TEST(SteadyStateStart, DefaultsFollowTheCase) {
       loadCaseFile(std::string(MG_SOURCE_DIR) + "/cases/microgrid/grid_presync_islanding.pbtxt",
                    {"solver.init=STEADY_STATE"}),
       InputError);
+  EXPECT_EQ(loadCaseText(connectedPresync(), "c", {}, "x").spec.solver().init(),
+            Solver::STEADY_STATE);
+}
+
+// Where there is no steady state the load flow can start from (a PCC breaker open at t = 0)
+// or that it does not solve (secondary control), STEADY_STATE is a validation error at
+// solver.init (its line: 6 in the presync case, 5 in two_inverter_sharing), and the default
+// is FLAT.
+TEST(SteadyStateStart, RefusedForAnOpenPccAndForSecondaryControl) {
+  const auto refusal = [](std::string text) {
+    const auto at = text.find("solver {");
+    EXPECT_NE(at, std::string::npos);
+    if (at != std::string::npos) text.insert(at + 8, " init: STEADY_STATE");
+    try {
+      loadCaseText(text, "case.pbtxt", {}, "x");
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const std::string presync = refusal(shortened("grid_presync_islanding"));
+  EXPECT_EQ(presync.rfind("case.pbtxt:6:", 0), 0u) << presync;
+  EXPECT_NE(presync.find("breaker is open at t = 0"), std::string::npos) << presync;
+  const std::string with_secondary = shortened("two_inverter_sharing") + "secondary { }\n";
+  EXPECT_EQ(loadCaseText(with_secondary, "c", {}, "x").spec.solver().init(), Solver::FLAT);
+  const std::string secondary = refusal(with_secondary);
+  EXPECT_NE(secondary.find("secondary control"), std::string::npos) << secondary;
+  EXPECT_EQ(secondary.rfind("case.pbtxt:5:", 0), 0u) << secondary;
+}
+
+// grid_presync_islanding as shipped cannot start in a steady state: its breaker is open at
+// t = 0 with the grid 0.2 Hz fast and 60 degrees ahead, so the island and the grid are two
+// systems at two frequencies (the load flow has one) and the synchroniser is by design not at
+// an equilibrium until it has matched them (its angle error rotates at 0.2 Hz). Its connected
+// state (the window "connected", after the close) is well defined: the same case with the
+// breaker closed at t = 0, both PCC PLLs locked on the load flow's phasors and the synchroniser's
+// offsets at zero. Against the settled state of a FLAT run (1.5 s: PLL lock, 20 ms dwell; the
+// synchroniser's 0.1 s dwell, then its release, 1 s; the droop filter), the first 10 ms of the
+// STEADY_STATE run stay within the 0.5 % and 1 mHz. Measured: 0.26 % of |S| and
+// 0.63 mHz, both at 10 ms, rising from exactly the settled P, f at t = 0 (a ~25 ms swing that
+// the same case without its pcc shows identically, to the digit: it is the grid-source start,
+// not the PLLs or the synchroniser; the FLAT run settles exactly on the load flow's P, Q).
+TEST(SteadyStateStart, ConnectedPresyncStaysAtItsSettledState) {
+  const std::string text = connectedPresync();
+  const OuterTrace flat =
+      trace(text, {"solver.t_end_s=6", "solver.init=FLAT", "solver.record_every=1000"}, 1e-3);
+  const Settled settled = settledOf(flat, 5.8);
+  ASSERT_FALSE(flat.t_s.empty());
+  EXPECT_GT(flat.t_s.back(), 5.9);
+  const OuterTrace start = trace(
+      text, {"solver.t_end_s=0.02", "solver.init=STEADY_STATE", "solver.record_every=1000"}, 1e-4);
+  const Deviation d = deviation(start, settled, 0.01);
+  std::printf("[ measured ] connected presync: %.3g of |S| in P, Q; %.3g Hz (settled f %.6f)\n",
+              d.pq_rel, d.f_Hz, settled.f[0]);
+  EXPECT_LT(d.pq_rel, 0.005);
+  EXPECT_LT(d.f_Hz, 1e-3);
+  EXPECT_NEAR(settled.f[0], 50.2, 1e-3);  // the grid's frequency
 }
 
 }  // namespace

@@ -4,8 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <complex>
+#include <cstdio>
 
 #include <Eigen/Dense>
 
@@ -210,6 +212,106 @@ TEST(LoadFlow, SteppedNetworkContinuesTheSteadyState) {
   (void)src;
   // The trapezoidal recursion holds the warped sinusoid exactly: what is left is rounding.
   EXPECT_LT(worst, 1e-9 * peak) << worst << " of " << peak;
+}
+
+// Two droop units on TwoDroop's lines and load, the load bus tied by a closed PCC breaker to a
+// grid source at 50.1 Hz, 0.5 rad (0.05 ohm + 1 mH); f* = 50.1 Hz, so the units carry P* = 800 W.
+// Both PCC PLLs start locked on the load flow's positive-sequence phasors of their sides.
+struct ConnectedPcc {
+  test::MicrogridRig rig{test::TargetKind::kBankAveraged, 10e-6};
+  net::SwitchGroup* breaker = nullptr;
+  ConnectedPcc() {
+    auto& net = rig.net();
+    for (const char* b : {"b1", "b2", "pcc", "grid"}) net.addBus(b);
+    net.addLine("l1", "b1", "pcc", {0.1, 2e-3, 0.0, 0.0, 0.0, 0.0});
+    net.addLine("l2", "b2", "pcc", {0.2, 4e-3, 0.0, 0.0, 0.0, 0.0});
+    net::LoadParams lp;
+    lp.p_W = 2400;
+    lp.q_var = 600;
+    lp.v_ll_rms_V = 190.52559;
+    lp.arrangement = net::LoadArrangement::kSeries;
+    net.addLoad("load", "pcc", lp);
+    net::SourceParams sp;
+    sp.v_ll_rms_V = 190.52559;
+    sp.f_Hz = 50.1;
+    sp.phase_rad = 0.5;
+    sp.r_ohm = 0.05;
+    sp.l_H = 1e-3;
+    net.addSource("utility", "grid", sp);
+    net::SwitchParams bp;
+    bp.closed = true;
+    breaker = net.addBreaker("brk", "pcc", "grid", bp);
+    rig.addInverter("inv1", "b1");
+    rig.addInverter("inv2", "b2");
+    std::vector<OuterLoopParams> units(2);
+    for (int k = 0; k < 2; ++k) {
+      units[k].inverter = k;
+      units[k].droop.rating.s_rated_VA = 2000.0;
+      units[k].setpoints.e_V = 110.0;
+      units[k].setpoints.f_Hz = 50.1;
+      units[k].setpoints.p_W = 800.0;
+    }
+    OuterLoops& loops = rig.addOuterLoops({}, units);
+    PccParams pp;
+    pp.grid_nodes = net.bus("grid").nodes;
+    pp.local_nodes = net.bus("pcc").nodes;
+    loops.setPcc(pp, breaker);
+  }
+};
+
+net::Complex positiveSequence(const LoadFlowResult& r, const net::Nodes3& n) {
+  const net::Complex a = std::polar(1.0, kTwoPi / 3.0);
+  return (r.v[n[0]] + a * r.v[n[1]] + a * a * r.v[n[2]]) / 3.0;
+}
+
+// Started from the load flow, both PCC PLLs read the grid's frequency, their sides' magnitudes
+// and the angle between the sides from the first sample, locked throughout, and the
+// synchroniser's offsets stay near zero, over the first 10 ms. The bus itself is not exactly
+// on its phasor: the averaged inverters' start residual moves it by up to 4.3e-5 of its peak
+// (measured; bounded here at 1e-4), i.e. its angle by ~4e-5 rad over a few ms, and a PLL that
+// follows it moves its frequency by ~1.7e-4 Hz (measured): the bound is the 1 mHz, 6
+// times that and 100 times below an unlocked start (a PLL left at f_n is 0.1 Hz off, one
+// sample of angle is 0.03 rad). The angle between the two sides (one closed breaker, 1e-4 ohm)
+// is common-mode free: measured 5e-9 rad, bound 1e-6 rad; magnitudes 3e-6, bound 1e-4.
+TEST(LoadFlow, PccPllsStartLockedOnTheLoadFlowPhasors) {
+  ConnectedPcc c;
+  auto& loops = c.rig.loops();
+  EXPECT_TRUE(loops.pccClosed());
+  const LoadFlowResult r = loadFlow(c.rig.net(), c.rig.bank(), &loops);
+  c.rig.start();
+  setSteadyState(r, c.rig.solver(), c.rig.net(), c.rig.mutableBank(), &loops);
+  const net::Complex vg = positiveSequence(r, c.rig.net().bus("grid").nodes);
+  const net::Complex vl = positiveSequence(r, c.rig.net().bus("pcc").nodes);
+  const double f = r.omega_rad_s / kTwoPi;
+  EXPECT_NEAR(f, 50.1, 1e-9);
+  double df = 0, du = 0, dang = 0, offsets = 0, bus_dev = 0;
+  bool locked = true;
+  c.rig.runUntil(0.01, [&](double t) {
+    const auto sig = [&](PccSignal s) { return *loops.pccSignal(s); };
+    const auto& gn = c.rig.net().bus("grid").nodes;
+    for (int p = 0; p < 3; ++p)
+      bus_dev = std::max(
+          bus_dev,
+          std::abs(c.rig.solver().voltage(gn[p]) -
+                   std::sqrt(2.0) * std::imag(r.v[gn[p]] * std::polar(1.0, r.omega_rad_s * t))));
+    df =
+        std::max({df, std::abs(sig(PccSignal::kGridF) - f), std::abs(sig(PccSignal::kLocalF) - f)});
+    du = std::max({du, std::abs(sig(PccSignal::kGridU) - std::abs(vg)) / std::abs(vg),
+                   std::abs(sig(PccSignal::kLocalU) - std::abs(vl)) / std::abs(vl)});
+    dang = std::max(dang, std::abs(sig(PccSignal::kAngleError) - std::arg(vg / vl)));
+    offsets = std::max({offsets, std::abs(sig(PccSignal::kDf)), std::abs(sig(PccSignal::kDe))});
+    locked = locked && sig(PccSignal::kGridLocked) > 0.5;
+  });
+  std::printf(
+      "[ measured ] 10 ms: f %.3g Hz, U %.3g rel, angle %.3g rad (of %.3g), offsets %.3g; grid "
+      "bus off its phasor by %.3g of its peak\n",
+      df, du, dang, std::arg(vg / vl), offsets, bus_dev / (std::sqrt(2.0) * std::abs(vg)));
+  EXPECT_LT(bus_dev, 1e-4 * std::sqrt(2.0) * std::abs(vg));
+  EXPECT_LT(df, 1e-3);
+  EXPECT_LT(du, 1e-4);
+  EXPECT_LT(dang, 1e-6);
+  EXPECT_LT(offsets, 1e-3);
+  EXPECT_TRUE(locked);
 }
 
 TEST(LoadFlow, OverloadDoesNotConvergeAndNamesAUnit) {

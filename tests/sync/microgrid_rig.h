@@ -85,6 +85,7 @@ class MicrogridRig {
 
   OuterLoops& loops() { return *loops_; }
   const inv::InverterBank* bank() const { return bank_raw_; }  // after addOuterLoops
+  inv::InverterBank* mutableBank() { return bank_raw_; }       // (setSteadyState)
   void start() {
     net::SolverOptions options;
     options.threads = threads;

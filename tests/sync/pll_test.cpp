@@ -1,5 +1,6 @@
 #include "sync/pll.h"
 
+#include <algorithm>
 #include <cmath>
 #include <complex>
 #include <cstdint>
@@ -214,6 +215,60 @@ TEST(Pll, InvalidParametersAreAllReported) {
   }
   p.unlock_threshold_rad = 0.1;
   EXPECT_THROW(makeCoeffs(p, kTs), InputError);
+}
+
+// setLocked (solver.init STEADY_STATE): a PLL locked onto a grid 0.37 Hz off nominal at 1.1 rad
+// reads, from its first sample, the grid's angle, frequency and magnitude, and is locked. The
+// loop sees e = sin(0) up to rounding (~1e-16), so the angle error stays at the rounding of the
+// reference's own angle (~1e-13 rad over 10 ms) and the frequency at w exactly but for
+// ki Ts e ~ 1e-15 rad/s per sample: the bounds 1e-9 rad and 1e-9 Hz are far above rounding
+// and far below any real initialisation error (one sample of angle is w Ts = 0.032 rad; a
+// report filter left at f_n is 0.37 Hz off). A PLL from makePllState on the same input is shown
+// to be outside these bounds, so the test can fail.
+TEST(Pll, SetLockedReadsTheGridFromTheFirstSample) {
+  const PllCoeffs c = makeCoeffs(PllParams{}, kTs);
+  Grid g;
+  g.rms = 112.0;
+  g.f_Hz = 50.37;
+  g.theta0 = 1.1;
+  PllState s = makePllState(c);
+  setLocked(c, s, g.theta0, kTwoPi * g.f_Hz, g.rms);
+  PllState flat = makePllState(c);
+  double worst_angle = 0.0, worst_f = 0.0, worst_u = 0.0, flat_angle = 0.0;
+  bool always_locked = true;
+  for (int n = 0; n < 100; ++n) {  // 10 ms
+    const double t = n * kTs;
+    const PllOutputs o = step(c, s, g.at(t));
+    worst_angle = std::max(worst_angle, std::abs(wrapToPi(g.angle(t) - o.theta_rad)));
+    worst_angle = std::max(worst_angle, std::abs(o.phase_error_rad));
+    worst_f = std::max({worst_f, std::abs(o.f_Hz - g.f_Hz), std::abs(o.w_rad_s / kTwoPi - g.f_Hz)});
+    worst_u = std::max(worst_u, std::abs(o.u_rms_V - g.rms));
+    always_locked = always_locked && o.locked;
+    flat_angle =
+        std::max(flat_angle, std::abs(wrapToPi(g.angle(t) - step(c, flat, g.at(t)).theta_rad)));
+  }
+  std::printf("[ measured ] 10 ms: angle %.3g rad, f %.3g Hz, U %.3g V (flat start %.3g rad)\n",
+              worst_angle, worst_f, worst_u, flat_angle);
+  EXPECT_LT(worst_angle, 1e-9);
+  EXPECT_LT(worst_f, 1e-9);
+  EXPECT_LT(worst_u, 1e-9 * g.rms);
+  EXPECT_TRUE(always_locked);
+  EXPECT_GT(flat_angle, 1e-2);
+}
+
+// A frequency outside the PLL's limits is clamped as the loop would hold it (the integral at its
+// limit), and the first sample still reads the given angle.
+TEST(Pll, SetLockedClampsTheFrequencyToTheLimits) {
+  const PllCoeffs c = makeCoeffs(PllParams{}, kTs);
+  PllState s = makePllState(c);
+  setLocked(c, s, 0.5, kTwoPi * 60.0, 100.0);
+  Grid g;
+  g.theta0 = 0.5;
+  g.rms = 100.0;
+  g.f_Hz = 55.0;
+  const PllOutputs o = step(c, s, g.at(0.0));
+  EXPECT_NEAR(o.theta_rad, 0.5, 1e-15);
+  EXPECT_NEAR(o.w_rad_s / kTwoPi, 55.0, 1e-12);
 }
 
 }  // namespace
