@@ -62,7 +62,7 @@ struct RunOptions {
   const std::atomic<int>* interrupt = nullptr;
   // A snapshot file (cases/snapshot.h) to start from, at its time, instead of t = 0 ("" none).
   // InputError (before any output) if it is unreadable, corrupt or of another topology.
-  std::string from_snapshot;
+  std::string from_snapshot{};
 };
 
 // NOLINT below: clang-tidy 14 reports the implicit noexcept move of this struct's nlohmann::json

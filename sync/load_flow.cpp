@@ -292,8 +292,8 @@ struct Newton {
   std::vector<Unit>& units;
   bool w_free = false;
   int x_w = -1, nx = 0;
-  std::unique_ptr<PhasorSystem> sys;
-  Reduced red, red_h;  // at w and at w + h
+  std::unique_ptr<PhasorSystem> sys{};
+  Reduced red{}, red_h{};  // at w and at w + h
   double w_built = -1.0, h = 0.0;
   bool need_derivative = false;  // the next build also reduces at w + h
 

@@ -182,7 +182,9 @@ TEST(Health, RippleFinding) {
   const auto k = kinds(s);
   ASSERT_NE(std::find(k.begin(), k.end(), "switching_ripple"), k.end());
   for (const auto& f : s["health"]["findings"])
-    if (f["kind"] == "switching_ripple") EXPECT_NEAR(f["ripple_A"].get<double>(), 20.0, 1e-9);
+    if (f["kind"] == "switching_ripple") {
+      EXPECT_NEAR(f["ripple_A"].get<double>(), 20.0, 1e-9);
+    }
 }
 
 TEST(Health, ShippedThreeDroopCaseIsOk) {

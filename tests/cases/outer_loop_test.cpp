@@ -275,7 +275,9 @@ TEST(OuterLoopCases, SettledDroopFrequencyMetricIsTheOuterLoops) {
       EXPECT_NEAR(w.at("f_Hz").get<double>(), f_outer, 1e-6) << name;
       for (const auto& bus : r.summary.at("buses"))
         for (const auto& bw : bus.at("windows"))
-          if (bw.at("name") == name) EXPECT_NEAR(bw.at("f_Hz").get<double>(), f_outer, 1e-6);
+          if (bw.at("name") == name) {
+            EXPECT_NEAR(bw.at("f_Hz").get<double>(), f_outer, 1e-6);
+          }
       ++checked;
     }
   }
