@@ -301,12 +301,11 @@ BusWindow RunningBus::value(double dt_s, double f_nominal_Hz, double f_min_Hz) c
   const std::size_t m = lineSpanSamples(n_, dt_s, f);
   const std::size_t cut = n_ - m;  // the samples before the span
   for (std::size_t k = 0; k < 3; ++k) {
-    if (n_ == 0) {
+    // No samples, or a cut beyond the kept prefix (not reached with prefixSamples, f >= f_min).
+    if (n_ == 0 || (m != 0 && cut > prefix_)) {
       out.v_rms_V[k] = kNaN;
     } else if (m == 0 || cut == 0) {  // the whole window: the batch sum itself
       out.v_rms_V[k] = std::sqrt(all_[k] / static_cast<double>(n_));
-    } else if (cut > prefix_) {  // not reached with prefixSamples (f >= f_min)
-      out.v_rms_V[k] = kNaN;
     } else {
       double s = 0.0;
       const std::size_t kept = std::min(prefix_, n_);
