@@ -35,6 +35,7 @@ class StateFormatError : public std::runtime_error {
 class StateWriter {
  public:
   void bytes(const void* p, std::size_t n) {
+    if (n == 0) return;  // an empty array's data() may be null (no pointer arithmetic on it)
     const auto* c = static_cast<const unsigned char*>(p);
     buf_.insert(buf_.end(), c, c + n);
   }
@@ -73,6 +74,7 @@ class StateReader {
     if (n > left_)
       throw StateFormatError("truncated: " + std::to_string(n) + " bytes needed, " +
                              std::to_string(left_) + " left");
+    if (n == 0) return;  // an empty array: its data() may be null, which memcpy must not get
     std::memcpy(out, p_, n);
     p_ += n;
     left_ -= n;
