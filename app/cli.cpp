@@ -30,7 +30,7 @@ Usage:
   microgrid generate radial --inverters N [--seed S] [--per-bus K] [--fidelity F] [--dt S] [--t-end S]
                             [--outer DROOP|VSM|NONE]
   microgrid decouple CASE.pbtxt [--out DIR] [--force] [--set PATH=VALUE ...] [--jobs N]
-            [--from T] [--switching-dt S] [--variants a,b,...] [--quiet]
+            [--from T] [--switching-dt S] [--variants a,b,...] [--plot] [--quiet]
   microgrid COMMAND --help      the command's options, their bounds and defaults
   microgrid --help | help [COMMAND]
 )";
@@ -71,7 +71,10 @@ const char* const kDecoupleText =
 inverter at ideal fidelity (the reference), averaged, and switching with the SSMC,
 SMC and PI inner loops, and writes per inverter the normalised RMS deviation of the
 outer loop's P, Q, f and angle from the ideal run to DIR/summary.json
-("decoupling"), DIR/decoupling.csv and DIR/plots; each run in DIR/<variant>.)";
+("decoupling") and DIR/decoupling.csv (for more than 8 inverters the spread
+across them), then with --plot DIR/plots; each run in DIR/<variant>. A case
+with a fault is compared up to its first fault (the ideal source has no current
+limit); a variant that cannot run is reported failed (exit 1), the others run.)";
 const char* const kHelpText = "Prints this help, or with COMMAND that command's options.";
 
 const char* const kSetHelp =
@@ -342,6 +345,9 @@ void declareDecouple(CLI::App* decouple, DecoupleArgs& a) {
       ->check(text())
       ->check(variantList())
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+  flag(decouple, "--plot", a.plot,
+       "Also writes PNG plots (gnuplot) after summary.json and decoupling.csv: per\n"
+       "inverter, or for more than 8 the spread across them per quantity.");
   flag(decouple, "-q,--quiet", a.quiet, kQuietHelp);
 }
 

@@ -56,7 +56,7 @@ struct DecoupleArgs {
   std::optional<double> from_s;          // >= 0; checked against the case's end by the command
   std::optional<double> switching_dt_s;  // > 0; likewise
   std::vector<std::string> variants;     // names of cases::decoupleVariants()
-  bool force = false, quiet = false;
+  bool force = false, quiet = false, plot = false;
 };
 
 struct CommandLine {

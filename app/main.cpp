@@ -219,6 +219,7 @@ mc::DecoupleOptions decoupleOptions(const app::DecoupleArgs& a, const mc::Loaded
   o.out_dir = a.out ? *a.out : "out/" + c.spec.metadata().name() + "_decouple";
   o.quiet = a.quiet;
   o.force = a.force;
+  o.plot = a.plot;
   if (a.jobs) o.jobs = *a.jobs;
   const double t_end = c.spec.solver().t_end_s();
   if (a.from_s) {

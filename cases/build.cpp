@@ -178,6 +178,12 @@ void Simulation::traceOuterLoops(double period_s) {
 
 const OuterTrace& Simulation::outerTrace() const { return model_->trace; }
 
+OuterTrace Simulation::takeOuterTrace() {
+  OuterTrace t = std::move(model_->trace);
+  model_->trace = OuterTrace{};
+  return t;
+}
+
 int NetworkSummary::count(const std::string& many) const {
   for (const Count& c : counts)
     if (c.many == many) return c.n;

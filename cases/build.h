@@ -105,6 +105,8 @@ class Simulation {
   // Before run(): record an OuterTrace every period_s (a whole multiple of dt_s).
   void traceOuterLoops(double period_s);
   const OuterTrace& outerTrace() const;
+  // After run(): the trace, moved out (outerTrace() is empty afterwards).
+  OuterTrace takeOuterTrace();
 
  private:
   std::unique_ptr<Model> model_;

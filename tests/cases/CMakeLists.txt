@@ -9,6 +9,7 @@ add_executable(cases_tests
   sweep_test.cpp
   generate_test.cpp
   outer_loop_test.cpp
+  decouple_test.cpp
   steady_state_test.cpp
   health_test.cpp
 )
