@@ -389,7 +389,7 @@ double comparisonEnd(const LoadedCase& base, const DecoupleOptions& options, std
           formatNumber(to_s) +
           " s: the ideal reference has no current limit, so from there on it is not the case";
   if (!(options.from_s < to_s))
-    throw InputError("decouple --from " + formatNumber(options.from_s) + ": " + base.path +
+    throw InputError("option --from " + formatNumber(options.from_s) + ": " + base.path +
                      " applies fault '" + fault->fault_apply() + "' at " + formatNumber(to_s) +
                      " s, where the comparison ends (the ideal reference has no current limit); "
                      "--from must be before it");

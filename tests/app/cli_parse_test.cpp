@@ -77,6 +77,8 @@ TEST(CliParse, ValidateSweepDecoupleAndGenerateOptions) {
   EXPECT_EQ(d.decouple.variants, (std::vector<std::string>{"averaged", "switching_pi"}));
   EXPECT_EQ(d.decouple.jobs, 3);
   EXPECT_FALSE(parse({"decouple", "c.pbtxt"}).decouple.from_s.has_value());
+  EXPECT_FALSE(d.decouple.plot);  // plots only when asked
+  EXPECT_TRUE(parse({"decouple", "c.pbtxt", "--plot"}).decouple.plot);
 
   const CommandLine g =
       parse({"generate", "radial", "--inverters", "7", "--seed", "4", "--per-bus", "3",

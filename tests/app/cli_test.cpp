@@ -13,6 +13,9 @@ namespace fs = std::filesystem;
 const std::string kDemo = std::string(MG_SOURCE_DIR) + "/cases/network_demo.pbtxt";
 const std::string kSharing =
     std::string(MG_SOURCE_DIR) + "/cases/microgrid/two_inverter_sharing.pbtxt";
+// Three droop inverters, a load step at 1.0 s and an LLG fault at 1.5 s.
+const std::string kThreeDroop =
+    std::string(MG_SOURCE_DIR) + "/cases/microgrid/three_droop_400v.pbtxt";
 
 TEST(Cli, Help) {
   TempDir dir;
@@ -59,8 +62,8 @@ TEST(Cli, BadArguments) {
        "option --out is given 2 times; it takes one value (see microgrid run --help)"},
       {{"validate"}, "validate takes one case file, got 0 (see microgrid validate --help)"},
       {{"validate", kDemo, "--plot"},
-       "option --plot does not apply to 'validate' (it is an option of 'run'; see microgrid "
-       "validate --help)"},
+       "option --plot does not apply to 'validate' (it is an option of 'run', 'decouple'; see "
+       "microgrid validate --help)"},
       {{"validate", "missing.pbtxt"}, "cannot read case file 'missing.pbtxt': no such file"},
       {{"sweep"}, "sweep takes one sweep file, got 0 (see microgrid sweep --help)"},
       {{"sweep", "s.pbtxt", "--set", "a=1"},
@@ -93,6 +96,10 @@ TEST(Cli, BadArguments) {
        "compared)"},
       {{"decouple", kSharing, "--switching-dt", "3"},
        "option --switching-dt 3: must be at most the case's solver.t_end_s = 2 s"},
+      {{"decouple", kThreeDroop, "--from", "1.5"},
+       "option --from 1.5: " + kThreeDroop +
+           " applies fault 'llg_m2' at 1.5 s, where the comparison ends (the ideal reference has "
+           "no current limit); --from must be before it"},
   };
   for (const auto& c : cases) {
     const Result r = microgrid(c.args, dir.path());
@@ -220,6 +227,54 @@ TEST(Cli, Plot) {
   }
   EXPECT_EQ(jsonFile(dir.file("o/summary.json")).at("plots"),
             nlohmann::json({"plots/b2_v.png", "plots/src_i.png", "plots/f1_i.png"}));
+}
+
+// decouple on a case with a fault: compared up to the fault, summary.json and decoupling.csv
+// without plots unless --plot (then one PNG per inverter and quantity for 3 inverters).
+TEST(Cli, DecoupleAFaultedCasePlotsOnlyWhenAsked) {
+  TempDir dir;
+  const Result r = microgrid(
+      {"decouple", kThreeDroop, "--variants", "averaged", "--out", "o", "--quiet"}, dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json s = jsonFile(dir.file("o/summary.json"));
+  EXPECT_EQ(s.at("status"), "ok");
+  EXPECT_EQ(s.at("decoupling").at("to_s"), 1.5);
+  EXPECT_EQ(s.at("decoupling").at("notes").size(), 1u);
+  EXPECT_FALSE(s.contains("plots"));
+  EXPECT_TRUE(fs::exists(dir.file("o/decoupling.csv")));
+  EXPECT_FALSE(fs::exists(dir.file("o/plots")));
+
+  const Result p = microgrid(
+      {"decouple", kThreeDroop, "--variants", "averaged", "--out", "o", "--force", "--plot", "-q"},
+      dir.path());
+  ASSERT_EQ(p.code, 0) << p.err;
+  nlohmann::json want = nlohmann::json::array();
+  for (const char* inv : {"inv5", "inv10", "inv15"})
+    for (const char* q : {"P", "Q", "f"})
+      want.push_back(std::string("plots/") + inv + "_" + q + ".png");
+  EXPECT_EQ(jsonFile(dir.file("o/summary.json")).at("plots"), want);
+  for (const auto& png : want)
+    EXPECT_EQ(slurp(dir.file("o/" + png.get<std::string>())).substr(1, 3), "PNG") << png;
+}
+
+// A variant that cannot run (an 80 kHz PWM carrier: valid for the case's SSMC units, above
+// 1 / (2 t_di) = 50 kHz for the switching PI variant) fails the study, exit 1; the others run.
+TEST(Cli, DecoupleWithAVariantThatCannotRunExitsOne) {
+  TempDir dir;
+  const Result r = microgrid({"decouple", kThreeDroop, "--variants", "averaged,switching_pi",
+                              "--set", "inverters[inv5].pwm.f_carrier_Hz=80000", "--out", "o"},
+                             dir.path());
+  EXPECT_EQ(r.code, 1) << r.err;
+  const nlohmann::json s = jsonFile(dir.file("o/summary.json"));
+  EXPECT_EQ(s.at("status"), "failed");
+  const auto& variants = s.at("decoupling").at("variants");
+  ASSERT_EQ(variants.size(), 3u);
+  EXPECT_EQ(variants[1].at("status"), "ok");
+  EXPECT_TRUE(variants[1].at("max").at("p_nrmsd").is_number());
+  EXPECT_EQ(variants[2].at("name"), "switching_pi");
+  EXPECT_EQ(variants[2].at("status"), "failed");
+  EXPECT_TRUE(variants[2].at("max").at("p_nrmsd").is_null());
+  EXPECT_TRUE(variants[2].at("inverters")[0].at("p_nrmsd").is_null());
 }
 
 TEST(Cli, FailedRunExitsOneAndKeepsOutputs) {
