@@ -230,5 +230,16 @@ TEST(DecoupleSpread, ManyInvertersGiveTheSpreadAndTheWorst) {
   EXPECT_NEAR(rms, worst_p, 1e-3 * worst_p);
 }
 
+// cases/microgrid/radial20_droop.pbtxt (the golden radial20_droop_decouple, the 20-unit table of
+// docs/microgrid_cases.md) is exactly what `microgrid generate radial --inverters 20 --seed 7`
+// prints, so the doc's command regenerates it.
+TEST(DecoupleSpread, ShippedTwentyUnitFeederIsTheGeneratorsOutput) {
+  RadialOptions g;
+  g.inverters = 20;
+  g.seed = 7;
+  EXPECT_EQ(printCase(generateRadial(g), {}, "microgrid generate radial"),
+            testing::slurp(std::string(MG_SOURCE_DIR) + "/cases/microgrid/radial20_droop.pbtxt"));
+}
+
 }  // namespace
 }  // namespace mg::cases
