@@ -235,6 +235,7 @@ Reduced reduce(const OuterTrace& ref, const OuterTrace& v, const std::vector<dou
 // What every comparison needs: the reference's trace and each inverter's df_n, the end of the
 // compared span, the options.
 struct Comparison {
+  std::vector<std::string> names;  // the inverters with an outer loop, in case order (traced)
   const VariantRun* ref = nullptr;
   std::vector<double> df_n_Hz;
   double to_s = 0.0;
@@ -285,8 +286,8 @@ using Worst = std::array<double, 5>;  // of each deviation over the inverters, k
 // One variant's entry in the `variants` list: its run, each inverter's deviation from the
 // reference (null if the variant or the reference failed), and their worst in *worst (0 where
 // none is finite).
-Json variantJson(const VariantRun& r, const VariantRun& ref, const DecoupleOptions& options,
-                 Worst* worst) {
+Json variantJson(const VariantRun& r, const VariantRun& ref, const std::vector<std::string>& names,
+                 const DecoupleOptions& options, Worst* worst) {
   Json j = Json::object();
   j["name"] = r.variant.name;
   j["fidelity"] = Inverter::Fidelity_Name(r.loaded.spec.inverters(0).fidelity());
@@ -302,9 +303,9 @@ Json variantJson(const VariantRun& r, const VariantRun& ref, const DecoupleOptio
     j["run"] = r.variant.name;
   Json invs = Json::array();
   worst->fill(0.0);
-  for (std::size_t i = 0; i < ref.trace.inverters.size(); ++i) {
+  for (std::size_t i = 0; i < names.size(); ++i) {
     Json ij = Json::object();
-    ij["name"] = ref.trace.inverters[i];
+    ij["name"] = names[i];
     const Deviation nan{NAN, NAN, NAN, NAN, NAN};
     const Deviation& d = r.compared ? r.reduced.deviations[i] : nan;
     const double v[5] = {d.p_nrmsd, d.q_nrmsd, d.f_nrmsd, d.f_rmsd_Hz, d.theta_rmsd_deg};
@@ -318,10 +319,10 @@ Json variantJson(const VariantRun& r, const VariantRun& ref, const DecoupleOptio
   Json mx = Json::object();
   for (int s = 0; s < 5; ++s) mx[kDeviationKeys[s]] = r.compared ? Json((*worst)[s]) : Json();
   j["max"] = std::move(mx);
-  if (r.compared && &r != &ref && ref.trace.inverters.size() > kAggregateAbove) {
+  if (r.compared && &r != &ref && names.size() > kAggregateAbove) {
     Json w = Json::object();
     for (int q = 0; q < kQuantities; ++q)
-      w[kSig[q]] = ref.trace.inverters[static_cast<std::size_t>(r.reduced.worst[q])];
+      w[kSig[q]] = names[static_cast<std::size_t>(r.reduced.worst[q])];
     j["worst_inverter"] = std::move(w);
   }
   return j;
@@ -330,7 +331,8 @@ Json variantJson(const VariantRun& r, const VariantRun& ref, const DecoupleOptio
 // The `decoupling` block: every variant against the reference, and the switching variant
 // closest to it. Clears *ok if a variant failed.
 Json decouplingBlock(const std::vector<VariantRun>& runs, const LoadedCase& base,
-                     const DecoupleOptions& options, double period, double to_s, bool* ok) {
+                     const std::vector<std::string>& names, const DecoupleOptions& options,
+                     double period, double to_s, bool* ok) {
   const VariantRun& ref = runs.front();
   Json variants = Json::array();
   std::string closest;
@@ -338,7 +340,7 @@ Json decouplingBlock(const std::vector<VariantRun>& runs, const LoadedCase& base
   *ok = true;
   for (const auto& r : runs) {
     Worst worst;
-    variants.push_back(variantJson(r, ref, options, &worst));
+    variants.push_back(variantJson(r, ref, names, options, &worst));
     // Closest inner loop: smallest sum of the worst normalised P and Q deviations among the
     // switching variants (the ones with a real inner loop).
     if (r.compared && r.variant.fidelity == Inverter::SWITCHING) {
@@ -356,7 +358,7 @@ Json decouplingBlock(const std::vector<VariantRun>& runs, const LoadedCase& base
   block["from_s"] = options.from_s;
   block["to_s"] = std::isfinite(to_s) ? to_s : base.spec.solver().t_end_s();
   block["t_end_s"] = base.spec.solver().t_end_s();
-  block["inverter_count"] = ref.trace.inverters.size();
+  block["inverter_count"] = names.size();
   block["definitions"] =
       "p_nrmsd, q_nrmsd: rms deviation from the ideal run / S_n; f_nrmsd: rms(f - f_ideal) "
       "/ (p_droop_pct/100 f_n), or f_n/D for VSM; theta_rmsd_deg: rms of the wrapped "
@@ -490,10 +492,10 @@ std::string spreadCsv(const std::vector<VariantRun>& runs, std::vector<PlotGroup
 
 // decoupling.csv and summary.json in the study's folder, then (asked for) the plots, their files
 // or why there are none added to the summary `s`, which is written again.
-void writeStudyFiles(const std::vector<VariantRun>& runs, const DecoupleOptions& options, Json& s) {
+void writeStudyFiles(const std::vector<VariantRun>& runs, bool aggregate,
+                     const DecoupleOptions& options, Json& s) {
   const fs::path dir = options.out_dir;
   std::vector<PlotGroup> groups;
-  const bool aggregate = runs.front().trace.inverters.size() > kAggregateAbove;
   writeTextFile((dir / "decoupling.csv").string(),
                 aggregate ? spreadCsv(runs, &groups) : tracesCsv(runs, &groups));
   writeTextFile((dir / "summary.json").string(), jsonText(s));
@@ -517,15 +519,6 @@ void writeStudyFiles(const std::vector<VariantRun>& runs, const DecoupleOptions&
   writeTextFile((dir / "summary.json").string(), jsonText(s));
 }
 
-// Each traced inverter's df_n (droopRange), in trace order.
-std::vector<double> droopRanges(const OuterTrace& t, const Case& c) {
-  std::vector<double> out;
-  for (const auto& name : t.inverters)
-    for (const auto& m : c.inverters())
-      if (m.name() == name) out.push_back(droopRange(m, c.f_nominal_hz()));
-  return out;
-}
-
 }  // namespace
 
 DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& options) {
@@ -544,10 +537,14 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
   Comparison cmp;
   cmp.options = &options;
   cmp.to_s = to_s;
+  for (const auto& m : base.spec.inverters())
+    if (hasOuterLoop(m)) {
+      cmp.names.push_back(m.name());
+      cmp.df_n_Hz.push_back(droopRange(m, base.spec.f_nominal_hz()));
+    }
+  cmp.aggregate = cmp.names.size() > kAggregateAbove;
   runVariant(runs.front(), period, cmp, print);
   cmp.ref = &runs.front();
-  cmp.df_n_Hz = droopRanges(runs.front().trace, base.spec);
-  cmp.aggregate = runs.front().trace.inverters.size() > kAggregateAbove;
   if (runs.front().error.empty()) {
     runs.front().reduced =
         reduce(runs.front().trace, runs.front().trace, cmp.df_n_Hz, options, to_s);
@@ -558,14 +555,14 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
 
   DecoupleResult out;
   bool ok = true;
-  Json block = decouplingBlock(runs, base, options, period, to_s, &ok);
+  Json block = decouplingBlock(runs, base, cmp.names, options, period, to_s, &ok);
   if (!note.empty()) block["notes"] = Json::array({note});
   out.exit_code = ok ? 0 : 1;
   Json s = Json::object();
   s["case"] = base.spec.metadata().name();
   s["status"] = ok ? "ok" : "failed";
   s["decoupling"] = std::move(block);
-  if (!options.out_dir.empty()) writeStudyFiles(runs, options, s);
+  if (!options.out_dir.empty()) writeStudyFiles(runs, cmp.aggregate, options, s);
   out.summary = std::move(s);
   return out;
 }
