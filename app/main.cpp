@@ -82,6 +82,13 @@ void printHealth(const std::string& name, const mc::Json& summary) {
                  findings->size());
 }
 
+// The one note on what an override of solver.t_end_s dropped or clipped (case_loader.h).
+void printShortening(const char* command, const mc::LoadedCase& c) {
+  if (!c.shortening.empty())
+    std::fprintf(stderr, "microgrid %s: %s: note: %s\n", command, c.spec.metadata().name().c_str(),
+                 c.shortening.note().c_str());
+}
+
 mc::LoadedCase load(const std::optional<std::string>& path, const std::vector<std::string>& sets) {
   return path ? mc::loadCaseFile(*path, sets) : mc::loadDefaultCase(sets);
 }
@@ -94,6 +101,7 @@ int run(const app::RunArgs& a) {
   const std::optional<std::string> path =
       a.files.empty() ? std::nullopt : std::optional(a.files[0]);
   const mc::LoadedCase c = load(path, sets);
+  printShortening("run", c);
   mc::RunOptions options;
   options.out_dir = a.out ? *a.out : "out/" + c.spec.metadata().name();
   options.quiet = a.quiet;
@@ -129,6 +137,7 @@ std::string plural(int n, const char* one, const char* many) {
 
 int validate(const app::ValidateArgs& a) {
   const mc::LoadedCase c = mc::loadCaseFile(a.files[0], a.sets);
+  printShortening("validate", c);
   mc::Simulation sim(c);
   const mc::NetworkSummary s = sim.summary();
   const auto& so = c.spec.solver();

@@ -23,6 +23,7 @@ add_library(mg_cases STATIC
   json.cpp
   jobs.cpp
   case_loader.cpp
+  shortening.cpp
   checker.cpp
   validate.cpp
   kinds.cpp

@@ -66,6 +66,7 @@ std::string Model::nodeWhere(int column, const SourceMap* sources) const {
 void Model::build(const LoadedCase& loaded) {
   spec = loaded.spec;
   overrides = loaded.overrides;
+  shortening = loaded.shortening;
   origin = loaded.path.empty() ? "<default case>" : loaded.path;
   dt = spec.solver().dt_s();
   last_step = std::llround(spec.solver().t_end_s() / dt);

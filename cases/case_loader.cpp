@@ -47,6 +47,11 @@ void SourceMap::overridden(FieldPath path, std::string assignment) {
   overrides_.emplace_back(std::move(path), std::move(assignment));
 }
 
+bool SourceMap::isOverridden(const FieldPath& path) const {
+  return std::any_of(overrides_.begin(), overrides_.end(),
+                     [&](const auto& o) { return o.first == path; });
+}
+
 std::string SourceMap::where(const FieldPath& path) const {
   for (auto it = overrides_.rbegin(); it != overrides_.rend(); ++it)
     if (it->first == path) return "--set '" + it->second + "'";
@@ -420,6 +425,7 @@ LoadedCase loadCaseText(std::string_view text, const std::string& display_name,
   const auto found = validate(out.spec, out.sources);
   problems.insert(problems.end(), found.begin(), found.end());
   if (!problems.empty()) throw InputError(problems);
+  if (tEndOverridden(out.sources)) out.shortening = shorten(out.spec);
   return out;
 }
 

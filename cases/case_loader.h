@@ -35,10 +35,37 @@ class SourceMap {
   // "file:line:col" of the field (or of the innermost element around it that is in the file),
   // "--set 'PATH=VALUE'" if an override set it, or just "file".
   std::string where(const FieldPath& path) const;
+  // True if an override set the field.
+  bool isOverridden(const FieldPath& path) const;
 
  private:
   std::unique_ptr<google::protobuf::TextFormat::ParseInfoTree> tree_;
   std::vector<std::pair<FieldPath, std::string>> overrides_;
+};
+
+// Shortening: when an override (--set solver.t_end_s=X, or a sweep axis over it) ends the run
+// before some of the case's events or windows, they are validated as written and then
+//   - an event at or after X (its step is X's or later) is dropped;
+//   - a window that starts at or after X is dropped;
+//   - a window that straddles X is clipped to end at X, or dropped if what is left is shorter
+//     than one nominal cycle (1 / f_nominal_Hz: no rms, frequency or sharing over it means
+//     anything).
+// A case file whose own t_end_s is before its events or windows is still an error (a typo).
+struct Shortening {
+  struct Item {
+    std::string name;    // "event 'trip'", "events[3] (fault_clear 'f1')", "window 'post'"
+    std::string window;  // a window's name ("" for an event)
+    double t0_s = 0.0;   // an event's t_s; a window's t0_s
+    double t1_s = 0.0;   // an event's t_s; a window's t1_s as written in the case
+    std::string why;     // why a clipped window was dropped ("" otherwise)
+  };
+  double t_end_s = 0.0;  // the run's end, X
+  std::vector<Item> dropped_events, dropped_windows, clipped_windows;
+  bool empty() const {
+    return dropped_events.empty() && dropped_windows.empty() && clipped_windows.empty();
+  }
+  // One line for people: what was dropped and clipped, by name and time ("" if nothing).
+  std::string note() const;
 };
 
 struct LoadedCase {
@@ -46,6 +73,7 @@ struct LoadedCase {
   std::string path;                    // the case file ("" for the embedded default case)
   std::vector<std::string> overrides;  // the --set assignments applied, in order
   SourceMap sources;
+  Shortening shortening;  // what an override of solver.t_end_s dropped or clipped (Shortening)
 };
 
 // Parses text format into `out`; throws InputError "file:line:column: message" (1-based).

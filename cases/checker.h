@@ -36,6 +36,15 @@ std::string nameList(const List& list) {
 
 std::string nameList(const std::vector<std::string>& names);
 
+// True if an override set solver.t_end_s: the events and windows past it are then validated as
+// written and dropped or clipped (Shortening, case_loader.h) rather than refused.
+bool tEndOverridden(const SourceMap& sources);
+// Drops and clips the events and windows of a valid case that reach past its t_end_s, and says
+// what it did (cases/shortening.cpp).
+Shortening shorten(Case& spec);
+// "event 'trip'" (its label), or "events[3] (fault_clear 'f1')".
+std::string eventName(const Event& e, int index);
+
 template <class List>
 bool hasName(const List& list, const std::string& name) {
   return std::any_of(list.begin(), list.end(), [&](const auto& e) { return e.name() == name; });

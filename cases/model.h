@@ -68,7 +68,8 @@ struct WindowPlan {
 struct Model {
   Case spec;
   std::vector<std::string> overrides;
-  std::string origin;  // the case file, or "<default case>"
+  std::string origin;     // the case file, or "<default case>"
+  Shortening shortening;  // what an override of t_end_s dropped or clipped (case_loader.h)
   double dt = 0.0;
   std::int64_t last_step = 0;
   bool ran = false;
@@ -133,6 +134,10 @@ struct Model {
   // Summary (cases/summary.cpp): the windows' metrics, for the steps reached so far.
   Json metricsJson() const;
 };
+
+// Adds "clipped": true and "t1_s_case" (its end as the case file wrote it) to a window's entry in
+// summary.json if the shortening clipped it to the run's end (cases/kinds/window.cpp).
+void markClipped(const Model& m, const WindowPlan& w, Json& entry);
 
 // A metric window as each kind's taps see it (cases/kinds/window.cpp).
 struct WindowSpan {

@@ -20,6 +20,26 @@ namespace {
 // full disk.
 constexpr std::size_t kSummaryReserveBytes = 64 * 1024;
 
+// What the shortening dropped and clipped (case_loader.h Shortening), by name and time.
+Json shorteningJson(const Shortening& sh) {
+  Json j = Json::object();
+  j["t_end_s"] = sh.t_end_s;
+  Json events = Json::array(), dropped = Json::array(), clipped = Json::array();
+  for (const auto& e : sh.dropped_events) events.push_back({{"name", e.name}, {"t_s", e.t0_s}});
+  for (const auto& w : sh.dropped_windows) {
+    Json d = {{"name", w.window}, {"t0_s", w.t0_s}, {"t1_s", w.t1_s}};
+    if (!w.why.empty()) d["why"] = w.why;
+    dropped.push_back(std::move(d));
+  }
+  for (const auto& w : sh.clipped_windows)
+    clipped.push_back(
+        {{"name", w.window}, {"t0_s", w.t0_s}, {"t1_s", sh.t_end_s}, {"t1_s_case", w.t1_s}});
+  j["dropped_events"] = std::move(events);
+  j["dropped_windows"] = std::move(dropped);
+  j["clipped_windows"] = std::move(clipped);
+  return j;
+}
+
 }  // namespace
 
 Json Model::metricsJson() const {
@@ -54,6 +74,10 @@ Json runSummary(const Model& m, const std::string& status, const std::string& er
   Json overrides = Json::array();
   for (const auto& o : m.overrides) overrides.push_back(o);
   s["overrides"] = std::move(overrides);
+  if (!m.shortening.empty()) {
+    s["notes"] = Json::array({m.shortening.note()});
+    s["shortened"] = shorteningJson(m.shortening);
+  }
   *metrics_ok = true;
   try {
     Json metrics = m.metricsJson();

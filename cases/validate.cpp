@@ -187,7 +187,11 @@ void Checker::outputs() {
   const Clock clock{so.dt_s(), 0};
   if (t < 0 || t > so.t_end_s())
     add(el, "outputs: field snapshot_at_s = " + num(t) +
-                " must be in (0, t_end_s = " + num(so.t_end_s()) + "] (0: no snapshot)");
+                " must be in (0, t_end_s = " + num(so.t_end_s()) + "] (0: no snapshot)" +
+                (tEndOverridden(s_) && t > so.t_end_s()
+                     ? ": the override of solver.t_end_s ends the run before it (add --set "
+                       "outputs.snapshot_at_s=0, or a time before the end)"
+                     : ""));
   else if (!clock.divides(t))
     add(el, "outputs: field snapshot_at_s = " + num(t) + " is not a whole multiple of dt_s = " +
                 num(so.dt_s()) + " (the snapshot is taken between steps)");

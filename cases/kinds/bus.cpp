@@ -57,6 +57,7 @@ Json busWindowJson(const Model& m, const WindowPlan& w, const WindowPlan::BusTap
   for (int k = 0; k < 3; ++k) r.v_peak_V[k] = w.tap.peak(t.v_peak[k]).value();
   Json j = Json::object();
   j["name"] = w.spec->name();
+  markClipped(m, w, j);
   j["v_rms_V"] = triple(r.v_rms_V);
   j["v_peak_V"] = triple(r.v_peak_V);
   j["f_Hz"] = numberOrNull(r.f_Hz);

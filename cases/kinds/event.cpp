@@ -1,6 +1,7 @@
 // Events: actions at a time, one kind per field of Event's `action` oneof (case.proto), each with
 // its checks and the action it schedules on the network (network/network.h schedule). The
 // table below is the only place that dispatches on the kind; a test checks it covers the oneof.
+#include <cmath>
 #include <functional>
 
 #include "cases/checker.h"
@@ -148,12 +149,14 @@ void validateEvents(Checker& c) {
   const Case& s = c.spec();
   const double t_end = s.solver().t_end_s();
   const double half_step = 0.5 * std::max(s.solver().dt_s(), 0.0);
+  // An override of t_end_s drops the events after it (Shortening); they are still checked.
+  const double t_max = tEndOverridden(c.sources()) ? HUGE_VAL : t_end + half_step;
   for (int i = 0; i < s.events_size(); ++i) {
     const auto& e = s.events(i);
     const P el = P()("events", i);
     const std::string lbl =
         "events[" + std::to_string(i) + "]" + (e.label().empty() ? "" : " ('" + e.label() + "')");
-    if (!(e.t_s() >= 0 && e.t_s() <= t_end + half_step))
+    if (!(e.t_s() >= 0 && e.t_s() <= t_max))
       c.add(el("t_s"), lbl + ": field t_s must be in [0, t_end_s = " + num(t_end) + "] (got " +
                            num(e.t_s()) + ")");
     if (e.action_case() == Event::ACTION_NOT_SET) {

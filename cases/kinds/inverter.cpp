@@ -146,6 +146,7 @@ Json inverterWindowJson(const Model& m, int i, const WindowPlan& w,
   wj["name"] = w.spec->name();
   wj["t0_s"] = w.spec->t0_s();
   wj["t1_s"] = w.spec->t1_s();
+  markClipped(m, w, wj);
   wj["phases"] = phasesJson(r);
   wj["p_W"] = numberOrNull(r.p_W);
   wj["q_var"] = numberOrNull(r.q_var);

@@ -14,6 +14,8 @@ void validateWindows(Checker& c) {
   const Case& s = c.spec();
   const double t_end = s.solver().t_end_s();
   const double half_step = 0.5 * std::max(s.solver().dt_s(), 0.0);
+  // An override of t_end_s drops or clips the windows past it (Shortening).
+  const bool shortened = tEndOverridden(c.sources());
   std::set<std::string> seen;
   for (int i = 0; i < s.windows_size(); ++i) {
     const auto& w = s.windows(i);
@@ -28,7 +30,7 @@ void validateWindows(Checker& c) {
     if (!(w.t1_s() > w.t0_s()))
       c.add(el("t1_s"), lbl + ": field t1_s must be > t0_s = " + num(w.t0_s()) + " (got " +
                             num(w.t1_s()) + ")");
-    else if (w.t1_s() > t_end + half_step)
+    else if (w.t1_s() > t_end + half_step && !shortened)
       c.add(el("t1_s"), lbl + ": field t1_s must be <= t_end_s = " + num(t_end) + " (got " +
                             num(w.t1_s()) + ")");
     if (w.has_band_v()) c.positive(el, lbl, "band_V", w.band_v());
@@ -58,6 +60,14 @@ bool steadyWindow(const Case& c, const Window& w) {
 std::int64_t WindowSpan::lineFrom(double f_Hz) const {
   const std::size_t m = metrics::lineSpanSamples(length, dt_s, f_Hz);
   return static_cast<std::int64_t>(m > 0 ? length - m : 0);
+}
+
+void markClipped(const Model& m, const WindowPlan& w, Json& entry) {
+  for (const auto& c : m.shortening.clipped_windows)
+    if (c.window == w.spec->name()) {
+      entry["clipped"] = true;
+      entry["t1_s_case"] = c.t1_s;
+    }
 }
 
 void Model::planWindows() {
