@@ -11,6 +11,7 @@
 #include "cases/kinds.h"
 #include "cases/model.h"
 #include "cases/window_health.h"
+#include "core/format.h"
 
 namespace mg::cases {
 
@@ -352,7 +353,7 @@ std::vector<std::string> designWarnings(const Case& c) {
   if (dt > 0 && tau_min < 10.0 * dt)
     out.push_back("solver: dt_s = " + formatNumber(dt) +
                   " s is more than a tenth of the smallest " + "time constant found, " + tau_what +
-                  " = " + formatNumber(tau_min) + " s: it is resolved by fewer than 10 steps");
+                  " = " + forPeople(tau_min) + " s: it is resolved by fewer than 10 steps");
   return out;
 }
 

@@ -22,6 +22,7 @@
 #include "cases/snapshot.h"
 #include "cases/summary.h"
 #include "core/error.h"
+#include "core/format.h"
 #include "core/recorder.h"
 
 namespace mg::cases {
@@ -160,7 +161,7 @@ void recordFailure(const Model& m, const std::exception& e, RunResult& result, E
   if (const auto* d = dynamic_cast<const DivergenceError*>(&e)) {
     end.status = "diverged";
     end.divergence = Json::object();
-    end.divergence["t_s"] = d->t_s();
+    end.divergence["t_s"] = significant(d->t_s(), kPeopleDigits);
     end.divergence["where"] = d->where();
     end.divergence["quantity"] = d->quantity();
     end.divergence["value"] = numberOrNull(d->value());
@@ -201,7 +202,7 @@ void stepToEnd(Model& m, const RunOptions& options, bool can_run, const std::str
       end.status = "interrupted";
       result.exit_code = 128 + sig;
       result.error =
-          "interrupted by " + signalText(sig) + " at t = " + formatNumber(m.solver->t_s()) + " s";
+          "interrupted by " + signalText(sig) + " at t = " + forPeople(m.solver->t_s()) + " s";
     }
   } catch (const std::exception& e) {
     recordFailure(m, e, result, end);
@@ -259,7 +260,7 @@ void continueFrom(Model& m, const std::string& path) {
   if (m.snapshot_step >= 0 && m.snapshot_step <= m.start_step)
     throw InputError("outputs.snapshot_at_s = " + formatNumber(m.spec.outputs().snapshot_at_s()) +
                      " s is not after the time of --from-snapshot '" + path +
-                     "', t = " + formatNumber(m.solver->t_s()) + " s");
+                     "', t = " + forPeople(m.solver->t_s()) + " s");
 }
 
 // summary.json's account of the snapshots: the one the run continued and the one it wrote.

@@ -33,7 +33,7 @@ std::string eventName(const Event& e, int index) {
 
 namespace {
 
-std::string seconds(double t) { return shortest(t) + " s"; }
+std::string seconds(double t) { return forPeople(t) + " s"; }
 
 // Keeps the elements of `list` for which keep(element, index) is true, in order.
 template <class T, class Keep>
@@ -88,12 +88,12 @@ std::string Shortening::note() const {
   for (const auto& e : dropped_events)
     dropped += (dropped.empty() ? "" : ", ") + e.name + " at " + seconds(e.t0_s);
   for (const auto& w : dropped_windows)
-    dropped += (dropped.empty() ? "" : ", ") + w.name + " [" + shortest(w.t0_s) + ", " +
+    dropped += (dropped.empty() ? "" : ", ") + w.name + " [" + forPeople(w.t0_s) + ", " +
                seconds(w.t1_s) + "]" + (w.why.empty() ? "" : " (" + w.why + ")");
   if (!dropped.empty()) s += " before " + dropped + ": dropped";
   std::string clipped;
   for (const auto& w : clipped_windows)
-    clipped += (clipped.empty() ? "" : ", ") + w.name + " [" + shortest(w.t0_s) + ", " +
+    clipped += (clipped.empty() ? "" : ", ") + w.name + " [" + forPeople(w.t0_s) + ", " +
                seconds(w.t1_s) + "]";
   if (!clipped.empty())
     s += std::string(dropped.empty() ? "" : ";") + " inside " + clipped + ": clipped to end at " +

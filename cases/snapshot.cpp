@@ -15,6 +15,7 @@
 #include "cases/model.h"
 #include "cases/outputs.h"
 #include "core/error.h"
+#include "core/format.h"
 #include "core/state_io.h"
 
 namespace mg::cases {
@@ -146,12 +147,12 @@ std::int64_t restoreSnapshot(Model& m, const std::string& path) {
     const std::int64_t step = r.i64();
     const double t_s = r.f64();
     if (step < 0 || step > m.last_step || t_s != m.solver->clock().timeAt(step))
-      throw StateFormatError("its time t = " + formatNumber(t_s) + " s (step " +
-                             std::to_string(step) + ") is outside this case's run, 0 to " +
+      throw StateFormatError("its time t = " + forPeople(t_s) + " s (step " + std::to_string(step) +
+                             ") is outside this case's run, 0 to " +
                              formatNumber(m.spec.solver().t_end_s()) + " s");
     if (static_cast<std::uint64_t>(r.i64()) != eventsBefore(m, step))
       throw InputError("--from-snapshot '" + path +
-                       "': this case's events before t = " + formatNumber(t_s) +
+                       "': this case's events before t = " + forPeople(t_s) +
                        " s differ from those of the run that wrote the snapshot (their effects "
                        "are in its state): a case continuing it may change only later events");
     m.solver->restoreState(r);

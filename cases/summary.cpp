@@ -10,6 +10,7 @@
 #include "cases/metrics.h"
 #include "cases/model.h"
 #include "cases/outputs.h"
+#include "core/format.h"
 
 namespace mg::cases {
 
@@ -63,10 +64,12 @@ Json runSummary(const Model& m, const std::string& status, const std::string& er
   if (!divergence.is_null()) s["divergence"] = divergence;
   s["dt_s"] = so.dt_s();
   s["t_end_s"] = so.t_end_s();
-  s["t_reached_s"] = m.solver->t_s();
+  // Times and ratios for people: nine significant digits (core/format.h forPeople); the time
+  // reached is steps * dt_s, exactly, in "steps".
+  s["t_reached_s"] = significant(m.solver->t_s(), kPeopleDigits);
   s["steps"] = m.solver->clock().step;
-  s["wall_s"] = wall_s;
-  s["realtime_factor"] = wall_s > 0 ? m.solver->t_s() / wall_s : 0.0;
+  s["wall_s"] = significant(wall_s, kPeopleDigits);
+  s["realtime_factor"] = wall_s > 0 ? significant(m.solver->t_s() / wall_s, kPeopleDigits) : 0.0;
   s["threads"] = so.threads();
   s["factorizations"] = m.solver->factorizations();
   s["refactorizations"] = m.solver->refactorizations();

@@ -28,4 +28,19 @@ std::string shortest(double v, double plain_below) {
   return std::string(buf, r.ptr);
 }
 
+double significant(double v, int digits) {
+  MG_ASSERT(digits >= 1 && digits <= 17);
+  if (!std::isfinite(v)) return v;
+  // Scientific with digits - 1 decimals is at most "-d.<16 digits>e-308": 24 characters.
+  char buf[32];
+  const auto w = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::scientific, digits - 1);
+  MG_ASSERT(w.ec == std::errc());
+  double r = 0.0;
+  const auto p = std::from_chars(buf, w.ptr, r);
+  MG_ASSERT(p.ec == std::errc() && p.ptr == w.ptr);
+  return r;
+}
+
+std::string forPeople(double v) { return shortest(significant(v, kPeopleDigits)); }
+
 }  // namespace mg

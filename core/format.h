@@ -7,6 +7,13 @@
 //                            written in plain digits ("100000", not "1e+05": counts and round
 //                            values read as such); shortest(1e9, 1e9) is "1e+09".
 //   writeShortest            shortest(v) into a caller's buffer, for the recorder's rows.
+//   significant(v, digits)   v rounded to `digits` significant digits (1..17): the double nearest
+//                            the decimal of that many digits (printf %.*g read back), so
+//                            shortest() of it has at most that many; significant(
+//                            0.39999999999999997, 9) is 0.4. Not finite: v.
+//   forPeople(v)             shortest(significant(v, 9)): times and ratios in messages and in
+//                            summary.json ("5.633505", not "5.6335049999999995"). Nine digits
+//                            keep a step of 1 us distinct up to t = 1000 s.
 #pragma once
 
 #include <cstddef>
@@ -23,5 +30,9 @@ std::string shortest(double v, double plain_below);
 // Writes shortest(v) at first (last - first must be at least kShortestMaxChars) and returns the
 // end of what it wrote. Never allocates.
 char* writeShortest(char* first, char* last, double v);
+
+inline constexpr int kPeopleDigits = 9;
+double significant(double v, int digits);
+std::string forPeople(double v);
 
 }  // namespace mg

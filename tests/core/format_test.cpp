@@ -114,5 +114,58 @@ TEST(Shortest, RoundTripsRandomDoublesAndIsShortest) {
   }
 }
 
+// The two values of issue 15: a time n * dt and an interrupt time, each the double next to a
+// short decimal, and the texts a person should see.
+TEST(ForPeople, RoundsTimesToNineSignificantDigits) {
+  const double t_reached = 400000 * 1e-6;  // 0.39999999999999997 as shortest() writes it
+  ASSERT_NE(t_reached, 0.4);
+  EXPECT_EQ(shortest(t_reached), "0.39999999999999997");
+  EXPECT_EQ(significant(t_reached, 9), 0.4);
+  EXPECT_EQ(forPeople(t_reached), "0.4");
+  EXPECT_EQ(forPeople(5.6335049999999995), "5.633505");
+  EXPECT_EQ(forPeople(0.010000000000000009), "0.01");
+  // Nine digits, not fewer: a step of 1 us stays distinct at t = 999.999999 s.
+  EXPECT_EQ(forPeople(999.999999), "999.999999");
+  EXPECT_EQ(forPeople(123456789.4), "123456789");
+  EXPECT_EQ(forPeople(1.0 / 3.0), "0.333333333");
+  EXPECT_EQ(forPeople(2e-6), "2e-06");
+  EXPECT_EQ(forPeople(-0.0), "-0");
+  EXPECT_EQ(forPeople(kInf), "inf");
+  EXPECT_TRUE(std::isnan(significant(kNaN, 9)));
+  EXPECT_EQ(significant(kDenormMin, 9), kDenormMin);
+}
+
+// Property: significant(v, d) has at most d significant digits and is within half a unit of the
+// d-th digit of v (the rounding of a decimal, plus the double's own half ulp).
+TEST(ForPeople, SignificantIsTheNearestDecimalOfThatManyDigits) {
+  std::mt19937_64 rng(15);
+  std::uniform_real_distribution<double> mantissa(1.0, 10.0);
+  std::uniform_int_distribution<int> exponent(-12, 12);
+  for (int k = 0; k < 20000; ++k) {
+    const double v = mantissa(rng) * std::pow(10.0, exponent(rng));
+    for (int d : {1, 6, 9, 15}) {
+      const double r = significant(v, d);
+      const double unit = std::pow(10.0, std::floor(std::log10(std::abs(v))) - d + 1);
+      ASSERT_LE(std::abs(r - v), 0.5 * unit * (1 + 1e-12) + std::abs(v) * 1e-16) << v << " " << d;
+      std::string text = shortest(r);
+      const std::size_t e = text.find('e');
+      if (e != std::string::npos) text.resize(e);
+      int digits = 0;
+      bool leading = true;
+      for (char c : text)
+        if (c >= '0' && c <= '9' && !(leading && c == '0')) {
+          leading = false;
+          ++digits;
+        }
+      // Trailing zeros of a whole number ("1000") are not significant.
+      while (!text.empty() && text.find('.') == std::string::npos && text.back() == '0') {
+        text.pop_back();
+        --digits;
+      }
+      ASSERT_LE(digits, d) << v << " -> " << shortest(r);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace mg
