@@ -348,6 +348,14 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
       std::fprintf(stderr, "[%zu/%zu] %s %s%s%s\n", done, cases.size(), dir_name.c_str(),
                    run.status.c_str(), run.result.error.empty() ? "" : ": ",
                    run.result.error.c_str());
+      // A shortened case (an axis over solver.t_end_s) says what it dropped: the metrics of a
+      // dropped window are empty in its row.
+      const Json& summary = run.result.summary;
+      const Json* notes = summary.is_object() ? at(summary, "notes", nullptr) : nullptr;
+      if (notes && notes->is_array())
+        for (const auto& n : *notes)
+          std::fprintf(stderr, "[%zu/%zu] %s note: %s\n", done, cases.size(), dir_name.c_str(),
+                       n.get<std::string>().c_str());
     }
   });
   for (const auto& [m, why] : seen.missing)

@@ -4,6 +4,7 @@ add_executable(cases_tests
   metrics_test.cpp
   overrides_test.cpp
   case_loader_test.cpp
+  shortening_test.cpp
   kinds_test.cpp
   build_test.cpp
   sweep_test.cpp

@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -105,6 +106,19 @@ void expectInterrupted(const TempDir& dir, const char* signal_name) {
   const double t_reached = number(s, "t_reached_s");
   EXPECT_GT(t_reached, 0.0);
   EXPECT_LT(t_reached, 100.0);
+  // Times for people (issue 15): the message's time and t_reached_s are steps * dt_s to nine
+  // significant digits, the same number, written with no more than nine digits.
+  const std::string error = s.at("error").get<std::string>();
+  const std::size_t at = error.find(" at t = ");
+  ASSERT_NE(at, std::string::npos) << error;
+  const std::string t_text = error.substr(at + 8, error.find(" s", at + 8) - at - 8);
+  EXPECT_EQ(std::stod(t_text), t_reached) << error;
+  std::string mantissa = t_text.substr(0, t_text.find('e'));
+  mantissa.erase(std::remove(mantissa.begin(), mantissa.end(), '.'), mantissa.end());
+  mantissa.erase(0, mantissa.find_first_not_of('0'));  // leading zeros are not significant
+  EXPECT_LE(mantissa.size(), 9u) << t_text;
+  const double exact = number(s, "steps") * number(s, "dt_s");
+  EXPECT_LE(std::abs(t_reached - exact), 5e-9 * exact) << t_reached << " vs " << exact;
   const auto [rows, t_last] = csvRows(dir.file("out/waveforms.csv"));
   EXPECT_NEAR(t_last, t_reached, 1e-9);  // complete up to t_reached_s
   EXPECT_EQ(rows, static_cast<std::size_t>(number(s, "steps")) + 1);
