@@ -130,7 +130,18 @@ void Model::planComtrade() {
     for (const auto& f : spec.faults()) ct_switches.emplace_back(f.name(), faults.at(f.name()));
     for (const auto& [name, g] : load_switches) ct_switches.emplace_back(name, g);
   }
-  const auto samples = static_cast<std::size_t>(last_step / ct_every + 1);
+  ct_first = 0;
+  ct_last = last_step;
+  ct_trigger = 0;
+  if (!ct.event().empty()) {
+    for (const auto& e : spec.events())
+      if (e.label() == ct.event()) ct_trigger = std::llround(e.t_s() / dt);
+    // Validated (Checker::comtradeWindow): inside [0, last_step].
+    ct_first = ct_trigger - std::llround(ct.pre_s() / dt);
+    ct_last = ct_trigger + std::llround(ct.post_s() / dt);
+    MG_ASSERT(ct_first >= 0 && ct_last <= last_step);
+  }
+  const auto samples = static_cast<std::size_t>((ct_last - ct_first) / ct_every + 1);
   const double bytes =
       static_cast<double>(samples) *
       (8.0 * static_cast<double>(ct_channels.size() + 1) + static_cast<double>(ct_switches.size()));

@@ -141,6 +141,7 @@ class Checker {
   void threads();
   void probes();
   void comtrade();
+  void comtradeWindow();
   void outputs();
 
   const Case& c_;

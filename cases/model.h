@@ -102,9 +102,13 @@ struct Model {
   };
   std::vector<StateNominal> state_nominals;  // per inverter, for checkStates
 
-  // COMTRADE: channels in memory at their own rate, and the switch states.
+  // COMTRADE: channels in memory at their own rate, and the switch states, over the steps
+  // [ct_first, ct_last] (the run, or comtrade.pre_s / post_s around comtrade.event at step
+  // ct_trigger), sampled where (n - ct_first) is a multiple of ct_every. ct_start: the first step
+  // recorded (later than ct_first in a run continued from a snapshot), -1 before it.
   std::vector<Channel> ct_channels;
   std::int64_t ct_every = 1;
+  std::int64_t ct_first = 0, ct_last = 0, ct_trigger = 0, ct_start = -1;
   std::vector<double> ct_times;
   std::vector<std::vector<double>> ct_values;
   std::vector<std::pair<std::string, net::SwitchGroup*>> ct_switches;

@@ -398,7 +398,7 @@ std::string commitOutputDir(const std::string& work, const std::string& dir, boo
 }
 
 void writeComtrade(const Comtrade& spec, const std::string& base_path, double line_frequency_Hz,
-                   double period_s, const std::vector<double>& times_s,
+                   const ComtradeTiming& timing, const std::vector<double>& times_s,
                    const std::vector<ComtradeAnalog>& analog,
                    const std::vector<ComtradeStatus>& status) {
   comtrade::Record r;
@@ -406,7 +406,9 @@ void writeComtrade(const Comtrade& spec, const std::string& base_path, double li
   r.device_id = "microgrid";
   r.revision = spec.revision() == 1999 ? comtrade::Revision::k1999 : comtrade::Revision::k2013;
   r.line_frequency_Hz = line_frequency_Hz;
-  r.sample_rates.push_back({1.0 / period_s, static_cast<std::int64_t>(times_s.size())});
+  r.sample_rates.push_back({timing.rate_Hz, static_cast<std::int64_t>(times_s.size())});
+  r.start = comtrade::dateTimeAfterEpoch(timing.start_ns);
+  r.trigger = comtrade::dateTimeAfterEpoch(timing.trigger_ns);
   r.time_s = times_s;
   for (const auto& a : analog) {
     comtrade::AnalogChannel ch;

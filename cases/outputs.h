@@ -71,9 +71,16 @@ struct ComtradeStatus {
   std::string name, circuit;
   const std::vector<std::uint8_t>* values = nullptr;
 };
-// Writes <base_path>.cfg/.dat of samples taken every `period_s` from t = 0 (times given).
+// When a record's samples were taken: their rate [Hz] (from whole step counts, so 50000 and not
+// 49999.99999999999) and the run's times of the first sample and of the trigger, each a whole
+// number of nanoseconds after t = 0 (the .cfg's timestamps after 01/01/1970,00:00:00).
+struct ComtradeTiming {
+  double rate_Hz = 0.0;
+  std::int64_t start_ns = 0, trigger_ns = 0;
+};
+// Writes <base_path>.cfg/.dat of samples at times_s [s] after the start.
 void writeComtrade(const Comtrade& spec, const std::string& base_path, double line_frequency_Hz,
-                   double period_s, const std::vector<double>& times_s,
+                   const ComtradeTiming& timing, const std::vector<double>& times_s,
                    const std::vector<ComtradeAnalog>& analog,
                    const std::vector<ComtradeStatus>& status);
 

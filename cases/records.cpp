@@ -2,7 +2,9 @@
 // (cases/model.h) and from waveforms.csv.
 #include "cases/records.h"
 
+#include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <map>
 #include <vector>
 
@@ -12,6 +14,26 @@
 namespace mg::cases {
 
 namespace fs = std::filesystem;
+
+ComtradeTiming comtradeTiming(const Model& m) {
+  ComtradeTiming t;
+  // Steps per second as a whole number when dt is 1 / an integer to within rounding (1e-5 s:
+  // 100000, not 99999.99999999999), so the rate is a quotient of integers, rounded once.
+  const double per_s = 1.0 / m.dt, whole = std::round(per_s);
+  const double steps_per_s = std::abs(per_s - whole) <= 1e-9 * whole ? whole : per_s;
+  t.rate_Hz = steps_per_s / static_cast<double>(m.ct_every);
+  // A step's time in whole nanoseconds: exact for any dt that is a whole number of ns.
+  const double step_ns = m.dt * 1e9, whole_ns = std::round(step_ns);
+  auto ns = [&](std::int64_t n) {
+    return std::abs(step_ns - whole_ns) <= 1e-9 * whole_ns
+               ? n * static_cast<std::int64_t>(whole_ns)
+               : std::llround(static_cast<double>(n) * step_ns);
+  };
+  const std::int64_t start = m.ct_start >= 0 ? m.ct_start : m.ct_first;
+  t.start_ns = ns(start);
+  t.trigger_ns = ns(m.ct_trigger);
+  return t;
+}
 
 std::string writeComtradeRecord(const Model& m, const fs::path& dir) {
   std::vector<ComtradeAnalog> analog;
@@ -27,8 +49,8 @@ std::string writeComtradeRecord(const Model& m, const fs::path& dir) {
     status_channels.push_back(
         {m.ct_switches[i].first + "_closed", m.ct_switches[i].first, &m.ct_status[i]});
   const std::string base = (dir / m.spec.comtrade().path()).string();
-  writeComtrade(m.spec.comtrade(), base, m.spec.f_nominal_hz(),
-                m.dt * static_cast<double>(m.ct_every), m.ct_times, analog, status_channels);
+  writeComtrade(m.spec.comtrade(), base, m.spec.f_nominal_hz(), comtradeTiming(m), m.ct_times,
+                analog, status_channels);
   return m.spec.comtrade().path() + ".cfg";
 }
 

@@ -314,8 +314,9 @@ void Model::sample(std::int64_t n) {
       for (auto& t : w.inverters) snapshotCounters(t, n == w.tap.n0, n == w.tap.n1);
     }
   }
-  if (!ct_channels.empty() && n % ct_every == 0) {
-    ct_times.push_back(static_cast<double>(n) * dt);
+  if (!ct_channels.empty() && n >= ct_first && n <= ct_last && (n - ct_first) % ct_every == 0) {
+    if (ct_start < 0) ct_start = n;
+    ct_times.push_back(static_cast<double>(n - ct_start) * dt);
     for (std::size_t i = 0; i < ct_channels.size(); ++i)
       ct_values[i].push_back(*ct_channels[i].source);
     for (std::size_t i = 0; i < ct_switches.size(); ++i)

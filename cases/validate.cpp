@@ -4,6 +4,7 @@
 #include <cmath>
 #include <map>
 #include <set>
+#include <tuple>
 
 #include "cases/checker.h"
 #include "cases/kinds.h"
@@ -11,6 +12,7 @@
 #include "cases/outputs.h"
 #include "core/clock.h"
 #include "core/error.h"
+#include "core/format.h"
 
 namespace mg::cases {
 
@@ -176,6 +178,61 @@ void Checker::comtrade() {
   std::vector<std::pair<int, std::string>> problems;
   parseProbeList(c_, ct.channels(), "comtrade.channels", &problems);
   for (const auto& [k, p] : problems) add(el("channels", k), p);
+  comtradeWindow();
+}
+
+// comtrade.event, pre_s, post_s: a labelled event of the run and a window around it inside it.
+void Checker::comtradeWindow() {
+  const auto& ct = c_.comtrade();
+  const P el = P()("comtrade");
+  if (ct.event().empty()) {
+    for (const char* f : {"pre_s", "post_s"})
+      if (ct.GetReflection()->HasField(ct, Comtrade::descriptor()->FindFieldByName(f)))
+        add(el(f), std::string("comtrade: field ") + f +
+                       " needs an event (field event: the label of the event to record around)");
+    return;
+  }
+  std::vector<std::string> labels;
+  int found = -1, count = 0;
+  for (int i = 0; i < c_.events_size(); ++i) {
+    if (c_.events(i).label().empty()) continue;
+    labels.push_back(c_.events(i).label());
+    if (c_.events(i).label() != ct.event()) continue;
+    if (found < 0) found = i;
+    ++count;
+  }
+  if (found < 0) {
+    add(el("event"), "comtrade: field event: no event labelled '" + printable(ct.event()) +
+                         "' (labels: " + nameList(labels) + ")");
+  } else if (count > 1) {
+    add(el("event"), "comtrade: field event: " + std::to_string(count) + " events are labelled '" +
+                         ct.event() + "' (label the one to record)");
+  }
+  bool times_ok = true;
+  for (const auto& [f, v, has] : {std::tuple{"pre_s", ct.pre_s(), ct.has_pre_s()},
+                                  std::tuple{"post_s", ct.post_s(), ct.has_post_s()}}) {
+    if (!has)
+      add(el(f), std::string("comtrade: field ") + f + " must be set with an event");
+    else if (!(v >= 0))
+      add(el(f), std::string("comtrade: field ") + f + " must be >= 0 (got " + num(v) + ")");
+    times_ok = times_ok && has && v >= 0;
+  }
+  const auto& so = c_.solver();
+  if (found < 0 || count > 1 || !times_ok || !(so.dt_s() > 0) || !(so.t_end_s() > 0)) return;
+  // On steps, as the run records (Model::planComtrade).
+  const double dt = so.dt_s(), t = c_.events(found).t_s();
+  const long long n = std::llround(t / dt), last = std::llround(so.t_end_s() / dt);
+  const std::string at =
+      "comtrade: the record window around event '" + ct.event() + "' at " + forPeople(t) + " s";
+  if (n >= last && tEndOverridden(s_))
+    add(el("event"), at + " is outside the run: the override of solver.t_end_s (" +
+                         forPeople(so.t_end_s()) + " s) ends it at or before the event");
+  else if (n - std::llround(ct.pre_s() / dt) < 0)
+    add(el("pre_s"), at + " starts before t = 0: pre_s = " + num(ct.pre_s()) + " is more than " +
+                         forPeople(t) + " s");
+  else if (n + std::llround(ct.post_s() / dt) > last)
+    add(el("post_s"), at + " ends after t_end_s = " + forPeople(so.t_end_s()) + " s: post_s = " +
+                          num(ct.post_s()) + " is more than " + forPeople(so.t_end_s() - t) + " s");
 }
 
 // outputs.snapshot_at_s: 0 (none), or a step of the run after t = 0.

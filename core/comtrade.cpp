@@ -784,6 +784,31 @@ Scale chooseScale(DataFormat format, ValueRange range) {
   return {(b != 0.0 ? std::abs(b) : 1.0) / full, b};
 }
 
+}  // namespace
+
+DateTime dateTimeAfterEpoch(std::int64_t ns) {
+  MG_ASSERT(ns >= 0);
+  constexpr std::int64_t kNsPerDay = 86400LL * 1000000000LL;
+  const std::int64_t days = ns / kNsPerDay, in_day = ns % kNsPerDay;
+  // Days to a civil date: H. Hinnant, "chrono-Compatible Low-Level Date Algorithms",
+  // civil_from_days, for days >= 0 since 1970-01-01.
+  const std::int64_t z = days + 719468, era = z / 146097, doe = z - era * 146097;
+  const std::int64_t yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+  const std::int64_t doy = doe - (365 * yoe + yoe / 4 - yoe / 100), mp = (5 * doy + 2) / 153;
+  DateTime t;
+  t.day = static_cast<int>(doy - (153 * mp + 2) / 5 + 1);
+  t.month = static_cast<int>(mp < 10 ? mp + 3 : mp - 9);
+  t.year = static_cast<int>(yoe + era * 400 + (t.month <= 2 ? 1 : 0));
+  const std::int64_t s = in_day / 1000000000LL;
+  t.hour = static_cast<int>(s / 3600);
+  t.minute = static_cast<int>(s / 60 % 60);
+  t.second = static_cast<int>(s % 60);
+  t.nanosecond = static_cast<std::int32_t>(in_day % 1000000000LL);
+  return t;
+}
+
+namespace {
+
 std::string formatDateTime(const DateTime& t, Revision revision) {
   char buffer[64];
   const bool nanoseconds = revision == Revision::k2013 && t.nanosecond % 1000 != 0;
@@ -1175,7 +1200,8 @@ void StreamWriter::writeCfg() {
     std::size_t count = 0;
     for (std::size_t i = 0; i < s.rates.size(); ++i) {
       const bool last = i + 1 == s.rates.size() || s.rates[i].last_sample >= s.samples;
-      lines += shortest(s.rates[i].rate_Hz) + "," +
+      // A whole rate in plain digits ("100000", not "1e+05"), as readers expect a real there.
+      lines += shortest(s.rates[i].rate_Hz, 1e15) + "," +
                formatInt(last ? s.samples : s.rates[i].last_sample) + kEol;
       ++count;
       if (last) break;

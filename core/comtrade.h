@@ -52,6 +52,10 @@ struct DateTime {
   std::int32_t nanosecond = 0;  // [ns] within the second; the 1999 writer keeps whole us
 };
 
+// The date and time `ns` nanoseconds after 01/01/1970,00:00:00 (proleptic Gregorian, no leap
+// seconds), ns >= 0: a simulation's time t as a timestamp.
+DateTime dateTimeAfterEpoch(std::int64_t ns);
+
 // One stretch of samples at a fixed rate: samples up to and including `last_sample` (numbered
 // from 1, counted from the start of the record) are `rate_Hz` apart.
 struct SampleRate {

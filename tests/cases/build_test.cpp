@@ -242,6 +242,100 @@ std::map<std::string, std::vector<double>> readCsv(const std::string& path) {
   return out;
 }
 
+// comtrade.event / pre_s / post_s (issue 15): a record from 20 ms before the fault to 30 ms after
+// it, at dt 2 us every 10 steps, where 1 / (dt * 10) is 50000.00000000001 in doubles. Read back
+// with the project's reader: the rate is exactly 50000 in the .cfg, the start and trigger
+// timestamps are the run's 0.04 s and 0.06 s, and the samples are the waveforms.csv rows there.
+TEST(Build, ComtradeAroundAnEvent) {
+  TempDir dir;
+  const RunResult r =
+      runCase(loadCaseFile(kDemo, {"solver.dt_s=2e-6", "solver.t_end_s=0.1",
+                                   "solver.record_every=10", "events[0].label=fault_on",
+                                   "comtrade.event=fault_on", "comtrade.pre_s=0.02",
+                                   "comtrade.post_s=0.03", "comtrade.format=FLOAT32"}),
+              {dir.path(), true, false});
+  ASSERT_EQ(r.exit_code, 0) << r.error;
+  const comtrade::Record rec = comtrade::read(dir.file("comtrade/f1.cfg"));
+  ASSERT_EQ(rec.sample_rates.size(), 1u);
+  EXPECT_EQ(rec.sample_rates[0].rate_Hz, 50000.0);
+  EXPECT_EQ(rec.sample_rates[0].last_sample, 2501);  // 50 ms at 20 us, both ends
+  // The rate line of the .cfg as written: line 10 (header, counts, 5 channels, frequency, nrates).
+  std::istringstream cfg(slurp(dir.file("comtrade/f1.cfg")));
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(cfg, l);) lines.push_back(l.substr(0, l.find('\r')));
+  ASSERT_GE(lines.size(), 12u);
+  EXPECT_EQ(lines[9], "50000,2501");
+  EXPECT_EQ(lines[10], "01/01/1970,00:00:00.040000");
+  EXPECT_EQ(lines[11], "01/01/1970,00:00:00.060000");
+  EXPECT_EQ(rec.start.second, 0);
+  EXPECT_EQ(rec.start.nanosecond, 40000000);
+  EXPECT_EQ(rec.trigger.nanosecond, 60000000);
+  ASSERT_EQ(rec.time_s.size(), 2501u);
+  // Timestamps are whole microseconds: k * 20 us exactly.
+  for (std::size_t k = 0; k < rec.time_s.size(); ++k)
+    ASSERT_NEAR(rec.time_s[k], 20e-6 * static_cast<double>(k), 1e-12) << k;
+  // The same samples as waveforms.csv from t = 0.04 s (row 2000 of its 20 us rows): float32,
+  // 1e-7 relative, of the channel's range.
+  const auto csv = readCsv(dir.file("waveforms.csv"));
+  const auto& t = csv.at("t_s");
+  ASSERT_EQ(t.size(), 5001u);
+  ASSERT_NEAR(t[2000], 0.04, 1e-12);
+  for (const auto& [column, ch] : {std::pair{"b2_v_a_V", 0}, std::pair{"f1_i_ag_A", 3}}) {
+    const auto& want = csv.at(column);
+    double range = 0;
+    for (double x : want) range = std::max(range, std::abs(x));
+    for (std::size_t k = 0; k < rec.time_s.size(); ++k)
+      ASSERT_NEAR(rec.analog[ch].values[k], want[2000 + k], 1e-6 * range) << column << " " << k;
+  }
+  // The fault's status: open up to the trigger sample (k = 1000, the state at t = 0.06 s, before
+  // the event acts in the step that starts there), applied from the next one on.
+  ASSERT_EQ(rec.status.size(), 1u);
+  for (std::size_t k = 0; k < rec.time_s.size(); ++k)
+    ASSERT_EQ(rec.status[0].values[k], k <= 1000 ? 0 : 1) << k;
+}
+
+std::vector<std::string> demoProblems(const std::vector<std::string>& sets) {
+  try {
+    loadCaseFile(kDemo, sets);
+  } catch (const InputError& e) {
+    return e.problems();
+  }
+  return {};
+}
+
+TEST(Build, ComtradeEventFieldsAreValidated) {
+  const std::string f = "events[0].label=fault_on", e = "comtrade.event=fault_on";
+  EXPECT_EQ(demoProblems({f, "comtrade.event=nope", "comtrade.pre_s=0", "comtrade.post_s=0.01"}),
+            std::vector<std::string>{"--set 'comtrade.event=nope': comtrade: field event: no event "
+                                     "labelled 'nope' (labels: fault_on)"});
+  EXPECT_EQ(demoProblems({f, e, "comtrade.pre_s=-0.01", "comtrade.post_s=0.01"}),
+            std::vector<std::string>{"--set 'comtrade.pre_s=-0.01': comtrade: field pre_s must be "
+                                     ">= 0 (got -0.01)"});
+  EXPECT_EQ(demoProblems({f, e, "comtrade.pre_s=0.01"}),
+            std::vector<std::string>{kDemo + ":33:1: comtrade: field post_s must be set with an "
+                                             "event"});
+  EXPECT_EQ(demoProblems({"comtrade.post_s=0.01"}),
+            std::vector<std::string>{"--set 'comtrade.post_s=0.01': comtrade: field post_s needs "
+                                     "an event (field event: the label of the event to record "
+                                     "around)"});
+  EXPECT_EQ(demoProblems({f, e, "comtrade.pre_s=0.07", "comtrade.post_s=0.01"}),
+            std::vector<std::string>{"--set 'comtrade.pre_s=0.07': comtrade: the record window "
+                                     "around event 'fault_on' at 0.06 s starts before t = 0: "
+                                     "pre_s = 0.07 is more than 0.06 s"});
+  EXPECT_EQ(demoProblems({f, e, "comtrade.pre_s=0.01", "comtrade.post_s=0.2"}),
+            std::vector<std::string>{"--set 'comtrade.post_s=0.2': comtrade: the record window "
+                                     "around event 'fault_on' at 0.06 s ends after t_end_s = 0.16 "
+                                     "s: post_s = 0.2 is more than 0.1 s"});
+  // Shortened before the event: the record would be outside the run.
+  EXPECT_EQ(
+      demoProblems({f, e, "comtrade.pre_s=0.01", "comtrade.post_s=0.01", "solver.t_end_s=0.05"}),
+      std::vector<std::string>{"--set 'comtrade.event=fault_on': comtrade: the record "
+                               "window around event 'fault_on' at 0.06 s is outside the "
+                               "run: the override of solver.t_end_s (0.05 s) ends it at or "
+                               "before the event"});
+  EXPECT_TRUE(demoProblems({f, e, "comtrade.pre_s=0.06", "comtrade.post_s=0.1"}).empty());
+}
+
 TEST(Build, ComtradeRoundTripThroughTheReader) {
   struct Variant {
     const char* revision;

@@ -253,6 +253,28 @@ INSTANTIATE_TEST_SUITE_P(
                       RoundTripCase{Revision::k2013, DataFormat::kFloat32, "Rev2013Float32"}),
     [](const auto& test) { return std::string(test.param.name); });
 
+// A run's time as a .cfg timestamp: dates checked against GNU date -u -d @SECONDS (a leap day
+// in 2000, none in 2100, the last nanosecond of a day).
+TEST(ComtradeDateTime, AfterTheEpoch) {
+  auto expect = [](std::int64_t ns, int d, int mo, int y, int h, int mi, int s, int frac) {
+    const DateTime t = dateTimeAfterEpoch(ns);
+    EXPECT_EQ(t.day, d) << ns;
+    EXPECT_EQ(t.month, mo) << ns;
+    EXPECT_EQ(t.year, y) << ns;
+    EXPECT_EQ(t.hour, h) << ns;
+    EXPECT_EQ(t.minute, mi) << ns;
+    EXPECT_EQ(t.second, s) << ns;
+    EXPECT_EQ(t.nanosecond, frac) << ns;
+  };
+  constexpr std::int64_t kS = 1000000000;
+  expect(0, 1, 1, 1970, 0, 0, 0, 0);
+  expect(60 * kS / 1000, 1, 1, 1970, 0, 0, 0, 60000000);  // 60 ms: a trigger at t = 0.06 s
+  expect(86400 * kS - 1, 1, 1, 1970, 23, 59, 59, 999999999);
+  expect(951782400 * kS, 29, 2, 2000, 0, 0, 0, 0);
+  expect(4107542399 * kS + 5, 28, 2, 2100, 23, 59, 59, 5);
+  expect(4107542400 * kS, 1, 3, 2100, 0, 0, 0, 0);
+}
+
 TEST(ComtradeWriter, OffsetCentresAnAsymmetricRange) {
   TempDir dir;
   Record r;
