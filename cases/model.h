@@ -68,7 +68,8 @@ struct WindowPlan {
 struct Model {
   Case spec;
   std::vector<std::string> overrides;
-  std::string origin;  // the case file, or "<default case>"
+  std::string origin;     // the case file, or "<default case>"
+  Shortening shortening;  // what an override of t_end_s dropped or clipped (case_loader.h)
   double dt = 0.0;
   std::int64_t last_step = 0;
   bool ran = false;
@@ -101,9 +102,13 @@ struct Model {
   };
   std::vector<StateNominal> state_nominals;  // per inverter, for checkStates
 
-  // COMTRADE: channels in memory at their own rate, and the switch states.
+  // COMTRADE: channels in memory at their own rate, and the switch states, over the steps
+  // [ct_first, ct_last] (the run, or comtrade.pre_s / post_s around comtrade.event at step
+  // ct_trigger), sampled where (n - ct_first) is a multiple of ct_every. ct_start: the first step
+  // recorded (later than ct_first in a run continued from a snapshot), -1 before it.
   std::vector<Channel> ct_channels;
   std::int64_t ct_every = 1;
+  std::int64_t ct_first = 0, ct_last = 0, ct_trigger = 0, ct_start = -1;
   std::vector<double> ct_times;
   std::vector<std::vector<double>> ct_values;
   std::vector<std::pair<std::string, net::SwitchGroup*>> ct_switches;
@@ -133,6 +138,10 @@ struct Model {
   // Summary (cases/summary.cpp): the windows' metrics, for the steps reached so far.
   Json metricsJson() const;
 };
+
+// Adds "clipped": true and "t1_s_case" (its end as the case file wrote it) to a window's entry in
+// summary.json if the shortening clipped it to the run's end (cases/kinds/window.cpp).
+void markClipped(const Model& m, const WindowPlan& w, Json& entry);
 
 // A metric window as each kind's taps see it (cases/kinds/window.cpp).
 struct WindowSpan {

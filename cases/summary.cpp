@@ -10,6 +10,7 @@
 #include "cases/metrics.h"
 #include "cases/model.h"
 #include "cases/outputs.h"
+#include "core/format.h"
 
 namespace mg::cases {
 
@@ -19,6 +20,26 @@ namespace {
 // a case of a few dozen inverters and windows; a larger one falls back to its short form on a
 // full disk.
 constexpr std::size_t kSummaryReserveBytes = 64 * 1024;
+
+// What the shortening dropped and clipped (case_loader.h Shortening), by name and time.
+Json shorteningJson(const Shortening& sh) {
+  Json j = Json::object();
+  j["t_end_s"] = sh.t_end_s;
+  Json events = Json::array(), dropped = Json::array(), clipped = Json::array();
+  for (const auto& e : sh.dropped_events) events.push_back({{"name", e.name}, {"t_s", e.t0_s}});
+  for (const auto& w : sh.dropped_windows) {
+    Json d = {{"name", w.window}, {"t0_s", w.t0_s}, {"t1_s", w.t1_s}};
+    if (!w.why.empty()) d["why"] = w.why;
+    dropped.push_back(std::move(d));
+  }
+  for (const auto& w : sh.clipped_windows)
+    clipped.push_back(
+        {{"name", w.window}, {"t0_s", w.t0_s}, {"t1_s", sh.t_end_s}, {"t1_s_case", w.t1_s}});
+  j["dropped_events"] = std::move(events);
+  j["dropped_windows"] = std::move(dropped);
+  j["clipped_windows"] = std::move(clipped);
+  return j;
+}
 
 }  // namespace
 
@@ -43,10 +64,12 @@ Json runSummary(const Model& m, const std::string& status, const std::string& er
   if (!divergence.is_null()) s["divergence"] = divergence;
   s["dt_s"] = so.dt_s();
   s["t_end_s"] = so.t_end_s();
-  s["t_reached_s"] = m.solver->t_s();
+  // Times and ratios for people: nine significant digits (core/format.h forPeople); the time
+  // reached is steps * dt_s, exactly, in "steps".
+  s["t_reached_s"] = significant(m.solver->t_s(), kPeopleDigits);
   s["steps"] = m.solver->clock().step;
-  s["wall_s"] = wall_s;
-  s["realtime_factor"] = wall_s > 0 ? m.solver->t_s() / wall_s : 0.0;
+  s["wall_s"] = significant(wall_s, kPeopleDigits);
+  s["realtime_factor"] = wall_s > 0 ? significant(m.solver->t_s() / wall_s, kPeopleDigits) : 0.0;
   s["threads"] = so.threads();
   s["factorizations"] = m.solver->factorizations();
   s["refactorizations"] = m.solver->refactorizations();
@@ -54,6 +77,10 @@ Json runSummary(const Model& m, const std::string& status, const std::string& er
   Json overrides = Json::array();
   for (const auto& o : m.overrides) overrides.push_back(o);
   s["overrides"] = std::move(overrides);
+  if (!m.shortening.empty()) {
+    s["notes"] = Json::array({m.shortening.note()});
+    s["shortened"] = shorteningJson(m.shortening);
+  }
   *metrics_ok = true;
   try {
     Json metrics = m.metricsJson();
