@@ -32,6 +32,7 @@ add_library(mg_cases STATIC
   kinds/source.cpp
   kinds/breaker.cpp
   kinds/fault.cpp
+  kinds/branch.cpp
   kinds/inverter.cpp
   kinds/outer_loop.cpp
   kinds/event.cpp

@@ -681,3 +681,130 @@ RunningError RunningBank::error(int i) const {
 }
 
 }  // namespace mg::cases::metrics
+
+namespace mg::cases::metrics {
+
+std::complex<double> fundamentalPhasor(std::span<const double> x, double dt_s, double f_Hz) {
+  if (x.empty() || !(dt_s > 0) || !(f_Hz > 0)) return {kNaN, kNaN};
+  // The rotating phasor of harmonicAmplitude, recomputed exactly every 1024 samples.
+  const double w = 2.0 * std::numbers::pi * f_Hz * dt_s;
+  const std::complex<double> step(std::cos(w), -std::sin(w));
+  std::complex<double> sum = 0.0, z = 1.0;
+  for (std::size_t k = 0; k < x.size(); ++k) {
+    if ((k & 1023u) == 0) z = std::polar(1.0, -w * static_cast<double>(k));
+    sum += x[k] * z;
+    z *= step;
+  }
+  return std::numbers::sqrt2 * sum / static_cast<double>(x.size());
+}
+
+Sequence sequenceComponents(const std::array<std::complex<double>, 3>& abc) {
+  const std::complex<double> a = std::polar(1.0, 2.0 * std::numbers::pi / 3.0), a2 = a * a;
+  Sequence s;
+  s.zero = (abc[0] + abc[1] + abc[2]) / 3.0;
+  s.positive = (abc[0] + a * abc[1] + a2 * abc[2]) / 3.0;
+  s.negative = (abc[0] + a2 * abc[1] + a * abc[2]) / 3.0;
+  return s;
+}
+
+double dcOffsetPeak(std::span<const double> x, double dt_s, double f_Hz) {
+  if (!(dt_s > 0) || !(f_Hz > 0)) return kNaN;
+  const auto n = static_cast<std::size_t>(std::llround(1.0 / (f_Hz * dt_s)));
+  if (n == 0 || x.size() < n) return kNaN;
+  // The moving sum, recomputed from scratch every n samples so rounding never accumulates.
+  double sum = 0.0;
+  for (std::size_t k = 0; k < n; ++k) sum += x[k];
+  double best = std::abs(sum);
+  for (std::size_t k = n; k < x.size(); ++k) {
+    if ((k - n + 1) % n == 0) {
+      sum = 0.0;
+      for (std::size_t i = k + 1 - n; i <= k; ++i) sum += x[i];
+    } else {
+      sum += x[k] - x[k - n];
+    }
+    best = std::max(best, std::abs(sum));
+  }
+  return best / static_cast<double>(n);
+}
+
+double angleDeg(std::complex<double> x) {
+  if (!(std::abs(x) > 0)) return kNaN;
+  return std::arg(x) * 180.0 / std::numbers::pi;
+}
+
+double spanFrequency(double f_Hz, double f_nominal_Hz) {
+  return std::isnan(f_Hz) || f_Hz < 0.5 * f_nominal_Hz ? f_nominal_Hz : f_Hz;
+}
+
+std::array<double, 2> meanPower(const std::array<std::span<const double>, 3>& v,
+                                const std::array<std::span<const double>, 3>& i) {
+  const std::size_t n = std::min(v[0].size(), i[0].size());
+  if (n == 0) return {kNaN, kNaN};
+  constexpr double kInvSqrt3 = 0.5773502691896258;
+  double p = 0.0, q = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double a = v[0][k], b = v[1][k], c = v[2][k];
+    p += a * i[0][k] + b * i[1][k] + c * i[2][k];
+    q += kInvSqrt3 * ((b - c) * i[0][k] + (c - a) * i[1][k] + (a - b) * i[2][k]);
+  }
+  return {p / static_cast<double>(n), q / static_cast<double>(n)};
+}
+
+namespace {
+
+std::array<std::span<const double>, 3> lineSpans(const std::array<std::span<const double>, 3>& x,
+                                                 double dt_s, double f_Hz) {
+  std::array<std::span<const double>, 3> out;
+  for (int k = 0; k < 3; ++k) {
+    const auto s = lineSpan(x[k], dt_s, f_Hz);
+    out[k] = s.empty() ? x[k] : s;
+  }
+  return out;
+}
+
+Sequence sequenceOver(const std::array<std::span<const double>, 3>& x, double dt_s, double f_Hz) {
+  std::array<std::complex<double>, 3> abc;
+  for (int k = 0; k < 3; ++k) abc[k] = fundamentalPhasor(x[k], dt_s, f_Hz);
+  return sequenceComponents(abc);
+}
+
+}  // namespace
+
+BranchWindow branchWindow(const BranchSamples& s, double dt_s, double f_nominal_Hz) {
+  BranchWindow out;
+  if (s.i[0].empty()) return out;
+  out.f_Hz = spanFrequency(spaceVectorFrequency(s.v_from, dt_s, f_nominal_Hz), f_nominal_Hz);
+  const auto i_span = lineSpans(s.i, dt_s, out.f_Hz);
+  for (int k = 0; k < 3; ++k) {
+    out.i_rms_A[k] = rms(i_span[k]);
+    out.i_peak_A[k] = peakAbs(s.i[k]);
+    const std::size_t from = std::min(s.dc_from, s.i[k].size());
+    out.dc_offset_A[k] = dcOffsetPeak(s.i[k].subspan(from), dt_s, out.f_Hz);
+  }
+  // A phasor needs whole cycles: none under one.
+  if (lineSpanSamples(s.i[0].size(), dt_s, out.f_Hz) > 0)
+    out.sequence = sequenceOver(i_span, dt_s, out.f_Hz);
+  const auto p_from = meanPower(lineSpans(s.v_from, dt_s, out.f_Hz), i_span);
+  out.p_from_W = p_from[0];
+  out.q_from_var = p_from[1];
+  if (!s.v_to[0].empty()) {
+    const auto p_to = meanPower(lineSpans(s.v_to, dt_s, out.f_Hz), i_span);
+    out.p_to_W = p_to[0];
+    out.q_to_var = p_to[1];
+  }
+  return out;
+}
+
+BusSequence busSequence(const std::array<std::span<const double>, 3>& v, double dt_s,
+                        double f_nominal_Hz) {
+  BusSequence out;
+  if (v[0].empty()) return out;
+  out.f_Hz = spanFrequency(spaceVectorFrequency(v, dt_s, f_nominal_Hz), f_nominal_Hz);
+  if (lineSpanSamples(v[0].size(), dt_s, out.f_Hz) == 0) return out;
+  out.v = sequenceOver(lineSpans(v, dt_s, out.f_Hz), dt_s, out.f_Hz);
+  const double v1 = std::abs(out.v.positive);
+  out.unbalance = v1 > 0 ? std::abs(out.v.negative) / v1 : kNaN;
+  return out;
+}
+
+}  // namespace mg::cases::metrics

@@ -254,6 +254,79 @@ struct BusWindow {
 };
 BusWindow busWindow(const std::array<std::span<const double>, 3>& v, double dt_s, double f_Hz);
 
+// Phasors and sequence components (faults, branches, bus unbalance).
+//   fundamentalPhasor: the rms phasor X of the component sqrt2 |X| cos(2 pi f (t - t_first) +
+//     arg X) of x: (sqrt2 / M) sum_k x_k exp(-j 2 pi f k dt) over its M samples. Exact for a
+//     whole number of cycles of f (lineSpan); the angle is referred to cos at the first sample.
+//   sequenceComponents: Fortescue, a = exp(j 2 pi / 3): X0 = (Xa + Xb + Xc) / 3,
+//     X1 = (Xa + a Xb + a^2 Xc) / 3, X2 = (Xa + a^2 Xb + a Xc) / 3 (phase a's sequence phasors;
+//     a balanced positive-sequence set Xa, a^2 Xa, a Xa gives X1 = Xa, X0 = X2 = 0).
+//   dcOffsetPeak: the dc offset as the moving mean of x over one cycle of f (N = round(1 / (f dt))
+//     samples), the largest |mean| over every N-sample run of x (NaN if x is shorter than N). A
+//     whole-cycle mean removes the fundamental and, over an exact N, every harmonic of it, and
+//     leaves the mean of the decaying term: for A exp(-t / tau) from the first sample it is
+//     A (1 / N) sum_{k<N} exp(-k dt / tau), which is A (tau / T)(1 - exp(-T / tau)) (T = N dt)
+//     in the limit dt -> 0, i.e. the value of the offset near the cycle's middle, not at its start
+//     (0.82 A for X/R = 5 at 50 Hz: tau = 15.9 ms, T = 20 ms). A frequency other than f leaves a
+//     ripple of the fundamental of at most |X| sqrt2 |f_x - f| / f in the mean; a window that
+//     starts before the offset appears (an application inside it) mixes the cycles before it in,
+//     which is why the windows' metric counts from the application (cases/README.md).
+std::complex<double> fundamentalPhasor(std::span<const double> x, double dt_s, double f_Hz);
+struct Sequence {
+  std::complex<double> zero, positive, negative;
+};
+Sequence sequenceComponents(const std::array<std::complex<double>, 3>& abc);
+double dcOffsetPeak(std::span<const double> x, double dt_s, double f_Hz);
+// Degrees of a phasor's angle, NaN for a zero or NaN phasor.
+double angleDeg(std::complex<double> x);
+
+// One window of a branch (a line, a breaker, a source or a fault) from the series its window keeps:
+// its phase currents i and its end buses' voltages (v_from; v_to only for a line, else empty).
+//   f_Hz: spaceVectorFrequency of v_from (the nominal where that is NaN or below f_nominal / 2,
+//     e.g. a bolted fault at the bus); its whole cycles ending at the window's end make the line
+//     span of rms, phasors, P and Q.
+//   i_rms_A: rms of each phase current over the line span; i_peak_A: largest |i| of each phase
+//     over the window; dc_offset_A: dcOffsetPeak of each phase from sample `dc_from` on.
+//   sequence (i0, i1, i2): sequenceComponents of the phase currents' fundamentalPhasor over the
+//   line
+//     span at f_Hz, angles referred to cos(2 pi f_Hz (t - t_s)), t_s the span's first sample (the
+//     same reference as the from-bus's own sequence voltages, BusSequence, when its f and span are
+//     the same: angle(I1) - angle(V1) is then the angle by which the current lags).
+//   p_from_W, q_from_var (p_to_W, q_to_var): the mean over the line span of the three-phase
+//     instantaneous p = v . i and q = (v_bc i_a + v_ca i_b + v_ab i_c) / sqrt3 at the from (to)
+//     end, i counted from the from bus towards the to bus (for a line, its series current: the
+//     shunt capacitance's charging current is not in it).
+struct BranchSamples {
+  std::array<std::span<const double>, 3> i, v_from, v_to;
+  std::size_t dc_from = 0;  // the sample the dc offset counts from
+};
+struct BranchWindow {
+  double f_Hz = kNaN;
+  std::array<double, 3> i_rms_A{kNaN, kNaN, kNaN}, i_peak_A{kNaN, kNaN, kNaN},
+      dc_offset_A{kNaN, kNaN, kNaN};
+  Sequence sequence{{kNaN, kNaN}, {kNaN, kNaN}, {kNaN, kNaN}};
+  double p_from_W = kNaN, q_from_var = kNaN, p_to_W = kNaN, q_to_var = kNaN;
+};
+BranchWindow branchWindow(const BranchSamples& s, double dt_s, double f_nominal_Hz);
+// Mean three-phase instantaneous p and q (as above) of voltages v and currents i over their
+// samples, {NaN, NaN} if empty.
+std::array<double, 2> meanPower(const std::array<std::span<const double>, 3>& v,
+                                const std::array<std::span<const double>, 3>& i);
+
+// The sequence voltages of a bus over its line span (f_Hz and span as BusWindow's: the bus's
+// measured frequency, the nominal's where it is NaN or below f_nominal / 2): the rms phasors V0,
+// V1, V2 (angles referred to cos at the span's first sample) and the unbalance |V2| / |V1|.
+struct BusSequence {
+  double f_Hz = kNaN;
+  Sequence v{{kNaN, kNaN}, {kNaN, kNaN}, {kNaN, kNaN}};
+  double unbalance = kNaN;
+};
+BusSequence busSequence(const std::array<std::span<const double>, 3>& v, double dt_s,
+                        double f_nominal_Hz);
+// The frequency the line span of a bus's (or a branch's from-bus's) window is measured at: f_Hz
+// unless NaN or below f_nominal / 2, else the nominal.
+double spanFrequency(double f_Hz, double f_nominal_Hz);
+
 // spaceVectorFrequency fed one sample (u_a, u_b, u_c) at a time: the same operations in the same
 // order, so value() is, bit for bit, what spaceVectorFrequency gives on the same samples.
 struct RunningSpaceVector {

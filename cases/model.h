@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <numbers>
@@ -59,8 +60,21 @@ struct WindowPlan {
     int p_cycles = -1, q_cycles = -1, f_cycles = -1;  // block means (Tap::blockMeans)
     std::int64_t cycle_steps = 0;                     // steps per nominal cycle
   };
+  // A line, breaker, source or fault (cases/kinds/branch.cpp): its phase currents and its end
+  // buses' voltages kept whole for the window (series), for metrics::branchWindow.
+  struct BranchTap {
+    const char* kind = "";  // "line", "breaker", "source", "fault"
+    std::string name;
+    std::array<int, 3> i{-1, -1, -1};           // series of each phase's current; -1: none (0 A)
+    std::array<double, 3> sign{1.0, 1.0, 1.0};  // the phase current is sign * the series
+    int from = -1, to = -1;                     // buses (index in the case); to: lines only
+    std::int64_t dc_from = 0;                   // samples into the window (the application)
+  };
   std::vector<BusTap> buses;
   std::vector<InverterTap> inverters;
+  std::vector<BranchTap> branches;
+  // The voltage series of the buses the window keeps whole (probed buses, branches' ends).
+  std::map<int, std::array<int, 3>> bus_voltages;
 };
 
 // The built model of one case: the network with its elements, the solver, the probes resolved to
@@ -158,6 +172,31 @@ void tapInverter(const Model& m, WindowPlan& plan, int inv,
                  const WindowSpan& span);  // inverter.cpp
 // Only windows the run got through (the step `reached`); a failed run reports those it completed.
 Json busesJson(const Model& m, std::int64_t reached);
+// Branches (cases/kinds/branch.cpp): every fault and each line, breaker and source with a current
+// probe, in every window that lists no elements or lists it; their summary.json lists (faults:
+// "faults"; the others: "branches"). The bus voltage series a window keeps (probed buses, the
+// branches' ends), for their sequence voltages.
+// A branch's phase currents as its kind's file gives them (tapLine in kinds/line.cpp, ...): a
+// pointer per phase (null: no current in that phase) times a sign, and its end buses.
+struct BranchCurrents {
+  const char* kind = "";
+  std::string name;
+  std::array<const double*, 3> i{};
+  std::array<double, 3> sign{1.0, 1.0, 1.0};
+  std::string from, to;  // to: "" but for lines and breakers
+};
+BranchCurrents lineCurrents(const Model& m, const std::string& name);     // kinds/line.cpp
+BranchCurrents breakerCurrents(const Model& m, const std::string& name);  // kinds/breaker.cpp
+BranchCurrents sourceCurrents(const Model& m, const std::string& name);   // kinds/source.cpp
+BranchCurrents faultCurrents(const Model& m, const std::string& name);    // kinds/fault.cpp
+// summary.json's sequence fields <q>0_<unit>, <q>0_deg, <q>1_..., <q>2_... of s.
+void sequenceJson(const metrics::Sequence& s, const char* q, const char* unit, Json& j);
+void tapBranches(const Model& m, WindowPlan& plan,
+                 const std::function<bool(const std::string&)>& wanted);
+Json faultsJson(const Model& m, std::int64_t reached);
+Json branchesJson(const Model& m, std::int64_t reached);
+const std::array<int, 3>* busVoltageSeries(const WindowPlan& w, int bus);
+bool probedBus(const Model& m, const std::string& bus);
 Json invertersJson(const Model& m, std::int64_t reached, SharingByWindow& sharing);
 Json sharingJson(const Model& m, const SharingByWindow& sharing);
 

@@ -29,6 +29,8 @@ Json Model::metricsJson() const {
   Json out = Json::object();
   out["inverters"] = invertersJson(*this, reached, sharing);
   out["buses"] = busesJson(*this, reached);
+  out["faults"] = faultsJson(*this, reached);
+  out["branches"] = branchesJson(*this, reached);
   out["sharing"] = sharingJson(*this, sharing);
   return out;
 }
@@ -59,6 +61,8 @@ Json runSummary(const Model& m, const std::string& status, const std::string& er
     Json metrics = m.metricsJson();
     s["inverters"] = std::move(metrics["inverters"]);
     s["buses"] = std::move(metrics["buses"]);
+    s["faults"] = std::move(metrics["faults"]);
+    s["branches"] = std::move(metrics["branches"]);
     if (!metrics["sharing"].empty()) s["sharing"] = std::move(metrics["sharing"]);
     s["health"] = healthJson(m, s["inverters"]);
   } catch (const std::exception& e) {

@@ -77,6 +77,21 @@ void connect(const Case& c, Topology& t) {
 
 }  // namespace
 
+// Its poles' currents, from `from` to `to`.
+BranchCurrents breakerCurrents(const Model& m, const std::string& name) {
+  BranchCurrents c;
+  c.kind = "breaker";
+  c.name = name;
+  const net::SwitchGroup* g = m.breakers.at(name);
+  for (int k = 0; k < 3; ++k) c.i[k] = g->poles[k]->currentPtr();
+  for (const auto& x : m.spec.breakers())
+    if (x.name() == name) {
+      c.from = x.from();
+      c.to = x.to();
+    }
+  return c;
+}
+
 const ElementKind kBreakerKind{"breakers", "breaker", fill, validate, connect, condition, build};
 const ProbeKind kBreakerProbe{"breaker", "breakers", "breaker", check, resolve};
 

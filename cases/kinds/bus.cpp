@@ -60,6 +60,14 @@ Json busWindowJson(const Model& m, const WindowPlan& w, const WindowPlan::BusTap
   j["v_rms_V"] = triple(r.v_rms_V);
   j["v_peak_V"] = triple(r.v_peak_V);
   j["f_Hz"] = numberOrNull(r.f_Hz);
+  // A probed bus's sequence voltages, from the voltage series its window keeps.
+  if (const auto* v = busVoltageSeries(w, t.bus); v && probedBus(m, m.spec.buses(t.bus).name())) {
+    const std::array<std::span<const double>, 3> series{w.tap.span((*v)[0]), w.tap.span((*v)[1]),
+                                                        w.tap.span((*v)[2])};
+    const metrics::BusSequence s = metrics::busSequence(series, m.dt, m.spec.f_nominal_hz());
+    sequenceJson(s.v, "v", "V", j);
+    j["unbalance"] = numberOrNull(s.unbalance);
+  }
   return j;
 }
 

@@ -118,6 +118,30 @@ void connect(const Case& c, Topology& t) {
 
 }  // namespace
 
+// The current of each phase into the fault, from its poles (network.h addFault): a pole to
+// ground or to the star point carries its phase's current; an LL fault's one pole carries the
+// first phase's current and minus the second's; a phase not in the fault carries none.
+BranchCurrents faultCurrents(const Model& m, const std::string& name) {
+  BranchCurrents c;
+  c.kind = "fault";
+  c.name = name;
+  const net::SwitchGroup* g = m.faults.at(name);
+  for (const auto& f : m.spec.faults()) {
+    if (f.name() != name) continue;
+    c.from = f.bus();
+    const std::string& ph = f.phases();
+    auto phase = [](char x) { return x - 'a'; };
+    if (f.kind() == Fault::LL) {
+      c.i[phase(ph[0])] = g->poles[0]->currentPtr();
+      c.i[phase(ph[1])] = g->poles[0]->currentPtr();
+      c.sign[phase(ph[1])] = -1.0;
+    } else {
+      for (std::size_t k = 0; k < ph.size(); ++k) c.i[phase(ph[k])] = g->poles[k]->currentPtr();
+    }
+  }
+  return c;
+}
+
 const ElementKind kFaultKind{"faults", "fault", fill, validate, connect, condition, build};
 const ProbeKind kFaultProbe{"fault", "faults", "fault", check, resolve};
 

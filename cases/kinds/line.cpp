@@ -184,6 +184,21 @@ void connect(const Case& c, Topology& t) {
 
 }  // namespace
 
+// Its series current, from `from` to `to` (network/passive_bank.h LineProbe).
+BranchCurrents lineCurrents(const Model& m, const std::string& name) {
+  BranchCurrents c;
+  c.kind = "line";
+  c.name = name;
+  const net::LineProbe& l = m.lines.at(name);
+  for (int k = 0; k < 3; ++k) c.i[k] = l.currentPtr(k);
+  for (const auto& x : m.spec.lines())
+    if (x.name() == name) {
+      c.from = x.from();
+      c.to = x.to();
+    }
+  return c;
+}
+
 const ElementKind kLineKind{"lines", "line", nullptr, validate, connect, condition, build};
 const ProbeKind kLineProbe{"line", "lines", "line", check, resolve};
 

@@ -83,6 +83,18 @@ void connect(const Case& c, Topology& t) {
 
 }  // namespace
 
+// Its phase currents (as its probe records them) at its bus.
+BranchCurrents sourceCurrents(const Model& m, const std::string& name) {
+  BranchCurrents c;
+  c.kind = "source";
+  c.name = name;
+  const net::ThreePhaseSource* s = m.sources.at(name);
+  for (int k = 0; k < 3; ++k) c.i[k] = s->currentPtr(k);
+  for (const auto& x : m.spec.sources())
+    if (x.name() == name) c.from = x.bus();
+  return c;
+}
+
 const ElementKind kSourceKind{"sources", "source", fill, validate, connect, condition, build};
 const ProbeKind kSourceProbe{"source", "sources", "source", check, resolve};
 

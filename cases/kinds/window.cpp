@@ -39,8 +39,11 @@ void validateWindows(Checker& c) {
             lbl + ": field rocof_window_s must be > 0 (got " + num(w.rocof_window_s()) + ")");
     for (int k = 0; k < w.elements_size(); ++k) {
       const std::string& e = w.elements(k);
-      if (!hasName(s.buses(), e) && !hasName(s.inverters(), e))
-        c.add(el("elements", k), lbl + ": field elements: '" + e + "' is not a bus or an inverter");
+      if (!hasName(s.buses(), e) && !hasName(s.inverters(), e) && !hasName(s.lines(), e) &&
+          !hasName(s.breakers(), e) && !hasName(s.sources(), e) && !hasName(s.faults(), e))
+        c.add(el("elements", k), lbl + ": field elements: '" + e +
+                                     "' is not a bus, an inverter, a line, a breaker, a source "
+                                     "or a fault");
     }
   }
 }
@@ -81,6 +84,7 @@ void Model::planWindows() {
       if (wanted(spec.buses(b).name())) tapBus(*this, plan, b, span);
     for (int i = 0; i < spec.inverters_size(); ++i)
       if (wanted(spec.inverters(i).name())) tapInverter(*this, plan, i, span);
+    tapBranches(*this, plan, wanted);
     bytes += 8.0 * plan.tap.keptDoubles();
     windows.push_back(std::move(plan));
   }

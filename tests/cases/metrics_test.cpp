@@ -521,3 +521,126 @@ TEST(Metrics, WindowShorterThanACycleHasNoLineQuantities) {
 
 }  // namespace
 }  // namespace mg::cases::metrics
+
+namespace mg::cases::metrics {
+namespace {
+
+// Fortescue on phasors built from known sequence sets: each set comes back exactly (to rounding,
+// 1e-12 of unit phasors).
+TEST(Metrics, SequenceComponentsOfKnownSets) {
+  const std::complex<double> a = std::polar(1.0, 2.0 * std::numbers::pi / 3.0);
+  const std::complex<double> x0 = std::polar(0.3, 0.4), x1 = std::polar(1.0, -0.2),
+                             x2 = std::polar(0.5, 2.5);
+  // Phase a, b, c of the sum of a zero-, a positive- and a negative-sequence set.
+  const std::array<std::complex<double>, 3> abc{x0 + x1 + x2, x0 + a * a * x1 + a * x2,
+                                                x0 + a * x1 + a * a * x2};
+  const Sequence s = sequenceComponents(abc);
+  EXPECT_NEAR(std::abs(s.zero - x0), 0.0, 1e-12);
+  EXPECT_NEAR(std::abs(s.positive - x1), 0.0, 1e-12);
+  EXPECT_NEAR(std::abs(s.negative - x2), 0.0, 1e-12);
+  // An SLG fault's currents (I_a only): I0 = I1 = I2 = I_a / 3.
+  const Sequence slg = sequenceComponents({std::complex<double>(3.0, -1.5), 0.0, 0.0});
+  for (const auto& x : {slg.zero, slg.positive, slg.negative})
+    EXPECT_NEAR(std::abs(x - std::complex<double>(1.0, -0.5)), 0.0, 1e-15);
+  EXPECT_TRUE(std::isnan(angleDeg(0.0)));
+  EXPECT_NEAR(angleDeg(std::complex<double>(0.0, 2.0)), 90.0, 1e-12);
+}
+
+// The rms phasor of sqrt2 X cos(w t + phi) over whole cycles is X at angle phi (referred to cos
+// at the first sample), exact to rounding: 1e-9 of X over 200000 samples; a 3rd harmonic and a
+// dc component over whole cycles add nothing (the DFT's orthogonality over whole cycles).
+TEST(Metrics, FundamentalPhasorOverWholeCycles) {
+  const double phi = 0.7;
+  const auto x = sampled(200000, [&](double t) {
+    return std::numbers::sqrt2 * 10.0 * std::cos(2 * kPi * kF * t + phi) +
+           3.0 * std::sin(6 * kPi * kF * t) + 4.0;
+  });
+  const std::complex<double> p = fundamentalPhasor(x, kDt, kF);
+  EXPECT_NEAR(std::abs(p), 10.0, 1e-8);
+  EXPECT_NEAR(std::arg(p), phi, 1e-9);
+}
+
+// The moving one-cycle mean of i(t) = A sin(w t + b) + D exp(-t / tau) from t = 0: the
+// sinusoid's sum over any whole cycle of N = 1 / (f dt) samples is 0 (to rounding), so the largest
+// |mean| is the first cycle's, D (1/N) sum_{k<N} exp(-k dt / tau), a geometric sum computed here.
+// A window shorter than a cycle has none (NaN).
+TEST(Metrics, DcOffsetPeakIsTheFirstCycleMeanOfTheDecay) {
+  const double amp = 100.0, d = -60.0, tau = 0.03, dt = 1e-5;
+  const auto x = sampled(
+      20000,
+      [&](double t) { return amp * std::sin(2 * kPi * kF * t + 0.3) + d * std::exp(-t / tau); },
+      dt);
+  const std::size_t n = 2000;  // one cycle
+  const double r = std::exp(-dt / tau);
+  const double expected = std::abs(d) * (1.0 - std::pow(r, n)) / (1.0 - r) / static_cast<double>(n);
+  EXPECT_NEAR(dcOffsetPeak(x, dt, kF), expected, 1e-9 * amp);
+  // The continuous limit (tau / T)(1 - exp(-T / tau)) is within dt / (2 tau) of it.
+  EXPECT_NEAR(expected / std::abs(d), tau / 0.02 * (1.0 - std::exp(-0.02 / tau)), 0.5 * dt / tau);
+  // A pure sinusoid has no offset (rounding: 1e-10 of its amplitude).
+  const auto s = sampled(
+      20000, [&](double t) { return amp * std::sin(2 * kPi * kF * t + 1.1); }, dt);
+  EXPECT_NEAR(dcOffsetPeak(s, dt, kF), 0.0, 1e-10 * amp);
+  EXPECT_TRUE(std::isnan(dcOffsetPeak(std::span<const double>(x).first(1999), dt, kF)));
+}
+
+// A branch window on synthetic currents and voltages: a balanced set v (230 V rms at 48 Hz, off
+// the 50 Hz nominal, 2500 samples a cycle) and i lagging by 30 degrees (10 A rms) with a
+// negative-sequence part (2 A), over 0.1 s (12001 samples, 4.8 cycles: a line span of the last 4,
+// 10000 samples): rms per phase, peak, the sequence currents at the measured frequency (48 Hz to
+// 1e-9 Hz, so the phasors are exact to rounding; the angle reference is cos at the span's first
+// sample, where v_a's own angle is 0 by construction), and P, Q = 3 V I1 cos / sin 30 degrees (the
+// negative-sequence current does no mean power with a positive-sequence voltage over whole
+// cycles).
+TEST(Metrics, BranchWindowOfAKnownSet) {
+  const double f = 48.0, dt = 1.0 / (48.0 * 2500.0), v = 230.0, i1 = 10.0, i2 = 2.0, lag = kPi / 6;
+  const std::size_t n = 12001;
+  const double t_span = static_cast<double>(n - 10000) * dt;
+  std::array<std::vector<double>, 3> vs, is;
+  for (int k = 0; k < 3; ++k) {
+    const double shift = -2.0 * kPi / 3.0 * k;  // positive sequence a, b, c
+    vs[k] = sampled(
+        n,
+        [&](double t) {
+          return std::numbers::sqrt2 * v * std::cos(2 * kPi * f * (t - t_span) + shift);
+        },
+        dt);
+    is[k] = sampled(
+        n,
+        [&](double t) {
+          const double w = 2 * kPi * f * (t - t_span);
+          return std::numbers::sqrt2 * (i1 * std::cos(w - lag + shift) + i2 * std::cos(w - shift));
+        },
+        dt);
+  }
+  BranchSamples s;
+  for (int k = 0; k < 3; ++k) {
+    s.v_from[k] = vs[k];
+    s.v_to[k] = vs[k];
+    s.i[k] = is[k];
+  }
+  const BranchWindow r = branchWindow(s, dt, 50.0);
+  EXPECT_NEAR(r.f_Hz, f, 1e-9);
+  EXPECT_NEAR(std::abs(r.sequence.positive), i1, 1e-9);
+  EXPECT_NEAR(angleDeg(r.sequence.positive), -30.0, 1e-7);
+  EXPECT_NEAR(std::abs(r.sequence.negative), i2, 1e-9);
+  EXPECT_NEAR(angleDeg(r.sequence.negative), 0.0, 1e-7);
+  EXPECT_NEAR(std::abs(r.sequence.zero), 0.0, 1e-9);
+  // Phase rms from the two sequences: |I1 e^{-j lag} + I2 a^{+-k}|.
+  for (int k = 0; k < 3; ++k) {
+    const double shift = -2.0 * kPi / 3.0 * k;
+    const double expected = std::abs(std::polar(i1, -lag + shift) + std::polar(i2, -shift));
+    EXPECT_NEAR(r.i_rms_A[k], expected, 1e-9) << k;
+    EXPECT_NEAR(r.i_peak_A[k], std::numbers::sqrt2 * expected, 1e-3) << k;  // sampled peak
+  }
+  EXPECT_NEAR(r.p_from_W, 3 * v * i1 * std::cos(lag), 1e-6);
+  EXPECT_NEAR(r.q_from_var, 3 * v * i1 * std::sin(lag), 1e-6);
+  EXPECT_EQ(r.p_to_W, r.p_from_W);
+  // Bus sequence voltages of the same set: V1 = 230 at 0 degrees, no V2, V0.
+  const BusSequence b = busSequence(s.v_from, dt, 50.0);
+  EXPECT_NEAR(std::abs(b.v.positive), v, 1e-9);
+  EXPECT_NEAR(angleDeg(b.v.positive), 0.0, 1e-7);
+  EXPECT_NEAR(b.unbalance, 0.0, 1e-12);
+}
+
+}  // namespace
+}  // namespace mg::cases::metrics
