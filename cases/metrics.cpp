@@ -736,18 +736,19 @@ double spanFrequency(double f_Hz, double f_nominal_Hz) {
   return std::isnan(f_Hz) || f_Hz < 0.5 * f_nominal_Hz ? f_nominal_Hz : f_Hz;
 }
 
-std::array<double, 2> meanPower(const std::array<std::span<const double>, 3>& v,
-                                const std::array<std::span<const double>, 3>& i) {
+std::array<double, 2> branchPower(const std::array<std::span<const double>, 3>& v,
+                                  const std::array<std::span<const double>, 3>& i, double dt_s,
+                                  double f_Hz) {
   const std::size_t n = std::min(v[0].size(), i[0].size());
   if (n == 0) return {kNaN, kNaN};
-  constexpr double kInvSqrt3 = 0.5773502691896258;
-  double p = 0.0, q = 0.0;
-  for (std::size_t k = 0; k < n; ++k) {
-    const double a = v[0][k], b = v[1][k], c = v[2][k];
-    p += a * i[0][k] + b * i[1][k] + c * i[2][k];
-    q += kInvSqrt3 * ((b - c) * i[0][k] + (c - a) * i[1][k] + (a - b) * i[2][k]);
-  }
-  return {p / static_cast<double>(n), q / static_cast<double>(n)};
+  double p = 0.0;
+  for (std::size_t k = 0; k < n; ++k)
+    p += v[0][k] * i[0][k] + v[1][k] * i[1][k] + v[2][k] * i[2][k];
+  double q = 0.0;
+  for (int k = 0; k < 3; ++k)
+    q += std::imag(fundamentalPhasor(v[k].first(n), dt_s, f_Hz) *
+                   std::conj(fundamentalPhasor(i[k].first(n), dt_s, f_Hz)));
+  return {p / static_cast<double>(n), q};
 }
 
 namespace {
@@ -784,11 +785,11 @@ BranchWindow branchWindow(const BranchSamples& s, double dt_s, double f_nominal_
   // A phasor needs whole cycles: none under one.
   if (lineSpanSamples(s.i[0].size(), dt_s, out.f_Hz) > 0)
     out.sequence = sequenceOver(i_span, dt_s, out.f_Hz);
-  const auto p_from = meanPower(lineSpans(s.v_from, dt_s, out.f_Hz), i_span);
+  const auto p_from = branchPower(lineSpans(s.v_from, dt_s, out.f_Hz), i_span, dt_s, out.f_Hz);
   out.p_from_W = p_from[0];
   out.q_from_var = p_from[1];
   if (!s.v_to[0].empty()) {
-    const auto p_to = meanPower(lineSpans(s.v_to, dt_s, out.f_Hz), i_span);
+    const auto p_to = branchPower(lineSpans(s.v_to, dt_s, out.f_Hz), i_span, dt_s, out.f_Hz);
     out.p_to_W = p_to[0];
     out.q_to_var = p_to[1];
   }

@@ -292,10 +292,13 @@ double angleDeg(std::complex<double> x);
 //     span at f_Hz, angles referred to cos(2 pi f_Hz (t - t_s)), t_s the span's first sample (the
 //     same reference as the from-bus's own sequence voltages, BusSequence, when its f and span are
 //     the same: angle(I1) - angle(V1) is then the angle by which the current lags).
-//   p_from_W, q_from_var (p_to_W, q_to_var): the mean over the line span of the three-phase
-//     instantaneous p = v . i and q = (v_bc i_a + v_ca i_b + v_ab i_c) / sqrt3 at the from (to)
-//     end, i counted from the from bus towards the to bus (for a line, its series current: the
-//     shunt capacitance's charging current is not in it).
+//   p_from_W, q_from_var (p_to_W, q_to_var) at the from (to) end, i counted from the from bus
+//     towards the to bus (for a line, its series current: the shunt capacitance's charging current
+//     is not in it), over the line span: P the mean of the instantaneous p = v . i; Q the
+//     fundamental reactive power of the three phases, Im(Va Ia* + Vb Ib* + Vc Ic*) = 3 Im(V0 I0* +
+//     V1 I1* + V2 I2*) of their fundamentalPhasors. (The inverters' q = (v_bc i_a + v_ca i_b +
+//     v_ab i_c) / sqrt3 counts V2 I2* with the opposite sign and V0 I0* not at all: the two agree
+//     for a balanced set, not in a fault.)
 struct BranchSamples {
   std::array<std::span<const double>, 3> i, v_from, v_to;
   std::size_t dc_from = 0;  // the sample the dc offset counts from
@@ -308,10 +311,11 @@ struct BranchWindow {
   double p_from_W = kNaN, q_from_var = kNaN, p_to_W = kNaN, q_to_var = kNaN;
 };
 BranchWindow branchWindow(const BranchSamples& s, double dt_s, double f_nominal_Hz);
-// Mean three-phase instantaneous p and q (as above) of voltages v and currents i over their
-// samples, {NaN, NaN} if empty.
-std::array<double, 2> meanPower(const std::array<std::span<const double>, 3>& v,
-                                const std::array<std::span<const double>, 3>& i);
+// P and Q (as above) of voltages v and currents i over their samples (whole cycles of f_Hz), {NaN,
+// NaN} if empty.
+std::array<double, 2> branchPower(const std::array<std::span<const double>, 3>& v,
+                                  const std::array<std::span<const double>, 3>& i, double dt_s,
+                                  double f_Hz);
 
 // The sequence voltages of a bus over its line span (f_Hz and span as BusWindow's: the bus's
 // measured frequency, the nominal's where it is NaN or below f_nominal / 2): the rms phasors V0,

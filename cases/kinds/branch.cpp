@@ -138,13 +138,17 @@ Json branchList(const Model& m, std::int64_t reached, const std::string& kind, b
 
 }  // namespace
 
+// An angle is null where its component is below 1e-9 of the largest of the three (rounding,
+// e.g. the I0 of a three-wire branch: no angle to speak of).
 void sequenceJson(const metrics::Sequence& s, const char* q, const char* unit, Json& j) {
   const std::string name(q);
   const std::pair<const char*, std::complex<double>> parts[] = {
       {"0", s.zero}, {"1", s.positive}, {"2", s.negative}};
+  const double largest = std::max({std::abs(s.zero), std::abs(s.positive), std::abs(s.negative)});
   for (const auto& [k, x] : parts) {
     j[name + k + "_" + unit] = numberOrNull(std::abs(x));
-    j[name + k + "_deg"] = numberOrNull(metrics::angleDeg(x));
+    j[name + k + "_deg"] =
+        numberOrNull(std::abs(x) > 1e-9 * largest ? metrics::angleDeg(x) : metrics::kNaN);
   }
 }
 
