@@ -84,7 +84,7 @@ TEST(Build, SummaryHasTheDocumentedKeysInOrder) {
                                          "wall_s",         "realtime_factor",  "threads",
                                          "factorizations", "refactorizations", "topology_changes",
                                          "overrides",      "inverters",        "buses",
-                                         "health"};
+                                         "faults",         "branches",         "health"};
   EXPECT_EQ(keys, want);
   EXPECT_EQ(r.summary.at("status").get<std::string>(), "ok");
   EXPECT_EQ(r.summary.at("steps").get<std::int64_t>(), 16000);
