@@ -22,6 +22,11 @@
 //     50 ms); harmonics likewise, at their own frequencies. NaN (null) under half a nominal cycle,
 //     or when |u| falls below 10 % of its largest value in the window (the angle is undefined: a
 //     collapsed voltage).
+//   Faults and branches (branchWindow), bus sequence voltages (busSequence): the rms phasors of the
+//     DFT at the measured f over the line span, their sequence components (sequenceComponents),
+//     angles referred to cos(2 pi f (t - t_s)) at the span's first sample t_s; the dc offset as
+//     the peak of the moving one-cycle mean from the application (dcOffsetPeak). Definitions and
+//     limits below.
 //   zeroCrossingFrequency: (upward zero crossings - 1) / (time between the first and the last),
 //     crossings linearly interpolated, re-armed only after the signal falls below -half its
 //     peak, so switching ripple around zero does not count twice.
