@@ -183,7 +183,7 @@ struct BranchCurrents {
   std::string name;
   std::array<const double*, 3> i{};
   std::array<double, 3> sign{1.0, 1.0, 1.0};
-  std::string from, to;  // to: "" but for lines and breakers
+  std::string from, to;  // to: "" but for lines
 };
 BranchCurrents lineCurrents(const Model& m, const std::string& name);     // kinds/line.cpp
 BranchCurrents breakerCurrents(const Model& m, const std::string& name);  // kinds/breaker.cpp

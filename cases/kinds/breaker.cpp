@@ -77,7 +77,8 @@ void connect(const Case& c, Topology& t) {
 
 }  // namespace
 
-// Its poles' currents, from `from` to `to`.
+// Its poles' currents, from `from` to `to`; P and Q at `from` (a closed breaker's two ends
+// differ only by its r_closed_ohm).
 BranchCurrents breakerCurrents(const Model& m, const std::string& name) {
   BranchCurrents c;
   c.kind = "breaker";
@@ -85,10 +86,7 @@ BranchCurrents breakerCurrents(const Model& m, const std::string& name) {
   const net::SwitchGroup* g = m.breakers.at(name);
   for (int k = 0; k < 3; ++k) c.i[k] = g->poles[k]->currentPtr();
   for (const auto& x : m.spec.breakers())
-    if (x.name() == name) {
-      c.from = x.from();
-      c.to = x.to();
-    }
+    if (x.name() == name) c.from = x.from();
   return c;
 }
 

@@ -97,12 +97,12 @@ TEST_F(BoltedFault, SteadyCurrentIsVOverZ) {
 }
 
 // The asymmetric peak: the largest |i(t)| of the formula (on a 1 us grid over the first 0.2 s)
-// against the window's sampled peak. The fault instant is known to a step (the switch closes at
-// the step of t_f, so the circuit may see it up to dt = 1e-5 s early: an angle of w dt = 3.1e-3
-// rad), which moves phase a's peak (at a - phi = -90 degrees, an extremum in a) only to second
-// order but b's and c's by up to dI/da * w dt, about 0.3 %: 1e-3 for a, 5e-3 for b and c. The
-// dc offset: the first cycle's mean of the decay, sqrt2 V / |Z| |sin(a - phi)| (tau / T)(1 -
-// e^{-T / tau}) (metrics.h dcOffsetPeak), to the same tolerances.
+// against the window's sampled peak. The dc offset: the first cycle's mean of the decay, sqrt2 V
+// / |Z| |sin(a - phi)| (tau / T)(1 - e^{-T / tau}) (metrics.h dcOffsetPeak; the sampled mean of
+// N = 2000 samples from the instant is above this integral by dt / (2 tau) = 1.7e-4). Measured:
+// peaks within 5e-7 (the 1 us grid and the step error), offsets 1.74e-4 above (the dt / 2 tau),
+// so the fault acts at t_f itself (an instant a step off would move b's and c's peaks by dI/da
+// w dt, 3e-3). Asked: 1e-5 on the peaks, 3e-4 on the offsets.
 TEST_F(BoltedFault, AsymmetricPeakAndDcOffsetFromXOverRAndTheInstant) {
   const double T = 1.0 / kF;
   for (int k = 0; k < 3; ++k) {
@@ -110,10 +110,9 @@ TEST_F(BoltedFault, AsymmetricPeakAndDcOffsetFromXOverRAndTheInstant) {
     for (double t = 0; t < 0.2; t += 1e-6) peak = std::max(peak, std::abs(current(k, t)));
     const double dc = std::numbers::sqrt2 * kV / z() * std::abs(std::sin(angleOf(k) - phi())) *
                       tau() / T * (1.0 - std::exp(-T / tau()));
-    const double tol = k == 0 ? 1e-3 : 5e-3;
     const std::string i = "[" + std::to_string(k) + "]";
-    EXPECT_NEAR(number(*summary_, "faults[f].windows[onset].i_peak_A" + i) / peak, 1.0, tol) << k;
-    EXPECT_NEAR(number(*summary_, "faults[f].windows[onset].dc_offset_A" + i) / dc, 1.0, tol) << k;
+    EXPECT_NEAR(number(*summary_, "faults[f].windows[onset].i_peak_A" + i) / peak, 1.0, 1e-5) << k;
+    EXPECT_NEAR(number(*summary_, "faults[f].windows[onset].dc_offset_A" + i) / dc, 1.0, 3e-4) << k;
   }
   // Phase a's peak is the classical 1 + e^{-pi / (X/R)}-ish multiple of the steady peak: 1.7 here.
   EXPECT_GT(
@@ -181,6 +180,57 @@ TEST(Faults, SlgSequenceCurrentsAgainstTheSequenceNetworks) {
   // The angle of I1 against the bus's V1 (same bus, same f and span: the reference cancels).
   const double lag = number(s, "buses[b2].windows[fault].v1_deg") - a0;
   EXPECT_NEAR(lag, std::arg(v1 / i0) * 180 / kPi, 0.01);
+}
+
+// An LL fault (a to b through r_f = 0.2 ohm, one pole) at the bus of a grid source (Z_s = 0.05 +
+// j0.0628 ohm per phase): the loop a-b sees the line-to-line emf 400 V behind 2 Z_s + r_f, so
+// I_a = -I_b = 400 / |2 Z_s + r_f| (1159 A) and phase c none; then I0 = 0 (the pole's current
+// leaves by b: a wrong sign of b's current would give I0 = 2 I_a / 3) and |I1| = |I2| = I_a /
+// sqrt3. Tolerance 1e-4 relative as for the SLG case (the unbalanced bus's f_Hz).
+TEST(Faults, LlFaultCurrentLeavesByTheSecondPhase) {
+  const Json s = run(R"pb(solver { dt_s: 1e-5 t_end_s: 0.3 }
+    buses { name: "b1" v_ll_rms_V: 400 }
+    sources { name: "g" bus: "b1" r_ohm: 0.05 l_H: 2e-4 }
+    faults { name: "f" bus: "b1" kind: LL phases: "ab" r_fault_ohm: 0.2 }
+    events { t_s: 0.05 fault_apply: "f" }
+    windows { name: "fault" t0_s: 0.1 t1_s: 0.3 })pb");
+  const double i_a = 400.0 / std::abs(2.0 * cd(0.05, 2 * kPi * 50 * 2e-4) + 0.2);
+  EXPECT_NEAR(number(s, "faults[f].windows[fault].i_rms_A[0]") / i_a, 1.0, 1e-4);
+  EXPECT_NEAR(number(s, "faults[f].windows[fault].i_rms_A[1]") / i_a, 1.0, 1e-4);
+  EXPECT_EQ(number(s, "faults[f].windows[fault].i_rms_A[2]"), 0.0);
+  EXPECT_LT(number(s, "faults[f].windows[fault].i0_A"), 1e-9 * i_a);
+  EXPECT_NEAR(number(s, "faults[f].windows[fault].i1_A") / (i_a / std::sqrt(3.0)), 1.0, 1e-4);
+  EXPECT_NEAR(number(s, "faults[f].windows[fault].i2_A") / (i_a / std::sqrt(3.0)), 1.0, 1e-4);
+  // The fault's P: I_a^2 r_f in its one pole.
+  EXPECT_NEAR(number(s, "faults[f].windows[fault].p_W") / (i_a * i_a * 0.2), 1.0, 2e-4);
+}
+
+// A probed breaker (r_closed 1e-4 ohm) between a grid source (1 mohm) and a 3 kW resistive load
+// (R = 400^2 / 3000 ohm per phase, as Build.BusRmsOverWholeCyclesOfTheMeasuredFrequency): its
+// entry in "branches" (kind breaker) carries I = (400 / sqrt3) / (R + 1.1e-3) in each phase, only
+// the positive sequence, and P = 3 I^2 (R + 1e-4) at its from bus (1e-6 relative: a balanced
+// resistive circuit, exact but for rounding and the R-L step error of the source, 8e-7 ... here
+// with no inductance, none), Q = 0.
+TEST(Faults, BreakerBranchCarriesTheLoad) {
+  const Json s = run(R"pb(solver { dt_s: 2e-5 t_end_s: 0.2 }
+    buses { name: "b1" v_ll_rms_V: 400 }
+    buses { name: "b2" v_ll_rms_V: 400 }
+    sources { name: "g" bus: "b1" r_ohm: 1e-3 }
+    breakers { name: "brk" from: "b1" to: "b2" closed: true r_closed_ohm: 1e-4 }
+    loads { name: "ld" bus: "b2" p_W: 3000 }
+    probes: "breaker:brk:i"
+    windows { name: "w" t0_s: 0.1 t1_s: 0.2 })pb");
+  const Json& b = s.at("branches").at(0);
+  EXPECT_EQ(b.at("name").get<std::string>(), "brk");
+  EXPECT_EQ(b.at("kind").get<std::string>(), "breaker");
+  const double r = 400.0 * 400.0 / 3000.0, i = 400.0 / std::sqrt(3.0) / (r + 1.1e-3);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_NEAR(number(s, "branches[brk].windows[w].i_rms_A[" + std::to_string(k) + "]") / i, 1.0,
+                1e-6);
+  EXPECT_NEAR(number(s, "branches[brk].windows[w].i1_A") / i, 1.0, 1e-6);
+  EXPECT_LT(number(s, "branches[brk].windows[w].i2_A"), 1e-6 * i);
+  EXPECT_NEAR(number(s, "branches[brk].windows[w].p_W") / (3 * i * i * (r + 1e-4)), 1.0, 1e-6);
+  EXPECT_NEAR(number(s, "branches[brk].windows[w].q_var") / 3000.0, 0.0, 1e-6);
 }
 
 }  // namespace
