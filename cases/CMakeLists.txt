@@ -38,6 +38,7 @@ add_library(mg_cases STATIC
   kinds/window.cpp
   overrides.cpp
   metrics.cpp
+  plots.cpp
   window_health.cpp
   health.cpp
   build.cpp

@@ -130,7 +130,8 @@ bool isOwnTopFile(std::string n) {
 }
 
 bool isOwnPlotFile(const std::string& n) {
-  return endsWith(n, ".png") || n == "plots.gp" || n == "plots.gp.tmp" || n == "gnuplot.log";
+  return endsWith(n, ".png") || endsWith(n, ".dat") || endsWith(n, ".dat.tmp") || n == "plots.gp" ||
+         n == "plots.gp.tmp" || n == "gnuplot.log";
 }
 
 // The COMTRADE base path (relative) that the folder's case.pbtxt names, or "".
@@ -468,15 +469,18 @@ std::string shellQuoted(const std::string& s) {
 }
 
 std::string script(const std::string& terminal, const std::string& csv, std::int64_t rows,
-                   const std::string& dir, const std::vector<PlotGroup>& groups) {
+                   const std::vector<PlotGroup>& groups) {
   // At most about 50000 points per curve: the overview stays quick to draw and to look at.
   const std::int64_t every = std::max<std::int64_t>(1, rows / 50000);
-  std::string s = "set terminal " + terminal +
-                  " size 1200,500\n"
-                  "set datafile separator ','\n"
-                  "set grid\nset key outside right\nset xlabel 't [s]'\n";
+  std::string s =
+      "# Rerun from this folder: gnuplot plots.gp\n"
+      "set terminal " +
+      terminal +
+      " size 1200,500\n"
+      "set datafile separator ','\n"
+      "set grid\nset key outside right\nset xlabel 't [s]'\n";
   for (const auto& g : groups) {
-    s += "set output " + quoted((fs::path(dir) / g.file).string()) + "\n";
+    s += "set output " + quoted(g.file) + "\n";
     s += "set title " + quoted(g.title) + " noenhanced\n";
     s += "set ylabel " + quoted("[" + g.unit + "]") + " noenhanced\n";
     s += "plot ";
@@ -493,25 +497,35 @@ std::string script(const std::string& terminal, const std::string& csv, std::int
 
 }  // namespace
 
-std::vector<std::string> makePlots(const std::string& csv_path, std::int64_t rows,
-                                   const std::string& plot_dir,
-                                   const std::vector<PlotGroup>& groups) {
+void runGnuplot(const std::string& plot_dir,
+                const std::function<std::string(const std::string& terminal)>& script_for) {
   fs::create_directories(plot_dir);
   const std::string script_path = (fs::path(plot_dir) / "plots.gp").string();
-  // pngcairo draws anti-aliased lines; the libgd png terminal is the fallback.
-  for (const char* terminal : {"pngcairo", "png"}) {
-    writeTextFile(script_path, script(terminal, csv_path, rows, plot_dir, groups));
-    const std::string command = "gnuplot " + shellQuoted(script_path) + " 2>" +
-                                shellQuoted((fs::path(plot_dir) / "gnuplot.log").string());
-    if (std::system(command.c_str()) == 0) {
-      std::vector<std::string> files;
-      for (const auto& g : groups) files.push_back((fs::path(plot_dir) / g.file).string());
-      return files;
-    }
+  // The libgd png terminal draws several times faster than pngcairo (plots must not take longer
+  // than the run, cases/README.md); pngcairo is the fallback for a gnuplot built without libgd.
+  for (const char* terminal : {"png truecolor font ',11'", "pngcairo font ',10'"}) {
+    writeTextFile(script_path, script_for(terminal));
+    // From the plots folder: every path in plots.gp is relative to it, so the script reruns
+    // there after the working folder DIR.tmp-<pid> has become DIR.
+    const std::string command =
+        "cd " + shellQuoted(plot_dir) + " && gnuplot plots.gp 2>gnuplot.log";
+    if (std::system(command.c_str()) == 0) return;
   }
   throw InputError(
       "--plot: gnuplot failed (is it installed? scripts/setup.sh installs gnuplot-nox); see " +
       (fs::path(plot_dir) / "gnuplot.log").string());
+}
+
+std::vector<std::string> makePlots(const std::string& csv_path, std::int64_t rows,
+                                   const std::string& plot_dir,
+                                   const std::vector<PlotGroup>& groups) {
+  const std::string csv = fs::path(csv_path).lexically_relative(fs::path(plot_dir)).string();
+  runGnuplot(plot_dir, [&](const std::string& terminal) {
+    return script(terminal, csv.empty() ? csv_path : csv, rows, groups);
+  });
+  std::vector<std::string> files;
+  for (const auto& g : groups) files.push_back((fs::path(plot_dir) / g.file).string());
+  return files;
 }
 
 }  // namespace mg::cases

@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -35,9 +36,9 @@ std::string replaceReservedFile(const std::string& path, const std::string& text
 //  - DIR must not exist, or be an empty folder. A non-empty DIR is refused unless `force`, and
 //    even then only if everything in it is something microgrid writes: case.pbtxt, summary.json,
 //    waveforms.csv, decoupling.csv, sweep.csv, sweep_shard_I_of_N.csv, plots/ (its PNGs,
-//    plots.gp, gnuplot.log), the COMTRADE files its case.pbtxt names, the case_* and variant
-//    folders of sweeps and decouple studies (each by the same rule), and the *.tmp files of those.
-//    Anything else is refused by name, and nothing is removed.
+//    .dat data, plots.gp, gnuplot.log), the COMTRADE files its case.pbtxt names, the case_* and
+//    variant folders of sweeps and decouple studies (each by the same rule), and the *.tmp files of
+//    those. Anything else is refused by name, and nothing is removed.
 //  - DIR (or the folder that would hold it) must be writable, and a DIR to replace must not be a
 //    mount point, so a folder that cannot be replaced is refused before the run, not after it.
 //  - The run writes into the sibling DIR.tmp-<pid> and renames it to DIR when it ends, whether it
@@ -85,6 +86,11 @@ struct PlotGroup {
   std::vector<int> columns;
   std::vector<std::string> titles;  // one per column, e.g. "a"
 };
+// Writes `script_for(terminal)` to plot_dir/plots.gp and runs gnuplot on it from plot_dir (so
+// plots.gp reruns there: its paths are relative), trying the png terminal, then pngcairo. Throws
+// InputError if gnuplot is missing or fails (the message says to install gnuplot-nox).
+void runGnuplot(const std::string& plot_dir,
+                const std::function<std::string(const std::string& terminal)>& script_for);
 // Runs gnuplot on csv_path into plot_dir; returns the PNG paths written. Throws InputError if
 // gnuplot is missing or fails (the message says to install gnuplot-nox).
 std::vector<std::string> makePlots(const std::string& csv_path, std::int64_t rows,
