@@ -151,9 +151,12 @@ Spread spreadOf(std::vector<double>& values) {
 std::vector<std::size_t> worstUnits(const std::vector<double>& deviation, std::size_t count) {
   std::vector<std::size_t> order(deviation.size());
   for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-    return deviation[a] > deviation[b];  // NaN never compares greater: it sorts last
-  });
+  // NaN (a unit without samples after the start-up) sorts last: as -infinity.
+  auto key = [&](std::size_t k) {
+    return std::isnan(deviation[k]) ? -std::numeric_limits<double>::infinity() : deviation[k];
+  };
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return key(a) > key(b); });
   order.resize(std::min(count, order.size()));
   return order;
 }

@@ -1,6 +1,7 @@
 // Every path of the microgrid command, through the built binary.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 
 #include "tests/app/cli.h"
@@ -214,12 +215,35 @@ TEST(Cli, Plot) {
   TempDir dir;
   const Result r = microgrid({"run", kDemo, "--out", "o", "--plot", "--quiet"}, dir.path());
   ASSERT_EQ(r.code, 0) << r.err;
-  for (const char* png : {"o/plots/b2_v.png", "o/plots/src_i.png", "o/plots/f1_i.png"}) {
-    ASSERT_TRUE(fs::exists(dir.file(png))) << png;
-    EXPECT_EQ(slurp(dir.file(png)).substr(1, 3), "PNG") << png;
+  // One PNG per quantity kind (cases/plots.h): the two buses' voltages together.
+  const std::vector<std::string> pngs = {"plots/bus_v.png", "plots/source_i.png",
+                                         "plots/fault_i.png"};
+  for (const auto& png : pngs) {
+    ASSERT_TRUE(fs::exists(dir.file("o/" + png))) << png;
+    EXPECT_EQ(slurp(dir.file("o/" + png)).substr(1, 3), "PNG") << png;
   }
-  EXPECT_EQ(jsonFile(dir.file("o/summary.json")).at("plots"),
-            nlohmann::json({"plots/b2_v.png", "plots/src_i.png", "plots/f1_i.png"}));
+  EXPECT_EQ(jsonFile(dir.file("o/summary.json")).at("plots"), nlohmann::json(pngs));
+}
+
+// plots.gp reruns from the final folder, even after the folder has moved: every path in it is
+// relative to the plots folder (none into the working folder DIR.tmp-<pid>).
+TEST(Cli, PlotScriptRerunsFromThePlotsFolder) {
+  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0)
+    GTEST_SKIP() << "gnuplot is not installed (scripts/setup.sh installs gnuplot-nox)";
+  TempDir dir;
+  const Result r = microgrid({"run", kDemo, "--out", "o", "--plot", "--quiet"}, dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  fs::rename(dir.file("o"), dir.file("moved"));
+  const std::vector<std::string> pngs = {"bus_v.png", "source_i.png", "fault_i.png"};
+  for (const auto& png : pngs) ASSERT_TRUE(fs::remove(dir.file("moved/plots/" + png))) << png;
+  const std::string command =
+      "cd '" + dir.file("moved/plots") + "' && gnuplot plots.gp 2>rerun.log";
+  ASSERT_EQ(std::system(command.c_str()), 0) << slurp(dir.file("moved/plots/rerun.log"));
+  for (const auto& png : pngs) {
+    ASSERT_TRUE(fs::exists(dir.file("moved/plots/" + png))) << png;
+    EXPECT_EQ(slurp(dir.file("moved/plots/" + png)).substr(1, 3), "PNG") << png;
+  }
+  EXPECT_EQ(slurp(dir.file("moved/plots/rerun.log")), "");  // no warning either
 }
 
 TEST(Cli, FailedRunExitsOneAndKeepsOutputs) {

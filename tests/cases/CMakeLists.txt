@@ -11,6 +11,7 @@ add_executable(cases_tests
   outer_loop_test.cpp
   steady_state_test.cpp
   health_test.cpp
+  plots_test.cpp
 )
 target_link_libraries(cases_tests PRIVATE mg_cases mg_test_support nlohmann_json::nlohmann_json
   GTest::gtest_main)
