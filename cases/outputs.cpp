@@ -503,7 +503,7 @@ void runGnuplot(const std::string& plot_dir,
   const std::string script_path = (fs::path(plot_dir) / "plots.gp").string();
   // The libgd png terminal draws several times faster than pngcairo (plots must not take longer
   // than the run, cases/README.md); pngcairo is the fallback for a gnuplot built without libgd.
-  for (const char* terminal : {"png truecolor font ',11'", "pngcairo font ',10'"}) {
+  for (const char* terminal : {"png", "pngcairo"}) {
     writeTextFile(script_path, script_for(terminal));
     // From the plots folder: every path in plots.gp is relative to it, so the script reruns
     // there after the working folder DIR.tmp-<pid> has become DIR.

@@ -311,10 +311,15 @@ std::string curveClause(const std::string& data, const PlotCurve& c) {
 std::string runPlotScript(const std::string& terminal, const std::vector<DrawnPlot>& plots,
                           const std::vector<PlotEvent>& events) {
   std::string s = "# Rerun from this folder: gnuplot plots.gp\n";
-  s += "set terminal " + terminal + " size 1400,560\n";
   s += "set grid\nset key outside right top\nset xlabel 't [s]'\n";
   s += eventMarks(events);
   for (const auto& p : plots) {
+    // libgd's png draws transparent fills (the spread's bands) only in truecolor, at about twice
+    // the cost: only plots with a band ask for it.
+    const bool band = std::any_of(p.curves.begin(), p.curves.end(),
+                                  [](const PlotCurve& c) { return c.column_hi > 0; });
+    s += "set terminal " + terminal + (band && terminal == "png" ? " truecolor" : "") +
+         " size 1400,560\n";
     s += "set output " + gnuplotQuoted(p.file) + "\n";
     s += "set title " + gnuplotQuoted(p.title) + " noenhanced\n";
     s += "set ylabel " + gnuplotQuoted(p.ylabel) + " noenhanced\n";

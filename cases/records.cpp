@@ -44,7 +44,7 @@ namespace {
 // Above this many units of one kind a plot shows their spread (plots.h).
 constexpr std::size_t kMaxUnitsPerPlot = 8;
 // Points per trace after decimation (min/max preserving, plots.h).
-constexpr std::size_t kPointsPerTrace = 3000;
+constexpr std::size_t kPointsPerTrace = 2000;
 // Worst units named (and drawn) in an aggregated plot.
 constexpr std::size_t kWorstUnits = 3;
 
@@ -241,7 +241,7 @@ std::string dataText(const MinMaxDecimator& d, const std::vector<std::size_t>& c
     std::snprintf(buf, sizeof buf, "%.9g", d.times()[r]);
     text += buf;
     for (std::size_t c : cols) {
-      std::snprintf(buf, sizeof buf, " %.7g", d.series(c)[r]);
+      std::snprintf(buf, sizeof buf, " %.10g", d.series(c)[r]);
       text += buf;
     }
     text += '\n';
@@ -292,8 +292,10 @@ Json writePlots(const Model& m, const fs::path& dir, std::int64_t rows) {
   const std::size_t bucket = decimationBucket(rows, kPointsPerTrace);
   std::vector<PlotState> states;
   for (const auto& p : plots) states.push_back(startPlot(p, signals, bucket));
-  // The start-up: the first two nominal cycles stay out of the y-range.
-  const double startup_s = 2.0 / m.spec.f_nominal_hz();
+  // The start-up: the first two nominal cycles (or outputs.plot_y_from_s) stay out of the
+  // y-range.
+  const double startup_s = m.spec.outputs().has_plot_y_from_s() ? m.spec.outputs().plot_y_from_s()
+                                                                : 2.0 / m.spec.f_nominal_hz();
   readWaveforms(dir / "waveforms.csv", states, signals, startup_s);
   const fs::path plot_dir = dir / "plots";
   fs::create_directories(plot_dir);

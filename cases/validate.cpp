@@ -180,6 +180,12 @@ void Checker::comtrade() {
 
 // outputs.snapshot_at_s: 0 (none), or a step of the run after t = 0.
 void Checker::outputs() {
+  // outputs.plot_y_from_s: a time of the run (finiteness: ranges below).
+  const double y_from = c_.outputs().plot_y_from_s();
+  if (c_.outputs().has_plot_y_from_s() && (y_from < 0 || y_from > c_.solver().t_end_s()))
+    add(P()("outputs")("plot_y_from_s"),
+        "outputs: field plot_y_from_s = " + num(y_from) +
+            " must be in [0, t_end_s = " + num(c_.solver().t_end_s()) + "]");
   const double t = c_.outputs().snapshot_at_s();
   const auto& so = c_.solver();
   if (t == 0 || !(so.dt_s() > 0) || !(so.t_end_s() > 0)) return;
