@@ -2,8 +2,10 @@
 #include "cases/plots.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <map>
 
@@ -265,6 +267,59 @@ std::string phaseShade(const std::string& colour, std::size_t phase) {
 std::string phaseColour(std::size_t phase) {
   static const char* kPhases[] = {"#0072B2", "#D55E00", "#009E73"};
   return kPhases[phase % 3];
+}
+
+// A number of waveforms.csv at `c`, to within a few ulp (enough for a plot): its decimal digits
+// (up to 19) and exponent, scaled by a power of ten. libstdc++'s std::from_chars and strtod round
+// exactly and cost most of the plots' time on a long run (perf: 30 % of a 100001-row run). Other
+// forms (nan, inf, more digits) go to strtod. Returns the end of the number, `c` if none.
+const char* parsePlotNumber(const char* c, const char* end, double& out) {
+  const char* p = c;
+  const bool negative = p < end && *p == '-';
+  if (negative || (p < end && *p == '+')) ++p;
+  std::uint64_t mantissa = 0;
+  int digits = 0, exponent = 0;
+  const char* first = p;
+  for (; p < end && *p >= '0' && *p <= '9'; ++p)
+    if (digits < 19)
+      mantissa = mantissa * 10 + static_cast<unsigned>(*p - '0'), ++digits;
+    else
+      ++exponent;
+  if (p < end && *p == '.')
+    for (++p; p < end && *p >= '0' && *p <= '9'; ++p)
+      if (digits < 19)
+        mantissa = mantissa * 10 + static_cast<unsigned>(*p - '0'), ++digits, --exponent;
+  const bool plain = p > first && !(p == first + 1 && *first == '.');
+  if (plain && p < end && (*p == 'e' || *p == 'E')) {
+    const char* q = p + 1;
+    const bool neg_exp = q < end && *q == '-';
+    if (neg_exp || (q < end && *q == '+')) ++q;
+    int e = 0;
+    const char* e_first = q;
+    for (; q < end && *q >= '0' && *q <= '9' && e < 10000; ++q) e = e * 10 + (*q - '0');
+    if (q > e_first) exponent += neg_exp ? -e : e, p = q;
+  }
+  if (!plain || exponent < -300 || exponent > 300 || (p < end && *p != ',' && *p != '\r')) {
+    std::string text(c, static_cast<std::size_t>(end - c));  // strtod needs a terminated string
+    char* stop = nullptr;
+    out = std::strtod(text.c_str(), &stop);
+    return c + (stop - text.c_str());
+  }
+  static const auto kPowers = [] {
+    std::array<double, 23> t{};
+    t[0] = 1.0;
+    for (std::size_t k = 1; k < t.size(); ++k) t[k] = t[k - 1] * 10.0;  // exact up to 1e22
+    return t;
+  }();
+  double v = static_cast<double>(mantissa);
+  if (exponent >= 0)
+    v = exponent < 23 ? v * kPowers[static_cast<std::size_t>(exponent)]
+                      : v * std::pow(10.0, exponent);
+  else
+    v = -exponent < 23 ? v / kPowers[static_cast<std::size_t>(-exponent)]
+                       : v * std::pow(10.0, exponent);
+  out = negative ? -v : v;
+  return p;
 }
 
 std::string gnuplotQuoted(const std::string& s) {

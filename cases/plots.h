@@ -121,6 +121,10 @@ struct PlotEvent {
 // The gnuplot script, run from the plots folder (every path in it is relative to it).
 std::string runPlotScript(const std::string& terminal, const std::vector<DrawnPlot>& plots,
                           const std::vector<PlotEvent>& events);
+// Parses the number at `c` (before `end`) of waveforms.csv into `out`, to within a few ulp (a
+// plot's need; about 4x faster than strtod, which rounds exactly). Returns the end of the number,
+// `c` if there is none.
+const char* parsePlotNumber(const char* c, const char* end, double& out);
 // A gnuplot single-quoted string.
 std::string gnuplotQuoted(const std::string& s);
 

@@ -155,17 +155,18 @@ void readWaveforms(const fs::path& csv, std::vector<PlotState>& plots,
   if (!in) throw OutputError("--plot: cannot read " + csv.string());
   std::string line;
   std::getline(in, line);  // the header
-  std::vector<double> values;
+  std::vector<double> values(signals.size() + 1);
   while (std::getline(in, line)) {
-    values.clear();
-    const char* c = line.c_str();
-    while (*c) {
-      char* end = nullptr;
-      values.push_back(std::strtod(c, &end));
-      c = *end == ',' ? end + 1 : end;
-      if (end == c && *c) break;
+    const char* c = line.data();
+    const char* const end = c + line.size();
+    std::size_t n = 0;
+    while (c < end && n < values.size()) {
+      const char* next = parsePlotNumber(c, end, values[n]);
+      if (next == c) break;
+      ++n;
+      c = next < end && *next == ',' ? next + 1 : next;
     }
-    if (values.size() < signals.size() + 1) continue;  // a partial last line
+    if (n < values.size()) continue;  // a partial last line
     for (auto& p : plots) addRow(p, signals, values, values[0] >= startup_s);
   }
   for (auto& p : plots) p.decimated.finish();

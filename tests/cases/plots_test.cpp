@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <string>
 #include <vector>
 
@@ -123,6 +124,30 @@ TEST(Plots, PaletteIsOkabeItoWithPhaseShades) {
   EXPECT_EQ(phaseShade("#E69F00", 2), "#F3D38C");  // 55% towards white
   EXPECT_EQ(phaseShade("#000000", 1), "#727272");  // black: shades towards white
   EXPECT_EQ(phaseColour(1), "#D55E00");
+}
+
+TEST(Plots, ParsesCsvNumbersToWithinAFewUlp) {
+  // Shortest exact forms as waveforms.csv writes them, and the forms strtod takes over.
+  for (const std::string text :
+       {"0", "-0", "1", "0.019600000000000003", "-255.9504", "1163.8167199130035", "1e-05",
+        "2.5e-300", "-3.75E+12", "123456789012345678901234", "49.41809203209548", "nan", "inf",
+        "-inf", "1e400"}) {
+    double parsed = 0.0;
+    const char* end = parsePlotNumber(text.data(), text.data() + text.size(), parsed);
+    EXPECT_EQ(end, text.data() + text.size()) << text;
+    const double exact = std::strtod(text.c_str(), nullptr);
+    if (std::isnan(exact)) {
+      EXPECT_TRUE(std::isnan(parsed)) << text;
+    } else if (std::isinf(exact) || exact == 0.0) {
+      EXPECT_EQ(parsed, exact) << text;
+    } else {
+      // Decimal digits times one power of ten: two roundings of 2^-53 each, 4e-16 with margin.
+      EXPECT_NEAR(parsed / exact, 1.0, 4e-16) << text;
+    }
+  }
+  double v = 7.0;
+  const std::string bad = "x1";
+  EXPECT_EQ(parsePlotNumber(bad.data(), bad.data() + bad.size(), v), bad.data());
 }
 
 }  // namespace
