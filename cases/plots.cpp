@@ -366,7 +366,7 @@ std::string curveClause(const std::string& data, const PlotCurve& c) {
 std::string runPlotScript(const std::string& terminal, const std::vector<DrawnPlot>& plots,
                           const std::vector<PlotEvent>& events) {
   std::string s = "# Rerun from this folder: gnuplot plots.gp\n";
-  s += "set grid\nset key outside right top\nset xlabel 't [s]'\n";
+  s += "set grid\nset key outside right top\nset xlabel 't [s]'\nset autoscale xfix\n";
   s += eventMarks(events);
   for (const auto& p : plots) {
     // libgd's png draws transparent fills (the spread's bands) only in truecolor, at about twice
