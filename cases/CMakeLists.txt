@@ -40,6 +40,7 @@ add_library(mg_cases STATIC
   kinds/window.cpp
   overrides.cpp
   metrics.cpp
+  plots.cpp
   window_health.cpp
   health.cpp
   build.cpp
