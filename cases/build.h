@@ -100,6 +100,11 @@ class Simulation {
   Simulation& operator=(const Simulation&) = delete;
 
   NetworkSummary summary() const;
+  // Before run(): the summary.json this case will write, every window reported, its metrics
+  // computed from no samples (nulls): the keys and lists that a sweep's metric paths are checked
+  // against before any case runs. It is runSummary's own output, so it cannot drift from what a
+  // run writes; only "comtrade" and "plots", added by the writers after the run, are not in it.
+  Json summaryShape() const;
   // Runs to t_end once. Writes the outputs into options.out_dir (created if needed).
   RunResult run(const RunOptions& options);
   // Before run(): record an OuterTrace every period_s (a whole multiple of dt_s).

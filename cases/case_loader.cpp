@@ -409,8 +409,7 @@ LoadedCase loadCaseText(std::string_view text, const std::string& display_name,
   std::vector<std::string> problems;
   for (const auto& o : overrides) {
     try {
-      FieldPath p = applyOverride(out.spec, o);
-      out.sources.overridden(std::move(p), o);
+      for (FieldPath& p : applyOverrides(out.spec, o)) out.sources.overridden(std::move(p), o);
       out.overrides.push_back(o);
     } catch (const InputError& e) {
       problems.push_back(e.what());

@@ -187,27 +187,49 @@ const std::string* stringField(const Json& item, const char* key) {
   return it != item.end() && it->is_string() ? &it->get_ref<const std::string&>() : nullptr;
 }
 
-std::string listNames(const Json& j) {
-  std::string s;
-  for (const auto& item : j) {
-    const std::string* n = stringField(item, "name");
-    if (!n && !item.contains("name")) n = stringField(item, "phase");
-    if (n) s += (s.empty() ? "" : ", ") + *n;
-  }
-  return s;
+// The fields that name the elements of a summary list, in the order [value] tries them: an
+// element's "name" (inverters, buses, windows), "phase" (phases) or "window" (sharing).
+constexpr const char* kNameKeys[] = {"name", "phase", "window"};
+
+// What names `item` for [value]: its first string field of kNameKeys, or nullptr.
+const std::string* itemName(const Json& item) {
+  if (!item.is_object()) return nullptr;
+  for (const char* k : kNameKeys)
+    if (const std::string* n = stringField(item, k)) return n;
+  return nullptr;
 }
 
-// The element of `list` that [sel] names: its "name" or "phase" is sel, or sel is key=value.
+// The names [value] selects by, or, for a list whose elements have none, its indices and the
+// scalar fields [key=value] may select by.
+std::string listNames(const Json& j) {
+  std::string s;
+  for (const auto& item : j)
+    if (const std::string* n = itemName(item)) s += (s.empty() ? "" : ", ") + *n;
+  if (!s.empty()) return s;
+  if (j.empty()) return "no elements";
+  s = "[0] to [" + std::to_string(j.size() - 1) + "]";
+  std::string keys;
+  if (j.front().is_object())
+    for (const auto& [k, v] : j.front().items())
+      if (v.is_primitive()) keys += (keys.empty() ? "" : ", ") + k;
+  return keys.empty() ? s : s + "; [key=value] by " + keys;
+}
+
+// The element of `list` that [sel] names: [key=value], the element whose field `key` (a
+// string, number or bool) reads as value; [value], the one named value (itemName).
 const Json* selectByValue(const Json& list, const std::string& sel) {
   const std::size_t eq = sel.find('=');
-  const std::string key = eq == std::string::npos ? "" : sel.substr(0, eq);
-  const std::string value = eq == std::string::npos ? sel : sel.substr(eq + 1);
+  if (eq == std::string::npos) {
+    for (const auto& item : list)
+      if (const std::string* n = itemName(item); n && *n == sel) return &item;
+    return nullptr;
+  }
+  const std::string key = sel.substr(0, eq), value = sel.substr(eq + 1);
   for (const auto& item : list) {
-    for (const char* k : {"name", "phase"}) {
-      if (!key.empty() && key != k) continue;
-      const std::string* n = stringField(item, key.empty() ? k : key.c_str());
-      if (n && *n == value) return &item;
-    }
+    if (!item.is_object()) continue;
+    const auto it = item.find(key);
+    if (it != item.end() && it->is_primitive() && !it->is_null() && scalarText(*it) == value)
+      return &item;
   }
   return nullptr;
 }

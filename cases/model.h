@@ -130,8 +130,9 @@ struct Model {
   void snapshotCounters(WindowPlan::InverterTap& t, bool at_t0, bool at_t1) const;
   void checkStates(double t_s) const;
 
-  // Summary (cases/summary.cpp): the windows' metrics, for the steps reached so far.
-  Json metricsJson() const;
+  // Summary (cases/summary.cpp): the windows' metrics, for the steps reached so far (or up to
+  // step `reached`, if >= 0).
+  Json metricsJson(std::int64_t reached = -1) const;
 };
 
 // A metric window as each kind's taps see it (cases/kinds/window.cpp).

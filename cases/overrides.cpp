@@ -169,6 +169,8 @@ int selectElement(const Assignment& a, const pb::Message& msg, const pb::FieldDe
            (is_message && f->message_type()->FindFieldByName("name") ? " or " + seg.name + "[NAME]"
                                                                      : ""));
   const int size = msg.GetReflection()->FieldSize(msg, f);
+  if (seg.selector == "*")
+    a.fail("[*] stands for every element of " + here + "; it is expanded by applyOverrides");
   if (seg.selector == "+") {
     if (is_message)
       a.fail("[+] appends to lists of values only; " + here + " is a list of messages");
@@ -319,6 +321,79 @@ std::string pathText(const FieldPath& path) {
     if (ref.index >= 0) s += "[" + std::to_string(ref.index) + "]";
   }
   return s;
+}
+
+namespace {
+
+// The path of `segments` as text, segment `s`'s selector replaced by `selector`.
+std::string segmentsText(const std::vector<Segment>& segments, std::size_t s,
+                         const std::string& selector) {
+  std::string text;
+  for (std::size_t k = 0; k < segments.size(); ++k) {
+    text += (k ? "." : "") + segments[k].name;
+    if (segments[k].has_selector) text += "[" + (k == s ? selector : segments[k].selector) + "]";
+  }
+  return text;
+}
+
+// The assignments that `[*]` in segment `s` (of the repeated field `f` of `msg`) stands for: one
+// per element, [*] replaced by its index; none matched is an error.
+std::vector<std::string> expandWildcard(const Assignment& a, const pb::Message& msg,
+                                        const pb::FieldDescriptor* f,
+                                        const std::vector<Segment>& segments, std::size_t s,
+                                        std::string_view raw_value, const std::string& here) {
+  const int size = msg.GetReflection()->FieldSize(msg, f);
+  if (size == 0) a.fail("[*] matches nothing: " + here + " has no elements");
+  std::vector<std::string> out;
+  for (int k = 0; k < size; ++k)
+    out.push_back(segmentsText(segments, s, std::to_string(k)) + "=" + std::string(raw_value));
+  return out;
+}
+
+}  // namespace
+
+std::vector<FieldPath> applyOverrides(pb::Message& root, std::string_view assignment) {
+  const Assignment a{assignment};
+  const auto split = splitAssignment(a);
+  const std::string_view path = split.first;
+  const std::vector<Segment> segments = parseSegments(a, path);
+  const std::string_view raw_value = assignment.substr(path.size() + 1);
+  // Descend to the first [*]: its list's size says what it stands for.
+  pb::Message* msg = &root;
+  std::string done;
+  for (std::size_t s = 0; s < segments.size(); ++s) {
+    const pb::FieldDescriptor* f = msg->GetDescriptor()->FindFieldByName(segments[s].name);
+    if (!f) break;  // applyOverride says what is wrong
+    const std::string here = done + (done.empty() ? "" : ".") + segments[s].name;
+    if (f->is_repeated() && segments[s].has_selector && segments[s].selector == "*") {
+      std::vector<FieldPath> out;
+      for (const auto& one : expandWildcard(a, *msg, f, segments, s, raw_value, here)) {
+        try {
+          auto paths = applyOverrides(root, one);
+          out.insert(out.end(), paths.begin(), paths.end());
+        } catch (const InputError& e) {  // named by the assignment as written, and the element
+          const std::string inner = e.what(), prefix = "--set '" + one + "': ";
+          a.fail("at " + one.substr(0, one.find('=', here.size())) + ": " +
+                 (inner.rfind(prefix, 0) == 0 ? inner.substr(prefix.size()) : inner));
+        }
+      }
+      return out;
+    }
+    if (f->cpp_type() != pb::FieldDescriptor::CPPTYPE_MESSAGE || s + 1 == segments.size()) break;
+    const pb::Reflection* r = msg->GetReflection();
+    if (f->is_repeated()) {
+      const std::string& sel = segments[s].selector;
+      if (!segments[s].has_selector || sel == "+") break;
+      const int index = selectElement(a, *msg, f, segments[s], here);
+      msg = r->MutableRepeatedMessage(msg, f, index);
+      done = here + "[" + sel + "]";
+    } else {
+      if (segments[s].has_selector) break;
+      msg = r->MutableMessage(msg, f);
+      done = here;
+    }
+  }
+  return {applyOverride(root, assignment)};
 }
 
 FieldPath applyOverride(pb::Message& root, std::string_view assignment) {

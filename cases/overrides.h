@@ -10,6 +10,7 @@
 //   inverters[inv1].smc.lambda_per_s=5000 nested messages are created when absent
 //   probes[1]=bus:b2:v                    an element of a repeated scalar field
 //   probes[+]=bus:b2:v                    appended to a repeated scalar field
+//   inverters[*].outer_loop.droop.p_droop_pct=3  every element of the list (applyOverrides)
 // VALUE is read as the field's type: numbers as C numbers (2e-6, 400, -0.5), int fields only
 // whole numbers in range, bools as true/false/1/0, enums by name (any case) or number, strings
 // verbatim (one pair of surrounding double quotes is removed).
@@ -37,6 +38,13 @@ using FieldPath = std::vector<FieldRef>;
 // "--set 'PATH=VALUE': ..." saying what is wrong and, for an unknown field, the valid fields at
 // that level; for an unknown element, the names there are.
 FieldPath applyOverride(google::protobuf::Message& message, std::string_view assignment);
+
+// As applyOverride, and a selector [*] stands for every element of its list: the assignment is
+// applied once per element, [*] replaced by its index (several [*] multiply). Returns the paths
+// set, in order. A [*] on an empty list is an error ("[*] matches nothing: inverters has no
+// elements"), as is any element's own problem (named by its index).
+std::vector<FieldPath> applyOverrides(google::protobuf::Message& message,
+                                      std::string_view assignment);
 
 // The path text of a FieldPath ("loads[2].p_W").
 std::string pathText(const FieldPath& path);

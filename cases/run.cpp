@@ -416,6 +416,14 @@ RunResult Simulation::run(const RunOptions& options) {
   return result;
 }
 
+Json Simulation::summaryShape() const {
+  const Model& m = *model_;
+  bool metrics_ok = true;
+  Json s = runSummary(m, "ok", "", Json(), 0.0, &metrics_ok, kAllWindows);
+  snapshotSummary(m, m.spec.outputs().snapshot_at_s() > 0, s);
+  return s;
+}
+
 RunResult runCase(const LoadedCase& loaded, const RunOptions& options) {
   Simulation sim(loaded);
   return sim.run(options);

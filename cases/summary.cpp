@@ -22,9 +22,9 @@ constexpr std::size_t kSummaryReserveBytes = 64 * 1024;
 
 }  // namespace
 
-Json Model::metricsJson() const {
+Json Model::metricsJson(std::int64_t reached) const {
   // Only windows the run got through; a failed run reports the windows it completed.
-  const std::int64_t reached = solver->clock().step;
+  if (reached < 0) reached = solver->clock().step;
   SharingByWindow sharing;
   Json out = Json::object();
   out["inverters"] = invertersJson(*this, reached, sharing);
@@ -34,7 +34,7 @@ Json Model::metricsJson() const {
 }
 
 Json runSummary(const Model& m, const std::string& status, const std::string& error,
-                const Json& divergence, double wall_s, bool* metrics_ok) {
+                const Json& divergence, double wall_s, bool* metrics_ok, std::int64_t reached) {
   const auto& so = m.spec.solver();
   Json s = Json::object();
   s["case"] = m.spec.metadata().name();
@@ -56,7 +56,7 @@ Json runSummary(const Model& m, const std::string& status, const std::string& er
   s["overrides"] = std::move(overrides);
   *metrics_ok = true;
   try {
-    Json metrics = m.metricsJson();
+    Json metrics = m.metricsJson(reached);
     s["inverters"] = std::move(metrics["inverters"]);
     s["buses"] = std::move(metrics["buses"]);
     if (!metrics["sharing"].empty()) s["sharing"] = std::move(metrics["sharing"]);

@@ -18,6 +18,7 @@
 namespace mg::cases {
 
 namespace fs = std::filesystem;
+namespace pb = google::protobuf;
 
 namespace {
 
@@ -36,7 +37,7 @@ std::vector<std::string> metricColumns(const Sweep& s) {
 
 std::string header(const LoadedSweep& sweep) {
   std::string h = "case,dir";
-  for (const auto& a : sweep.spec.axes()) h += "," + csvCell(a.path());
+  for (const auto& c : sweep.columns) h += "," + csvCell(c);
   h += ",status";
   for (const auto& m : metricColumns(sweep.spec)) h += "," + csvCell(m);
   return h + "\n";
@@ -74,6 +75,22 @@ void resolveSnapshot(const std::string& path, LoadedSweep& out, ProblemList& pro
     problems.add(path + ": field snapshot: '" + out.snapshot_path + "' is not a file");
 }
 
+// "file:line:col" of element `index` of the sweep's field `field` (1-based, as the case
+// loader's messages), or the file alone if the parser did not see it.
+std::string whereIn(const std::string& path, const pb::TextFormat::ParseInfoTree& tree,
+                    const char* field, int index) {
+  const auto loc = tree.GetLocation(Sweep::descriptor()->FindFieldByName(field), index);
+  if (loc.line < 0) return path;
+  return path + ":" + std::to_string(loc.line + 1) + ":" + std::to_string(loc.column + 1);
+}
+
+// The number of values of an axis or a linked path (a range's count, else its values).
+template <class A>
+std::uint64_t valueCount(const A& a) {
+  return a.has_range() ? static_cast<std::uint64_t>(std::max(a.range().count(), 0))
+                       : static_cast<std::uint64_t>(a.values_size());
+}
+
 // The grid's size, counted from the axes' sizes before any value is built, without overflow:
 // stop at the cap. False (and a problem) if the grid has more than kMaxSweepCases cases.
 bool countGrid(const Sweep& s, const std::string& path, std::uint64_t* total,
@@ -82,9 +99,7 @@ bool countGrid(const Sweep& s, const std::string& path, std::uint64_t* total,
   bool over = false;
   std::string sizes;
   for (const auto& a : s.axes()) {
-    const std::uint64_t n = a.has_range()
-                                ? static_cast<std::uint64_t>(std::max(a.range().count(), 0))
-                                : static_cast<std::uint64_t>(a.values_size());
+    const std::uint64_t n = valueCount(a);
     sizes += (sizes.empty() ? "" : " x ") + std::to_string(n);
     if (n == 0) continue;  // reported by axisValues
     if (*total > kMaxSweepCases / n) over = true;
@@ -97,56 +112,94 @@ bool countGrid(const Sweep& s, const std::string& path, std::uint64_t* total,
   return false;
 }
 
-// Each axis's values as --set values; a range's only if the grid fits (`fits`).
-std::vector<std::vector<std::string>> axisValues(const Sweep& s, const std::string& path, bool fits,
-                                                 ProblemList& problems) {
-  std::set<std::string> paths;
-  std::vector<std::vector<std::string>> values;
-  for (int i = 0; i < s.axes_size(); ++i) {
-    const auto& a = s.axes(i);
-    const std::string lbl = path + ": axes[" + std::to_string(i) + "]";
-    if (a.path().empty())
-      problems.add(lbl + ": field path must be set (a --set path)");
-    else if (!paths.insert(a.path()).second)
-      problems.add(lbl + ": path '" + a.path() + "' is swept twice");
-    std::vector<std::string> v(a.values().begin(), a.values().end());
-    if (a.has_range()) {
-      if (!v.empty()) problems.add(lbl + ": give values or range, not both");
-      const auto& r = a.range();
-      if (r.count() < 1) {
-        problems.add(lbl + ": range: field count must be >= 1 (got " + std::to_string(r.count()) +
-                     ")");
-      } else if (fits) {
-        for (int k = 0; k < r.count(); ++k)
-          v.push_back(formatNumber(
-              r.count() == 1 ? r.from() : r.from() + (r.to() - r.from()) * k / (r.count() - 1)));
-      }
-    } else if (v.empty()) {
-      problems.add(lbl + ": no values (give values or a range)");
+// The values of an axis or a linked path (`lbl` names it) as --set values; a range's only if the
+// grid fits (`fits`).
+template <class A>
+std::vector<std::string> pathValues(const A& a, const std::string& lbl, bool fits,
+                                    ProblemList& problems) {
+  std::vector<std::string> v(a.values().begin(), a.values().end());
+  if (a.has_range()) {
+    if (!v.empty()) problems.add(lbl + ": give values or range, not both");
+    const auto& r = a.range();
+    if (r.count() < 1) {
+      problems.add(lbl + ": range: field count must be >= 1 (got " + std::to_string(r.count()) +
+                   ")");
+    } else if (fits) {
+      v.clear();
+      for (int k = 0; k < r.count(); ++k)
+        v.push_back(formatNumber(
+            r.count() == 1 ? r.from() : r.from() + (r.to() - r.from()) * k / (r.count() - 1)));
     }
-    values.push_back(std::move(v));
+  } else if (v.empty()) {
+    problems.add(lbl + ": no values (give values or a range)");
   }
-  return values;
+  return v;
 }
 
-// The Cartesian product of the axes' values, last axis fastest.
-std::vector<SweepCase> cartesianGrid(const Sweep& s,
-                                     const std::vector<std::vector<std::string>>& values,
+// One column of the grid: an axis's path or one of its linked paths, and its values.
+struct Column {
+  std::string path;
+  int axis = 0;
+  std::vector<std::string> values;
+};
+
+// A path of axis `lbl`: set, and swept only once.
+void checkPath(const std::string& p, const std::string& lbl, std::set<std::string>& paths,
+               ProblemList& problems) {
+  if (p.empty())
+    problems.add(lbl + ": field path must be set (a --set path)");
+  else if (!paths.insert(p).second)
+    problems.add(lbl + ": path '" + p + "' is swept twice");
+}
+
+// Every axis path (each axis's path, then its linked paths) with its values; a linked path has
+// as many values as its axis.
+std::vector<Column> axisColumns(const Sweep& s, const std::string& path,
+                                const pb::TextFormat::ParseInfoTree& tree, bool fits,
+                                ProblemList& problems) {
+  std::set<std::string> paths;
+  std::vector<Column> columns;
+  for (int i = 0; i < s.axes_size(); ++i) {
+    const auto& a = s.axes(i);
+    const std::string lbl = whereIn(path, tree, "axes", i) + ": axes[" + std::to_string(i) + "]";
+    checkPath(a.path(), lbl, paths, problems);
+    columns.push_back({a.path(), i, pathValues(a, lbl, fits, problems)});
+    for (int l = 0; l < a.linked_size(); ++l) {
+      const auto& link = a.linked(l);
+      const std::string ll = lbl + ".linked[" + std::to_string(l) + "]";
+      checkPath(link.path(), ll, paths, problems);
+      if (valueCount(link) != valueCount(a))
+        problems.add(ll + ": " + std::to_string(valueCount(link)) + " values for '" + link.path() +
+                     "', its axis '" + a.path() + "' has " + std::to_string(valueCount(a)) +
+                     " (linked paths move together, value k " + "with value k)");
+      columns.push_back({link.path(), i, pathValues(link, ll, fits, problems)});
+    }
+  }
+  return columns;
+}
+
+// The Cartesian product of the axes' values, last axis fastest; an axis's linked paths take the
+// same value index as the axis.
+std::vector<SweepCase> cartesianGrid(const Sweep& s, const std::vector<Column>& columns,
                                      std::uint64_t total) {
+  std::vector<std::size_t> sizes;  // by axis
+  for (const auto& c : columns)
+    if (static_cast<std::size_t>(c.axis) == sizes.size()) sizes.push_back(c.values.size());
   std::vector<SweepCase> grid;
   for (std::size_t k = 0; k < total; ++k) {
     SweepCase c;
     c.index = static_cast<int>(k);
     c.overrides.assign(s.set().begin(), s.set().end());
     std::size_t rest = k;
-    std::vector<std::string> picked(values.size());
-    for (std::size_t a = values.size(); a-- > 0;) {
-      picked[a] = values[a][rest % values[a].size()];
-      rest /= values[a].size();
+    std::vector<std::size_t> picked(sizes.size());
+    for (std::size_t a = sizes.size(); a-- > 0;) {
+      picked[a] = rest % sizes[a];
+      rest /= sizes[a];
     }
-    for (std::size_t a = 0; a < values.size(); ++a) {
-      c.overrides.push_back(s.axes(static_cast<int>(a)).path() + "=" + picked[a]);
-      c.values.push_back(picked[a]);
+    for (const auto& col : columns) {
+      const std::string& v = col.values[picked[static_cast<std::size_t>(col.axis)]];
+      c.overrides.push_back(col.path + "=" + v);
+      c.values.push_back(v);
     }
     grid.push_back(std::move(c));
   }
@@ -164,7 +217,8 @@ std::string caseDirName(int index, int grid_size) {
 LoadedSweep loadSweep(const std::string& path) {
   LoadedSweep out;
   out.path = path;
-  parseTextProto(readInputFile(path, "sweep file"), path, out.spec);
+  pb::TextFormat::ParseInfoTree tree;
+  parseTextProto(readInputFile(path, "sweep file"), path, out.spec, &tree);
   ProblemList problems;
   const auto& s = out.spec;
   readBaseCase(path, out, problems);
@@ -176,11 +230,18 @@ LoadedSweep loadSweep(const std::string& path) {
   if (s.axes_size() == 0) problems.add(path + ": no axes: a sweep needs at least one axis");
   std::uint64_t total = 1;
   const bool fits = countGrid(s, path, &total, problems);
-  const auto values = axisValues(s, path, fits, problems);
-  for (int i = 0; i < s.metrics_size(); ++i)
-    if (s.metrics(i).empty()) problems.add(path + ": metrics[" + std::to_string(i) + "] is empty");
+  const auto columns = axisColumns(s, path, tree, fits, problems);
+  for (int i = 0; i < s.metrics_size(); ++i) {
+    out.metric_at.push_back(whereIn(path, tree, "metrics", i));
+    if (s.metrics(i).empty())
+      problems.add(out.metric_at.back() + ": metrics[" + std::to_string(i) + "] is empty");
+  }
   problems.throwIfAny();
-  out.grid = cartesianGrid(s, values, total);
+  for (const auto& c : columns) {
+    out.columns.push_back(c.path);
+    out.column_axis.push_back(c.axis);
+  }
+  out.grid = cartesianGrid(s, columns, total);
   return out;
 }
 
@@ -197,6 +258,32 @@ namespace {
 
 std::string defaultName(const LoadedSweep& sweep) {
   return fs::path(sweep.base_path).stem().string();
+}
+
+// Keys of summary.json that the writers add after the run (comtrade, plots): not in the shape, so
+// a metric below them is not checked.
+bool writtenAfterTheRun(const std::string& metric) {
+  const std::string top = metric.substr(0, metric.find_first_of(".["));
+  return top == "comtrade" || top == "plots";
+}
+
+// Each metric resolved against the summary shape of case `c` (built, not run): a problem per
+// path that does not exist, at its file:line:col, with what exists at the level that failed.
+void checkMetrics(const LoadedSweep& sweep, const SweepCase& c,
+                  std::vector<std::string>& problems) {
+  if (sweep.spec.metrics_size() == 0) return;
+  LoadedCase loaded =
+      loadCaseText(sweep.base_text, sweep.base_path, c.overrides, defaultName(sweep));
+  loaded.path = sweep.base_path;
+  const Json shape = Simulation(loaded).summaryShape();
+  for (int i = 0; i < sweep.spec.metrics_size(); ++i) {
+    const std::string& m = sweep.spec.metrics(i);
+    std::string why;
+    if (m.empty() || writtenAfterTheRun(m) || at(shape, m, &why)) continue;
+    problems.push_back(sweep.metric_at[static_cast<std::size_t>(i)] + ": metric " + why +
+                       " in the summary.json of " +
+                       caseDirName(c.index, static_cast<int>(sweep.grid.size())));
+  }
 }
 
 // Every case is checked before any runs, so a typo costs nothing: each case loads (the first
@@ -220,6 +307,14 @@ void checkCases(const LoadedSweep& sweep, const std::vector<SweepCase>& cases,
   }
   if (bad_cases > 1)
     problems.push_back("(and " + std::to_string(bad_cases - 1) + " more invalid cases)");
+  if (bad_cases == 0 && !cases.empty()) {
+    try {
+      checkMetrics(sweep, cases.front(), problems);
+    } catch (const InputError& e) {  // the case cannot be built
+      problems.push_back(sweep.path + ": " + caseDirName(cases.front().index, grid) + ": " +
+                         e.what());
+    }
+  }
   for (const auto& c : cases) {
     try {
       checkOutputDir((fs::path(options.out_dir) / caseDirName(c.index, grid)).string(),
@@ -430,15 +525,15 @@ std::string rowMismatch(const LoadedSweep& sweep, const std::vector<std::string>
   static const std::set<std::string> kStatuses = {"ok",      "failed",  "diverged",
                                                   "invalid", "not_run", "interrupted"};
   const int grid = static_cast<int>(sweep.grid.size());
-  const std::size_t n_axes = static_cast<std::size_t>(sweep.spec.axes_size());
+  const std::size_t n_axes = sweep.columns.size();
   const auto& values = sweep.grid[static_cast<std::size_t>(k)].values;
   if (cells[1] != caseDirName(k, grid))
     return "column dir is '" + cells[1] + "', case " + index + "'s folder is " +
            caseDirName(k, grid);
   for (std::size_t a = 0; a < n_axes; ++a)
     if (cells[2 + a] != values[a])
-      return "column " + sweep.spec.axes(static_cast<int>(a)).path() + " is '" + cells[2 + a] +
-             "', case " + index + " of this sweep has '" + values[a] + "'";
+      return "column " + sweep.columns[a] + " is '" + cells[2 + a] + "', case " + index +
+             " of this sweep has '" + values[a] + "'";
   if (!kStatuses.count(cells[2 + n_axes]))
     return "column status is '" + cells[2 + n_axes] + "', not a status microgrid writes";
   return "";

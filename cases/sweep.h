@@ -18,8 +18,8 @@ namespace mg::cases {
 
 struct SweepCase {
   int index = 0;                       // position in the grid, 0-based
-  std::vector<std::string> overrides;  // the sweep's `set`, then one PATH=VALUE per axis
-  std::vector<std::string> values;     // the axis values, as in the overrides
+  std::vector<std::string> overrides;  // the sweep's `set`, then one PATH=VALUE per axis path
+  std::vector<std::string> values;     // the axis paths' values (LoadedSweep::columns' order)
 };
 
 struct LoadedSweep {
@@ -28,6 +28,10 @@ struct LoadedSweep {
   std::string base_path;      // the base case file, resolved against the sweep file's directory
   std::string base_text;      // its content
   std::string snapshot_path;  // the snapshot every case starts from, resolved likewise ("" none)
+  // The axis paths, each axis's path then its linked paths: the columns of sweep.csv after dir.
+  std::vector<std::string> columns;
+  std::vector<int> column_axis;        // the axis of each column
+  std::vector<std::string> metric_at;  // "file:line:col" of each metric in the sweep file
   std::vector<SweepCase> grid;
 };
 
@@ -47,11 +51,15 @@ struct SweepOptions {
   int jobs = 1;        // cases run at once
   bool quiet = false;  // no per-case lines on stderr
   bool force = false;  // replace case folders of a previous run (cases/outputs.h)
+  bool plot = false;   // also plots of the metrics against the axes (or the sweep's `plot`)
   // As RunOptions::interrupt: running cases stop after their step, no further case starts.
   const std::atomic<int>* interrupt = nullptr;
 };
 
-// Validates every case of the shard first (InputError listing the problems), then runs them.
+// Validates every case of the shard first (InputError listing the problems), and resolves each
+// metric path against the summary shape of the shard's first case (Simulation::summaryShape;
+// InputError naming the metric's file:line:col and the names at the level that failed), then
+// runs them.
 // Each case folder follows the output folder rule (cases/outputs.h): all of them are checked
 // before any case runs. Returns 0 if every case ran ok, 1 if any failed, 128 + the signal if
 // interrupted (cases not started get status "not_run" in the CSV).

@@ -204,5 +204,52 @@ TEST(Json, PathLookUpSaysWhatIsMissing) {
   EXPECT_EQ(error, "'x': no 'x' in the summary (it has: (none))");
 }
 
+// summary.json's sharing list, whose entries are named by "window" (issue 15: the documented
+// sharing[window=after_step].p_error said "(it has: )").
+Json sharingSample() {
+  Json root = Json::object();
+  Json sharing = Json::array();
+  for (const auto& [w, p] : {std::pair{"steady", 0.01}, std::pair{"after_step", 0.02}}) {
+    Json e = Json::object();
+    e["window"] = w;
+    e["inverters"] = Json::array({"inv1", "inv2"});
+    e["p_error"] = p;
+    e["cycles"] = std::int64_t{10};
+    e["ok"] = true;
+    sharing.push_back(std::move(e));
+  }
+  root["sharing"] = std::move(sharing);
+  Json unnamed = Json::array();
+  unnamed.push_back(Json::object({{"t0_s", 0.5}, {"x", 1.0}}));
+  unnamed.push_back(Json::object({{"t0_s", 1.5}, {"x", 2.0}}));
+  root["unnamed"] = std::move(unnamed);
+  return root;
+}
+
+TEST(Json, PathSelectorsByAnyKeyOfTheElements) {
+  const Json root = sharingSample();
+  std::string error;
+  auto value = [&](const std::string& path) {
+    const Json* v = at(root, path, &error);
+    EXPECT_NE(v, nullptr) << path << ": " << error;
+    return v ? v->get<double>() : -1.0;
+  };
+  EXPECT_EQ(value("sharing[window=after_step].p_error"), 0.02);  // [key=value], string field
+  EXPECT_EQ(value("sharing[after_step].p_error"), 0.02);         // [name]: "window" names it
+  EXPECT_EQ(value("sharing[0].p_error"), 0.01);                  // [index]
+  EXPECT_EQ(value("sharing[cycles=10].p_error"), 0.01);          // a whole number, first match
+  EXPECT_EQ(value("sharing[ok=true].p_error"), 0.01);            // a bool
+  EXPECT_EQ(value("unnamed[t0_s=1.5].x"), 2.0);                  // a number as formatNumber
+  EXPECT_EQ(at(root, "sharing[window=fault].p_error", &error), nullptr);
+  EXPECT_EQ(error,
+            "'sharing[window=fault].p_error': sharing has no element [window=fault] (it has: "
+            "steady, after_step)");
+  EXPECT_EQ(at(root, "unnamed[t0_s=2]", &error), nullptr);
+  EXPECT_EQ(error,
+            "'unnamed[t0_s=2]': unnamed has no element [t0_s=2] (it has: [0] to [1]; [key=value] "
+            "by t0_s, x)");
+  EXPECT_EQ(at(root, "sharing[inverters=inv1]", &error), nullptr);  // a list is no key
+}
+
 }  // namespace
 }  // namespace mg::cases

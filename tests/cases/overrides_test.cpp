@@ -95,6 +95,54 @@ TEST(Overrides, SelectByIndexNameAndKey) {
   EXPECT_EQ(c.loads(1).q_var(), -300);
 }
 
+// [*] stands for every element of its list: one droop gain on every unit (issue 15).
+TEST(Overrides, WildcardSetsEveryElement) {
+  Case c = base();
+  std::vector<FieldPath> paths = applyOverrides(c, "loads[*].q_var=250");
+  ASSERT_EQ(paths.size(), 2u);
+  EXPECT_EQ(pathText(paths[0]), "loads[0].q_var");
+  EXPECT_EQ(pathText(paths[1]), "loads[1].q_var");
+  EXPECT_EQ(c.loads(0).q_var(), 250);
+  EXPECT_EQ(c.loads(1).q_var(), 250);
+  EXPECT_EQ(c.loads(0).p_w(), 1000);  // nothing else moved
+  // Nested messages are created under each element; a wildcard after a selector, and on a list
+  // of values.
+  Case two = base();
+  *two.add_inverters() = two.inverters(0);
+  applyOverrides(two, "inverters[*].outer_loop.droop.p_droop_pct=3");
+  EXPECT_EQ(two.inverters(0).outer_loop().droop().p_droop_pct(), 3);
+  EXPECT_EQ(two.inverters(1).outer_loop().droop().p_droop_pct(), 3);
+  applyOverrides(two, "probes[*]=bus:b2:v");
+  EXPECT_EQ(two.probes(0), "bus:b2:v");
+  // Without [*] it is applyOverride, one path.
+  EXPECT_EQ(applyOverrides(two, "loads[ld2].p_W=5").size(), 1u);
+  EXPECT_EQ(two.loads(1).p_w(), 5);
+}
+
+TEST(Overrides, WildcardProblems) {
+  Case c = base();
+  auto error = [&](const std::string& a) {
+    try {
+      applyOverrides(c, a);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  EXPECT_EQ(error("faults[*].r_fault_ohm=1"),
+            "--set 'faults[*].r_fault_ohm=1': [*] matches nothing: faults has no elements");
+  EXPECT_EQ(error("loads[*].nope=1"),
+            "--set 'loads[*].nope=1': at loads[0].nope: no field 'nope' in loads[0]; valid fields: "
+            "name, bus, p_W, q_var, v_ll_rms_V, connection, arrangement, neutral_r_ohm, connected");
+  EXPECT_EQ(error("loads[*].p_W=abc"),
+            "--set 'loads[*].p_W=abc': at loads[0].p_W: field loads[0].p_W expects a number, got "
+            "'abc'");
+  EXPECT_EQ(error("solver[*].dt_s=1"), "--set 'solver[*].dt_s=1': solver is not a list; drop [*]");
+  EXPECT_EQ(errorOf(c, "loads[*].p_W=1"),  // the single form says where [*] is handled
+            "--set 'loads[*].p_W=1': [*] stands for every element of loads; it is expanded by "
+            "applyOverrides");
+}
+
 TEST(Overrides, NestedMessagesAreCreated) {
   Case c = base();
   EXPECT_FALSE(c.inverters(0).has_smc());

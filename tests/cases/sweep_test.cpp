@@ -87,9 +87,9 @@ TEST(Sweep, ProblemsInTheSweepFile) {
     const std::string f = dir.file("s.pbtxt");
     EXPECT_EQ(p[0], f + ": field base_case: cannot read base case '" + dir.file("missing.pbtxt") +
                         "': no such file");
-    EXPECT_EQ(p[1], f + ": axes[0]: field path must be set (a --set path)");
-    EXPECT_EQ(p[2], f + ": axes[0]: no values (give values or a range)");
-    EXPECT_EQ(p[3], f + ": axes[1]: give values or range, not both");
+    EXPECT_EQ(p[1], f + ":2:1: axes[0]: field path must be set (a --set path)");
+    EXPECT_EQ(p[2], f + ":2:1: axes[0]: no values (give values or a range)");
+    EXPECT_EQ(p[3], f + ":3:1: axes[1]: give values or range, not both");
   }
 }
 
@@ -259,6 +259,88 @@ TEST(Sweep, MergeChecksEveryRowAndWritesNothingWhenOneIsWrong) {
   spit(shard0, good);
   EXPECT_EQ(mergeSweep(s, dir.file("sh")), 0);
   EXPECT_TRUE(std::filesystem::exists(dir.file("sh/sweep.csv")));
+}
+
+// A metric path that the summary will not have is refused before any case runs, at its line
+// and column, with the names at the level that failed (issue 15: it was an empty column, exit 0).
+TEST(Sweep, MetricPathsAreCheckedBeforeAnyCaseRuns) {
+  TempDir dir;
+  spit(dir.file("s.pbtxt"), sweepText("axes { path: \"loads[ld1].p_W\" values: \"1000\" }\n") +
+                                "metrics: \"buses[b2].windows[fualt].v_rms_V[0]\"\n"
+                                "  metrics: \"buses[b2].windows[fault].v_rms_V[3]\"\n"
+                                "metrics: \"refactorisations\"\n");
+  const LoadedSweep s = loadSweep(dir.file("s.pbtxt"));
+  const std::string f = dir.file("s.pbtxt");
+  try {
+    runSweep(s, {dir.file("out"), 0, 1, 1, true});
+    FAIL();
+  } catch (const InputError& e) {
+    ASSERT_EQ(e.problems().size(), 3u);
+    EXPECT_EQ(e.problems()[0],
+              f + ":14:1: metric 'buses[b2].windows[fualt].v_rms_V[0]': buses[b2].windows has no "
+                  "element [fualt] (it has: prefault, fault, postfault) in the summary.json of "
+                  "case_0000");
+    EXPECT_EQ(e.problems()[1], f + ":15:3: metric 'buses[b2].windows[fault].v_rms_V[3]': "
+                                   "buses[b2].windows[fault].v_rms_V has 3 elements, no [3] in "
+                                   "the summary.json of case_0000");
+    EXPECT_EQ(e.problems()[2].rfind(f + ":16:1: metric 'refactorisations': no 'refactorisations' "
+                                        "in the summary (it has: case, status, dt_s,",
+                                    0),
+              0u)
+        << e.problems()[2];
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir.file("out")));
+}
+
+// Linked paths move with their axis (value k with value k): the grid is the product of the axes
+// only, each linked path is a column, and a linked path of another length is refused.
+TEST(Sweep, LinkedPathsMoveTogetherWithTheirAxis) {
+  TempDir dir;
+  spit(dir.file("s.pbtxt"), sweepText(R"pb(
+         axes {
+           path: "loads[ld1].p_W"
+           values: "10000"
+           values: "20000"
+           values: "30000"
+           linked { path: "loads[ld1].q_var" values: "1000" values: "2000" values: "3000" }
+           linked {
+             path: "faults[f1].r_fault_ohm"
+             range { from: 0.5 to: 1.5 count: 3 }
+           }
+         }
+         axes { path: "loads[ld2].p_W" values: "0" values: "500" }
+       )pb"));
+  const LoadedSweep s = loadSweep(dir.file("s.pbtxt"));
+  ASSERT_EQ(s.grid.size(), 6u);
+  EXPECT_EQ(s.columns, (std::vector<std::string>{"loads[ld1].p_W", "loads[ld1].q_var",
+                                                 "faults[f1].r_fault_ohm", "loads[ld2].p_W"}));
+  EXPECT_EQ(s.grid[0].values, (std::vector<std::string>{"10000", "1000", "0.5", "0"}));
+  EXPECT_EQ(s.grid[1].values, (std::vector<std::string>{"10000", "1000", "0.5", "500"}));
+  EXPECT_EQ(s.grid[3].values, (std::vector<std::string>{"20000", "2000", "1", "500"}));
+  EXPECT_EQ(s.grid[5].values, (std::vector<std::string>{"30000", "3000", "1.5", "500"}));
+  EXPECT_EQ(s.grid[4].overrides.back(), "loads[ld2].p_W=0");
+  EXPECT_EQ(s.grid[4].overrides[s.grid[4].overrides.size() - 2], "faults[f1].r_fault_ohm=1.5");
+
+  spit(dir.file("bad.pbtxt"), sweepText(R"pb(
+         axes {
+           path: "loads[ld1].p_W"
+           values: "1" values: "2"
+           linked { path: "loads[ld1].q_var" values: "1" }
+           linked { path: "loads[ld1].p_W" values: "3" values: "4" }
+         }
+       )pb"));
+  try {
+    loadSweep(dir.file("bad.pbtxt"));
+    FAIL();
+  } catch (const InputError& e) {
+    const std::string f = dir.file("bad.pbtxt");
+    ASSERT_EQ(e.problems().size(), 2u);
+    EXPECT_EQ(e.problems()[0], f + ":12:10: axes[0].linked[0]: 1 values for 'loads[ld1].q_var', "
+                                   "its axis 'loads[ld1].p_W' has 2 (linked paths move together, "
+                                   "value k with value k)");
+    EXPECT_EQ(e.problems()[1],
+              f + ":12:10: axes[0].linked[1]: path 'loads[ld1].p_W' is swept twice");
+  }
 }
 
 TEST(Sweep, CaseDirectoryNames) {
