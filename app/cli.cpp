@@ -25,8 +25,8 @@ Usage:
   microgrid run [CASE.pbtxt] [--out DIR] [--force] [--threads N] [--set PATH=VALUE ...] [--plot]
                 [--snapshot-at T] [--from-snapshot FILE] [--quiet]
   microgrid validate CASE.pbtxt [--set PATH=VALUE ...]
-  microgrid sweep SWEEP.pbtxt [--out DIR] [--force] [--shard I/N] [--jobs N] [--quiet]
-  microgrid sweep SWEEP.pbtxt --merge [--out DIR] [--quiet]
+  microgrid sweep SWEEP.pbtxt [--out DIR] [--force] [--shard I/N] [--jobs N] [--plot] [--quiet]
+  microgrid sweep SWEEP.pbtxt --merge [--out DIR] [--plot] [--quiet]
   microgrid generate radial --inverters N [--seed S] [--per-bus K] [--fidelity F] [--dt S] [--t-end S]
                             [--outer DROOP|VSM|NONE]
   microgrid decouple CASE.pbtxt [--out DIR] [--force] [--set PATH=VALUE ...] [--jobs N]
@@ -298,6 +298,9 @@ void declareSweep(CLI::App* sweep, SweepArgs& a) {
   flag(sweep, "--merge", a.merge,
        "Joins the shards' CSV files in DIR into sweep.csv, checking that they\n"
        "cover the grid exactly once (takes no --shard, --jobs or --force).");
+  flag(sweep, "--plot", a.plot,
+       "Also one PNG per metric against the axes in DIR/plots (gnuplot), after\n"
+       "sweep.csv; with shards, at --merge. Or `plot: true` in the sweep file.");
   flag(sweep, "-q,--quiet", a.quiet, kQuietHelp);
 }
 

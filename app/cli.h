@@ -45,7 +45,7 @@ struct SweepArgs {
   std::optional<std::string> out;
   std::optional<int> jobs;           // [1, kMaxJobs]
   std::optional<int> shard, shards;  // --shard I/N: 0 <= I < N
-  bool merge = false, force = false, quiet = false;
+  bool merge = false, force = false, quiet = false, plot = false;
 };
 
 struct DecoupleArgs {

@@ -99,6 +99,7 @@ int run(const app::RunArgs& a) {
   options.quiet = a.quiet;
   options.plot = a.plot;
   options.force = a.force;
+  options.plot = a.plot;
   options.interrupt = catchInterrupts();
   if (a.from_snapshot) options.from_snapshot = *a.from_snapshot;
   mc::Simulation sim(c);
@@ -177,7 +178,7 @@ int sweep(const app::SweepArgs& a) {
   const std::string name = sweepName(a, sw);
   const std::string out = a.out ? *a.out : "out/" + name;
   if (a.merge) {
-    const int code = mc::mergeSweep(sw, out);
+    const int code = mc::mergeSweep(sw, out, a.plot);
     if (code == 0 && !a.quiet)
       std::printf("%s: merged %zu cases into %s/sweep.csv\n", name.c_str(), sw.grid.size(),
                   out.c_str());
@@ -187,6 +188,7 @@ int sweep(const app::SweepArgs& a) {
   options.out_dir = out;
   options.quiet = a.quiet;
   options.force = a.force;
+  options.plot = a.plot;
   options.interrupt = catchInterrupts();
   options.shard = a.shard.value_or(0);
   options.shards = a.shards.value_or(1);

@@ -47,6 +47,7 @@ add_library(mg_cases STATIC
   outputs.cpp
   snapshot.cpp
   sweep.cpp
+  sweep_plots.cpp
   inverter_params.cpp
   generate.cpp
   outer_loop_params.cpp

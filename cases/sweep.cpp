@@ -13,6 +13,7 @@
 #include "cases/jobs.h"
 #include "cases/json.h"
 #include "cases/outputs.h"
+#include "cases/sweep_plots.h"
 #include "core/error.h"
 
 namespace mg::cases {
@@ -414,6 +415,53 @@ bool writeTable(const LoadedSweep& sweep, const SweepOptions& options,
 
 }  // namespace
 
+namespace {
+
+// The sweep's plots from its sweep.csv; false (said on stderr) if they could not be drawn.
+bool drawPlots(const LoadedSweep& sweep, const std::string& out_dir) {
+  try {
+    (void)plotSweep(sweep, out_dir);
+    return true;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "microgrid sweep: %s\n", e.what());
+    return false;
+  }
+}
+
+}  // namespace
+
+bool splitCsvRow(const std::string& line, std::vector<std::string>& cells) {
+  cells.clear();
+  std::string cell;
+  bool quoted = false, was_quoted = false;
+  for (std::size_t k = 0; k < line.size(); ++k) {
+    const char c = line[k];
+    if (quoted) {
+      if (c != '"') {
+        cell += c;
+      } else if (k + 1 < line.size() && line[k + 1] == '"') {
+        cell += '"';
+        ++k;
+      } else {
+        quoted = false;
+      }
+    } else if (c == ',') {
+      cells.push_back(std::move(cell));
+      cell.clear();
+      was_quoted = false;
+    } else if (c == '"' && cell.empty() && !was_quoted) {
+      quoted = was_quoted = true;
+    } else if (c == '"' || was_quoted) {
+      return false;  // a quote inside an unquoted cell, or text after a closing quote
+    } else {
+      cell += c;
+    }
+  }
+  if (quoted) return false;
+  cells.push_back(std::move(cell));
+  return true;
+}
+
 int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
   MG_ASSERT(!options.out_dir.empty());
   const auto cases = shardCases(sweep, options.shard, options.shards);
@@ -450,44 +498,14 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
 
   if (!writeTable(sweep, options, rows)) return 1;
   if (options.interrupt && options.interrupt->load() != 0) return 128 + options.interrupt->load();
-  return std::any_of(codes.begin(), codes.end(), [](int c) { return c != 0; }) ? 1 : 0;
+  const bool failed = std::any_of(codes.begin(), codes.end(), [](int c) { return c != 0; });
+  if (options.shards == 1 && (options.plot || sweep.spec.plot()) &&
+      !drawPlots(sweep, options.out_dir))
+    return 1;
+  return failed ? 1 : 0;
 }
 
 namespace {
-
-// The cells of one CSV row as csvCell writes them (quoted cells with doubled quotes); false if the
-// quoting is broken.
-bool splitCsvRow(const std::string& line, std::vector<std::string>& cells) {
-  cells.clear();
-  std::string cell;
-  bool quoted = false, was_quoted = false;
-  for (std::size_t k = 0; k < line.size(); ++k) {
-    const char c = line[k];
-    if (quoted) {
-      if (c != '"') {
-        cell += c;
-      } else if (k + 1 < line.size() && line[k + 1] == '"') {
-        cell += '"';
-        ++k;
-      } else {
-        quoted = false;
-      }
-    } else if (c == ',') {
-      cells.push_back(std::move(cell));
-      cell.clear();
-      was_quoted = false;
-    } else if (c == '"' && cell.empty() && !was_quoted) {
-      quoted = was_quoted = true;
-    } else if (c == '"' || was_quoted) {
-      return false;  // a quote inside an unquoted cell, or text after a closing quote
-    } else {
-      cell += c;
-    }
-  }
-  if (quoted) return false;
-  cells.push_back(std::move(cell));
-  return true;
-}
 
 // The shard tables in `out_dir`, sorted by name.
 std::vector<fs::path> shardTables(const std::string& out_dir) {
@@ -614,7 +632,7 @@ void findMissing(Merge& merge) {
 
 }  // namespace
 
-int mergeSweep(const LoadedSweep& sweep, const std::string& out_dir) {
+int mergeSweep(const LoadedSweep& sweep, const std::string& out_dir, bool plot) {
   Merge merge(sweep);
   const auto tables = shardTables(out_dir);
   for (const auto& file : tables) mergeTable(merge, file);
@@ -639,7 +657,7 @@ int mergeSweep(const LoadedSweep& sweep, const std::string& out_dir) {
     std::fprintf(stderr, "microgrid sweep --merge: %s\n", e.what());
     return 1;
   }
-  return 0;
+  return (plot || sweep.spec.plot()) && !drawPlots(sweep, out_dir) ? 1 : 0;
 }
 
 }  // namespace mg::cases

@@ -62,12 +62,14 @@ struct SweepOptions {
 // runs them.
 // Each case folder follows the output folder rule (cases/outputs.h): all of them are checked
 // before any case runs. Returns 0 if every case ran ok, 1 if any failed, 128 + the signal if
-// interrupted (cases not started get status "not_run" in the CSV).
+// interrupted (cases not started get status "not_run" in the CSV). With options.plot (or the
+// sweep's `plot`) and no shards, the plots (sweep_plots.h) after sweep.csv; 1 if they fail.
 int runSweep(const LoadedSweep& sweep, const SweepOptions& options);
 
 // Joins <out_dir>/sweep_shard_*_of_*.csv into <out_dir>/sweep.csv, sorted by case. Returns 0,
-// or 1 (with the missing cases on stderr) if the shards do not cover the grid exactly once.
-int mergeSweep(const LoadedSweep& sweep, const std::string& out_dir);
+// or 1 (with the missing cases on stderr) if the shards do not cover the grid exactly once. With
+// `plot` (or the sweep's `plot`), then the sweep's plots (sweep_plots.h); 1 if they fail.
+int mergeSweep(const LoadedSweep& sweep, const std::string& out_dir, bool plot = false);
 
 // The name of case k's folder: "case_0007" (zero-padded to the grid's size, at least 4 digits).
 std::string caseDirName(int index, int grid_size);
