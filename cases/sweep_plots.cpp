@@ -142,9 +142,10 @@ bool plottable(const Table& t, std::size_t m) {
   return any;
 }
 
-// The data of metric column `m`: one block per series ("index" in gnuplot), rows "x y label";
-// y NaN (no point) where the case did not end ok or has no value.
-std::string dataFile(const Layout& l, const Table& t, std::size_t m) {
+// The data of metric column `m`: one block per series, rows "x y label"; y NaN (no point) where
+// the case did not end ok or has no value. A label with a line end would end its row: it is a
+// space there.
+std::vector<std::string> seriesData(const Layout& l, const Table& t, std::size_t m) {
   std::vector<std::string> blocks(l.series.size());
   for (const auto& row : t.rows) {
     const std::size_t s = l.series_of.at(seriesLabel(l, row));
@@ -152,21 +153,26 @@ std::string dataFile(const Layout& l, const Table& t, std::size_t m) {
     const std::size_t xi =
         std::find(l.x_values.begin(), l.x_values.end(), row[l.x]) - l.x_values.begin();
     std::string quoted = "\"";
-    for (char c : row[l.x]) quoted += c == '"' ? '\'' : c;
+    for (char c : row[l.x]) quoted += c == '"' ? '\'' : (c == '\n' || c == '\r') ? ' ' : c;
     blocks[s] += (l.numeric_x ? row[l.x] : std::to_string(xi)) + " " +
                  (y ? formatNumber(*y) : std::string("NaN")) + " " + quoted + "\"\n";
   }
-  std::string out;
-  for (std::size_t s = 0; s < blocks.size(); ++s)
-    out += "# " + (l.series[s].empty() ? std::string("all cases") : l.series[s]) + "\n" +
-           blocks[s] + "\n\n";
-  return out;
+  return blocks;
 }
 
 // The commands that draw metric column `m` from `data` into `png`.
-std::string plotCommands(const Layout& l, const Table& t, std::size_t m, const std::string& data,
-                         const std::string& png) {
-  std::string s = "set output " + gq(png) + "\nset title " + gq(t.header[m]) + " noenhanced\n";
+std::string plotCommands(const Layout& l, const Table& t, std::size_t m, const std::string& stem) {
+  // The points as gnuplot data blocks in the script itself ($d<M>_<series>), so the plots folder
+  // holds only the PNGs, plots.gp and gnuplot.log (the output folder rule, outputs.h).
+  const std::vector<std::string> blocks = seriesData(l, t, m);
+  const std::string data = "$d" + std::to_string(m);
+  std::string s;
+  for (std::size_t k = 0; k < blocks.size(); ++k)
+    s += data + "_" + std::to_string(k) + " << EOD\n# " +
+         (l.series[k].empty() ? std::string("all cases") : l.series[k]) + "\n" + blocks[k] +
+         "EOD\n";
+  const std::string png = stem + ".png";
+  s += "set output " + gq(png) + "\nset title " + gq(t.header[m]) + " noenhanced\n";
   s += "set xlabel " + gq(l.xlabel) + " noenhanced\nset ylabel " +
        gq(t.header[m].substr(t.header[m].find_last_of('.') + 1)) + " noenhanced\n";
   s += l.series.size() > 1 ? "set key outside right title " + gq(l.key_title) + " noenhanced\n"
@@ -174,8 +180,8 @@ std::string plotCommands(const Layout& l, const Table& t, std::size_t m, const s
   s += "plot ";
   const std::string using_x = l.numeric_x ? "1:2" : "1:2:xticlabels(3)";
   for (std::size_t k = 0; k < l.series.size(); ++k)
-    s += std::string(k ? ", " : "") + gq(data) + " index " + std::to_string(k) + " using " +
-         using_x + " with linespoints title " + gq(l.series[k]) + " noenhanced";
+    s += std::string(k ? ", " : "") + data + "_" + std::to_string(k) + " using " + using_x +
+         " with linespoints title " + gq(l.series[k]) + " noenhanced";
   return s + "\n";
 }
 
@@ -192,18 +198,17 @@ std::vector<std::string> plotSweep(const LoadedSweep& sweep, const std::string& 
   for (std::size_t m = l.status + 1; m < t.header.size(); ++m) {
     if (!plottable(t, m)) continue;
     const std::string stem = std::to_string(m - l.status) + "_" + slug(t.header[m]);
-    writeTextFile((dir / (stem + ".dat")).string(), dataFile(l, t, m));
-    body += plotCommands(l, t, m, stem + ".dat", stem + ".png");
+    body += plotCommands(l, t, m, stem);
     pngs.push_back((dir / (stem + ".png")).string());
   }
   if (pngs.empty()) return {};
   // pngcairo draws anti-aliased lines; the libgd png terminal is the fallback.
   for (const char* terminal : {"pngcairo", "png"}) {
-    writeTextFile((dir / "sweep.gp").string(),
-                  "# Redraw: cd into this folder, then gnuplot sweep.gp\nset terminal " +
+    writeTextFile((dir / "plots.gp").string(),
+                  "# Redraw: cd into this folder, then gnuplot plots.gp\nset terminal " +
                       std::string(terminal) + " size 1000,600\nset grid\n" + kPalette + body);
     const std::string command =
-        "cd " + shellWord(dir.string()) + " && gnuplot sweep.gp 2>gnuplot.log";
+        "cd " + shellWord(dir.string()) + " && gnuplot plots.gp 2>gnuplot.log";
     if (std::system(command.c_str()) == 0) return pngs;
   }
   throw InputError(

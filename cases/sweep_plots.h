@@ -1,7 +1,7 @@
 // Sweep plots (cases/README.md, "Sweep plots"): one PNG per numeric metric of sweep.csv against
 // the sweep's first axis, a line per value of the other axes (their combinations, if more than
-// one), drawn by gnuplot from a script and data files written into <out>/plots/ so that
-// `cd <out>/plots && gnuplot sweep.gp` redraws them.
+// one), drawn by gnuplot from one script that holds the points, <out>/plots/plots.gp, so that
+// `cd <out>/plots && gnuplot plots.gp` redraws them.
 #pragma once
 
 #include <string>

@@ -59,7 +59,8 @@ TEST(Cli, BadArguments) {
        "option --out is given 2 times; it takes one value (see microgrid run --help)"},
       {{"validate"}, "validate takes one case file, got 0 (see microgrid validate --help)"},
       {{"validate", kDemo, "--plot"},
-       "option --plot does not apply to 'validate' (it is an option of 'run'; see microgrid "
+       "option --plot does not apply to 'validate' (it is an option of 'run', 'sweep'; see "
+       "microgrid "
        "validate --help)"},
       {{"validate", "missing.pbtxt"}, "cannot read case file 'missing.pbtxt': no such file"},
       {{"sweep"}, "sweep takes one sweep file, got 0 (see microgrid sweep --help)"},

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "cases/json.h"
+#include "cases/sweep_plots.h"
 #include "core/error.h"
 #include "test_dir.h"
 
@@ -341,6 +342,73 @@ TEST(Sweep, LinkedPathsMoveTogetherWithTheirAxis) {
     EXPECT_EQ(e.problems()[1],
               f + ":12:10: axes[0].linked[1]: path 'loads[ld1].p_W' is swept twice");
   }
+}
+
+// With plot: one PNG per numeric metric against the first axis, a line (a data block) per value
+// of the second; every point is the CSV's number of that case, and plots.gp redraws them.
+TEST(Sweep, PlotsEachMetricAgainstTheAxes) {
+  TempDir dir;
+  spit(dir.file("s.pbtxt"), sweepText(R"pb(
+         axes {
+           path: "loads[ld1].p_W"
+           values: "10000"
+           values: "30000"
+           linked { path: "loads[ld1].q_var" values: "0" values: "3000" }
+         }
+         axes { path: "faults[f1].r_fault_ohm" values: "0.5" values: "2" values: "5" }
+         plot: true
+       )pb") + "metrics: \"status\"\n");
+  const LoadedSweep s = loadSweep(dir.file("s.pbtxt"));
+  ASSERT_EQ(runSweep(s, {dir.file("out"), 0, 1, 2, true}), 0);
+  std::vector<std::vector<std::string>> csv;  // rows after the header
+  {
+    std::istringstream rows(slurp(dir.file("out/sweep.csv")));
+    std::string row;
+    std::getline(rows, row);
+    while (std::getline(rows, row)) {
+      csv.emplace_back();
+      ASSERT_TRUE(splitCsvRow(row, csv.back()));
+    }
+  }
+  ASSERT_EQ(csv.size(), 6u);
+  // Columns: case, dir, p_W, q_var, r_fault_ohm, status, v_rms, steps, status: the text column
+  // (the metric "status") gets no plot.
+  const std::string stem = dir.file("out/plots/1_buses_b2_windows_prefault_v_rms_V_0");
+  for (const std::string png : {stem + ".png", dir.file("out/plots/2_steps.png")}) {
+    const std::string bytes = slurp(png);
+    ASSERT_GT(bytes.size(), 1000u) << png;
+    EXPECT_EQ(bytes.substr(1, 3), "PNG") << png;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir.file("out/plots/3_status.png")));
+  // The data, in plots.gp: three blocks of metric column 6 (r_fault_ohm 0.5, 2, 5), each with
+  // the two p_W values as x.
+  const std::string gp = slurp(dir.file("out/plots/plots.gp"));
+  std::istringstream data(gp.substr(gp.find("$d6_0 << EOD")));
+  std::string line;
+  int block = -1, points = 0;
+  const char* r_fault[] = {"0.5", "2", "5"};
+  while (std::getline(data, line) && line.rfind("set ", 0) != 0) {
+    if (line.rfind("$d6_", 0) == 0) {
+      ++block;
+      ASSERT_LT(block, 3);
+      EXPECT_EQ(line, "$d6_" + std::to_string(block) + " << EOD");
+      ASSERT_TRUE(std::getline(data, line));
+      EXPECT_EQ(line, std::string("# ") + r_fault[block]);
+      continue;
+    }
+    if (line == "EOD") continue;
+    std::istringstream cells(line);
+    double x = 0, y = 0;
+    cells >> x >> y;
+    const auto& row = csv[static_cast<std::size_t>(points % 2 * 3 + block)];  // last axis fastest
+    EXPECT_EQ(row[4], r_fault[block]);
+    EXPECT_EQ(x, std::stod(row[2]));
+    EXPECT_EQ(y, std::stod(row[6]));
+    ++points;
+  }
+  EXPECT_EQ(points, 6);
+  EXPECT_NE(gp.find("set output '1_buses_b2_windows_prefault_v_rms_V_0.png'"), std::string::npos);
+  EXPECT_EQ(gp.find(dir.path()), std::string::npos);  // relative: redraws from the folder
 }
 
 TEST(Sweep, CaseDirectoryNames) {
