@@ -363,6 +363,22 @@ TEST(Cli, SweepWithAnInvalidCaseRunsNothing) {
   EXPECT_FALSE(fs::exists(dir.file("o/case_0000")));
 }
 
+// A metric typo is exit 2 before any case runs, at its line and column with the names there
+// (issue 15: it was an empty column and exit 0).
+TEST(Cli, SweepWithAMetricTypoRunsNothing) {
+  TempDir dir;
+  spit(dir.file("s.pbtxt"), "base_case: \"" + kDemo +
+                                "\"\naxes { path: \"loads[ld1].p_W\" values: \"1000\" }\n"
+                                "metrics: \"refactorizations\"\nmetrics: \"buses[b9].name\"\n");
+  const Result r = microgrid({"sweep", "s.pbtxt", "--out", "o", "--plot"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(lines(r.err),
+            (std::vector<std::string>{"s.pbtxt:4:1: metric 'buses[b9].name': buses has no element "
+                                      "[b9] (it has: grid, b2) in the summary.json of case_0000"}))
+      << r.err;
+  EXPECT_FALSE(fs::exists(dir.file("o")));
+}
+
 // Names from files become folder names only if they are plain names (README, the output folder
 // rule): a sweep file named .hidden.pbtxt without name: would write out/.hidden.
 TEST(Cli, SweepNamedAfterAHiddenFileIsRefused) {
