@@ -177,6 +177,7 @@ std::string plotCommands(const Layout& l, const Table& t, std::size_t m, const s
        gq(t.header[m].substr(t.header[m].find_last_of('.') + 1)) + " noenhanced\n";
   s += l.series.size() > 1 ? "set key outside right title " + gq(l.key_title) + " noenhanced\n"
                            : "unset key\n";
+  s += l.numeric_x ? "set offsets 0, 0, 0, 0\n" : "set offsets 0.25, 0.25, 0, 0\n";
   s += "plot ";
   const std::string using_x = l.numeric_x ? "1:2" : "1:2:xticlabels(3)";
   for (std::size_t k = 0; k < l.series.size(); ++k)
@@ -206,7 +207,8 @@ std::vector<std::string> plotSweep(const LoadedSweep& sweep, const std::string& 
   for (const char* terminal : {"pngcairo", "png"}) {
     writeTextFile((dir / "plots.gp").string(),
                   "# Redraw: cd into this folder, then gnuplot plots.gp\nset terminal " +
-                      std::string(terminal) + " size 1000,600\nset grid\n" + kPalette + body);
+                      std::string(terminal) +
+                      " size 1000,600\nset termoption noenhanced\nset grid\n" + kPalette + body);
     const std::string command =
         "cd " + shellWord(dir.string()) + " && gnuplot plots.gp 2>gnuplot.log";
     if (std::system(command.c_str()) == 0) return pngs;
