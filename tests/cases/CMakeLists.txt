@@ -4,13 +4,16 @@ add_executable(cases_tests
   metrics_test.cpp
   overrides_test.cpp
   case_loader_test.cpp
+  shortening_test.cpp
   kinds_test.cpp
   build_test.cpp
   sweep_test.cpp
   generate_test.cpp
   outer_loop_test.cpp
+  decouple_test.cpp
   steady_state_test.cpp
   health_test.cpp
+  faults_test.cpp
 )
 target_link_libraries(cases_tests PRIVATE mg_cases mg_test_support nlohmann_json::nlohmann_json
   GTest::gtest_main)
