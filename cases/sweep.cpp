@@ -270,20 +270,31 @@ bool writtenAfterTheRun(const std::string& metric) {
 
 // Each metric resolved against the summary shape of case `c` (built, not run): a problem per
 // path that does not exist, at its file:line:col, with what exists at the level that failed.
-void checkMetrics(const LoadedSweep& sweep, const SweepCase& c,
-                  std::vector<std::string>& problems) {
-  if (sweep.spec.metrics_size() == 0) return;
+Json summaryShapeOf(const LoadedSweep& sweep, const SweepCase& c) {
   LoadedCase loaded =
       loadCaseText(sweep.base_text, sweep.base_path, c.overrides, defaultName(sweep));
   loaded.path = sweep.base_path;
-  const Json shape = Simulation(loaded).summaryShape();
+  return Simulation(loaded).summaryShape();
+}
+
+// A metric must resolve in the first case's shape or, failing that, in the last one's (an axis
+// over t_end drops later windows in its shorter cases; cases/README.md, "Shortening").
+void checkMetrics(const LoadedSweep& sweep, const std::vector<SweepCase>& cases,
+                  std::vector<std::string>& problems) {
+  if (sweep.spec.metrics_size() == 0) return;
+  const Json first = summaryShapeOf(sweep, cases.front());
+  Json last;
   for (int i = 0; i < sweep.spec.metrics_size(); ++i) {
     const std::string& m = sweep.spec.metrics(i);
     std::string why;
-    if (m.empty() || writtenAfterTheRun(m) || at(shape, m, &why)) continue;
+    if (m.empty() || writtenAfterTheRun(m) || at(first, m, &why)) continue;
+    if (cases.size() > 1) {
+      if (last.is_null()) last = summaryShapeOf(sweep, cases.back());
+      if (at(last, m, nullptr)) continue;
+    }
     problems.push_back(sweep.metric_at[static_cast<std::size_t>(i)] + ": metric " + why +
                        " in the summary.json of " +
-                       caseDirName(c.index, static_cast<int>(sweep.grid.size())));
+                       caseDirName(cases.front().index, static_cast<int>(sweep.grid.size())));
   }
 }
 
@@ -310,7 +321,7 @@ void checkCases(const LoadedSweep& sweep, const std::vector<SweepCase>& cases,
     problems.push_back("(and " + std::to_string(bad_cases - 1) + " more invalid cases)");
   if (bad_cases == 0 && !cases.empty()) {
     try {
-      checkMetrics(sweep, cases.front(), problems);
+      checkMetrics(sweep, cases, problems);
     } catch (const InputError& e) {  // the case cannot be built
       problems.push_back(sweep.path + ": " + caseDirName(cases.front().index, grid) + ": " +
                          e.what());
