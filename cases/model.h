@@ -149,8 +149,9 @@ struct Model {
   void snapshotCounters(WindowPlan::InverterTap& t, bool at_t0, bool at_t1) const;
   void checkStates(double t_s) const;
 
-  // Summary (cases/summary.cpp): the windows' metrics, for the steps reached so far.
-  Json metricsJson() const;
+  // Summary (cases/summary.cpp): the windows' metrics, for the steps reached so far (or up to
+  // step `reached`, if >= 0).
+  Json metricsJson(std::int64_t reached = -1) const;
 };
 
 // Adds "clipped": true and "t1_s_case" (its end as the case file wrote it) to a window's entry in

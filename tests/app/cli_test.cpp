@@ -63,8 +63,8 @@ TEST(Cli, BadArguments) {
        "option --out is given 2 times; it takes one value (see microgrid run --help)"},
       {{"validate"}, "validate takes one case file, got 0 (see microgrid validate --help)"},
       {{"validate", kDemo, "--plot"},
-       "option --plot does not apply to 'validate' (it is an option of 'run', 'decouple'; see "
-       "microgrid validate --help)"},
+       "option --plot does not apply to 'validate' (it is an option of 'run', 'sweep', 'decouple'; "
+       "see microgrid validate --help)"},
       {{"validate", "missing.pbtxt"}, "cannot read case file 'missing.pbtxt': no such file"},
       {{"sweep"}, "sweep takes one sweep file, got 0 (see microgrid sweep --help)"},
       {{"sweep", "s.pbtxt", "--set", "a=1"},
@@ -439,6 +439,22 @@ TEST(Cli, SweepWithAnInvalidCaseRunsNothing) {
   EXPECT_NE(r.err.find("  --set 'loads[ld1].p_W=-1': load 'ld1': field p_W must be >= 0 (got -1)"),
             std::string::npos);
   EXPECT_FALSE(fs::exists(dir.file("o/case_0000")));
+}
+
+// A metric typo is exit 2 before any case runs, at its line and column with the names there
+// (issue 15: it was an empty column and exit 0).
+TEST(Cli, SweepWithAMetricTypoRunsNothing) {
+  TempDir dir;
+  spit(dir.file("s.pbtxt"), "base_case: \"" + kDemo +
+                                "\"\naxes { path: \"loads[ld1].p_W\" values: \"1000\" }\n"
+                                "metrics: \"refactorizations\"\nmetrics: \"buses[b9].name\"\n");
+  const Result r = microgrid({"sweep", "s.pbtxt", "--out", "o", "--plot"}, dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(lines(r.err),
+            (std::vector<std::string>{"s.pbtxt:4:1: metric 'buses[b9].name': buses has no element "
+                                      "[b9] (it has: grid, b2) in the summary.json of case_0000"}))
+      << r.err;
+  EXPECT_FALSE(fs::exists(dir.file("o")));
 }
 
 // Names from files become folder names only if they are plain names (README, the output folder
