@@ -374,7 +374,7 @@ TEST(Sweep, PlotsEachMetricAgainstTheAxes) {
   // Columns: case, dir, p_W, q_var, r_fault_ohm, status, v_rms, steps, status: the text column
   // (the metric "status") gets no plot.
   const std::string stem = dir.file("out/plots/1_buses_b2_windows_prefault_v_rms_V_0");
-  for (const std::string png : {stem + ".png", dir.file("out/plots/2_steps.png")}) {
+  for (const std::string& png : {stem + ".png", dir.file("out/plots/2_steps.png")}) {
     const std::string bytes = slurp(png);
     ASSERT_GT(bytes.size(), 1000u) << png;
     EXPECT_EQ(bytes.substr(1, 3), "PNG") << png;
