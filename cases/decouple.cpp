@@ -227,7 +227,8 @@ Reduced reduce(const OuterTrace& ref, const OuterTrace& v, const std::vector<dou
                 ref.values[i][static_cast<std::size_t>(q)][k]) /
                (q == 2 ? 1.0 : ref.s_rated_VA[i]);
       const std::array<double, 3> m = minMedianMax(x);
-      for (int s = 0; s < 3; ++s) r.spread[static_cast<std::size_t>(3 * q + s)][k] = m[s];
+      for (int s = 0; s < 3; ++s)
+        r.spread[3 * static_cast<std::size_t>(q) + static_cast<std::size_t>(s)][k] = m[s];
     }
   return r;
 }

@@ -400,7 +400,8 @@ TEST(Sweep, PlotsEachMetricAgainstTheAxes) {
     std::istringstream cells(line);
     double x = 0, y = 0;
     cells >> x >> y;
-    const auto& row = csv[static_cast<std::size_t>(points % 2 * 3 + block)];  // last axis fastest
+    const auto& row = csv[static_cast<std::size_t>(points % 2) * 3 +
+                          static_cast<std::size_t>(block)];  // last axis fastest
     EXPECT_EQ(row[4], r_fault[block]);
     EXPECT_EQ(x, std::stod(row[2]));
     EXPECT_EQ(y, std::stod(row[6]));
