@@ -57,10 +57,11 @@ std::span<const double> lineSpan(std::span<const double> x, double dt_s, double 
   return x.subspan(x.size() - m, m);
 }
 
-double harmonicAmplitude(std::span<const double> x, double dt_s, double f_Hz, int harmonic) {
-  if (x.empty()) return kNaN;
-  // A rotating phasor, recomputed exactly every 1024 samples so rounding never accumulates.
-  const double w = 2.0 * std::numbers::pi * f_Hz * harmonic * dt_s;
+namespace {
+
+// sum_k x_k exp(-j w k): a rotating phasor, recomputed exactly every 1024 samples so rounding
+// never accumulates. The DFT of harmonicAmplitude and fundamentalPhasor.
+std::complex<double> rotatingSum(std::span<const double> x, double w) {
   const std::complex<double> step(std::cos(w), -std::sin(w));
   std::complex<double> sum = 0.0, z = 1.0;
   for (std::size_t k = 0; k < x.size(); ++k) {
@@ -68,7 +69,15 @@ double harmonicAmplitude(std::span<const double> x, double dt_s, double f_Hz, in
     sum += x[k] * z;
     z *= step;
   }
-  return 2.0 * std::abs(sum) / static_cast<double>(x.size());
+  return sum;
+}
+
+}  // namespace
+
+double harmonicAmplitude(std::span<const double> x, double dt_s, double f_Hz, int harmonic) {
+  if (x.empty()) return kNaN;
+  const double w = 2.0 * std::numbers::pi * f_Hz * harmonic * dt_s;
+  return 2.0 * std::abs(rotatingSum(x, w)) / static_cast<double>(x.size());
 }
 
 namespace {
@@ -686,16 +695,8 @@ namespace mg::cases::metrics {
 
 std::complex<double> fundamentalPhasor(std::span<const double> x, double dt_s, double f_Hz) {
   if (x.empty() || !(dt_s > 0) || !(f_Hz > 0)) return {kNaN, kNaN};
-  // The rotating phasor of harmonicAmplitude, recomputed exactly every 1024 samples.
   const double w = 2.0 * std::numbers::pi * f_Hz * dt_s;
-  const std::complex<double> step(std::cos(w), -std::sin(w));
-  std::complex<double> sum = 0.0, z = 1.0;
-  for (std::size_t k = 0; k < x.size(); ++k) {
-    if ((k & 1023u) == 0) z = std::polar(1.0, -w * static_cast<double>(k));
-    sum += x[k] * z;
-    z *= step;
-  }
-  return std::numbers::sqrt2 * sum / static_cast<double>(x.size());
+  return std::numbers::sqrt2 * rotatingSum(x, w) / static_cast<double>(x.size());
 }
 
 Sequence sequenceComponents(const std::array<std::complex<double>, 3>& abc) {

@@ -446,29 +446,25 @@ void writeComtrade(const Comtrade& spec, const std::string& base_path, double li
   comtrade::write(r, base_path, format);
 }
 
-namespace {
-
-std::string quoted(const std::string& s) {
+std::string gnuplotQuoted(const std::string& s) {
+  // A new line cannot be in a single-quoted string: it is joined as "\n" (a string expression).
   std::string out = "'";
   for (char c : s) {
-    if (c == '\'')
-      out += "''";  // gnuplot single-quoted strings double the quote
+    if (c == '\n')
+      out += "'.\"\\n\".'";
     else
-      out += c;
+      out += c == '\'' ? std::string("''") : std::string(1, c);
   }
   return out + "'";
 }
 
 std::string shellQuoted(const std::string& s) {
   std::string out = "'";
-  for (char c : s) {
-    if (c == '\'')
-      out += "'\\''";
-    else
-      out += c;
-  }
+  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
   return out + "'";
 }
+
+namespace {
 
 std::string script(const std::string& terminal, const std::string& csv, std::int64_t rows,
                    const std::vector<PlotGroup>& groups) {
@@ -482,15 +478,15 @@ std::string script(const std::string& terminal, const std::string& csv, std::int
       "set datafile separator ','\n"
       "set grid\nset key outside right\nset xlabel 't [s]'\n";
   for (const auto& g : groups) {
-    s += "set output " + quoted(g.file) + "\n";
-    s += "set title " + quoted(g.title) + " noenhanced\n";
-    s += "set ylabel " + quoted("[" + g.unit + "]") + " noenhanced\n";
+    s += "set output " + gnuplotQuoted(g.file) + "\n";
+    s += "set title " + gnuplotQuoted(g.title) + " noenhanced\n";
+    s += "set ylabel " + gnuplotQuoted("[" + g.unit + "]") + " noenhanced\n";
     s += "plot ";
     for (std::size_t k = 0; k < g.columns.size(); ++k) {
       if (k) s += ", ";
-      s += quoted(csv) + " every " + std::to_string(every) +
+      s += gnuplotQuoted(csv) + " every " + std::to_string(every) +
            "::1 using 1:" + std::to_string(g.columns[k]) + " with lines title " +
-           quoted(g.titles[k]) + " noenhanced";
+           gnuplotQuoted(g.titles[k]) + " noenhanced";
     }
     s += "\n";
   }

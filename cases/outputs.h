@@ -85,6 +85,11 @@ void writeComtrade(const Comtrade& spec, const std::string& base_path, double li
                    const std::vector<ComtradeAnalog>& analog,
                    const std::vector<ComtradeStatus>& status);
 
+// A gnuplot single-quoted string (a new line in it joined as "\n"), for every plot script.
+std::string gnuplotQuoted(const std::string& s);
+// A POSIX shell single-quoted word.
+std::string shellQuoted(const std::string& s);
+
 // One plot: columns of waveforms.csv (1-based, after t_s in column 1) drawn against time.
 struct PlotGroup {
   std::string file;   // PNG name, e.g. "b2_v.png"

@@ -9,6 +9,8 @@
 #include <limits>
 #include <map>
 
+#include "cases/outputs.h"
+
 namespace mg::cases {
 
 namespace {
@@ -320,18 +322,6 @@ const char* parsePlotNumber(const char* c, const char* end, double& out) {
                        : v * std::pow(10.0, exponent);
   out = negative ? -v : v;
   return p;
-}
-
-std::string gnuplotQuoted(const std::string& s) {
-  // A new line cannot be in a single-quoted string: it is joined as "\n" (a string expression).
-  std::string out = "'";
-  for (char c : s) {
-    if (c == '\n')
-      out += "'.\"\\n\".'";
-    else
-      out += c == '\'' ? std::string("''") : std::string(1, c);
-  }
-  return out + "'";
 }
 
 namespace {

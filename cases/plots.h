@@ -125,7 +125,5 @@ std::string runPlotScript(const std::string& terminal, const std::vector<DrawnPl
 // plot's need; about 4x faster than strtod, which rounds exactly). Returns the end of the number,
 // `c` if there is none.
 const char* parsePlotNumber(const char* c, const char* end, double& out);
-// A gnuplot single-quoted string.
-std::string gnuplotQuoted(const std::string& s);
 
 }  // namespace mg::cases

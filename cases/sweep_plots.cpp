@@ -27,20 +27,6 @@ std::optional<double> number(const std::string& s) {
   return x;
 }
 
-// A gnuplot single-quoted string.
-std::string gq(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("''") : std::string(1, c);
-  return out + "'";
-}
-
-// A POSIX shell single-quoted word.
-std::string shellWord(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return out + "'";
-}
-
 // A file name from a metric path: letters, digits and '_' ("sharing_window_after_step_p_error").
 std::string slug(const std::string& path) {
   std::string s;
@@ -172,17 +158,19 @@ std::string plotCommands(const Layout& l, const Table& t, std::size_t m, const s
          (l.series[k].empty() ? std::string("all cases") : l.series[k]) + "\n" + blocks[k] +
          "EOD\n";
   const std::string png = stem + ".png";
-  s += "set output " + gq(png) + "\nset title " + gq(t.header[m]) + " noenhanced\n";
-  s += "set xlabel " + gq(l.xlabel) + " noenhanced\nset ylabel " +
-       gq(t.header[m].substr(t.header[m].find_last_of('.') + 1)) + " noenhanced\n";
-  s += l.series.size() > 1 ? "set key outside right title " + gq(l.key_title) + " noenhanced\n"
-                           : "unset key\n";
+  s += "set output " + gnuplotQuoted(png) + "\nset title " + gnuplotQuoted(t.header[m]) +
+       " noenhanced\n";
+  s += "set xlabel " + gnuplotQuoted(l.xlabel) + " noenhanced\nset ylabel " +
+       gnuplotQuoted(t.header[m].substr(t.header[m].find_last_of('.') + 1)) + " noenhanced\n";
+  s += l.series.size() > 1
+           ? "set key outside right title " + gnuplotQuoted(l.key_title) + " noenhanced\n"
+           : "unset key\n";
   s += l.numeric_x ? "set offsets 0, 0, 0, 0\n" : "set offsets 0.25, 0.25, 0, 0\n";
   s += "plot ";
   const std::string using_x = l.numeric_x ? "1:2" : "1:2:xticlabels(3)";
   for (std::size_t k = 0; k < l.series.size(); ++k)
     s += std::string(k ? ", " : "") + data + "_" + std::to_string(k) + " using " + using_x +
-         " with linespoints title " + gq(l.series[k]) + " noenhanced";
+         " with linespoints title " + gnuplotQuoted(l.series[k]) + " noenhanced";
   return s + "\n";
 }
 
@@ -210,7 +198,7 @@ std::vector<std::string> plotSweep(const LoadedSweep& sweep, const std::string& 
                       std::string(terminal) +
                       " size 1000,600\nset termoption noenhanced\nset grid\n" + kPalette + body);
     const std::string command =
-        "cd " + shellWord(dir.string()) + " && gnuplot plots.gp 2>gnuplot.log";
+        "cd " + shellQuoted(dir.string()) + " && gnuplot plots.gp 2>gnuplot.log";
     if (std::system(command.c_str()) == 0) return pngs;
   }
   throw InputError(

@@ -4,8 +4,6 @@
 // fault [0.06, 0.1], postfault [0.12, 0.16]; 50 Hz, dt 10 us).
 #include <gtest/gtest.h>
 
-#include <sstream>
-
 #include "tests/app/cli.h"
 
 namespace mg::app::testing {
@@ -20,13 +18,6 @@ const nlohmann::json* window(const nlohmann::json& summary, const std::string& b
       for (const auto& w : b.at("windows"))
         if (w.at("name") == name) return &w;
   return nullptr;
-}
-
-std::vector<std::string> lines(const std::string& text) {
-  std::vector<std::string> out;
-  std::istringstream in(text);
-  for (std::string l; std::getline(in, l);) out.push_back(l);
-  return out;
 }
 
 TEST(Shorten, DropsLaterEventsAndWindowsAndClipsTheStraddlingOne) {

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "cases/outputs.h"
+
 namespace mg::cases {
 namespace {
 
@@ -148,6 +150,15 @@ TEST(Plots, ParsesCsvNumbersToWithinAFewUlp) {
   double v = 7.0;
   const std::string bad = "x1";
   EXPECT_EQ(parsePlotNumber(bad.data(), bad.data() + bad.size(), v), bad.data());
+}
+
+// The one quoting of every plot script (run, sweep and decouple plots): gnuplot doubles a quote
+// inside single quotes and cannot hold a new line there; the shell closes and reopens its quote.
+TEST(PlotScripts, QuotingOfGnuplotStringsAndShellWords) {
+  EXPECT_EQ(gnuplotQuoted("inv1's P"), "'inv1''s P'");
+  EXPECT_EQ(gnuplotQuoted("a\nb"), "'a'.\"\\n\".'b'");
+  EXPECT_EQ(gnuplotQuoted(""), "''");
+  EXPECT_EQ(shellQuoted("out/it's"), "'out/it'\\''s'");
 }
 
 }  // namespace
