@@ -22,6 +22,12 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 # -O2, never fast-math: NaN checks and bit-reproducibility across thread counts depend on it.
 set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG")
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -fno-fast-math)
+# No fused multiply-add contraction, anywhere: a * b + c rounded twice, as written. With it the
+# compiler may fuse where the target has FMA (-march=native, the AVX2 lane kernels' siblings on
+# another compiler), and the bits would depend on the instruction set and the compiler's choices;
+# without it the SSE2 and AVX2 lane kernels of the inverter bank give the same bits (their loops
+# are element-wise), as do -march=native builds and the portable one.
+add_compile_options(-ffp-contract=off)
 if(MICROGRID_NATIVE)
   add_compile_options(-march=native)
 endif()

@@ -812,8 +812,7 @@ void InverterBank::controlKernel(int k, const ReferenceSample& r, const Vec3& di
       cmd[j] = compensatedModulation(x.u_d_V, v_dc);
     }
     if constexpr (pwm) {  // s as a diagnostic: the sliding variable these controllers do not use
-      s = (x.i_f_A - x.i_o_A) * u.smc.inv_c_f_per_F - x.du_d_V_per_s +
-          u.smc.lambda_per_s * (x.u_o_V - x.u_d_V);
+      s = slidingVariable(u.smc, x).s_V_per_s;
     }
     s_out[j] = s;
     serr_out[j] = serr;

@@ -68,6 +68,23 @@ inline double hysteresis(double s, double h, double t_prev) {
   return t_prev;
 }
 
+// The sliding variable's parts at a sample, the one place they are written (the scalar SMC and
+// SSMC steps, the bank's sliding controllers and its diagnostic s of the PWM baselines):
+//     e = u_o - u_d,   edot = (i_f - i_o) / C_f - du_d/dt,   s = edot + lambda e
+struct SlidingVariable {
+  double e_V = 0.0;
+  double edot_V_per_s = 0.0;
+  double s_V_per_s = 0.0;
+};
+
+inline SlidingVariable slidingVariable(const SmcCoeffs& c, const PhaseSample& x) {
+  SlidingVariable v;
+  v.e_V = x.u_o_V - x.u_d_V;
+  v.edot_V_per_s = (x.i_f_A - x.i_o_A) * c.inv_c_f_per_F - x.du_d_V_per_s;
+  v.s_V_per_s = v.edot_V_per_s + c.lambda_per_s * v.e_V;
+  return v;
+}
+
 inline double equivalentControl(const SmcCoeffs& c, const PhaseSample& x, double edot, double s) {
   return x.u_o_V + c.l_f_H * x.di_o_A_per_s +
          c.lc_s2 * (x.d2u_d_V_per_s2 - c.lambda_per_s * edot - c.k_eq_per_s * s);
@@ -75,9 +92,10 @@ inline double equivalentControl(const SmcCoeffs& c, const PhaseSample& x, double
 
 inline SmcOutput step(const SmcCoeffs& c, SmcState& st, const PhaseSample& x) {
   SmcOutput out;
-  out.e_V = x.u_o_V - x.u_d_V;
-  out.edot_V_per_s = (x.i_f_A - x.i_o_A) * c.inv_c_f_per_F - x.du_d_V_per_s;
-  out.s_V_per_s = out.edot_V_per_s + c.lambda_per_s * out.e_V;
+  const SlidingVariable v = slidingVariable(c, x);
+  out.e_V = v.e_V;
+  out.edot_V_per_s = v.edot_V_per_s;
+  out.s_V_per_s = v.s_V_per_s;
   out.t = hysteresis(out.s_V_per_s, c.h_V_per_s, st.t);
   st.t = out.t;
   out.u_eq_V = equivalentControl(c, x, out.edot_V_per_s, out.s_V_per_s);

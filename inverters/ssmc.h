@@ -48,9 +48,10 @@ inline SsmcOutput step(const SsmcCoeffs& c, SsmcState& st, const PhaseSample& x)
   const double clipped = std::clamp(st.s_prev_V_per_s, -c.sat_V_per_s, c.sat_V_per_s);
   out.s_err_V_per_s = mg::step(c.band_pass, st.band_pass, clipped);
   SmcOutput& o = out.smc;
-  o.e_V = x.u_o_V - x.u_d_V;
-  o.edot_V_per_s = (x.i_f_A - x.i_o_A) * c.smc.inv_c_f_per_F - x.du_d_V_per_s;
-  o.s_V_per_s = o.edot_V_per_s + c.smc.lambda_per_s * o.e_V + out.s_err_V_per_s;
+  const SlidingVariable v = slidingVariable(c.smc, x);  // s = (edot + lambda e) + s_err
+  o.e_V = v.e_V;
+  o.edot_V_per_s = v.edot_V_per_s;
+  o.s_V_per_s = v.s_V_per_s + out.s_err_V_per_s;
   o.t = hysteresis(o.s_V_per_s, c.smc.h_V_per_s, st.smc.t);
   st.smc.t = o.t;
   o.u_eq_V = equivalentControl(c.smc, x, o.edot_V_per_s, o.s_V_per_s);
