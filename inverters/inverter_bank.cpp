@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <numbers>
 
 #include "inverters/current_limit.h"
@@ -20,9 +21,46 @@ bool isSliding(ControllerKind c) { return c == ControllerKind::kSmc || c == Cont
 
 }  // namespace
 
+const char* toString(LaneIsa isa) { return isa == LaneIsa::kAvx2 ? "avx2" : "sse2"; }
+
+bool cpuHasAvx2() {
+#if MG_LANE_AVX2
+  return __builtin_cpu_supports("avx2");
+#else
+  return false;
+#endif
+}
+
+LaneIsa parseLaneIsa(const std::string& value, bool have_avx2) {
+  if (value.empty() || value == "auto") return have_avx2 ? LaneIsa::kAvx2 : LaneIsa::kSse2;
+  if (value == "sse2") return LaneIsa::kSse2;
+  if (value == "avx2") {
+    if (!have_avx2)
+      throw InputError("MICROGRID_SIMD=avx2: this CPU has no AVX2 (use sse2 or auto)");
+    return LaneIsa::kAvx2;
+  }
+  throw InputError("MICROGRID_SIMD='" + value + "': expected sse2, avx2 or auto");
+}
+
+LaneIsa defaultLaneIsa() {
+  static const LaneIsa isa = [] {
+    const char* env = std::getenv("MICROGRID_SIMD");
+    return parseLaneIsa(env ? env : "", cpuHasAvx2());
+  }();
+  return isa;
+}
+
 InverterBank::InverterBank(net::Network& net, double dt_s, std::string name)
-    : net::Element(std::move(name)), net_(net), dt_s_(dt_s) {
+    : net::Element(std::move(name)), net_(net), dt_s_(dt_s), isa_(defaultLaneIsa()) {
   MG_ASSERT(dt_s > 0.0);
+}
+
+void InverterBank::setLaneIsa(LaneIsa isa) {
+  if (isa == LaneIsa::kAvx2 && !cpuHasAvx2())
+    throw InputError("inverter bank '" + name() +
+                     "': AVX2 lane kernels asked for on a CPU "
+                     "without AVX2");
+  isa_ = isa;
 }
 
 int InverterBank::add(const InverterParams& p) {
@@ -602,14 +640,27 @@ template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
 // lanes are independent and the operations element-wise, so the result is the same either way,
 // bit for bit) for many.
 template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
+[[gnu::always_inline]] inline void InverterBank::historyLoop(double* const* L, int lb, int le) {
+#pragma omp simd
+  for (int i = lb; i < le; ++i) historyLane<kTrap, kIdeal, kDynCpl, kElim>(L, i);
+}
+
+template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
+MG_TARGET_AVX2 void InverterBank::historyLoopAvx2(double* const* L, int lb, int le) {
+  historyLoop<kTrap, kIdeal, kDynCpl, kElim>(L, lb, le);
+}
+
+template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
 void InverterBank::historyKernel(int lb, int le) {
   double* const* L = lp_.data();
   if (le - lb < kSimdMinLanes) {
     for (int i = lb; i < le; ++i) historyLane<kTrap, kIdeal, kDynCpl, kElim>(L, i);
     return;
   }
-#pragma omp simd
-  for (int i = lb; i < le; ++i) historyLane<kTrap, kIdeal, kDynCpl, kElim>(L, i);
+#if MG_LANE_AVX2
+  if (isa_ == LaneIsa::kAvx2) return historyLoopAvx2<kTrap, kIdeal, kDynCpl, kElim>(L, lb, le);
+#endif
+  historyLoop<kTrap, kIdeal, kDynCpl, kElim>(L, lb, le);
 }
 
 // Inverters [b, e) of run r.
@@ -636,6 +687,21 @@ void InverterBank::historyLanes(int begin, int end) {
 }
 
 template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
+[[gnu::always_inline]] inline void InverterBank::updateLoop(double* const* L, const int* node_bus,
+                                                            const int* node_f, int lb, int le,
+                                                            const double* v) {
+#pragma omp simd
+  for (int i = lb; i < le; ++i) updateLane<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, i, v);
+}
+
+template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
+MG_TARGET_AVX2 void InverterBank::updateLoopAvx2(double* const* L, const int* node_bus,
+                                                 const int* node_f, int lb, int le,
+                                                 const double* v) {
+  updateLoop<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, lb, le, v);
+}
+
+template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
 void InverterBank::updateKernel(int lb, int le, const double* v) {
   double* const* L = lp_.data();
   const int* node_bus = node_bus_lane_.data();
@@ -644,8 +710,11 @@ void InverterBank::updateKernel(int lb, int le, const double* v) {
     for (int i = lb; i < le; ++i) updateLane<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, i, v);
     return;
   }
-#pragma omp simd
-  for (int i = lb; i < le; ++i) updateLane<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, i, v);
+#if MG_LANE_AVX2
+  if (isa_ == LaneIsa::kAvx2)
+    return updateLoopAvx2<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, lb, le, v);
+#endif
+  updateLoop<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, lb, le, v);
 }
 
 // Inverters [begin, end): each run's lanes, then its inverters (dc link, powers).

@@ -80,7 +80,29 @@
 #include "network/element.h"
 #include "network/network.h"
 
+// The bank's lane kernels are built twice on x86-64, for SSE2 (every x86-64 CPU) and for AVX2
+// (GCC target attribute on the kernel functions only; not FMA), and a bank picks one when it is
+// constructed (a member, tested outside the inner loops). The loops are element-wise and the
+// build has no FMA contraction (-ffp-contract=off), so both give the same bits.
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#define MG_LANE_AVX2 1
+#define MG_TARGET_AVX2 __attribute__((target("avx2")))
+#else
+#define MG_LANE_AVX2 0
+#define MG_TARGET_AVX2
+#endif
+
 namespace mg::inv {
+
+enum class LaneIsa { kSse2, kAvx2 };
+const char* toString(LaneIsa isa);  // "sse2", "avx2"
+bool cpuHasAvx2();                  // the running CPU (false off x86)
+// MICROGRID_SIMD's value: "sse2", "avx2" or "auto" (or empty: the CPU's best). Anything else, or
+// "avx2" on a CPU without it, is an InputError naming the variable.
+LaneIsa parseLaneIsa(const std::string& value, bool have_avx2);
+// What a new bank uses: MICROGRID_SIMD if set, else AVX2 where the CPU has it; read once per
+// process (InputError, every time it is asked, if the variable is bad).
+LaneIsa defaultLaneIsa();
 
 class InverterBank : public net::Element {
  public:
@@ -106,8 +128,13 @@ class InverterBank : public net::Element {
   void setLocalElimination(bool on);
   bool localElimination() const { return eliminate_; }
 
-  // `net` must outlive the bank; dt_s must be the network's step.
+  // `net` must outlive the bank; dt_s must be the network's step. The lane kernels are
+  // defaultLaneIsa()'s (InputError if MICROGRID_SIMD is bad).
   InverterBank(net::Network& net, double dt_s, std::string name = "inverters");
+  // Forces the lane kernels' instruction set (tests and benches run both); InputError for AVX2
+  // on a CPU without it. Results do not depend on it.
+  void setLaneIsa(LaneIsa isa);
+  LaneIsa laneIsa() const { return isa_; }
 
   // Validates (every problem, InputError), creates the filter nodes "<name>.f.a" ... when a
   // coupling impedance is given (else the filter node is the bus node) and returns the index.
@@ -345,6 +372,18 @@ class InverterBank : public net::Element {
                          const double* v);
   template <BridgeMode kMode>
   void beginRun(int b, int e, double t0, double t1);
+  // The vectorised lane loops, inlined into the kernels (SSE2) and into their AVX2 siblings.
+  template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
+  static void historyLoop(double* const* lanes, int lane_begin, int lane_end);
+  template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
+  MG_TARGET_AVX2 static void historyLoopAvx2(double* const* lanes, int lane_begin, int lane_end);
+  template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
+  static void updateLoop(double* const* lanes, const int* node_bus, const int* node_f,
+                         int lane_begin, int lane_end, const double* v);
+  template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
+  MG_TARGET_AVX2 static void updateLoopAvx2(double* const* lanes, const int* node_bus,
+                                            const int* node_f, int lane_begin, int lane_end,
+                                            const double* v);
   template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
   void historyKernel(int lane_begin, int lane_end);
   template <bool kTrap>
@@ -383,6 +422,7 @@ class InverterBank : public net::Element {
   net::Network& net_;
   double dt_s_;
   int parallel_threshold_ = kDefaultParallelThreshold;
+  LaneIsa isa_ = LaneIsa::kSse2;
   bool eliminate_ = true;
   mutable bool built_ = false;  // the matrix has been stamped: no more inverters
   std::vector<InverterParams> params_;
