@@ -451,6 +451,16 @@ void InverterBank::stampMatrix(net::MatrixStamper& g) const {
 
 template <InverterBank::BridgeMode kMode>
 void InverterBank::beginRun(int b, int e, double t0, double t1) {
+  beginRunBody<kMode, false>(b, e, t0, t1);
+}
+
+template <InverterBank::BridgeMode kMode>
+MG_TARGET_AVX2 void InverterBank::beginRunAvx2(int b, int e, double t0, double t1) {
+  beginRunBody<kMode, true>(b, e, t0, t1);
+}
+
+template <InverterBank::BridgeMode kMode, bool kAvx2>
+[[gnu::always_inline]] inline void InverterBank::beginRunBody(int b, int e, double t0, double t1) {
   double* const* L = lp_.data();
   constexpr double kHalfSqrt3 = 0.8660254037844386;
   constexpr bool switching = kMode == BridgeMode::kPwm || kMode == BridgeMode::kHysteresis;
@@ -488,7 +498,7 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
       const bool latch = h.to_latch == 0;
       h.to_latch = (latch ? h.steps_per_half_carrier : h.to_latch) - 1;
       if (sample && (latch || !h.regular_sampled || kMode != BridgeMode::kPwm))
-        sampleAndControl(k, t0);
+        kAvx2 ? sampleAndControlAvx2(k, t0) : sampleAndControl(k, t0);
     }
     // (sin, cos) from t0 to t1 = t0 + dt, and u_d at t1 for the recorded u_d and e (continuous;
     // the controllers use exact values at their samples).
@@ -816,22 +826,27 @@ void InverterBank::beginStep(const net::StepContext& step, const double* v) {
   ensureLanes();
   const double t0 = step.t0_s, t1 = step.t1_s;  // always a full trapezoidal step
   assignRhsOwners(chunksFor(step, parallel_threshold_));
+  const bool avx2 = MG_LANE_AVX2 && isa_ == LaneIsa::kAvx2;
   forChunks(step, parallel_threshold_, [&](int begin, int end) {
     for (const Run& r : runs_) {
       const int b = std::max(begin, r.begin), e = std::min(end, r.end);
       if (b >= e) continue;
       switch (r.bridge) {
         case BridgeMode::kPwm:
-          beginRun<BridgeMode::kPwm>(b, e, t0, t1);
+          avx2 ? beginRunAvx2<BridgeMode::kPwm>(b, e, t0, t1)
+               : beginRun<BridgeMode::kPwm>(b, e, t0, t1);
           break;
         case BridgeMode::kHysteresis:
-          beginRun<BridgeMode::kHysteresis>(b, e, t0, t1);
+          avx2 ? beginRunAvx2<BridgeMode::kHysteresis>(b, e, t0, t1)
+               : beginRun<BridgeMode::kHysteresis>(b, e, t0, t1);
           break;
         case BridgeMode::kAveraged:
-          beginRun<BridgeMode::kAveraged>(b, e, t0, t1);
+          avx2 ? beginRunAvx2<BridgeMode::kAveraged>(b, e, t0, t1)
+               : beginRun<BridgeMode::kAveraged>(b, e, t0, t1);
           break;
         case BridgeMode::kIdeal:
-          beginRun<BridgeMode::kIdeal>(b, e, t0, t1);
+          avx2 ? beginRunAvx2<BridgeMode::kIdeal>(b, e, t0, t1)
+               : beginRun<BridgeMode::kIdeal>(b, e, t0, t1);
           break;
       }
       historyRun<true>(r, b, e);
@@ -843,8 +858,9 @@ void InverterBank::beginStep(const net::StepContext& step, const double* v) {
 // The per-phase part of a sample, one instance per controller kind (and fidelity for the
 // sliding controllers), so the phase loop carries no switch.
 template <ControllerKind kC, bool kSwitching>
-void InverterBank::controlKernel(int k, const ReferenceSample& r, const Vec3& di_o, double v_dc,
-                                 Vec3& cmd) {
+[[gnu::always_inline]] inline void InverterBank::controlKernel(int k, const ReferenceSample& r,
+                                                               const Vec3& di_o, double v_dc,
+                                                               Vec3& cmd) {
   constexpr bool pwm = !(kC == ControllerKind::kSmc || kC == ControllerKind::kSsmc);
   const Unit& u = units_[k];
   Cold& cd = cold_[k];
@@ -892,7 +908,13 @@ void InverterBank::controlKernel(int k, const ReferenceSample& r, const Vec3& di
   }
 }
 
-void InverterBank::sampleAndControl(int k, double t_s) {
+void InverterBank::sampleAndControl(int k, double t_s) { sampleAndControlBody(k, t_s); }
+
+MG_TARGET_AVX2 void InverterBank::sampleAndControlAvx2(int k, double t_s) {
+  sampleAndControlBody(k, t_s);
+}
+
+[[gnu::always_inline]] inline void InverterBank::sampleAndControlBody(int k, double t_s) {
   const Unit& u = units_[k];
   Hot& h = hot_[k];
   Cold& cd = cold_[k];

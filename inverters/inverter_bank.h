@@ -80,9 +80,12 @@
 #include "network/element.h"
 #include "network/network.h"
 
-// The bank's lane kernels are built twice on x86-64, for SSE2 (every x86-64 CPU) and for AVX2
-// (GCC target attribute on the kernel functions only; not FMA), and a bank picks one when it is
-// constructed (a member, tested outside the inner loops). The loops are element-wise and the
+// The bank's step kernels are built twice on x86-64, for SSE2 (every x86-64 CPU) and for AVX2
+// (GCC target attribute on the kernel functions only; not FMA): the history and update lane
+// loops (4 lanes a vector instead of 2) and the per-inverter bridge and sampled controllers
+// (scalar, VEX three-operand code: about a sixth fewer instructions). A bank picks one set when
+// it is constructed (a member, tested once per run of inverters, outside the inner loops). The
+// lane loops are element-wise, the scalar code is the same operations in the same order, and the
 // build has no FMA contraction (-ffp-contract=off), so both give the same bits.
 #if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
 #define MG_LANE_AVX2 1
@@ -372,6 +375,10 @@ class InverterBank : public net::Element {
                          const double* v);
   template <BridgeMode kMode>
   void beginRun(int b, int e, double t0, double t1);
+  template <BridgeMode kMode>
+  MG_TARGET_AVX2 void beginRunAvx2(int b, int e, double t0, double t1);
+  template <BridgeMode kMode, bool kAvx2>
+  void beginRunBody(int b, int e, double t0, double t1);
   // The vectorised lane loops, inlined into the kernels (SSE2) and into their AVX2 siblings.
   template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
   static void historyLoop(double* const* lanes, int lane_begin, int lane_end);
@@ -403,6 +410,8 @@ class InverterBank : public net::Element {
   template <class F>
   static void hotFields(Hot& h, const F& f);
   void sampleAndControl(int k, double t_s);
+  MG_TARGET_AVX2 void sampleAndControlAvx2(int k, double t_s);
+  void sampleAndControlBody(int k, double t_s);
   Vec3 laneVec(LaneVar v, int k) const {
     const double* p = lane(v) + 3 * k;
     return Vec3(p[0], p[1], p[2]);
