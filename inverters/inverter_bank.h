@@ -80,7 +80,32 @@
 #include "network/element.h"
 #include "network/network.h"
 
+// The bank's step kernels are built twice on x86-64, for SSE2 (every x86-64 CPU) and for AVX2
+// (GCC target attribute on the kernel functions only; not FMA): the history and update lane
+// loops (4 lanes a vector instead of 2) and the per-inverter bridge and sampled controllers
+// (scalar, VEX three-operand code: about a sixth fewer instructions). A bank picks one set when
+// it is constructed (a member, tested once per run of inverters, outside the inner loops). The
+// lane loops are element-wise, the scalar code is the same operations in the same order, and the
+// build has no FMA contraction (-ffp-contract=off), so both give the same bits.
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#define MG_LANE_AVX2 1
+#define MG_TARGET_AVX2 __attribute__((target("avx2")))
+#else
+#define MG_LANE_AVX2 0
+#define MG_TARGET_AVX2
+#endif
+
 namespace mg::inv {
+
+enum class LaneIsa { kSse2, kAvx2 };
+const char* toString(LaneIsa isa);  // "sse2", "avx2"
+bool cpuHasAvx2();                  // the running CPU (false off x86)
+// MICROGRID_SIMD's value: "sse2", "avx2" or "auto" (or empty: the CPU's best). Anything else, or
+// "avx2" on a CPU without it, is an InputError naming the variable.
+LaneIsa parseLaneIsa(const std::string& value, bool have_avx2);
+// What a new bank uses: MICROGRID_SIMD if set, else AVX2 where the CPU has it; read once per
+// process (InputError, every time it is asked, if the variable is bad).
+LaneIsa defaultLaneIsa();
 
 class InverterBank : public net::Element {
  public:
@@ -106,8 +131,13 @@ class InverterBank : public net::Element {
   void setLocalElimination(bool on);
   bool localElimination() const { return eliminate_; }
 
-  // `net` must outlive the bank; dt_s must be the network's step.
+  // `net` must outlive the bank; dt_s must be the network's step. The lane kernels are
+  // defaultLaneIsa()'s (InputError if MICROGRID_SIMD is bad).
   InverterBank(net::Network& net, double dt_s, std::string name = "inverters");
+  // Forces the lane kernels' instruction set (tests and benches run both); InputError for AVX2
+  // on a CPU without it. Results do not depend on it.
+  void setLaneIsa(LaneIsa isa);
+  LaneIsa laneIsa() const { return isa_; }
 
   // Validates (every problem, InputError), creates the filter nodes "<name>.f.a" ... when a
   // coupling impedance is given (else the filter node is the bus node) and returns the index.
@@ -345,6 +375,22 @@ class InverterBank : public net::Element {
                          const double* v);
   template <BridgeMode kMode>
   void beginRun(int b, int e, double t0, double t1);
+  template <BridgeMode kMode>
+  MG_TARGET_AVX2 void beginRunAvx2(int b, int e, double t0, double t1);
+  template <BridgeMode kMode, bool kAvx2>
+  void beginRunBody(int b, int e, double t0, double t1);
+  // The vectorised lane loops, inlined into the kernels (SSE2) and into their AVX2 siblings.
+  template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
+  static void historyLoop(double* const* lanes, int lane_begin, int lane_end);
+  template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
+  MG_TARGET_AVX2 static void historyLoopAvx2(double* const* lanes, int lane_begin, int lane_end);
+  template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
+  static void updateLoop(double* const* lanes, const int* node_bus, const int* node_f,
+                         int lane_begin, int lane_end, const double* v);
+  template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
+  MG_TARGET_AVX2 static void updateLoopAvx2(double* const* lanes, const int* node_bus,
+                                            const int* node_f, int lane_begin, int lane_end,
+                                            const double* v);
   template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
   void historyKernel(int lane_begin, int lane_end);
   template <bool kTrap>
@@ -364,6 +410,8 @@ class InverterBank : public net::Element {
   template <class F>
   static void hotFields(Hot& h, const F& f);
   void sampleAndControl(int k, double t_s);
+  MG_TARGET_AVX2 void sampleAndControlAvx2(int k, double t_s);
+  void sampleAndControlBody(int k, double t_s);
   Vec3 laneVec(LaneVar v, int k) const {
     const double* p = lane(v) + 3 * k;
     return Vec3(p[0], p[1], p[2]);
@@ -383,6 +431,7 @@ class InverterBank : public net::Element {
   net::Network& net_;
   double dt_s_;
   int parallel_threshold_ = kDefaultParallelThreshold;
+  LaneIsa isa_ = LaneIsa::kSse2;
   bool eliminate_ = true;
   mutable bool built_ = false;  // the matrix has been stamped: no more inverters
   std::vector<InverterParams> params_;
