@@ -1,6 +1,7 @@
 #include "network/passive_bank.h"
 
 #include "core/error.h"
+#include "network/companion.h"
 
 namespace mg::net {
 
@@ -44,17 +45,10 @@ inline void scatter3(double* rhs, const std::array<NodeId, 3>& f, const std::arr
   }
 }
 
-// The companion of one series R-L (R >= 0, L >= 0, not both 0) at the step dt, the arithmetic of
-// RlBranch<1> (so the conductances are the same to the bit): Y = 1 / (R + 2L/dt),
-// K_trap = Y (2L/dt - R), K_be = Y 2L/dt.
-struct RlCompanion {
-  double y, k_trap, k_be;
-};
-
-RlCompanion rlCompanion(double r_ohm, double l_H, double dt_s) {
+// The companion of one series R-L (R >= 0, L >= 0, not both 0) at the step dt (companion.h).
+companion::RlConstants rlCompanion(double r_ohm, double l_H, double dt_s) {
   MG_ASSERT(r_ohm >= 0.0 && l_H >= 0.0 && (r_ohm > 0.0 || l_H > 0.0));
-  const double y = PassiveBank::rlConductance(r_ohm, l_H, dt_s);
-  return {y, y * ((2.0 / dt_s) * l_H - r_ohm), y * ((2.0 / dt_s) * l_H)};
+  return companion::rlConstants(r_ohm, l_H, dt_s);
 }
 
 }  // namespace
@@ -69,7 +63,7 @@ Eigen::Matrix3d sequenceToPhase(double positive, double zero) {
 }
 
 PassiveBank::Item PassiveBank::addRl(NodeId f, NodeId t, double r_ohm, double l_H) {
-  const RlCompanion c = rlCompanion(r_ohm, l_H, dt_s_);
+  const companion::RlConstants c = rlCompanion(r_ohm, l_H, dt_s_);
   Item item;
   if (l_H == 0.0) {
     item = {Kind::kResistor, static_cast<int>(r_g_.size())};
@@ -116,7 +110,8 @@ PassiveBank::Item PassiveBank::addRl3(const std::array<NodeId, 3>& f,
                                       double r0_ohm, double l0_H) {
   // The companion of each sequence; the phase-domain matrices are functions of one symmetric
   // circulant matrix, so Y (2L/dt - R) in the phases is the product of the sequence values.
-  const RlCompanion c1 = rlCompanion(r1_ohm, l1_H, dt_s_), c0 = rlCompanion(r0_ohm, l0_H, dt_s_);
+  const companion::RlConstants c1 = rlCompanion(r1_ohm, l1_H, dt_s_),
+                               c0 = rlCompanion(r0_ohm, l0_H, dt_s_);
   Rl3 b{};
   b.f = f;
   b.t = t;
@@ -143,8 +138,8 @@ PassiveBank::Item PassiveBank::addCapacitor3(const std::array<NodeId, 3>& f,
   C3 b{};
   b.f = f;
   b.t = t;
-  copy3((2.0 / dt_s_) * c_F, b.gc);
   copy3(c_F, b.c);
+  for (int k = 0; k < 9; ++k) b.gc[k] = companion::capacitorConductance(b.c[k], dt_s_);
   b.shunt = t[0] == kGround && t[1] == kGround && t[2] == kGround;
   const Item item{Kind::kCapacitor3, static_cast<int>(c3_.size())};
   c3_.push_back(b);
@@ -247,13 +242,13 @@ void PassiveBank::setSteadyState(const PhasorSolution& s) {
     const Complex u = s.at(rl_f_[n]) - s.at(rl_t_[n]);
     rl_v_[n] = s.instant(u);
     rl_i_[n] = s.instant(u / Complex(rl_r_[n], w * rl_l_[n]));
-    rl_j_[n] = rl_y_[n] * rl_v_[n] + rl_k_trap_[n] * rl_i_[n];
+    rl_j_[n] = companion::rlTrapHistoryOf(rl_y_[n], rl_k_trap_[n], rl_v_[n], rl_i_[n]);
   }
   for (std::size_t n = 0; n < c_gc_.size(); ++n) {
     const Complex u = s.at(c_f_[n]) - s.at(c_t_[n]);
     c_v_[n] = s.instant(u);
     c_i_[n] = s.instant(Complex(0.0, w * c_c_[n]) * u);
-    c_j_[n] = -c_gc_[n] * c_v_[n] - c_i_[n];
+    c_j_[n] = companion::cTrapHistoryOf(c_gc_[n], c_v_[n], c_i_[n]);
   }
   for (Rl3& b : rl3_) {
     const CVec3 u = across(s, b.f, b.t);
@@ -266,7 +261,7 @@ void PassiveBank::setSteadyState(const PhasorSolution& s) {
     mul3(b.y, b.v, yu);
     double ki[3];
     mul3(b.k_trap, b.i, ki);
-    for (int k = 0; k < 3; ++k) b.j[k] = b.algebraic ? 0.0 : yu[k] + ki[k];
+    for (int k = 0; k < 3; ++k) b.j[k] = b.algebraic ? 0.0 : companion::rlTrapHistory(yu[k], ki[k]);
   }
   for (C3& b : c3_) {
     const CVec3 u = across(s, b.f, b.t);
@@ -277,7 +272,7 @@ void PassiveBank::setSteadyState(const PhasorSolution& s) {
     }
     double gu[3];
     mul3(b.gc, b.v, gu);
-    for (int k = 0; k < 3; ++k) b.j[k] = -gu[k] - b.i[k];
+    for (int k = 0; k < 3; ++k) b.j[k] = companion::cTrapHistory(gu[k], b.i[k]);
   }
 }
 
@@ -285,14 +280,10 @@ void PassiveBank::stampRhs(const StepContext& step, double* rhs) {
   const unsigned kinds = kinds_;
   if (step.method == Integration::kBackwardEuler) {
     // A damping half step (rare): the history from the state alone.
-    for (std::size_t n = 0; n < rl_j_.size(); ++n) rl_j_[n] = rl_k_be_[n] * rl_i_[n];
-    for (std::size_t n = 0; n < c_j_.size(); ++n) c_j_[n] = -(c_gc_[n] * c_v_[n]);
-    for (Rl3& b : rl3_)
-      if (!b.algebraic) mul3(b.k_be, b.i, b.j);
-    for (C3& b : c3_) {
-      mul3(b.gc, b.v, b.j);
-      for (double& x : b.j) x = -x;
-    }
+    companion::beHistoryRl(rlItems(), 0, rl_j_.size());
+    companion::beHistoryC(cItems(), 0, c_j_.size());
+    for (Rl3& b : rl3_) companion::beHistoryRl3(b.k_be, b.algebraic, b.i, b.j);
+    for (C3& b : c3_) companion::beHistoryC3(b.gc, b.v, b.j);
   }
   // Resistors have no history.
   if (kinds & bit(Kind::kRl)) {
@@ -333,87 +324,29 @@ void PassiveBank::updateSlice(int c, int threads, const double* v) {
   const unsigned kinds = kinds_;
   if (kinds & bit(Kind::kResistor)) {
     const auto [b, e] = slice(r_g_.size());
-    for (std::size_t n = b; n < e; ++n) {
-      r_v_[n] = nodeValue(v, r_f_[n]) - nodeValue(v, r_t_[n]);
-      r_i_[n] = r_g_[n] * r_v_[n];
-    }
+    companion::updateResistors({r_f_.data(), r_t_.data(), r_g_.data(), r_v_.data(), r_i_.data()}, b,
+                               e, v);
   }
   if (kinds & bit(Kind::kRl)) {
     const auto [b, e] = slice(rl_y_.size());
-    for (std::size_t n = b; n < e; ++n) {
-      const double u = nodeValue(v, rl_f_[n]) - nodeValue(v, rl_t_[n]);
-      const double yu = rl_y_[n] * u;
-      const double i = yu + rl_j_[n];
-      rl_v_[n] = u;
-      rl_i_[n] = i;
-      rl_j_[n] = yu + rl_k_trap_[n] * i;
-    }
+    companion::updateRl(rlItems(), b, e, v);
   }
   if (kinds & bit(Kind::kCapacitor)) {
     const auto [b, e] = slice(c_gc_.size());
-    for (std::size_t n = b; n < e; ++n) {
-      const double u = nodeValue(v, c_f_[n]) - nodeValue(v, c_t_[n]);
-      const double gu = c_gc_[n] * u;
-      const double i = gu + c_j_[n];
-      c_v_[n] = u;
-      c_i_[n] = i;
-      c_j_[n] = -gu - i;
-    }
+    companion::updateC(cItems(), b, e, v);
   }
   if (kinds & bit(Kind::kRl3)) {
     const auto [b, e] = slice(rl3_.size());
     for (std::size_t n = b; n < e; ++n) {
       Rl3& x = rl3_[n];
-      const double u0 = nodeValue(v, x.f[0]) - nodeValue(v, x.t[0]);
-      const double u1 = nodeValue(v, x.f[1]) - nodeValue(v, x.t[1]);
-      const double u2 = nodeValue(v, x.f[2]) - nodeValue(v, x.t[2]);
-      const double* y = x.y;
-      const double yu0 = y[0] * u0 + y[1] * u1 + y[2] * u2;
-      const double yu1 = y[3] * u0 + y[4] * u1 + y[5] * u2;
-      const double yu2 = y[6] * u0 + y[7] * u1 + y[8] * u2;
-      const double i0 = yu0 + x.j[0], i1 = yu1 + x.j[1], i2 = yu2 + x.j[2];
-      x.v[0] = u0;
-      x.v[1] = u1;
-      x.v[2] = u2;
-      x.i[0] = i0;
-      x.i[1] = i1;
-      x.i[2] = i2;
-      if (!x.algebraic) {
-        const double* k = x.k_trap;
-        x.j[0] = yu0 + (k[0] * i0 + k[1] * i1 + k[2] * i2);
-        x.j[1] = yu1 + (k[3] * i0 + k[4] * i1 + k[5] * i2);
-        x.j[2] = yu2 + (k[6] * i0 + k[7] * i1 + k[8] * i2);
-      }
+      companion::updateRl3(x.f.data(), x.t.data(), x.y, x.k_trap, x.algebraic, v, x.v, x.i, x.j);
     }
   }
   if (kinds & bit(Kind::kCapacitor3)) {
     const auto [b, e] = slice(c3_.size());
     for (std::size_t n = b; n < e; ++n) {
       C3& x = c3_[n];
-      double u0, u1, u2;
-      if (x.shunt) {
-        u0 = nodeValue(v, x.f[0]);
-        u1 = nodeValue(v, x.f[1]);
-        u2 = nodeValue(v, x.f[2]);
-      } else {
-        u0 = nodeValue(v, x.f[0]) - nodeValue(v, x.t[0]);
-        u1 = nodeValue(v, x.f[1]) - nodeValue(v, x.t[1]);
-        u2 = nodeValue(v, x.f[2]) - nodeValue(v, x.t[2]);
-      }
-      const double* g = x.gc;
-      const double gu0 = g[0] * u0 + g[1] * u1 + g[2] * u2;
-      const double gu1 = g[3] * u0 + g[4] * u1 + g[5] * u2;
-      const double gu2 = g[6] * u0 + g[7] * u1 + g[8] * u2;
-      const double i0 = gu0 + x.j[0], i1 = gu1 + x.j[1], i2 = gu2 + x.j[2];
-      x.v[0] = u0;
-      x.v[1] = u1;
-      x.v[2] = u2;
-      x.i[0] = i0;
-      x.i[1] = i1;
-      x.i[2] = i2;
-      x.j[0] = -gu0 - i0;
-      x.j[1] = -gu1 - i1;
-      x.j[2] = -gu2 - i2;
+      companion::updateC3(x.f.data(), x.t.data(), x.shunt, x.gc, v, x.v, x.i, x.j);
     }
   }
 }

@@ -1,7 +1,8 @@
 // All passive R, L and C items of a network in one element (issue 6), instead of one virtual
 // RlBranch or Capacitor per item with Eigen products that are not inlined.
 //
-// The companion models are those of element.h, item by item (Y = (R + 2L/dt)^-1, Gc = 2C/dt):
+// The companion models are those of element.h, item by item, computed by the companion kernel
+// (companion.h, the one place their equations are written; Y = (R + 2L/dt)^-1, Gc = 2C/dt):
 //     R-L, trapezoidal:  i1 = Y v1 + J,  J = Y v0 + Y (2L/dt - R) i0
 //     R-L, BE (h=dt/2):  J = Y (2L/dt) i0
 //     R alone:           i1 = Y v1       (algebraic, no history)
@@ -30,6 +31,7 @@
 
 #include <Eigen/Core>
 
+#include "network/companion.h"
 #include "network/element.h"
 
 namespace mg::net {
@@ -76,9 +78,11 @@ class PassiveBank : public Element {
   // The conductance an item stamps at the step dt (its companion): 1 / (R + 2L/dt) for a series
   // R-L, 2C/dt for a capacitor. The validator bounds it (net::kMinImpedanceOhmPerVolt).
   static double rlConductance(double r_ohm, double l_H, double dt_s) {
-    return 1.0 / (r_ohm + (2.0 / dt_s) * l_H);
+    return companion::rlConstants(r_ohm, l_H, dt_s).y;
   }
-  static double capacitorConductance(double c_F, double dt_s) { return (2.0 / dt_s) * c_F; }
+  static double capacitorConductance(double c_F, double dt_s) {
+    return companion::capacitorConductance(c_F, dt_s);
+  }
 
   // Scalar series R-L from f to t (R > 0 or L > 0): a resistor when L = 0.
   Item addRl(NodeId f, NodeId t, double r_ohm, double l_H);
@@ -140,6 +144,14 @@ class PassiveBank : public Element {
 
   // Slice c of T of every kind: the currents at t1 and the next trapezoidal history.
   void updateSlice(int c, int threads, const double* v);
+  // The scalar kinds' arrays as the companion kernel takes them.
+  companion::RlItems rlItems() {
+    return {rl_f_.data(),    rl_t_.data(), rl_y_.data(), rl_k_trap_.data(),
+            rl_k_be_.data(), rl_v_.data(), rl_i_.data(), rl_j_.data()};
+  }
+  companion::CItems cItems() {
+    return {c_f_.data(), c_t_.data(), c_gc_.data(), c_v_.data(), c_i_.data(), c_j_.data()};
+  }
 
   static constexpr unsigned bit(Kind k) { return 1u << static_cast<unsigned>(k); }
 
