@@ -8,6 +8,7 @@
 
 #include "core/format.h"
 #include "inverters/precision.h"
+#include "network/companion.h"
 #include "network/network.h"
 
 namespace mg::inv {
@@ -45,20 +46,26 @@ bool hasCoupling(const FilterParams& f) { return f.r_coupling_ohm > 0.0 || f.l_c
 
 FilterCompanion filterCompanion(const FilterParams& f, bool ideal, double dt) {
   FilterCompanion c;
+  // The companion kernel's constants (network/companion.h). 2L/dt as 2 L / dt, not the
+  // network's (2/dt) L: the two differ in the last bit for some L, and the goldens pin this one.
   if (ideal) {
     c.y_f = 1.0 / kIdealSourceR_ohm;
   } else {
-    const double z = f.r_lf_ohm + 2.0 * f.l_f_H / dt;
-    c.y_f = 1.0 / z;
-    c.k_f_trap = c.y_f * (2.0 * f.l_f_H / dt - f.r_lf_ohm);
-    c.k_f_be = c.y_f * (2.0 * f.l_f_H / dt);
+    const net::companion::RlConstants b =
+        net::companion::rlConstants(f.r_lf_ohm, 2.0 * f.l_f_H / dt);
+    c.y_f = b.y;
+    c.k_f_trap = b.k_trap;
+    c.k_f_be = b.k_be;
   }
-  c.a_c = dt / (2.0 * f.c_f_F);
-  c.g_c = 1.0 / (f.r_cf_ohm + c.a_c);
+  const net::companion::RcConstants rc = net::companion::rcConstants(f.r_cf_ohm, f.c_f_F, dt);
+  c.a_c = rc.a;
+  c.g_c = rc.g;
   if (hasCoupling(f)) {
-    c.y_cpl = 1.0 / (f.r_coupling_ohm + 2.0 * f.l_coupling_H / dt);
-    c.k_cpl_trap = c.y_cpl * (2.0 * f.l_coupling_H / dt - f.r_coupling_ohm);
-    c.k_cpl_be = c.y_cpl * (2.0 * f.l_coupling_H / dt);
+    const net::companion::RlConstants k =
+        net::companion::rlConstants(f.r_coupling_ohm, 2.0 * f.l_coupling_H / dt);
+    c.y_cpl = k.y;
+    c.k_cpl_trap = k.k_trap;
+    c.k_cpl_be = k.k_be;
   }
   return c;
 }

@@ -108,12 +108,13 @@ inline T cBeHistory(T gc_u0) {
   return -gc_u0;
 }
 // R-C (capacitor-voltage form): q of the interval, the current, the capacitor voltage at t1.
+// (BE: u_c0 + 0, the zero added as the inverter bank always has: it turns a -0 into +0.)
 template <bool kTrap, class T>
 inline T rcHistory(T u_c0, T a, T i0) {
   if constexpr (kTrap) {
     return u_c0 + a * i0;
   } else {
-    return u_c0;
+    return u_c0 + T{};
   }
 }
 template <class T>
