@@ -1,6 +1,7 @@
 add_executable(inverters_tests
   current_limit_test.cpp
   dc_link_test.cpp
+  filter_registry_test.cpp
   inverter_bank_test.cpp
   inverter_test.cpp
   modulation_test.cpp
