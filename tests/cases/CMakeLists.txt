@@ -14,6 +14,7 @@ add_executable(cases_tests
   steady_state_test.cpp
   health_test.cpp
   faults_test.cpp
+  element_registry_coverage_test.cpp
   plots_test.cpp
 )
 target_link_libraries(cases_tests PRIVATE mg_cases mg_test_support nlohmann_json::nlohmann_json

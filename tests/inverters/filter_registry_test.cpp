@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 
 #include "inverters/inverter_bank.h"
 #include "network/network.h"
@@ -171,6 +172,12 @@ std::vector<KindEntry> filterRegistry() {
       filterKind({"LC + R_cf + coupling R-L, eliminated", 0.01, 0.05, 0.02, 0.2e-3, true}),
       filterKind({"LC + coupling R alone, eliminated", 0.0, 0.0, 0.05, 0.0, true}),
   };
+}
+
+TEST(FilterRegistry, InverterBankIsARegisteredClass) {
+  const auto& c = registeredClasses();
+  EXPECT_NE(std::find(c.begin(), c.end(), "InverterBank"), c.end());
+  for (const KindEntry& k : filterRegistry()) EXPECT_EQ(k.name.rfind("InverterBank/", 0), 0u);
 }
 
 TEST(FilterRegistry, FilterConservesOrDissipatesEnergyWithTheBridgeAtZero) {

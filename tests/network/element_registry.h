@@ -45,6 +45,19 @@ namespace mg::test {
 
 using net::NodeId;
 
+// The element classes the solver steps, each with its registry entries: the network's in
+// element_registry_test.cpp (entries named "<class>/..."), InverterBank's in
+// tests/inverters/filter_registry_test.cpp. OuterLoops (sync/) stamps nothing and has no
+// companion (tests/cases/element_registry_coverage_test.cpp checks that). Each of those tests
+// checks that its entries' classes are these; the coverage test checks that every element of
+// every shipped case is of one of them.
+inline const std::vector<std::string>& registeredClasses() {
+  static const std::vector<std::string> k{"PassiveBank", "ThreePhaseSource", "Switch",
+                                          "InverterBank"};
+  return k;
+}
+inline const char* kNoCompanion = "OuterLoops";
+
 // A branch of a kind: its current runs from f to t.
 struct Port {
   NodeId f, t;

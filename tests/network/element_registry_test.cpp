@@ -9,6 +9,7 @@
 #include <gtest/gtest-spi.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <set>
 #include <typeinfo>
 
@@ -441,6 +442,11 @@ TEST(ElementRegistry, RegistryCoversEveryKindTheBuildersMake) {
     for (const KindEntry& k : registry()) s.insert(k.name.substr(0, k.name.find('/')));
     return s;
   }();
+  for (const std::string& c : entries)
+    if (c.find("(oracle)") == std::string::npos && c.find('<') == std::string::npos)
+      EXPECT_NE(std::find(registeredClasses().begin(), registeredClasses().end(), c),
+                registeredClasses().end())
+          << c << " is not in registeredClasses()";
   for (const auto& e : net.elements()) {
     const Element& el = *e;
     std::string cls = typeid(el) == typeid(PassiveBank)             ? "PassiveBank"
