@@ -8,6 +8,7 @@
 #include "inverters/dc_link.h"
 #include "inverters/modulation.h"
 #include "inverters/pwm.h"
+#include "network/companion.h"
 
 namespace mg::inv {
 namespace {
@@ -537,19 +538,22 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
 // One lane's history terms for the interval (the general form of the header comment).
 template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
 [[gnu::always_inline]] inline void InverterBank::historyLane(double* const* L, int i) {
+  namespace cp = net::companion;  // the equations (network/companion.h)
   double j_f;
   if constexpr (kIdeal) {
     j_f = L[kCyF][i] * L[kLemf][i];
   } else if constexpr (kTrap) {
-    j_f = L[kCyF][i] * (2.0 * L[kLemf][i] - L[kLuO][i]) + L[kCkFtrap][i] * L[kLiF][i];
+    j_f = cp::rlTrapHistory(L[kCyF][i] * (2.0 * L[kLemf][i] - L[kLuO][i]),
+                            L[kCkFtrap][i] * L[kLiF][i]);
   } else {
-    j_f = L[kCyF][i] * L[kLemf][i] + L[kCkFbe][i] * L[kLiF][i];
+    j_f = cp::rlBeHistory(L[kCyF][i], L[kLemf][i], L[kCkFbe][i], L[kLiF][i]);
   }
-  const double q_c = L[kLuC][i] + (kTrap ? L[kCaC][i] * L[kLiC][i] : 0.0);
+  const double q_c = cp::rcHistory<kTrap>(L[kLuC][i], L[kCaC][i], L[kLiC][i]);
   double j_cpl = 0.0;
   if constexpr (kDynCpl) {
-    j_cpl = kTrap ? L[kCyCpl][i] * (L[kLuO][i] - L[kLuBus][i]) + L[kCkCplTrap][i] * L[kLiCpl][i]
-                  : L[kCkCplBe][i] * L[kLiCpl][i];
+    j_cpl = kTrap ? cp::rlTrapHistory(L[kCyCpl][i] * (L[kLuO][i] - L[kLuBus][i]),
+                                      L[kCkCplTrap][i] * L[kLiCpl][i])
+                  : cp::rlBeHistory(L[kCkCplBe][i], L[kLiCpl][i]);
   }
   // (ideal: G = 0, and C_f's exact current leaves the node)
   const double i_node = j_f + L[kCgC][i] * q_c - j_cpl - (kIdeal ? L[kLicEnd][i] : 0.0);
@@ -574,18 +578,20 @@ template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
     u1 = v[node_f[i]];
   }
   const double i_f0 = L[kLiF][i], br = L[kLbridge][i];
-  const double i_f1 = L[kLjF][i] - L[kCyF][i] * u1;
+  namespace cp = net::companion;
+  // (the bridge branch runs ground -> f: its voltage is -u1, Y (-u1) + J = J - Y u1 exactly)
+  const double i_f1 = cp::current(-(L[kCyF][i] * u1), L[kLjF][i]);
   double i_c1;
   if constexpr (kIdeal) {
     i_c1 = L[kLicEnd][i];
     L[kLuC][i] = L[kLucEnd][i];
   } else {
-    i_c1 = L[kCgC][i] * (u1 - L[kLqC][i]);
-    L[kLuC][i] += L[kCaC][i] * (kTrap ? L[kLiC][i] + i_c1 : i_c1);
+    i_c1 = cp::rcCurrent(L[kCgC][i], u1, L[kLqC][i]);
+    L[kLuC][i] = cp::rcVoltage<kTrap>(L[kLuC][i], L[kCaC][i], L[kLiC][i], i_c1);
   }
   if constexpr (kCpl) {
     L[kLuBus][i] = vb;
-    L[kLiCpl][i] = L[kCyCpl][i] * (u1 - vb) + L[kLjCpl][i];
+    L[kLiCpl][i] = cp::current(L[kCyCpl][i] * (u1 - vb), L[kLjCpl][i]);
   } else {
     L[kLuBus][i] = u1;
   }
