@@ -297,7 +297,10 @@ void declareSweep(CLI::App* sweep, SweepArgs& a) {
       ->check(shardSpec())
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   option(sweep, "--jobs", a.jobs, "N",
-         bounded("Cases run at once", kMaxJobs, "the number of cores"), wholeNumber(kMaxJobs));
+         bounded("Cases run at once", kMaxJobs, "the number of cores",
+                 "Lowered so that N x solver.threads <= the cores this process may use\n"
+                 "(its CPU affinity: taskset, SLURM --cpus-per-task), with a note on stderr."),
+         wholeNumber(kMaxJobs));
   flag(sweep, "--merge", a.merge,
        "Joins the shards' CSV files in DIR into sweep.csv, checking that they\n"
        "cover the grid exactly once (takes no --shard, --jobs or --force).");
@@ -332,7 +335,10 @@ void declareDecouple(CLI::App* decouple, DecoupleArgs& a) {
          folder());
   flag(decouple, "--force", a.force, kForceHelp);
   addSets(decouple, a.sets);
-  option(decouple, "--jobs", a.jobs, "N", bounded("Variants run at once", kMaxJobs, "2"),
+  option(decouple, "--jobs", a.jobs, "N",
+         bounded("Variants run at once", kMaxJobs, "2",
+                 "Lowered so that N x solver.threads <= the cores this process may use,\n"
+                 "with a note on stderr."),
          wholeNumber(kMaxJobs));
   option(decouple, "--from", a.from_s, "T",
          "Compares from t = T s (default 0), >= 0 and before the case's end.", number(true));

@@ -12,7 +12,6 @@
 #include <new>
 #include <optional>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "app/cli.h"
@@ -201,8 +200,7 @@ int sweep(const app::SweepArgs& a) {
   options.interrupt = catchInterrupts();
   options.shard = a.shard.value_or(0);
   options.shards = a.shards.value_or(1);
-  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
-  options.jobs = a.jobs.value_or(static_cast<int>(cores));
+  options.jobs = a.jobs.value_or(0);  // 0: as many as the cores take (cases/jobs.h)
   const int code = mc::runSweep(sw, options);
   if (!a.quiet) {
     const auto n = mc::shardCases(sw, options.shard, options.shards).size();

@@ -531,6 +531,10 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
   std::string note;
   const double to_s = comparisonEnd(base, options, &note);
   std::vector<VariantRun> runs = prepareVariants(base, options, period);
+  const JobPlan plan =
+      planJobs("decouple", "variant", options.jobs, 2, base.spec.solver().threads(),
+               options.cores > 0 ? options.cores : availableCores());
+  if (!plan.note.empty()) std::fprintf(stderr, "%s\n", plan.note.c_str());
   makeStudyDir(options);
   std::mutex print;
   // The reference first, alone: every other variant is compared with it as soon as it ends, and
@@ -551,7 +555,7 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
         reduce(runs.front().trace, runs.front().trace, cmp.df_n_Hz, options, to_s);
     runs.front().compared = true;
   }
-  runJobs(runs.size() - 1, options.jobs,
+  runJobs(runs.size() - 1, plan.jobs,
           [&](std::size_t k) { runVariant(runs[k + 1], period, cmp, print); });
 
   DecoupleResult out;

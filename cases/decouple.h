@@ -65,11 +65,14 @@ std::vector<DecoupleVariant> decoupleVariants();
 struct DecoupleOptions {
   std::string out_dir;  // "" writes nothing
   bool quiet = false;
-  bool force = false;             // replace the variants' run folders of a previous study
-  bool plot = false;              // `--plot`: the PNGs, after summary.json and decoupling.csv
-  double switching_dt_s = 1e-6;   // [s]
-  double from_s = 0.0;            // [s] start of the comparison
-  int jobs = 2;                   // variants run at once
+  bool force = false;            // replace the variants' run folders of a previous study
+  bool plot = false;             // `--plot`: the PNGs, after summary.json and decoupling.csv
+  double switching_dt_s = 1e-6;  // [s]
+  double from_s = 0.0;           // [s] start of the comparison
+  // Variants run at once (--jobs; 0: 2), lowered so that jobs x the case's solver.threads <=
+  // cores, with a note on stderr if the jobs asked for are lowered (cases/jobs.h planJobs).
+  int jobs = 0;
+  int cores = 0;                  // 0: availableCores() (cases/jobs.h)
   std::vector<std::string> only;  // variant names to run (the reference always runs); empty: all
 };
 

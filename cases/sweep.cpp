@@ -301,15 +301,17 @@ void checkMetrics(const LoadedSweep& sweep, const std::vector<SweepCase>& cases,
 // Every case is checked before any runs, so a typo costs nothing: each case loads (the first
 // invalid one's problems are listed, then the count of the others) and its folder may be
 // written (outputs.h). Each is loaded again when it runs rather than kept: a grid of a large base
-// case would not fit in memory.
-void checkCases(const LoadedSweep& sweep, const std::vector<SweepCase>& cases,
-                const SweepOptions& options) {
+// case would not fit in memory. Returns the most solver.threads of a case.
+int checkCases(const LoadedSweep& sweep, const std::vector<SweepCase>& cases,
+               const SweepOptions& options) {
   const int grid = static_cast<int>(sweep.grid.size());
   std::vector<std::string> problems;
-  int bad_cases = 0;
+  int bad_cases = 0, threads = 1;
   for (const auto& c : cases) {
     try {
-      (void)loadCaseText(sweep.base_text, sweep.base_path, c.overrides, defaultName(sweep));
+      const LoadedCase loaded =
+          loadCaseText(sweep.base_text, sweep.base_path, c.overrides, defaultName(sweep));
+      threads = std::max(threads, loaded.spec.solver().threads());
     } catch (const InputError& e) {
       if (bad_cases++ == 0) {
         problems.push_back(sweep.path + ": " + caseDirName(c.index, grid) + " is invalid:");
@@ -336,6 +338,7 @@ void checkCases(const LoadedSweep& sweep, const std::vector<SweepCase>& cases,
     }
   }
   if (!problems.empty()) throw InputError(problems);
+  return threads;
 }
 
 // NOLINT below: clang-tidy 14 reports the implicit noexcept move of this struct's nlohmann::json
@@ -477,7 +480,10 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
   MG_ASSERT(!options.out_dir.empty());
   const auto cases = shardCases(sweep, options.shard, options.shards);
   const int grid = static_cast<int>(sweep.grid.size());
-  checkCases(sweep, cases, options);
+  const int threads = checkCases(sweep, cases, options);
+  const JobPlan plan = planJobs("sweep", "case", options.jobs, 0, threads,
+                                options.cores > 0 ? options.cores : availableCores());
+  if (!plan.note.empty()) std::fprintf(stderr, "%s\n", plan.note.c_str());
   std::error_code ec;
   fs::create_directories(options.out_dir, ec);
   if (ec || !fs::is_directory(options.out_dir))
@@ -489,7 +495,7 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
   std::mutex log;  // rows, codes, seen, done and stderr
   MetricsSeen seen;
   std::size_t done = 0;
-  runJobs(cases.size(), options.jobs, [&](std::size_t i) {
+  runJobs(cases.size(), plan.jobs, [&](std::size_t i) {
     const SweepCase& c = cases[i];
     const std::string dir_name = caseDirName(c.index, grid);
     const CaseRun run =

@@ -48,7 +48,11 @@ std::vector<SweepCase> shardCases(const LoadedSweep& sweep, int shard, int shard
 struct SweepOptions {
   std::string out_dir;  // required
   int shard = 0, shards = 1;
-  int jobs = 1;        // cases run at once
+  // Cases run at once (--jobs; 0: as many as the cores take), lowered so that jobs x the most
+  // solver.threads of a case <= cores, with a note on stderr if the jobs asked for are lowered
+  // (cases/jobs.h planJobs).
+  int jobs = 0;
+  int cores = 0;       // 0: availableCores() (cases/jobs.h)
   bool quiet = false;  // no per-case lines on stderr
   bool force = false;  // replace case folders of a previous run (cases/outputs.h)
   bool plot = false;   // also plots of the metrics against the axes (or the sweep's `plot`)

@@ -1,7 +1,9 @@
 #include "cases/jobs.h"
 
 #include <gtest/gtest.h>
+#include <sched.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <mutex>
@@ -91,6 +93,50 @@ TEST(RunJobs, OnlyTheFirstOfSeveralExceptionsIsRethrown) {
   } catch (const std::runtime_error& e) {
     EXPECT_STREQ(e.what(), "job 2");
   }
+}
+
+TEST(PlanJobs, JobsTimesThreadsStayWithinTheCores) {
+  for (int cores : {1, 2, 3, 8, 64})
+    for (int threads : {1, 2, 3, 5, 100})
+      for (int requested : {0, 1, 2, 7, 1024}) {
+        const JobPlan p = planJobs("sweep", "case", requested, 0, threads, cores);
+        const int wanted = requested > 0 ? requested : cores;
+        const int fit = std::max(1, cores / threads);
+        EXPECT_EQ(p.jobs, std::min(wanted, fit)) << cores << " " << threads << " " << requested;
+        EXPECT_TRUE(p.jobs * threads <= cores || p.jobs == 1);
+        // A note exactly when what the user asked for was lowered.
+        EXPECT_EQ(p.note.empty(), requested == 0 || p.jobs == requested);
+      }
+}
+
+TEST(PlanJobs, FallbackIsLoweredWithoutANote) {
+  const JobPlan p = planJobs("decouple", "variant", 0, 2, 2, 2);
+  EXPECT_EQ(p.jobs, 1);
+  EXPECT_TRUE(p.note.empty());
+  EXPECT_EQ(planJobs("decouple", "variant", 0, 2, 1, 8).jobs, 2);
+}
+
+TEST(PlanJobs, NoteNamesTheOptionsAndTheNumbers) {
+  EXPECT_EQ(planJobs("sweep", "case", 4, 0, 2, 2).note,
+            "microgrid sweep: note: --jobs 4 with 2 threads per case (solver.threads) needs 8 "
+            "threads, and 2 cores are available: running 1 case at once (--jobs x "
+            "solver.threads <= cores)");
+  EXPECT_EQ(planJobs("decouple", "variant", 3, 2, 3, 2).note,
+            "microgrid decouple: note: --jobs 3 with 3 threads per variant (solver.threads) "
+            "needs 9 threads, and 2 cores are available: running 1 variant at once (--jobs x "
+            "solver.threads <= cores; each variant's threads alone exceed the cores)");
+  EXPECT_EQ(planJobs("sweep", "case", 9, 0, 1, 4).note,
+            "microgrid sweep: note: --jobs 9 with 1 thread per case (solver.threads) needs 9 "
+            "threads, and 4 cores are available: running 4 cases at once (--jobs x "
+            "solver.threads <= cores)");
+}
+
+TEST(AvailableCores, IsTheAffinityMaskOrAtLeastOne) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  ASSERT_EQ(sched_getaffinity(0, sizeof set, &set), 0);
+  EXPECT_EQ(availableCores(), CPU_COUNT(&set));
+  EXPECT_GE(availableCores(), 1);
 }
 
 }  // namespace
