@@ -7,7 +7,8 @@ packages=(build-essential cmake libeigen3-dev libsuitesparse-dev libprotobuf-dev
           libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox
           nlohmann-json3-dev libcli11-dev  # summary.json (ordered_json), the CLI's options
           clang libclang-rt-14-dev         # clang: scripts/fuzz.sh (libFuzzer, ASan, UBSan)
-          clang-format clang-tidy)         # scripts/format.sh, scripts/tidy.sh
+          clang-format clang-tidy          # scripts/format.sh, scripts/tidy.sh
+          python3 time)                    # scripts/bench.sh: its JSON tables, peak RSS (GNU time)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
