@@ -531,9 +531,8 @@ DecoupleResult runDecouple(const LoadedCase& base, const DecoupleOptions& option
   std::string note;
   const double to_s = comparisonEnd(base, options, &note);
   std::vector<VariantRun> runs = prepareVariants(base, options, period);
-  const JobPlan plan =
-      planJobs("decouple", "variant", options.jobs, 2, base.spec.solver().threads(),
-               options.cores > 0 ? options.cores : availableCores());
+  const JobPlan plan = planJobs("decouple", "variant", options.jobs, 2,
+                                base.spec.solver().threads(), availableCores());
   if (!plan.note.empty()) std::fprintf(stderr, "%s\n", plan.note.c_str());
   makeStudyDir(options);
   std::mutex print;

@@ -72,7 +72,6 @@ struct DecoupleOptions {
   // Variants run at once (--jobs; 0: 2), lowered so that jobs x the case's solver.threads <=
   // cores, with a note on stderr if the jobs asked for are lowered (cases/jobs.h planJobs).
   int jobs = 0;
-  int cores = 0;                  // 0: availableCores() (cases/jobs.h)
   std::vector<std::string> only;  // variant names to run (the reference always runs); empty: all
 };
 

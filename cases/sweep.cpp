@@ -481,8 +481,7 @@ int runSweep(const LoadedSweep& sweep, const SweepOptions& options) {
   const auto cases = shardCases(sweep, options.shard, options.shards);
   const int grid = static_cast<int>(sweep.grid.size());
   const int threads = checkCases(sweep, cases, options);
-  const JobPlan plan = planJobs("sweep", "case", options.jobs, 0, threads,
-                                options.cores > 0 ? options.cores : availableCores());
+  const JobPlan plan = planJobs("sweep", "case", options.jobs, 0, threads, availableCores());
   if (!plan.note.empty()) std::fprintf(stderr, "%s\n", plan.note.c_str());
   std::error_code ec;
   fs::create_directories(options.out_dir, ec);

@@ -52,7 +52,6 @@ struct SweepOptions {
   // solver.threads of a case <= cores, with a note on stderr if the jobs asked for are lowered
   // (cases/jobs.h planJobs).
   int jobs = 0;
-  int cores = 0;       // 0: availableCores() (cases/jobs.h)
   bool quiet = false;  // no per-case lines on stderr
   bool force = false;  // replace case folders of a previous run (cases/outputs.h)
   bool plot = false;   // also plots of the metrics against the axes (or the sweep's `plot`)
