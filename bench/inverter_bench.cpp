@@ -185,6 +185,31 @@ void BM_AveragedAllThreads(benchmark::State& s) {
   feederBench(s, inv::Fidelity::kAveraged, 20e-6, true, false);
 }
 
+// BM_SwitchingRun/n/threads/backend: the feeder with adaptive threads off, stepped through
+// Solver::runSteps (the fused run loop, one synchronisation per step; no hook) in batches of
+// 256 steps per iteration, backend 0 the pool, 1 OpenMP (one region per batch). Counters per step.
+void BM_SwitchingRun(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  constexpr double kDtRun = 2e-6;
+  constexpr std::int64_t kBatch = 256;
+  Case c = feeder(n, inv::Fidelity::kSwitching, kDtRun, 1, true, false);
+  net::SolverOptions o;
+  o.threads = static_cast<int>(state.range(1));
+  o.adaptive_threads = false;
+  o.backend = state.range(2) ? net::ExecutorBackend::kOpenMp : net::ExecutorBackend::kPool;
+  c.solver = std::make_unique<net::Solver>(*c.net, o);
+  c.solver->runSteps(2000);  // past start-up
+  const auto t0 = std::chrono::steady_clock::now();
+  for (auto _ : state) c.solver->runSteps(c.solver->clock().step + kBatch);
+  const std::chrono::duration<double> wall = std::chrono::steady_clock::now() - t0;
+  const double steps = static_cast<double>(state.iterations()) * kBatch;
+  state.counters["threads"] = c.solver->threads();
+  state.counters["us_per_step"] = wall.count() / steps * 1e6;
+  state.counters["ns_per_phase_step"] = wall.count() / (steps * 3.0 * n) * 1e9;
+  state.counters["fused_share"] =
+      static_cast<double>(c.solver->fusedSteps()) / static_cast<double>(c.solver->clock().step);
+}
+
 void BM_ForkJoin(benchmark::State& state) {
   net::Executor ex(static_cast<int>(state.range(0)));
   std::vector<double> x(64, 0.0);
@@ -221,6 +246,13 @@ BENCHMARK(BM_SwitchingAllThreads)
 BENCHMARK(BM_AveragedAllThreads)
     ->ArgNames({"n", "threads"})
     ->Args({1000, 2})
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
+BENCHMARK(BM_SwitchingRun)
+    ->ArgNames({"n", "threads", "omp"})
+    ->Args({1000, 1, 0})
+    ->Args({1000, 2, 0})
+    ->Args({1000, 2, 1})
     ->Unit(benchmark::kMicrosecond)
     ->UseRealTime();
 BENCHMARK(BM_ForkJoin)->Arg(1)->Arg(2)->Unit(benchmark::kNanosecond)->UseRealTime();

@@ -168,6 +168,65 @@ void recordFailure(const Model& m, const std::exception& e, RunResult& result, E
   }
 }
 
+// The first multiple of `every` at or after n.
+std::int64_t nextMultiple(std::int64_t n, std::int64_t every) {
+  return (n + every - 1) / every * every;
+}
+
+// The run loop's work between steps (Solver::runSteps): the recorder, the metric windows, the
+// trace and the COMTRADE record, the state checks, the snapshot, the progress line and the
+// interrupt poll, at the steps where any of them acts (Model::sample and Recorder::sample do
+// nothing at the others), so that the steps between run fused.
+class RunHook : public net::StepHook {
+ public:
+  RunHook(Model& m, const RunOptions& options, Recorder& recorder, const std::string& snapshot_path,
+          Progress& progress)
+      : m_(m),
+        options_(options),
+        recorder_(recorder),
+        snapshot_(snapshot_path),
+        progress_(progress) {}
+
+  std::int64_t nextStop(std::int64_t n) override {
+    std::int64_t s =
+        std::min({nextMultiple(n, recorder_.decimation()), nextMultiple(n, kStateCheckSteps),
+                  nextMultiple(n, 1024), std::max(n, m_.last_step)});
+    if (m_.trace_every > 0) s = std::min(s, nextMultiple(n, m_.trace_every));
+    for (const auto& w : m_.windows)
+      if (n <= w.tap.n1) s = std::min(s, std::max(n, w.tap.n0));
+    if (!m_.ct_channels.empty() && n <= m_.ct_last) {
+      const std::int64_t from = std::max(n, m_.ct_first);
+      s = std::min(s, m_.ct_first + nextMultiple(from - m_.ct_first, m_.ct_every));
+    }
+    if (m_.snapshot_step >= n) s = std::min(s, m_.snapshot_step);
+    return s;
+  }
+
+  bool at(std::int64_t n) override {
+    const double t = m_.solver->t_s();
+    if (n % kStateCheckSteps == 0 || n == m_.last_step) m_.checkStates(t);
+    recorder_.sample(n, t);
+    m_.sample(n);
+    if (n == m_.snapshot_step && !snapshot_.empty()) {
+      writeSnapshot(m_, snapshot_);
+      m_.snapshot_written = true;
+    }
+    if ((n & 1023) == 0) progress_.update(t);
+    return !interrupted(options_);
+  }
+
+  static bool interrupted(const RunOptions& o) {
+    return o.interrupt && o.interrupt->load(std::memory_order_relaxed) != 0;
+  }
+
+ private:
+  Model& m_;
+  const RunOptions& options_;
+  Recorder& recorder_;
+  const std::string& snapshot_;
+  Progress& progress_;
+};
+
 // Steps from the start (t = 0 or a snapshot's time) to t_end, or until an interrupt, writing
 // `csv_path` (if not empty) as it goes and the snapshot at its step to `snapshot_path` (if not
 // empty).
@@ -183,19 +242,8 @@ void stepToEnd(Model& m, const RunOptions& options, bool can_run, const std::str
     if (!csv_path.empty()) recorder.openCsv(csv_path);
     recorder.sample(m.start_step, m.solver->t_s());
     m.sample(m.start_step);
-    while (m.solver->clock().step < m.last_step) {
-      if (options.interrupt && options.interrupt->load(std::memory_order_relaxed) != 0) break;
-      m.solver->step();
-      const std::int64_t n = m.solver->clock().step;
-      if (n % kStateCheckSteps == 0 || n == m.last_step) m.checkStates(m.solver->t_s());
-      recorder.sample(n, m.solver->t_s());
-      m.sample(n);
-      if (n == m.snapshot_step && !snapshot_path.empty()) {
-        writeSnapshot(m, snapshot_path);
-        m.snapshot_written = true;
-      }
-      if ((n & 1023) == 0) progress.update(m.solver->t_s());
-    }
+    RunHook hook(m, options, recorder, snapshot_path, progress);
+    if (!RunHook::interrupted(options)) m.solver->runSteps(m.last_step, &hook);
     recorder.close();
     if (m.solver->clock().step < m.last_step && options.interrupt) {
       const int sig = options.interrupt->load();

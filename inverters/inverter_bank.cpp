@@ -745,30 +745,48 @@ void InverterBank::idealHalfStep(int b, int e, const net::StepContext& step) {
 
 void InverterBank::beginStep(const net::StepContext& step, const double* v) {
   ensureLanes();
-  const double t0 = step.t0_s, t1 = step.t1_s;  // always a full trapezoidal step
   assignRhsOwners(chunksFor(step, parallel_threshold_));
-  forChunks(step, parallel_threshold_, [&](int begin, int end) {
-    for (const Run& r : runs_) {
-      const int b = std::max(begin, r.begin), e = std::min(end, r.end);
-      if (b >= e) continue;
-      switch (r.bridge) {
-        case BridgeMode::kPwm:
-          beginRun<BridgeMode::kPwm>(b, e, t0, t1);
-          break;
-        case BridgeMode::kHysteresis:
-          beginRun<BridgeMode::kHysteresis>(b, e, t0, t1);
-          break;
-        case BridgeMode::kAveraged:
-          beginRun<BridgeMode::kAveraged>(b, e, t0, t1);
-          break;
-        case BridgeMode::kIdeal:
-          beginRun<BridgeMode::kIdeal>(b, e, t0, t1);
-          break;
-      }
-      historyRun<true>(r, b, e);
+  forChunks(step, parallel_threshold_,
+            [&](int begin, int end) { beginRange(begin, end, step.t0_s, step.t1_s); });
+}
+
+// The solver's fused phase (element.h, Solver::runSteps): chunk c of beginStep on the thread
+// and the partition of updateChunk(c, chunks).
+void InverterBank::prepareBeginStepChunks(const net::StepContext& next, int chunks) {
+  ensureLanes();
+  assignRhsOwners(chunks);
+}
+
+void InverterBank::beginStepChunk(const net::StepContext& next, const double* v, int chunk,
+                                  int chunks) {
+  const std::int64_t n = size();
+  const int b = static_cast<int>(n * chunk / chunks),
+            e = static_cast<int>(n * (chunk + 1) / chunks);
+  if (b < e) beginRange(b, e, next.t0_s, next.t1_s);
+}
+
+// beginStep's work on inverters [begin, end): t0, t1 always a full trapezoidal step.
+void InverterBank::beginRange(int begin, int end, double t0, double t1) {
+  for (const Run& r : runs_) {
+    const int b = std::max(begin, r.begin), e = std::min(end, r.end);
+    if (b >= e) continue;
+    switch (r.bridge) {
+      case BridgeMode::kPwm:
+        beginRun<BridgeMode::kPwm>(b, e, t0, t1);
+        break;
+      case BridgeMode::kHysteresis:
+        beginRun<BridgeMode::kHysteresis>(b, e, t0, t1);
+        break;
+      case BridgeMode::kAveraged:
+        beginRun<BridgeMode::kAveraged>(b, e, t0, t1);
+        break;
+      case BridgeMode::kIdeal:
+        beginRun<BridgeMode::kIdeal>(b, e, t0, t1);
+        break;
     }
-    sumRhs(begin, end);
-  });
+    historyRun<true>(r, b, e);
+  }
+  sumRhs(begin, end);
 }
 
 // The per-phase part of a sample, one instance per controller kind (and fidelity for the

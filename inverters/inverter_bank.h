@@ -181,6 +181,10 @@ class InverterBank : public net::Element {
   // net::Element
   void stampMatrix(net::MatrixStamper& g) const override;
   void beginStep(const net::StepContext& step, const double* v) override;
+  bool chunkedBeginStep() const override { return true; }
+  void prepareBeginStepChunks(const net::StepContext& next, int chunks) override;
+  void beginStepChunk(const net::StepContext& next, const double* v, int chunk,
+                      int chunks) override;
   void stampRhs(const net::StepContext& step, double* rhs) override;
   void update(const net::StepContext& step, const double* v) override;
   bool chunkedUpdate() const override { return true; }
@@ -326,6 +330,7 @@ class InverterBank : public net::Element {
   // updateChunk takes), else once over all. (Equal chunks: giving the calling thread, which also
   // runs the serial work, 41 % of the inverters was not faster in a trial on the project
   // machine, BM_SwitchingAllThreads.)
+  void beginRange(int begin, int end, double t0, double t1);
   template <class F>
   void forChunks(const net::StepContext& step, int min_inverters, F&& f) {
     const int count = size();

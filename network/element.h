@@ -88,6 +88,26 @@ class Element {
     if (chunk == 0) update(step, v);
   }
 
+  // Fused phase (Solver::runSteps): on a step where nothing acts between update(n) and
+  // beginStep(n + 1) (no event due, no stop of the run's hook), the solver runs both in one
+  // parallel phase: on the thread of chunk c, chunk c of every chunked update and (chunk 0) the
+  // serial updates, then chunk c of the chunked beginSteps. fusedBeginStep(next) false says the
+  // element's beginStep at `next` must see every element's update first and run before the
+  // others' (it reads another element's state or sets what another's beginStep reads, e.g. a
+  // reference or a switch command): that step is not fused. Otherwise an element whose beginStep
+  // splits like its updateChunk (chunkedBeginStep(), only with chunkedUpdate()) gets
+  // prepareBeginStepChunks(next, chunks) on the calling thread before the phase, then
+  // beginStepChunk(next, v, c, chunks) for every c, each after updateChunk(c, chunks) on the same
+  // thread and the same partition; any other element's beginStep(next, v) runs whole on the
+  // calling thread after the phase (it reads the solution and its own state only, so the order
+  // does not matter). Switches advance after the phase: beginStep must not read the topology.
+  virtual bool fusedBeginStep(const StepContext& next) const { return true; }
+  virtual bool chunkedBeginStep() const { return false; }
+  virtual void prepareBeginStepChunks(const StepContext& next, int chunks) {}
+  virtual void beginStepChunk(const StepContext& next, const double* v, int chunk, int chunks) {
+    if (chunk == 0) beginStep(next, v);
+  }
+
  private:
   std::string name_;
 };

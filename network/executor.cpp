@@ -4,6 +4,10 @@
 
 #include "core/error.h"
 
+#if defined(MG_HAVE_OPENMP)
+#include <omp.h>
+#endif
+
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define MG_PAUSE() _mm_pause()
@@ -13,7 +17,20 @@
 
 namespace mg::net {
 
-Executor::Executor(int threads) : threads_(threads) { MG_ASSERT(threads >= 1); }
+bool Executor::openMpAvailable() {
+#if defined(MG_HAVE_OPENMP)
+  return true;
+#else
+  return false;
+#endif
+}
+
+Executor::Executor(int threads, ExecutorBackend backend)
+    : threads_(threads), backend_(backend), errors_(threads) {
+  MG_ASSERT(threads >= 1);
+  if (backend == ExecutorBackend::kOpenMp && !openMpAvailable())
+    throw InputError("executor: this build has no OpenMP (the openmp backend is unavailable)");
+}
 
 Executor::~Executor() {
   if (workers_.empty()) return;
@@ -31,13 +48,39 @@ void Executor::start() {
   for (int c = 1; c < threads_; ++c) workers_.emplace_back([this, c, now] { workerLoop(c, now); });
 }
 
-void Executor::work(int chunk) const {
+// A throw ends the chunk and is kept for the calling thread (rethrowFirst after the join):
+// escaping a worker thread or an OpenMP region would call std::terminate.
+void Executor::work(int chunk) noexcept {
   const std::int64_t n = n_, t = threads_;
   const int b = static_cast<int>(n * chunk / t), e = static_cast<int>(n * (chunk + 1) / t);
-  if (e > b) body_(ctx_, b, e);
+  if (e <= b) return;
+  try {
+    body_(ctx_, b, e);
+  } catch (...) {
+    errors_[chunk] = std::current_exception();
+  }
+}
+
+// After the join: the lowest chunk's exception, whatever the order the chunks threw in.
+void Executor::rethrowFirst() {
+  for (auto& e : errors_) {
+    if (!e) continue;
+    std::exception_ptr first = std::move(e);
+    for (auto& rest : errors_) rest = nullptr;
+    std::rethrow_exception(first);
+  }
 }
 
 void Executor::run(int n, Body body, void* ctx) {
+  if (backend_ == ExecutorBackend::kOpenMp)
+    runOpenMp(n, body, ctx);
+  else
+    runPool(n, body, ctx);
+  rethrowFirst();
+}
+
+void Executor::runPool(int n, Body body, void* ctx) {
+  using Clock = std::chrono::steady_clock;
   if (workers_.empty()) start();
   body_ = body;
   ctx_ = ctx;
@@ -48,12 +91,20 @@ void Executor::run(int n, Body body, void* ctx) {
   epoch_.fetch_add(1, std::memory_order_seq_cst);
   if (sleepers_.load(std::memory_order_seq_cst) > 0) epoch_.notify_all();
   work(0);
+  // Spin while a join is near; past kJoinSpin_us a worker was descheduled (a busy host): yield
+  // the core to it rather than spin against it.
   int spins = 0;
+  Clock::time_point spin_start{};
   while (pending_.load(std::memory_order_acquire) != 0) {
-    if (++spins < 4096) {
+    if (++spins < 1024) {
       MG_PAUSE();
+      continue;
+    }
+    if (spins == 1024) spin_start = Clock::now();
+    if ((spins & 63) == 0 && Clock::now() - spin_start > std::chrono::microseconds(kJoinSpin_us)) {
+      std::this_thread::yield();
     } else {
-      std::this_thread::yield();  // a worker was descheduled (an oversubscribed machine)
+      MG_PAUSE();
     }
   }
 }
@@ -80,5 +131,60 @@ void Executor::workerLoop(int chunk, std::uint32_t seen) {
     pending_.fetch_sub(1, std::memory_order_release);
   }
 }
+
+#if defined(MG_HAVE_OPENMP)
+// Chunks by team member: member m takes chunks m, m + team, ... (a runtime that gives fewer
+// threads than asked still covers every chunk, with the same partition and so the same bits).
+namespace {
+template <class W>
+void chunksOfMember(int threads, W&& work) {
+  const int team = omp_get_num_threads();
+  for (int c = omp_get_thread_num(); c < threads; c += team) work(c);
+}
+}  // namespace
+
+void Executor::runOpenMp(int n, Body body, void* ctx) {
+  body_ = body;
+  ctx_ = ctx;
+  n_ = n;
+  if (holding_) {  // on the master of holdRegion's team: release, chunks, join
+#pragma omp barrier
+    chunksOfMember(threads_, [this](int c) { work(c); });
+#pragma omp barrier
+    return;
+  }
+#pragma omp parallel num_threads(threads_)
+  chunksOfMember(threads_, [this](int c) { work(c); });
+}
+
+void Executor::holdRegion(void (*master)(void*), void* ctx) {
+  std::exception_ptr error;
+  holding_ = true;
+#pragma omp parallel num_threads(threads_)
+  {
+    if (omp_get_thread_num() == 0) {
+      try {
+        master(ctx);
+      } catch (...) {
+        error = std::current_exception();
+      }
+      body_ = nullptr;  // the team leaves at the next release
+#pragma omp barrier
+    } else {
+      for (;;) {
+#pragma omp barrier
+        if (body_ == nullptr) break;
+        chunksOfMember(threads_, [this](int c) { work(c); });
+#pragma omp barrier
+      }
+    }
+  }
+  holding_ = false;
+  if (error) std::rethrow_exception(error);
+}
+#else
+void Executor::runOpenMp(int n, Body body, void* ctx) { MG_ASSERT(false); }
+void Executor::holdRegion(void (*master)(void*), void* ctx) { master(ctx); }
+#endif
 
 }  // namespace mg::net

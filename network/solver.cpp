@@ -15,7 +15,7 @@ Solver::Solver(Network& network, const SolverOptions& options)
     : network_(network), options_(options) {
   if (options_.threads < 1)
     throw InputError("solver: threads must be >= 1 (got " + std::to_string(options_.threads) + ")");
-  executor_ = std::make_unique<Executor>(options_.threads);
+  executor_ = std::make_unique<Executor>(options_.threads, options_.backend);
   serial_ = std::make_unique<Executor>(1);
   clock_.dt_s = network.dt_s();
   auto& events = network_.events();
@@ -28,6 +28,8 @@ Solver::Solver(Network& network, const SolverOptions& options)
   for (const auto& e : network_.elements()) {
     (e->chunkedUpdate() ? chunked_updates_ : serial_updates_).push_back(e.get());
     parallel_update_ = parallel_update_ || (e->chunkedUpdate() && e->parallelUpdate());
+    (e->chunkedBeginStep() && e->chunkedUpdate() ? chunked_begins_ : other_begins_)
+        .push_back(e.get());
   }
 }
 
@@ -67,6 +69,11 @@ void Solver::updateAll(const StepContext& ctx) {
 }
 
 void Solver::solveInterval(const StepContext& ctx) {
+  solveOnly(ctx);
+  updateAll(ctx);
+}
+
+void Solver::solveOnly(const StepContext& ctx) {
   double* x = x_.data();
   const std::size_t nodes = x_.size();
   std::fill(x, x + nodes, 0.0);
@@ -78,7 +85,6 @@ void Solver::solveInterval(const StepContext& ctx) {
     if (!(std::abs(x[n]) <= limit[n])) [[unlikely]]
       diverged(ctx, n);
   }
-  updateAll(ctx);
 }
 
 void Solver::diverged(const StepContext& ctx, std::size_t n) const {
@@ -86,33 +92,52 @@ void Solver::diverged(const StepContext& ctx, std::size_t n) const {
                         "voltage [V]", x_[n]);
 }
 
+double Solver::probeNow() const {
+  if (options_.probe_clock != nullptr) return options_.probe_clock(options_.probe_clock_ctx);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
 // Adaptive threads: [next_probe_, +kProbeSteps) on all threads, then as long on one, then the
-// faster until the next probe. Two clock reads per window.
+// faster until the next probe. Two clock reads per probe. Between probes, while on all threads,
+// one clock read per kProbeSteps steps watches for a slow state that starts mid-run (the other
+// core became busy: a fork-join then costs hundreds of microseconds): a window of parallel
+// steps slower than the last probe's window on one thread probes again at once, rather than
+// spinning against the busy core until the next periodic probe.
 void Solver::adaptThreads(std::int64_t n) {
-  using SteadyClock = std::chrono::steady_clock;
-  if (n < next_probe_) return;
+  if (n < next_probe_) {
+    if (probe_ != Probe::kNone || !use_parallel_ || n == watch_from_ ||
+        (n - watch_from_) % kProbeSteps != 0)
+      return;
+    const double now = probeNow();
+    if (now - watch_t0_ <= probe_serial_s_) {
+      watch_t0_ = now;
+      return;
+    }
+    next_probe_ = n;  // slower than one thread was: probe now
+  }
   const std::int64_t k = n - next_probe_;
   if (probe_ == Probe::kNone) {
     probe_ = Probe::kParallel;
     use_parallel_ = true;
-    probe_t0_ = SteadyClock::now();
+    probe_t0_ = probeNow();
   } else if (probe_ == Probe::kParallel && k >= kProbeSteps) {
-    const auto now = SteadyClock::now();
-    probe_parallel_s_ = std::chrono::duration<double>(now - probe_t0_).count();
+    const double now = probeNow();
+    probe_parallel_s_ = now - probe_t0_;
     probe_ = Probe::kSerial;
     use_parallel_ = false;
     probe_t0_ = now;
   } else if (probe_ == Probe::kSerial && k >= 2 * kProbeSteps) {
-    const double serial_s = std::chrono::duration<double>(SteadyClock::now() - probe_t0_).count();
-    use_parallel_ = probe_parallel_s_ < 0.97 * serial_s;
+    const double now = probeNow();
+    probe_serial_s_ = now - probe_t0_;
+    use_parallel_ = probe_parallel_s_ < 0.97 * probe_serial_s_;
     probe_ = Probe::kNone;
     next_probe_ = n + kReprobeSteps;
+    watch_from_ = n;
+    watch_t0_ = now;
   }
 }
 
-void Solver::step() {
-  const std::int64_t n = clock_.step;
-  if (adaptive_) adaptThreads(n);
+bool Solver::beginStepN(std::int64_t n, bool begun, Executor* ex) {
   const double t0 = clock_.timeAt(n), t1 = clock_.timeAt(n + 1), dt = clock_.dt_s;
   auto& events = network_.events();
   while (next_event_ < events.size() && events[next_event_].step <= n) {
@@ -125,19 +150,105 @@ void Solver::step() {
     assemble(false);
     ++topology_changes_;
   }
-  // beginStep reads the state at t0, which the solution vector still holds.
-  Executor* ex = use_parallel_ ? executor_.get() : serial_.get();
-  const StepContext full{t0, t1, dt, Integration::kTrapezoidal, ex};
-  for (const auto& e : network_.elements()) e->beginStep(full, x_.data());
+  if (!begun) {
+    // beginStep reads the state at t0, which the solution vector still holds.
+    const StepContext full{t0, t1, dt, Integration::kTrapezoidal, ex};
+    for (const auto& e : network_.elements()) e->beginStep(full, x_.data());
+  }
+  return changed;
+}
+
+void Solver::step() {
+  const std::int64_t n = clock_.step;
+  if (adaptive_) adaptThreads(n);
+  Executor* ex = currentExecutor();
+  const bool changed = beginStepN(n, false, ex);
+  const double t0 = clock_.timeAt(n), t1 = clock_.timeAt(n + 1), dt = clock_.dt_s;
   // Energising from the zero state at t = 0 is a discontinuity too.
   if ((changed || (n == 0 && !steady_start_)) && options_.damp_discontinuities) {
     const double tm = t0 + 0.5 * dt;
     solveInterval({t0, tm, 0.5 * dt, Integration::kBackwardEuler, ex});
     solveInterval({tm, t1, 0.5 * dt, Integration::kBackwardEuler, ex});
   } else {
-    solveInterval(full);
+    solveInterval({t0, t1, dt, Integration::kTrapezoidal, ex});
   }
   ++clock_.step;
+}
+
+// Fusing step `next`'s beginStep into the update before it: no event due at `next` (events act
+// before beginStep), and every element agrees (element.h).
+bool Solver::canFuse(std::int64_t next, const StepContext& next_ctx) const {
+  const auto& events = network_.events();
+  if (next_event_ < events.size() && events[next_event_].step <= next) return false;
+  for (const auto& e : network_.elements())
+    if (!e->fusedBeginStep(next_ctx)) return false;
+  return true;
+}
+
+// update(n) and beginStep(n + 1) in one parallel phase (element.h, fused phase). Chunks are
+// by thread whatever the elements' own thresholds: results do not depend on the partition, and
+// the phase's one synchronisation is paid anyway.
+void Solver::fusedPhase(const StepContext& up, const StepContext& next, Executor* ex) {
+  const int chunks = ex->threads();
+  for (Element* e : chunked_begins_) e->prepareBeginStepChunks(next, chunks);
+  const double* v = x_.data();
+  auto chunk = [&](int c) {
+    for (Element* e : chunked_updates_) e->updateChunk(up, v, c, chunks);
+    if (c == 0)
+      for (Element* e : serial_updates_) e->update(up, v);
+    for (Element* e : chunked_begins_) e->beginStepChunk(next, v, c, chunks);
+  };
+  ex->parallelFor(chunks, [&](int b, int e) {
+    for (int c = b; c < e; ++c) chunk(c);
+  });
+  // The other elements' beginStep after the join: each reads only the solution and its own
+  // state (element.h), so running it after the chunked ones changes nothing.
+  for (Element* e : other_begins_) e->beginStep(next, v);
+  ++fused_steps_;
+}
+
+void Solver::runSteps(std::int64_t last_step, StepHook* hook) {
+  executor_->hold([&] { runLoop(last_step, hook); });
+}
+
+// step() after step(), except that between the hook's stops update(n) and beginStep(n + 1)
+// share one parallel phase where canFuse allows it.
+void Solver::runLoop(std::int64_t last_step, StepHook* hook) {
+  constexpr std::int64_t kNever = INT64_MAX;
+  std::int64_t stop = hook ? hook->nextStop(clock_.step + 1) : kNever;
+  bool begun = false;  // the current step's beginStep ran in the phase before
+  while (clock_.step < last_step) {
+    const std::int64_t n = clock_.step;
+    if (adaptive_ && !begun) adaptThreads(n);
+    Executor* ex = currentExecutor();
+    const bool changed = beginStepN(n, begun, ex);
+    const double t0 = clock_.timeAt(n), t1 = clock_.timeAt(n + 1), dt = clock_.dt_s;
+    StepContext last{t0, t1, dt, Integration::kTrapezoidal, ex};
+    if ((changed || (n == 0 && !steady_start_)) && options_.damp_discontinuities) {
+      const double tm = t0 + 0.5 * dt;
+      solveInterval({t0, tm, 0.5 * dt, Integration::kBackwardEuler, ex});
+      last = {tm, t1, 0.5 * dt, Integration::kBackwardEuler, ex};
+    }
+    solveOnly(last);
+    const std::int64_t m = n + 1;
+    begun = false;
+    if (m < last_step && m != stop) {
+      const StepContext next{t1, clock_.timeAt(m + 1), dt, Integration::kTrapezoidal, ex};
+      if (canFuse(m, next)) {
+        if (adaptive_) adaptThreads(m);  // the executor of step m, chosen now
+        if (currentExecutor() == ex) {
+          fusedPhase(last, next, ex);
+          begun = true;
+        }
+      }
+    }
+    if (!begun) updateAll(last);
+    ++clock_.step;
+    if (m == stop) {
+      if (!hook->at(m)) return;
+      stop = hook->nextStop(m + 1);
+    }
+  }
 }
 
 void Solver::setSteadyState(const PhasorSolution& s) {

@@ -13,6 +13,14 @@
 // hands it to the elements in every StepContext; the serial parts (events, switches, rhs
 // scatter, solve, divergence guard) run on the calling thread. Elements split their per-item
 // work in static chunks, so results are bit-identical for any thread count.
+//
+// Run loop (runSteps): the same steps, with the state between steps handed to a StepHook only at
+// the steps it asks for (recording, metric windows, state checks, snapshots, progress). On the
+// other steps, when no event is due at n + 1 and every element's beginStep may be fused
+// (element.h), update(n) and beginStep(n + 1) run as ONE parallel phase, so such a step has one
+// synchronisation; the switches of step n + 1 then advance after that phase (Switch::advance
+// reads only the switch's own update and commands, and beginStep reads no topology). Results are
+// bit-identical to step() by step() for any thread count and either executor backend.
 #pragma once
 
 #include <chrono>
@@ -36,6 +44,23 @@ struct SolverOptions {
   // than the parallel work saves; results are bit-identical either way (elements split their
   // work in static chunks), only the wall time changes.
   bool adaptive_threads = true;
+  // Executor backend (executor.h): the pool, or one persistent OpenMP region per runSteps.
+  ExecutorBackend backend = ExecutorBackend::kPool;
+  // Adaptive threads' clock [s] (tests inject a fake one; null: std::chrono::steady_clock).
+  double (*probe_clock)(void* ctx) = nullptr;
+  void* probe_clock_ctx = nullptr;
+};
+
+// What runSteps hands the state to between steps, on the calling thread.
+class StepHook {
+ public:
+  virtual ~StepHook() = default;
+  // The first step m >= n at which at(m) must run (the state after step m - 1's update, before
+  // step m's beginStep); a value past the run's last step: none.
+  virtual std::int64_t nextStop(std::int64_t n) = 0;
+  // At a stop: false ends the run there (an interrupt). May throw; the exception reaches
+  // runSteps' caller.
+  virtual bool at(std::int64_t n) = 0;
 };
 
 class Solver {
@@ -49,6 +74,12 @@ class Solver {
   // to damp).
   void setSteadyState(const PhasorSolution& s);
   void runUntil(double t_end_s);  // steps until t >= t_end (to half a step)
+  // Steps until clock().step == last_step or the hook ends the run (hook may be null), fusing
+  // the steps between the hook's stops (see above). An exception from any thread's work, or
+  // from the hook, reaches the caller; the solver is then left at a step boundary or, if the
+  // throw came from a fused phase, inside it (only destruction or a snapshot restore is safe).
+  void runSteps(std::int64_t last_step, StepHook* hook = nullptr);
+  std::int64_t fusedSteps() const { return fused_steps_; }  // fused phases run so far
 
   // Snapshots (cases/snapshot.h), between steps: the step count, the solution, the topology
   // changes so far and every element's state (Element::saveState, each under its name).
@@ -86,6 +117,7 @@ class Solver {
  private:
   void assemble(bool first);
   void solveInterval(const StepContext& ctx);
+  void solveOnly(const StepContext& ctx);  // rhs, solve, divergence guard
   // The divergence guard's throw, out of the step's way.
   [[noreturn, gnu::cold, gnu::noinline]] void diverged(const StepContext& ctx,
                                                        std::size_t node) const;
@@ -94,10 +126,24 @@ class Solver {
   // (element.h) in one fork-join.
   void updateAll(const StepContext& ctx);
   void adaptThreads(std::int64_t n);
+  double probeNow() const;
+  // Step n up to its solve: adaptive threads, events, switches, beginStep unless `begun` (fused
+  // into the phase before). Returns whether the topology changed.
+  bool beginStepN(std::int64_t n, bool begun, Executor* ex);
+  bool canFuse(std::int64_t next, const StepContext& next_ctx) const;
+  void fusedPhase(const StepContext& up, const StepContext& next, Executor* ex);
+  void runLoop(std::int64_t last_step, StepHook* hook);
+  Executor* currentExecutor() { return use_parallel_ ? executor_.get() : serial_.get(); }
 
   Network& network_;
   SolverOptions options_;
   std::vector<Element*> serial_updates_, chunked_updates_;
+  std::vector<Element*> chunked_begins_;  // chunkedBeginStep() and chunkedUpdate()
+  std::vector<Element*> other_begins_;    // the rest, in element order
+  std::int64_t fused_steps_ = 0;
+  double watch_t0_ = 0.0;  // adaptive threads' watch of the parallel steps between probes
+  double probe_serial_s_ = 0.0;
+  std::int64_t watch_from_ = 0;   // the step the last probe ended at
   bool parallel_update_ = false;  // some chunked element is worth a fork-join
   std::unique_ptr<Executor> executor_;
   std::unique_ptr<Executor> serial_;  // one thread, for adaptive threads
@@ -106,7 +152,7 @@ class Solver {
   enum class Probe { kNone, kParallel, kSerial };
   Probe probe_ = Probe::kNone;
   std::int64_t next_probe_ = kWarmSteps;
-  std::chrono::steady_clock::time_point probe_t0_{};
+  double probe_t0_ = 0.0;
   double probe_parallel_s_ = 0.0;
   Clock clock_;
   LinearSystem system_;

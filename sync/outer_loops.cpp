@@ -366,6 +366,10 @@ void OuterLoops::stepUnit(int k, double df_Hz, double de_V, const double* v) {
   o[static_cast<int>(OuterSignal::kTheta)] = st.cmd.theta_rad;
 }
 
+bool OuterLoops::fusedBeginStep(const net::StepContext& next) const {
+  return !rate_.due(std::llround(next.t0_s / dt_s_));
+}
+
 void OuterLoops::beginStep(const net::StepContext& step, const double* v) {
   const std::int64_t n = std::llround(step.t0_s / dt_s_);
   if (!rate_.due(n)) return;

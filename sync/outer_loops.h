@@ -171,6 +171,9 @@ class OuterLoops : public net::Element {
   // net::Element
   void stampMatrix(net::MatrixStamper&) const override {}
   void beginStep(const net::StepContext& step, const double* v) override;
+  // Reads the bank's measurements and forks when due: never fused with the update before it
+  // (Solver::runSteps, element.h).
+  bool fusedBeginStep(const net::StepContext& next) const override;
   void stampRhs(const net::StepContext&, double*) override {}
   void update(const net::StepContext&, const double*) override {}
   // Each unit's mode, setpoints, meter, controller and outputs; the secondary control and the

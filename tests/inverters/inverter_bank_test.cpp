@@ -488,19 +488,27 @@ std::vector<InverterParams> mixedInverters(int n) {
   return ps;
 }
 
+// fused: through Solver::runSteps (update(n) and beginStep(n + 1) in one phase) on `backend`.
 std::vector<double> runMixed(int n, int threads, bool eliminate, double t_end_s,
-                             std::int64_t* allocations = nullptr) {
+                             std::int64_t* allocations = nullptr, bool fused = false,
+                             net::ExecutorBackend backend = net::ExecutorBackend::kPool) {
   const auto ps = mixedInverters(n);
   RigOptions o;
   o.load_p_W = 4800.0 * ps.size() / 4;
   o.load_q_var = 2400.0 * ps.size() / 4;
   o.threads = threads;
   o.local_elimination = eliminate;
+  o.backend = backend;
   Rig rig(ps, o);
   rig.bank->setParallelThreshold(1);
-  rig.runUntil(0.5 * t_end_s);
+  auto run = [&](double t) {
+    if (!fused) return rig.runUntil(t);
+    rig.runUntil(0.0);  // builds the solver
+    rig.solver->runSteps(rig.solver->clock().stepsIn(t));
+  };
+  run(0.5 * t_end_s);
   const std::int64_t before = test::allocationCount();
-  rig.runUntil(t_end_s);
+  run(t_end_s);
   if (allocations) *allocations = test::allocationCount() - before;
   std::vector<double> out;
   for (int k = 0; k < rig.bank->size(); ++k)
@@ -516,10 +524,18 @@ std::vector<double> runMixed(int n, int threads, bool eliminate, double t_end_s,
 
 TEST(InverterBank, BitIdenticalForOneTwoAndThreeThreads) {
   const auto one = runMixed(10, 1, true, 0.002);
-  for (int threads : {2, 3}) {
-    const auto other = runMixed(10, threads, true, 0.002);
-    ASSERT_EQ(one.size(), other.size());
-    for (std::size_t k = 0; k < one.size(); ++k) ASSERT_EQ(one[k], other[k]) << threads << " " << k;
+  std::vector<net::ExecutorBackend> backends{net::ExecutorBackend::kPool};
+  if (net::Executor::openMpAvailable()) backends.push_back(net::ExecutorBackend::kOpenMp);
+  for (net::ExecutorBackend backend : backends) {
+    for (int threads : {1, 2, 3}) {
+      for (bool fused : {false, true}) {
+        if (threads == 1 && !fused && backend == net::ExecutorBackend::kPool) continue;
+        const auto other = runMixed(10, threads, true, 0.002, nullptr, fused, backend);
+        ASSERT_EQ(one.size(), other.size());
+        for (std::size_t k = 0; k < one.size(); ++k)
+          ASSERT_EQ(one[k], other[k]) << threads << " " << fused << " " << k;
+      }
+    }
   }
 }
 
@@ -531,6 +547,9 @@ TEST(InverterBank, BitIdenticalOn300InvertersAndNoAllocationInParallel) {
   for (int threads : {2, 3}) {
     const auto other = runMixed(300, threads, true, 0.0004, &allocs);
     EXPECT_EQ(allocs, 0) << threads;
+    std::int64_t fused_allocs = -1;
+    EXPECT_EQ(runMixed(300, threads, true, 0.0004, &fused_allocs, true), one) << threads;
+    EXPECT_EQ(fused_allocs, 0) << threads;
     ASSERT_EQ(one.size(), other.size());
     for (std::size_t k = 0; k < one.size(); ++k) ASSERT_EQ(one[k], other[k]) << threads << " " << k;
   }

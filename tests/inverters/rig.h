@@ -22,6 +22,7 @@ struct RigOptions {
   double v_ll_rms_V = 110.0 * 1.7320508075688772;
   bool local_elimination = true;  // InverterBank::setLocalElimination
   int threads = 1;                // SolverOptions::threads
+  net::ExecutorBackend backend = net::ExecutorBackend::kPool;  // SolverOptions::backend
 };
 
 class Rig {
@@ -47,6 +48,7 @@ class Rig {
   void start() {
     net::SolverOptions so;
     so.threads = options.threads;
+    so.backend = options.backend;
     solver = std::make_unique<net::Solver>(*net, so);
   }
 

@@ -3,6 +3,7 @@ add_executable(network_tests
   element_test.cpp
   network_test.cpp
   executor_test.cpp
+  solver_run_test.cpp
   passive_bank_test.cpp
 )
 target_link_libraries(network_tests PRIVATE mg_network mg_test_support GTest::gtest_main)
