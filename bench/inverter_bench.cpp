@@ -222,6 +222,21 @@ void BM_ForkJoin(benchmark::State& state) {
   state.counters["threads"] = ex.threads();
 }
 
+// BM_ForkJoinHeld/backend: one empty parallelFor on two threads inside Executor::hold, as
+// runSteps calls it (0 the pool: a fork-join; 1 OpenMP: two barriers of the held region).
+void BM_ForkJoinHeld(benchmark::State& state) {
+  net::Executor ex(2, state.range(0) ? net::ExecutorBackend::kOpenMp : net::ExecutorBackend::kPool);
+  std::vector<double> x(64, 0.0);
+  ex.hold([&] {
+    for (auto _ : state) {
+      ex.parallelFor(static_cast<int>(x.size()), [&](int b, int e) {
+        for (int k = b; k < e; ++k) x[k] += 1.0;
+      });
+    }
+  });
+  benchmark::DoNotOptimize(x.data());
+}
+
 void sizes(benchmark::internal::Benchmark* b) {
   b->ArgNames({"n", "threads"});
   for (int n : {1, 10, 100, 1000})
@@ -254,6 +269,12 @@ BENCHMARK(BM_SwitchingRun)
     ->Args({1000, 2, 0})
     ->Args({1000, 2, 1})
     ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
+BENCHMARK(BM_ForkJoinHeld)
+    ->ArgName("omp")
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kNanosecond)
     ->UseRealTime();
 BENCHMARK(BM_ForkJoin)->Arg(1)->Arg(2)->Unit(benchmark::kNanosecond)->UseRealTime();
 

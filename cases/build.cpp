@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <map>
 #include <numbers>
@@ -80,11 +81,23 @@ void Model::build(const LoadedCase& loaded) {
   if (spec.has_comtrade()) planComtrade();
 }
 
+// The hidden benchmarking switch MICROGRID_EXECUTOR=pool|openmp (network/executor.h; the pool
+// when unset). Another value is an input error naming it.
+namespace {
+net::ExecutorBackend executorBackendFromEnvironment() {
+  const char* v = std::getenv("MICROGRID_EXECUTOR");
+  if (v == nullptr || std::string(v) == "pool") return net::ExecutorBackend::kPool;
+  if (std::string(v) == "openmp") return net::ExecutorBackend::kOpenMp;
+  throw InputError("MICROGRID_EXECUTOR: '" + std::string(v) + "' is neither pool nor openmp");
+}
+}  // namespace
+
 // One factorisation; a singular matrix is the case's fault, named by the node's element.
 void Model::buildSolver(const SourceMap& sources) {
   net::SolverOptions options;
   options.damp_discontinuities = spec.solver().damp_discontinuities();
   options.threads = spec.solver().threads();
+  options.backend = executorBackendFromEnvironment();
   try {
     solver = std::make_unique<net::Solver>(*net, options);
   } catch (const net::SingularMatrixError& e) {

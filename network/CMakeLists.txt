@@ -1,7 +1,12 @@
 find_package(Threads REQUIRED)
 # OpenMP (GCC's libgomp): the executor's second backend (network/executor.h). Without it the
-# pool is the only one.
-find_package(OpenMP COMPONENTS CXX)
+# pool is the only one. Not in the ThreadSanitizer build: libgomp is not instrumented, so TSan
+# cannot see its barriers' synchronisation and would report the data handed across them
+# (scripts/tsan.sh: the OpenMP backend there would need clang, LLVM's libomp and its archer
+# tool, Debian's libomp5-14); the tests then run the pool backend only.
+if(NOT MICROGRID_TSAN)
+  find_package(OpenMP COMPONENTS CXX)
+endif()
 add_library(mg_network STATIC
   sparse.cpp
   element.cpp

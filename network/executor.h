@@ -14,9 +14,16 @@
 // members wait at `#pragma omp barrier`; a parallelFor is two barriers (release, join) with the
 // master's serial work between them. Outside hold() a parallelFor opens a region of its own
 // (about 1 us, DESIGN.md section 5), correct but slow: Solver::step() pays that per fork.
-// Measured against the pool (BENCHMARKS.md, issue 16): see Solver::runSteps and the figures
-// there; the pool stays the default because two libgomp barriers per step cost more than the
-// pool's one fork-join.
+//
+// Why the pool is the default (it used to say "why not OpenMP: a region cannot stay open
+// across steps", which runSteps has made untrue): with the run loop inside one region, a step
+// that has a serial solve between its parallel phases needs two barriers (release after the
+// solve, join after the phase), where the pool's fork is one store the spinning workers see and
+// its join one counter. Measured on the 2-vCPU project machine (issue 16, interleaved runs, the
+// host busy with four other builds): 1000 switching inverters at dt 2 us on two threads, fused
+// steps, pool 158 us per step (min) against OpenMP 304 us (1.9x slower; medians 811 and 1827
+// us), and a held parallelFor on two threads 0.56 ms (pool) against 0.07-7.8 ms (libgomp) with
+// the other core busy. The issue's rule (OpenMP unless more than 3 % slower) keeps the pool.
 //
 // Partition: parallelFor(n, f) calls f(begin, end) on threads() contiguous, static chunks,
 // chunk c = [n c / T, n (c + 1) / T), the calling thread taking chunk 0. The chunks must write

@@ -29,7 +29,16 @@ tests=(
   Executor.ManyForkJoinsAndWakeUpAfterParking
   # The lines' and loads' chunked update (2151 items) on 2 and 3 threads, across refactors.
   PassiveBank.BitIdenticalForAnyThreadCount
-  # The bank's beginStep and update chunks forced parallel, 10 inverters on 2 and 3 threads.
+  # An exception in a worker's chunk rethrown on the caller after the join (pool only here:
+  # the TSan build has no OpenMP, network/CMakeLists.txt says why).
+  Executor.ExceptionInAChunkIsRethrownAfterTheJoinAndTheExecutorStaysUsable
+  # Solver::runSteps: update(n) and beginStep(n + 1) fused in one fork-join, 1-3 threads, with a
+  # hook's stops, an event and a topology change; with adaptive threads; a throw from chunk 1.
+  SolverRun.FusedBitIdenticalToStepByStepForOneTwoThreeThreadsAndBothBackends
+  SolverRun.AdaptiveThreadsFusedBitIdentical
+  SolverRun.ExceptionInAWorkersChunkReachesTheCaller
+  # The bank's beginStep and update chunks forced parallel, 10 inverters on 2 and 3 threads
+  # (step by step and fused through runSteps).
   inverters.InverterBank.BitIdenticalForOneTwoAndThreeThreads
   # 300 inverters on 2 and 3 threads with adaptive threads on (switching to the serial
   # executor and back while the workers park); the allocation counter read from every thread.

@@ -20,8 +20,8 @@ struct RigOptions {
   double load_p_W = 4800.0;    // three-phase (Table I: 1600 W per phase)
   double load_q_var = 2400.0;  // three-phase (Table I: 800 var per phase)
   double v_ll_rms_V = 110.0 * 1.7320508075688772;
-  bool local_elimination = true;  // InverterBank::setLocalElimination
-  int threads = 1;                // SolverOptions::threads
+  bool local_elimination = true;                               // InverterBank::setLocalElimination
+  int threads = 1;                                             // SolverOptions::threads
   net::ExecutorBackend backend = net::ExecutorBackend::kPool;  // SolverOptions::backend
 };
 
