@@ -181,7 +181,7 @@ class InverterBank : public net::Element {
   // net::Element
   void stampMatrix(net::MatrixStamper& g) const override;
   void beginStep(const net::StepContext& step, const double* v) override;
-  bool chunkedBeginStep() const override { return true; }
+  bool chunkedBeginStep() const override { return size() >= parallel_threshold_; }
   void prepareBeginStepChunks(const net::StepContext& next, int chunks) override;
   void beginStepChunk(const net::StepContext& next, const double* v, int chunk,
                       int chunks) override;

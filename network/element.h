@@ -95,7 +95,8 @@ class Element {
   // element's beginStep at `next` must see every element's update first and run before the
   // others' (it reads another element's state or sets what another's beginStep reads, e.g. a
   // reference or a switch command): that step is not fused. Otherwise an element whose beginStep
-  // splits like its updateChunk (chunkedBeginStep(), only with chunkedUpdate()) gets
+  // splits like its updateChunk and is large enough for a fork-join to pay (chunkedBeginStep(),
+  // asked at every fused phase; only with chunkedUpdate()) gets
   // prepareBeginStepChunks(next, chunks) on the calling thread before the phase, then
   // beginStepChunk(next, v, c, chunks) for every c, each after updateChunk(c, chunks) on the same
   // thread and the same partition; any other element's beginStep(next, v) runs whole on the

@@ -25,11 +25,11 @@ Solver::Solver(Network& network, const SolverOptions& options)
   limit_.assign(network_.nodeCount(), options_.default_voltage_limit_V);
   adaptive_ = options_.adaptive_threads && executor_->threads() > 1;
   assemble(true);
+  chunked_begins_.reserve(network_.elements().size());
+  other_begins_.reserve(network_.elements().size());
   for (const auto& e : network_.elements()) {
     (e->chunkedUpdate() ? chunked_updates_ : serial_updates_).push_back(e.get());
     parallel_update_ = parallel_update_ || (e->chunkedUpdate() && e->parallelUpdate());
-    (e->chunkedBeginStep() && e->chunkedUpdate() ? chunked_begins_ : other_begins_)
-        .push_back(e.get());
   }
 }
 
@@ -189,7 +189,14 @@ bool Solver::canFuse(std::int64_t next, const StepContext& next_ctx) const {
 // by thread whatever the elements' own thresholds: results do not depend on the partition, and
 // the phase's one synchronisation is paid anyway.
 void Solver::fusedPhase(const StepContext& up, const StepContext& next, Executor* ex) {
-  const int chunks = ex->threads();
+  // Sorted per phase (chunkedBeginStep() follows the element's size; reserved, no allocation).
+  chunked_begins_.clear();
+  other_begins_.clear();
+  for (const auto& e : network_.elements())
+    (e->chunkedBeginStep() && e->chunkedUpdate() ? chunked_begins_ : other_begins_)
+        .push_back(e.get());
+  // A fork only where the unfused step would have forked too (small networks stay serial).
+  const int chunks = parallel_update_ || !chunked_begins_.empty() ? ex->threads() : 1;
   for (Element* e : chunked_begins_) e->prepareBeginStepChunks(next, chunks);
   const double* v = x_.data();
   auto chunk = [&](int c) {

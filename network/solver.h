@@ -138,8 +138,8 @@ class Solver {
   Network& network_;
   SolverOptions options_;
   std::vector<Element*> serial_updates_, chunked_updates_;
-  std::vector<Element*> chunked_begins_;  // chunkedBeginStep() and chunkedUpdate()
-  std::vector<Element*> other_begins_;    // the rest, in element order
+  std::vector<Element*> chunked_begins_;  // fusedPhase's: chunkedBeginStep() and chunkedUpdate()
+  std::vector<Element*> other_begins_;    // and the rest, in element order
   std::int64_t fused_steps_ = 0;
   double watch_t0_ = 0.0;  // adaptive threads' watch of the parallel steps between probes
   double probe_serial_s_ = 0.0;
