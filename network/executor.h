@@ -19,11 +19,14 @@
 // across steps", which runSteps has made untrue): with the run loop inside one region, a step
 // that has a serial solve between its parallel phases needs two barriers (release after the
 // solve, join after the phase), where the pool's fork is one store the spinning workers see and
-// its join one counter. Measured on the 2-vCPU project machine (issue 16, interleaved runs, the
-// host busy with four other builds): 1000 switching inverters at dt 2 us on two threads, fused
-// steps, pool 158 us per step (min) against OpenMP 304 us (1.9x slower; medians 811 and 1827
-// us), and a held parallelFor on two threads 0.56 ms (pool) against 0.07-7.8 ms (libgomp) with
-// the other core busy. The issue's rule (OpenMP unless more than 3 % slower) keeps the pool.
+// its join one counter. Measured on the 2-vCPU project machine (issue 16, BM_SwitchingRun, 1000
+// switching inverters at dt 2 us, fused steps, two threads; two sets of interleaved runs, 6 and
+// 4 rounds, the host busy with four other builds, load 6-10): pool min 158 / 481 us per step,
+// OpenMP min 304 / 261 us; medians pool 811 / 487, OpenMP 1827 / 1251 us. Over all ten rounds
+// the minimum is the pool's 158 us against OpenMP's 261 (1.65x), and OpenMP's median is 2.3-2.6x
+// the pool's: with the other core busy, libgomp's barriers (spin, then futex) cost far more than
+// the pool's fork-join. These are busy-host figures; a quiet host was not available.
+// The issue's rule (OpenMP unless more than 3 % slower) keeps the pool.
 //
 // Partition: parallelFor(n, f) calls f(begin, end) on threads() contiguous, static chunks,
 // chunk c = [n c / T, n (c + 1) / T), the calling thread taking chunk 0. The chunks must write
