@@ -3,6 +3,7 @@ add_executable(network_tests
   element_test.cpp
   network_test.cpp
   executor_test.cpp
+  solver_run_test.cpp
   passive_bank_test.cpp
   element_registry_test.cpp
 )
