@@ -3,6 +3,7 @@
 add_library(mg_inverters STATIC
   inverter.cpp
   inverter_bank.cpp
+  small_network.cpp
 )
 target_include_directories(mg_inverters PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(mg_inverters PUBLIC mg_network mg_core Eigen3::Eigen)

@@ -8,6 +8,7 @@
 #include "inverters/dc_link.h"
 #include "inverters/modulation.h"
 #include "inverters/pwm.h"
+#include "inverters/small_network.h"
 
 namespace mg::inv {
 namespace {
@@ -23,6 +24,7 @@ bool isSliding(ControllerKind c) { return c == ControllerKind::kSmc || c == Cont
 InverterBank::InverterBank(net::Network& net, double dt_s, std::string name)
     : net::Element(std::move(name)), net_(net), dt_s_(dt_s) {
   MG_ASSERT(dt_s > 0.0);
+  net.offerFusedStep(&makeSmallNetworkStep);  // small_network.h
 }
 
 int InverterBank::add(const InverterParams& p) {

@@ -192,6 +192,10 @@ class InverterBank : public net::Element {
   void restoreState(StateReader& r) override;
 
  private:
+  // The fused small-network step (small_network.h) reads and writes the lanes and runs the
+  // bank's per-inverter functions directly.
+  friend class SmallNetworkStep;
+
   // Constants of one inverter used while stepping, computed at add() (the full parameters are
   // kept apart, in params_). The filter companion constants are held per phase lane as well
   // (lane arrays below), where the per-step loops read them.

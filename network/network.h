@@ -23,6 +23,7 @@
 
 #include "network/element.h"
 #include "network/passive_bank.h"
+#include "network/small_step.h"
 
 namespace mg::net {
 
@@ -205,6 +206,15 @@ class Network {
   };
   std::vector<Event>& events() { return events_; }
 
+  // Fused small-network steps offered by higher layers (small_step.h); the Solver asks them in
+  // order of offer and takes the first that accepts the network. Offering twice is one offer.
+  void offerFusedStep(FusedStepFactory f) {
+    for (FusedStepFactory g : fused_steps_)
+      if (g == f) return;
+    fused_steps_.push_back(f);
+  }
+  const std::vector<FusedStepFactory>& fusedSteps() const { return fused_steps_; }
+
  private:
   PassiveBank& passives();  // creates and adds the bank at the first call
   double dt_s_;
@@ -217,6 +227,7 @@ class Network {
   PassiveBank* passive_ = nullptr;  // owned by elements_
   std::vector<std::unique_ptr<SwitchGroup>> groups_;
   std::vector<Event> events_;
+  std::vector<FusedStepFactory> fused_steps_;
 };
 
 }  // namespace mg::net

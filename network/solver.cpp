@@ -29,6 +29,10 @@ Solver::Solver(Network& network, const SolverOptions& options)
     (e->chunkedUpdate() ? chunked_updates_ : serial_updates_).push_back(e.get());
     parallel_update_ = parallel_update_ || (e->chunkedUpdate() && e->parallelUpdate());
   }
+  // Fused small-network step (small_step.h): the first offer that accepts the network.
+  if (options_.fused_small_network)
+    for (FusedStepFactory f : network_.fusedSteps())
+      if ((fused_ = f(network_, system_, executor_->threads()))) break;
 }
 
 void Solver::assemble(bool first) {
@@ -128,9 +132,18 @@ void Solver::step() {
   // beginStep reads the state at t0, which the solution vector still holds.
   Executor* ex = use_parallel_ ? executor_.get() : serial_.get();
   const StepContext full{t0, t1, dt, Integration::kTrapezoidal, ex};
+  const bool damp = (changed || (n == 0 && !steady_start_)) && options_.damp_discontinuities;
+  if (fused_ && !changed && !damp && fused_->ready()) {  // small_step.h: the same bits
+    const std::ptrdiff_t bad = fused_->step(full, x_.data(), limit_.data());
+    if (bad >= 0) [[unlikely]]
+      diverged(full, static_cast<std::size_t>(bad));
+    ++fused_steps_;
+    ++clock_.step;
+    return;
+  }
   for (const auto& e : network_.elements()) e->beginStep(full, x_.data());
   // Energising from the zero state at t = 0 is a discontinuity too.
-  if ((changed || (n == 0 && !steady_start_)) && options_.damp_discontinuities) {
+  if (damp) {
     const double tm = t0 + 0.5 * dt;
     solveInterval({t0, tm, 0.5 * dt, Integration::kBackwardEuler, ex});
     solveInterval({tm, t1, 0.5 * dt, Integration::kBackwardEuler, ex});

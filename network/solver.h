@@ -36,6 +36,10 @@ struct SolverOptions {
   // than the parallel work saves; results are bit-identical either way (elements split their
   // work in static chunks), only the wall time changes.
   bool adaptive_threads = true;
+  // A network that a fused small-network step accepts (small_step.h; one inverter bank of a few
+  // inverters and its loads, inverters/small_network.h) takes its plain trapezoidal steps in
+  // that one kernel, with the same bits; false: always the general loop (the oracle).
+  bool fused_small_network = true;
 };
 
 class Solver {
@@ -81,6 +85,10 @@ class Solver {
   // Whether the current steps run on all threads (false while adaptive threads found one
   // thread faster, SolverOptions::adaptive_threads).
   bool runningParallel() const { return use_parallel_ && executor_->threads() > 1; }
+  // A fused small-network step was accepted (SolverOptions::fused_small_network), and the steps
+  // it took so far.
+  bool fused() const { return fused_ != nullptr; }
+  std::int64_t fusedSteps() const { return fused_steps_; }
   static constexpr std::int64_t kWarmSteps = 64, kProbeSteps = 256, kReprobeSteps = 1 << 15;
 
  private:
@@ -114,7 +122,9 @@ class Solver {
   std::vector<double> limit_;
   std::size_t next_event_ = 0;
   int topology_changes_ = 0;
-  bool steady_start_ = false;  // setSteadyState ran: step 0 is no discontinuity
+  bool steady_start_ = false;         // setSteadyState ran: step 0 is no discontinuity
+  std::unique_ptr<FusedStep> fused_;  // small_step.h; null: the general loop only
+  std::int64_t fused_steps_ = 0;
 };
 
 }  // namespace mg::net

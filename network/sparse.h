@@ -157,6 +157,19 @@ class KluSolver {
   // flat loop instead when every block is 1x1; both give the same bits).
   void solveBlocks(double* b) const;
   bool allBlocksOneByOne() const { return singletons_; }
+  // Every block 1x1: row k of the permuted matrix, its F entries lj_/lx_[f_begin, f_end).
+  struct SingletonRow {
+    int p, q, f_begin, f_end;
+    double rs_inv, ud_inv;
+  };
+  // A diagonal matrix after permutation (every block 1x1, no F, the scatter in the loop): then
+  // solveFast() is, for k from n - 1 down to 0 with r = singletonRows()[k],
+  //     acc = b[r.p] * r.rs_inv;  acc -= 0.0 * acc;  b[r.q] = acc * r.ud_inv;
+  // which a fused step (small_step.h) may run inline for the same bits. Valid until the next
+  // factor or refactor.
+  bool singletonsDiagonal() const { return singletons_diagonal_; }
+  const SingletonRow* singletonRows() const { return singleton_rows_.data(); }
+  int size() const { return n_; }
 
   void setSolveMethod(SolveMethod m) { method_ = m; }
   SolveMethod solveMethod() const { return method_; }
@@ -205,11 +218,6 @@ class KluSolver {
   std::vector<int> lend_, uend_;
   std::vector<double> lnear_, unear_;
   std::vector<int> fill_;  // repack scratch
-  // Every block 1x1: row k of the permuted matrix, its F entries lj_/lx_[f_begin, f_end).
-  struct SingletonRow {
-    int p, q, f_begin, f_end;
-    double rs_inv, ud_inv;
-  };
   bool singletons_ = false;
   bool scatter_in_loop_ = false;      // b[q[k]] may be written as soon as x[k] is known
   bool singletons_diagonal_ = false;  // that, and no F: the rows are independent
@@ -243,6 +251,9 @@ class LinearSystem {
   // KluSolver::SolveMethod::kFast (default) or kKlu (klu_solve, the reference).
   void setSolveMethod(KluSolver::SolveMethod m) { klu_.setSolveMethod(m); }
   const KluSolver& solver() const { return klu_; }
+  // The next solve is the checked one (after a (re)factorisation), which a fused step must leave
+  // to solve().
+  bool checkPending() const { return check_next_; }
 
   int factorizations() const { return klu_.factorizations(); }
   int refactorizations() const { return klu_.refactorizations(); }

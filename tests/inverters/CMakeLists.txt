@@ -9,6 +9,7 @@ add_executable(inverters_tests
   precision_test.cpp
   pwm_test.cpp
   reference_test.cpp
+  small_network_test.cpp
   smc_test.cpp
   ssmc_test.cpp
 )
