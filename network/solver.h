@@ -13,6 +13,11 @@
 // hands it to the elements in every StepContext; the serial parts (events, switches, rhs
 // scatter, solve, divergence guard) run on the calling thread. Elements split their per-item
 // work in static chunks, so results are bit-identical for any thread count.
+//
+// Small networks: a plain trapezoidal step (no topology change, no damping, no checked solve)
+// may be taken by a fused kernel that a higher layer offered (small_step.h,
+// SolverOptions::fused_small_network), with the same bits; the events, switches and clock stay
+// here.
 #pragma once
 
 #include <chrono>
