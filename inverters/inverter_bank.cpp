@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <numbers>
 
 #include "inverters/current_limit.h"
@@ -21,10 +22,47 @@ bool isSliding(ControllerKind c) { return c == ControllerKind::kSmc || c == Cont
 
 }  // namespace
 
+const char* toString(LaneIsa isa) { return isa == LaneIsa::kAvx2 ? "avx2" : "sse2"; }
+
+bool cpuHasAvx2() {
+#if MG_LANE_AVX2
+  return __builtin_cpu_supports("avx2");
+#else
+  return false;
+#endif
+}
+
+LaneIsa parseLaneIsa(const std::string& value, bool have_avx2) {
+  if (value.empty() || value == "auto") return have_avx2 ? LaneIsa::kAvx2 : LaneIsa::kSse2;
+  if (value == "sse2") return LaneIsa::kSse2;
+  if (value == "avx2") {
+    if (!have_avx2)
+      throw InputError("MICROGRID_SIMD=avx2: this CPU has no AVX2 (use sse2 or auto)");
+    return LaneIsa::kAvx2;
+  }
+  throw InputError("MICROGRID_SIMD='" + value + "': expected sse2, avx2 or auto");
+}
+
+LaneIsa defaultLaneIsa() {
+  static const LaneIsa isa = [] {
+    const char* env = std::getenv("MICROGRID_SIMD");
+    return parseLaneIsa(env ? env : "", cpuHasAvx2());
+  }();
+  return isa;
+}
+
 InverterBank::InverterBank(net::Network& net, double dt_s, std::string name)
-    : net::Element(std::move(name)), net_(net), dt_s_(dt_s) {
+    : net::Element(std::move(name)), net_(net), dt_s_(dt_s), isa_(defaultLaneIsa()) {
   MG_ASSERT(dt_s > 0.0);
   net.offerFusedStep(&makeSmallNetworkStep);  // small_network.h
+}
+
+void InverterBank::setLaneIsa(LaneIsa isa) {
+  if (isa == LaneIsa::kAvx2 && !cpuHasAvx2())
+    throw InputError("inverter bank '" + name() +
+                     "': AVX2 lane kernels asked for on a CPU "
+                     "without AVX2");
+  isa_ = isa;
 }
 
 int InverterBank::add(const InverterParams& p) {
@@ -415,6 +453,16 @@ void InverterBank::stampMatrix(net::MatrixStamper& g) const {
 
 template <InverterBank::BridgeMode kMode>
 void InverterBank::beginRun(int b, int e, double t0, double t1) {
+  beginRunBody<kMode, false>(b, e, t0, t1);
+}
+
+template <InverterBank::BridgeMode kMode>
+MG_TARGET_AVX2 void InverterBank::beginRunAvx2(int b, int e, double t0, double t1) {
+  beginRunBody<kMode, true>(b, e, t0, t1);
+}
+
+template <InverterBank::BridgeMode kMode, bool kAvx2>
+[[gnu::always_inline]] inline void InverterBank::beginRunBody(int b, int e, double t0, double t1) {
   double* const* L = lp_.data();
   constexpr double kHalfSqrt3 = 0.8660254037844386;
   constexpr bool switching = kMode == BridgeMode::kPwm || kMode == BridgeMode::kHysteresis;
@@ -452,7 +500,7 @@ void InverterBank::beginRun(int b, int e, double t0, double t1) {
       const bool latch = h.to_latch == 0;
       h.to_latch = (latch ? h.steps_per_half_carrier : h.to_latch) - 1;
       if (sample && (latch || !h.regular_sampled || kMode != BridgeMode::kPwm))
-        sampleAndControl(k, t0);
+        kAvx2 ? sampleAndControlAvx2(k, t0) : sampleAndControl(k, t0);
     }
     // (sin, cos) from t0 to t1 = t0 + dt, and u_d at t1 for the recorded u_d and e (continuous;
     // the controllers use exact values at their samples).
@@ -604,14 +652,27 @@ template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
 // lanes are independent and the operations element-wise, so the result is the same either way,
 // bit for bit) for many.
 template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
+[[gnu::always_inline]] inline void InverterBank::historyLoop(double* const* L, int lb, int le) {
+#pragma omp simd
+  for (int i = lb; i < le; ++i) historyLane<kTrap, kIdeal, kDynCpl, kElim>(L, i);
+}
+
+template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
+MG_TARGET_AVX2 void InverterBank::historyLoopAvx2(double* const* L, int lb, int le) {
+  historyLoop<kTrap, kIdeal, kDynCpl, kElim>(L, lb, le);
+}
+
+template <bool kTrap, bool kIdeal, bool kDynCpl, bool kElim>
 void InverterBank::historyKernel(int lb, int le) {
   double* const* L = lp_.data();
   if (le - lb < kSimdMinLanes) {
     for (int i = lb; i < le; ++i) historyLane<kTrap, kIdeal, kDynCpl, kElim>(L, i);
     return;
   }
-#pragma omp simd
-  for (int i = lb; i < le; ++i) historyLane<kTrap, kIdeal, kDynCpl, kElim>(L, i);
+#if MG_LANE_AVX2
+  if (isa_ == LaneIsa::kAvx2) return historyLoopAvx2<kTrap, kIdeal, kDynCpl, kElim>(L, lb, le);
+#endif
+  historyLoop<kTrap, kIdeal, kDynCpl, kElim>(L, lb, le);
 }
 
 // Inverters [b, e) of run r.
@@ -638,6 +699,21 @@ void InverterBank::historyLanes(int begin, int end) {
 }
 
 template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
+[[gnu::always_inline]] inline void InverterBank::updateLoop(double* const* L, const int* node_bus,
+                                                            const int* node_f, int lb, int le,
+                                                            const double* v) {
+#pragma omp simd
+  for (int i = lb; i < le; ++i) updateLane<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, i, v);
+}
+
+template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
+MG_TARGET_AVX2 void InverterBank::updateLoopAvx2(double* const* L, const int* node_bus,
+                                                 const int* node_f, int lb, int le,
+                                                 const double* v) {
+  updateLoop<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, lb, le, v);
+}
+
+template <bool kTrap, bool kIdeal, bool kElim, bool kCpl>
 void InverterBank::updateKernel(int lb, int le, const double* v) {
   double* const* L = lp_.data();
   const int* node_bus = node_bus_lane_.data();
@@ -646,8 +722,11 @@ void InverterBank::updateKernel(int lb, int le, const double* v) {
     for (int i = lb; i < le; ++i) updateLane<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, i, v);
     return;
   }
-#pragma omp simd
-  for (int i = lb; i < le; ++i) updateLane<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, i, v);
+#if MG_LANE_AVX2
+  if (isa_ == LaneIsa::kAvx2)
+    return updateLoopAvx2<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, lb, le, v);
+#endif
+  updateLoop<kTrap, kIdeal, kElim, kCpl>(L, node_bus, node_f, lb, le, v);
 }
 
 // Inverters [begin, end): each run's lanes, then its inverters (dc link, powers).
@@ -749,22 +828,27 @@ void InverterBank::beginStep(const net::StepContext& step, const double* v) {
   ensureLanes();
   const double t0 = step.t0_s, t1 = step.t1_s;  // always a full trapezoidal step
   assignRhsOwners(chunksFor(step, parallel_threshold_));
+  const bool avx2 = MG_LANE_AVX2 && isa_ == LaneIsa::kAvx2;
   forChunks(step, parallel_threshold_, [&](int begin, int end) {
     for (const Run& r : runs_) {
       const int b = std::max(begin, r.begin), e = std::min(end, r.end);
       if (b >= e) continue;
       switch (r.bridge) {
         case BridgeMode::kPwm:
-          beginRun<BridgeMode::kPwm>(b, e, t0, t1);
+          avx2 ? beginRunAvx2<BridgeMode::kPwm>(b, e, t0, t1)
+               : beginRun<BridgeMode::kPwm>(b, e, t0, t1);
           break;
         case BridgeMode::kHysteresis:
-          beginRun<BridgeMode::kHysteresis>(b, e, t0, t1);
+          avx2 ? beginRunAvx2<BridgeMode::kHysteresis>(b, e, t0, t1)
+               : beginRun<BridgeMode::kHysteresis>(b, e, t0, t1);
           break;
         case BridgeMode::kAveraged:
-          beginRun<BridgeMode::kAveraged>(b, e, t0, t1);
+          avx2 ? beginRunAvx2<BridgeMode::kAveraged>(b, e, t0, t1)
+               : beginRun<BridgeMode::kAveraged>(b, e, t0, t1);
           break;
         case BridgeMode::kIdeal:
-          beginRun<BridgeMode::kIdeal>(b, e, t0, t1);
+          avx2 ? beginRunAvx2<BridgeMode::kIdeal>(b, e, t0, t1)
+               : beginRun<BridgeMode::kIdeal>(b, e, t0, t1);
           break;
       }
       historyRun<true>(r, b, e);
@@ -776,8 +860,9 @@ void InverterBank::beginStep(const net::StepContext& step, const double* v) {
 // The per-phase part of a sample, one instance per controller kind (and fidelity for the
 // sliding controllers), so the phase loop carries no switch.
 template <ControllerKind kC, bool kSwitching>
-void InverterBank::controlKernel(int k, const ReferenceSample& r, const Vec3& di_o, double v_dc,
-                                 Vec3& cmd) {
+[[gnu::always_inline]] inline void InverterBank::controlKernel(int k, const ReferenceSample& r,
+                                                               const Vec3& di_o, double v_dc,
+                                                               Vec3& cmd) {
   constexpr bool pwm = !(kC == ControllerKind::kSmc || kC == ControllerKind::kSsmc);
   const Unit& u = units_[k];
   Cold& cd = cold_[k];
@@ -814,8 +899,7 @@ void InverterBank::controlKernel(int k, const ReferenceSample& r, const Vec3& di
       cmd[j] = compensatedModulation(x.u_d_V, v_dc);
     }
     if constexpr (pwm) {  // s as a diagnostic: the sliding variable these controllers do not use
-      s = (x.i_f_A - x.i_o_A) * u.smc.inv_c_f_per_F - x.du_d_V_per_s +
-          u.smc.lambda_per_s * (x.u_o_V - x.u_d_V);
+      s = slidingVariable(u.smc, x).s_V_per_s;
     }
     s_out[j] = s;
     serr_out[j] = serr;
@@ -826,7 +910,13 @@ void InverterBank::controlKernel(int k, const ReferenceSample& r, const Vec3& di
   }
 }
 
-void InverterBank::sampleAndControl(int k, double t_s) {
+void InverterBank::sampleAndControl(int k, double t_s) { sampleAndControlBody(k, t_s); }
+
+MG_TARGET_AVX2 void InverterBank::sampleAndControlAvx2(int k, double t_s) {
+  sampleAndControlBody(k, t_s);
+}
+
+[[gnu::always_inline]] inline void InverterBank::sampleAndControlBody(int k, double t_s) {
   const Unit& u = units_[k];
   Hot& h = hot_[k];
   Cold& cd = cold_[k];

@@ -130,7 +130,12 @@ template <InverterBank::BridgeMode kMode>
     h.to_sample = (sample ? h.steps_per_sample : h.to_sample) - 1;
     const bool latch = h.to_latch == 0;
     h.to_latch = (latch ? h.steps_per_half_carrier : h.to_latch) - 1;
-    if (sample) bk.sampleAndControl(k, t0);
+    if (sample) {  // the bank's kernel pair (the same bits, the ISA it runs elsewhere)
+      if (bk.isa_ == LaneIsa::kAvx2)
+        bk.sampleAndControlAvx2(k, t0);
+      else
+        bk.sampleAndControl(k, t0);
+    }
   }
   const double sn = h.ref_sn * h.rot_c + h.ref_cs * h.rot_s;
   const double cs = h.ref_cs * h.rot_c - h.ref_sn * h.rot_s;
