@@ -9,6 +9,7 @@
 #include "inverters/dc_link.h"
 #include "inverters/modulation.h"
 #include "inverters/pwm.h"
+#include "inverters/small_network.h"
 #include "network/companion.h"
 
 namespace mg::inv {
@@ -54,6 +55,7 @@ LaneIsa defaultLaneIsa() {
 InverterBank::InverterBank(net::Network& net, double dt_s, std::string name)
     : net::Element(std::move(name)), net_(net), dt_s_(dt_s), isa_(defaultLaneIsa()) {
   MG_ASSERT(dt_s > 0.0);
+  net.offerFusedStep(&makeSmallNetworkStep);  // small_network.h
 }
 
 void InverterBank::setLaneIsa(LaneIsa isa) {

@@ -31,6 +31,10 @@ Solver::Solver(Network& network, const SolverOptions& options)
     (e->chunkedUpdate() ? chunked_updates_ : serial_updates_).push_back(e.get());
     parallel_update_ = parallel_update_ || (e->chunkedUpdate() && e->parallelUpdate());
   }
+  // Fused small-network step (small_step.h): the first offer that accepts the network.
+  if (options_.fused_small_network)
+    for (FusedStepFactory f : network_.fusedSteps())
+      if ((small_ = f(network_, system_, executor_->threads()))) break;
 }
 
 void Solver::assemble(bool first) {
@@ -137,11 +141,10 @@ void Solver::adaptThreads(std::int64_t n) {
   }
 }
 
-bool Solver::beginStepN(std::int64_t n, bool begun, Executor* ex) {
-  const double t0 = clock_.timeAt(n), t1 = clock_.timeAt(n + 1), dt = clock_.dt_s;
+bool Solver::eventsAndSwitches(std::int64_t n) {
   auto& events = network_.events();
   while (next_event_ < events.size() && events[next_event_].step <= n) {
-    events[next_event_].action(t0);
+    events[next_event_].action(clock_.timeAt(n));
     ++next_event_;
   }
   bool changed = false;
@@ -150,22 +153,40 @@ bool Solver::beginStepN(std::int64_t n, bool begun, Executor* ex) {
     assemble(false);
     ++topology_changes_;
   }
-  if (!begun) {
-    // beginStep reads the state at t0, which the solution vector still holds.
-    const StepContext full{t0, t1, dt, Integration::kTrapezoidal, ex};
-    for (const auto& e : network_.elements()) e->beginStep(full, x_.data());
-  }
   return changed;
+}
+
+void Solver::beginAll(std::int64_t n, Executor* ex) {
+  // beginStep reads the state at t0, which the solution vector still holds.
+  const StepContext full{clock_.timeAt(n), clock_.timeAt(n + 1), clock_.dt_s,
+                         Integration::kTrapezoidal, ex};
+  for (const auto& e : network_.elements()) e->beginStep(full, x_.data());
+}
+
+bool Solver::smallNetworkStep(std::int64_t n, bool changed, Executor* ex) {
+  const bool damp = (changed || (n == 0 && !steady_start_)) && options_.damp_discontinuities;
+  if (!small_ || changed || damp || !small_->ready()) return false;
+  const StepContext full{clock_.timeAt(n), clock_.timeAt(n + 1), clock_.dt_s,
+                         Integration::kTrapezoidal, ex};
+  const std::ptrdiff_t bad = small_->step(full, x_.data(), limit_.data());  // the same bits
+  if (bad >= 0) [[unlikely]]
+    diverged(full, static_cast<std::size_t>(bad));
+  ++small_steps_;
+  ++clock_.step;
+  return true;
 }
 
 void Solver::step() {
   const std::int64_t n = clock_.step;
   if (adaptive_) adaptThreads(n);
   Executor* ex = currentExecutor();
-  const bool changed = beginStepN(n, false, ex);
+  const bool changed = eventsAndSwitches(n);
+  if (smallNetworkStep(n, changed, ex)) return;
+  beginAll(n, ex);
   const double t0 = clock_.timeAt(n), t1 = clock_.timeAt(n + 1), dt = clock_.dt_s;
+  const bool damp = (changed || (n == 0 && !steady_start_)) && options_.damp_discontinuities;
   // Energising from the zero state at t = 0 is a discontinuity too.
-  if ((changed || (n == 0 && !steady_start_)) && options_.damp_discontinuities) {
+  if (damp) {
     const double tm = t0 + 0.5 * dt;
     solveInterval({t0, tm, 0.5 * dt, Integration::kBackwardEuler, ex});
     solveInterval({tm, t1, 0.5 * dt, Integration::kBackwardEuler, ex});
@@ -228,7 +249,15 @@ void Solver::runLoop(std::int64_t last_step, StepHook* hook) {
     const std::int64_t n = clock_.step;
     if (adaptive_ && !begun) adaptThreads(n);
     Executor* ex = currentExecutor();
-    const bool changed = beginStepN(n, begun, ex);
+    const bool changed = eventsAndSwitches(n);
+    if (!begun && smallNetworkStep(n, changed, ex)) {
+      if (n + 1 == stop) {
+        if (!hook->at(n + 1)) return;
+        stop = hook->nextStop(n + 2);
+      }
+      continue;
+    }
+    if (!begun) beginAll(n, ex);
     const double t0 = clock_.timeAt(n), t1 = clock_.timeAt(n + 1), dt = clock_.dt_s;
     StepContext last{t0, t1, dt, Integration::kTrapezoidal, ex};
     if ((changed || (n == 0 && !steady_start_)) && options_.damp_discontinuities) {
@@ -239,7 +268,8 @@ void Solver::runLoop(std::int64_t last_step, StepHook* hook) {
     solveOnly(last);
     const std::int64_t m = n + 1;
     begun = false;
-    if (m < last_step && m != stop) {
+    // A small network takes its steps whole in its kernel (one thread): no phases to fuse.
+    if (m < last_step && m != stop && !small_) {
       const StepContext next{t1, clock_.timeAt(m + 1), dt, Integration::kTrapezoidal, ex};
       if (canFuse(m, next)) {
         if (adaptive_) adaptThreads(m);  // the executor of step m, chosen now

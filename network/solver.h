@@ -21,6 +21,11 @@
 // synchronisation; the switches of step n + 1 then advance after that phase (Switch::advance
 // reads only the switch's own update and commands, and beginStep reads no topology). Results are
 // bit-identical to step() by step() for any thread count and either executor backend.
+//
+// Small networks: a plain trapezoidal step (no topology change, no damping, no checked solve)
+// may be taken by a fused kernel that a higher layer offered (small_step.h,
+// SolverOptions::fused_small_network), with the same bits; the events, switches and clock stay
+// here.
 #pragma once
 
 #include <chrono>
@@ -49,6 +54,10 @@ struct SolverOptions {
   // Adaptive threads' clock [s] (tests inject a fake one; null: std::chrono::steady_clock).
   double (*probe_clock)(void* ctx) = nullptr;
   void* probe_clock_ctx = nullptr;
+  // A network that a fused small-network step accepts (small_step.h; one inverter bank of a few
+  // inverters and its loads, inverters/small_network.h) takes its plain trapezoidal steps in
+  // that one kernel, with the same bits; false: always the general loop (the oracle).
+  bool fused_small_network = true;
 };
 
 // What runSteps hands the state to between steps, on the calling thread.
@@ -112,6 +121,10 @@ class Solver {
   // Whether the current steps run on all threads (false while adaptive threads found one
   // thread faster, SolverOptions::adaptive_threads).
   bool runningParallel() const { return use_parallel_ && executor_->threads() > 1; }
+  // A fused small-network step was accepted (SolverOptions::fused_small_network), and the steps
+  // it took so far.
+  bool smallNetwork() const { return small_ != nullptr; }
+  std::int64_t smallNetworkSteps() const { return small_steps_; }
   static constexpr std::int64_t kWarmSteps = 64, kProbeSteps = 256, kReprobeSteps = 1 << 15;
 
  private:
@@ -127,9 +140,11 @@ class Solver {
   void updateAll(const StepContext& ctx);
   void adaptThreads(std::int64_t n);
   double probeNow() const;
-  // Step n up to its solve: adaptive threads, events, switches, beginStep unless `begun` (fused
-  // into the phase before). Returns whether the topology changed.
-  bool beginStepN(std::int64_t n, bool begun, Executor* ex);
+  bool eventsAndSwitches(std::int64_t n);       // step n's events and switch advances: changed?
+  void beginAll(std::int64_t n, Executor* ex);  // every element's beginStep of step n
+  // Step n whole in the fused small-network kernel when it applies (no topology change, no
+  // damping, the kernel ready): true if it was taken.
+  bool smallNetworkStep(std::int64_t n, bool changed, Executor* ex);
   bool canFuse(std::int64_t next, const StepContext& next_ctx) const;
   void fusedPhase(const StepContext& up, const StepContext& next, Executor* ex);
   void runLoop(std::int64_t last_step, StepHook* hook);
@@ -160,7 +175,9 @@ class Solver {
   std::vector<double> limit_;
   std::size_t next_event_ = 0;
   int topology_changes_ = 0;
-  bool steady_start_ = false;  // setSteadyState ran: step 0 is no discontinuity
+  bool steady_start_ = false;         // setSteadyState ran: step 0 is no discontinuity
+  std::unique_ptr<FusedStep> small_;  // small_step.h; null: the general loop only
+  std::int64_t small_steps_ = 0;
 };
 
 }  // namespace mg::net

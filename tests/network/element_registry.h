@@ -298,7 +298,9 @@ inline void checkOracle(const KindEntry& kind) {
       EXPECT_LE(diff[p] / peak[p], x.oracle_tol) << "port " << p;
     }
   }
-  if (x.oracle_tol == 0.0) EXPECT_EQ(bit_differences, 0);
+  if (x.oracle_tol == 0.0) {
+    EXPECT_EQ(bit_differences, 0);
+  }
   if (std::getenv("MG_REGISTRY_VERBOSE"))
     std::printf("%-50s worst relative difference %.3g, %d values not bit-identical\n",
                 kind.name.c_str(), worst, bit_differences);
