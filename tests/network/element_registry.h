@@ -26,10 +26,11 @@
 
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
-#include <cstring>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -284,7 +285,8 @@ inline void checkOracle(const KindEntry& kind) {
     for (std::size_t p = 0; p < a.size(); ++p) {
       peak[p] = std::max(peak[p], std::abs(b[p]));
       diff[p] = std::max(diff[p], std::abs(a[p] - b[p]));
-      if (std::memcmp(&a[p], &b[p], sizeof(double)) != 0) ++bit_differences;
+      if (std::bit_cast<std::uint64_t>(a[p]) != std::bit_cast<std::uint64_t>(b[p]))
+        ++bit_differences;
     }
     v0 = v1;
   }

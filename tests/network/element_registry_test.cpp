@@ -82,7 +82,7 @@ void textbookOracle(Instance& x, std::shared_ptr<Textbook<N>> tb, double tol) {
 }
 
 // An element class as the oracle: advanced like the stepped kind (its history, then its update).
-void elementOracle(Instance& x, std::shared_ptr<Element> e,
+void elementOracle(Instance& x, const std::shared_ptr<Element>& e,
                    std::function<std::vector<double>()> currents, double tol) {
   x.oracle_step = [e](const StepContext& s, const double*, const double* v1) {
     std::vector<double> rhs(kNodes, 0.0);
