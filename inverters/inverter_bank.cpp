@@ -465,7 +465,6 @@ MG_TARGET_AVX2 void InverterBank::beginRunAvx2(int b, int e, double t0, double t
 template <InverterBank::BridgeMode kMode, bool kAvx2>
 [[gnu::always_inline]] inline void InverterBank::beginRunBody(int b, int e, double t0, double t1) {
   double* const* L = lp_.data();
-  constexpr double kHalfSqrt3 = 0.8660254037844386;
   constexpr bool switching = kMode == BridgeMode::kPwm || kMode == BridgeMode::kHysteresis;
   const double* command = L[kLcommand];
   const double* i_f_lane = L[kLiF];
@@ -506,15 +505,9 @@ template <InverterBank::BridgeMode kMode, bool kAvx2>
     // (sin, cos) from t0 to t1 = t0 + dt, and u_d at t1 for the recorded u_d and e (continuous;
     // the controllers use exact values at their samples).
     const double sn0 = h.ref_sn, cs0 = h.ref_cs;
-    const double sn = h.ref_sn * h.rot_c + h.ref_cs * h.rot_s;
-    const double cs = h.ref_cs * h.rot_c - h.ref_sn * h.rot_s;
-    h.ref_sn = sn;
-    h.ref_cs = cs;
-    const double a = h.amplitude_V;
+    rotateReference(h, ud_end, k);
+    const double sn = h.ref_sn, cs = h.ref_cs;
     const int l0 = 3 * k;
-    ud_end[l0] = a * sn;
-    ud_end[l0 + 1] = a * (-0.5 * sn - kHalfSqrt3 * cs);
-    ud_end[l0 + 2] = a * (-0.5 * sn + kHalfSqrt3 * cs);
 
     if constexpr (kMode == BridgeMode::kIdeal) {
       // E1 of the algebraic branch, u_d(t1), and C_f over [t0, t1] (sn0, cs0: at t0)

@@ -278,6 +278,20 @@ class InverterBank : public net::Element {
     double p = 0, q = 0;
     double vdc_src_from = 0, vdc_src_to = 0, vdc_ramp_t0 = 0, vdc_ramp_len = 0;
   };
+  // The reference's rotation over one step ((sin, cos) from t0 to t1 = t0 + dt) and u_d at t1
+  // into ud_end[3k .. 3k + 2]: the one place of these equations (the bank's bridge and the fused
+  // small-network step, inverters/small_network.cpp).
+  [[gnu::always_inline]] static inline void rotateReference(Hot& h, double* ud_end, int k) {
+    constexpr double kHalfSqrt3 = 0.8660254037844386;
+    const double sn = h.ref_sn * h.rot_c + h.ref_cs * h.rot_s;
+    const double cs = h.ref_cs * h.rot_c - h.ref_sn * h.rot_s;
+    h.ref_sn = sn;
+    h.ref_cs = cs;
+    const double a = h.amplitude_V;
+    ud_end[3 * k] = a * sn;
+    ud_end[3 * k + 1] = a * (-0.5 * sn - kHalfSqrt3 * cs);
+    ud_end[3 * k + 2] = a * (-0.5 * sn + kHalfSqrt3 * cs);
+  }
 
   // Per-inverter controller state, touched at samples only.
   struct Cold {

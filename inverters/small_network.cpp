@@ -110,7 +110,6 @@ std::unique_ptr<net::FusedStep> SmallNetworkStep::make(net::Network& network,
 template <InverterBank::BridgeMode kMode>
 [[gnu::always_inline]] inline void SmallNetworkStep::begin(int k, double t0, double t1) {
   static_assert(kMode == Bank::BridgeMode::kHysteresis || kMode == Bank::BridgeMode::kAveraged);
-  constexpr double kHalfSqrt3 = 0.8660254037844386;
   constexpr bool switching = kMode == Bank::BridgeMode::kHysteresis;
   Bank& bk = bank_;
   double* const* L = bk.lp_.data();
@@ -137,16 +136,8 @@ template <InverterBank::BridgeMode kMode>
         bk.sampleAndControl(k, t0);
     }
   }
-  const double sn = h.ref_sn * h.rot_c + h.ref_cs * h.rot_s;
-  const double cs = h.ref_cs * h.rot_c - h.ref_sn * h.rot_s;
-  h.ref_sn = sn;
-  h.ref_cs = cs;
-  const double a = h.amplitude_V;
+  Bank::rotateReference(h, L[Bank::kLudEnd], k);
   const int l0 = 3 * k;
-  double* ud_end = L[Bank::kLudEnd];
-  ud_end[l0] = a * sn;
-  ud_end[l0 + 1] = a * (-0.5 * sn - kHalfSqrt3 * cs);
-  ud_end[l0 + 2] = a * (-0.5 * sn + kHalfSqrt3 * cs);
 
   const double* command = L[Bank::kLcommand];
   const double* i_f_lane = L[Bank::kLiF];
