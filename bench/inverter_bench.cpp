@@ -187,7 +187,9 @@ void BM_AveragedAllThreads(benchmark::State& s) {
 
 // BM_SwitchingRun/n/threads/backend: the feeder with adaptive threads off, stepped through
 // Solver::runSteps (the fused run loop, one synchronisation per step; no hook) in batches of
-// 256 steps per iteration, backend 0 the pool, 1 OpenMP (one region per batch). Counters per step.
+// 256 steps per iteration, backend 0 the pool, 1 OpenMP (one region per batch). Counters per step;
+// its time is per iteration: the steps_per_iteration counter gives the steps in it
+// (scripts/bench_report.py divides by it).
 void BM_SwitchingRun(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   constexpr double kDtRun = 2e-6;
@@ -204,6 +206,7 @@ void BM_SwitchingRun(benchmark::State& state) {
   const std::chrono::duration<double> wall = std::chrono::steady_clock::now() - t0;
   const double steps = static_cast<double>(state.iterations()) * kBatch;
   state.counters["threads"] = c.solver->threads();
+  state.counters["steps_per_iteration"] = static_cast<double>(kBatch);
   state.counters["us_per_step"] = wall.count() / steps * 1e6;
   state.counters["ns_per_phase_step"] = wall.count() / (steps * 3.0 * n) * 1e9;
   state.counters["fused_share"] =

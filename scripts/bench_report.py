@@ -15,6 +15,12 @@ import sys
 UNIT_S = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}
 
 
+def per_step(b, key):
+    """A benchmark's `key` time [s] per step: per iteration, divided by its steps_per_iteration
+    counter where it has one (a benchmark stepping a batch of steps per iteration)."""
+    return b[key] * UNIT_S[b["time_unit"]] / b.get("steps_per_iteration", 1.0)
+
+
 def load_bench(out, side):
     """name -> {round: real time per step [s]}, name -> {round: CPU time of the calling thread
     per step [s]}, the counters of the last round, and the context."""
@@ -28,8 +34,8 @@ def load_bench(out, side):
             if b.get("run_type") == "aggregate" or b.get("error_occurred"):
                 continue
             name = b.get("run_name", b["name"]).replace("/real_time", "")
-            times.setdefault(name, {})[r] = b["real_time"] * UNIT_S[b["time_unit"]]
-            cpu.setdefault(name, {})[r] = b["cpu_time"] * UNIT_S[b["time_unit"]]
+            times.setdefault(name, {})[r] = per_step(b, "real_time")
+            cpu.setdefault(name, {})[r] = per_step(b, "cpu_time")
             counters[name] = b
     return times, cpu, counters, context
 
@@ -87,7 +93,7 @@ def load_step(out, name):
         r = int(path.rsplit("_", 1)[1].split(".")[0])
         for b in json.load(open(path))["benchmarks"]:
             if b.get("run_name", b["name"]).replace("/real_time", "") == name:
-                steps[r] = b["real_time"] * UNIT_S[b["time_unit"]]
+                steps[r] = per_step(b, "real_time")
     return steps
 
 
@@ -177,7 +183,8 @@ def main():
         c = flat[big_n][0] / big_n / (flat[cli_n][0] / cli_n)
         rows.append((f"{big_n} vs {cli_n} per inverter-step (one run each) <= 1.2x", [c, c],
                      1.2, False))
-        bpi = counters.get(step1000, {}).get("bytes_per_inverter")
+        bpi = (counters.get(step1000, {}).get("bytes_per_inverter")
+               or counters.get("BM_Switching/n:1000/threads:1", {}).get("bytes_per_inverter"))
         rows.append(("bank state per inverter (bytesPerInverter) <= 4096 B", [bpi, bpi], 4096,
                      False))
         marginal = (flat[big_n][2] - flat[cli_n][2]) / (big_n - cli_n)
