@@ -152,11 +152,24 @@ done
 # 1000 and 10000 (--smoke: 100) inverters from a flat start: the steady-state load flow reduces
 # the network to a dense N x N admittance and a dense 2N Jacobian (sync/load_flow.h), which at
 # 10000 units is gigabytes and minutes before the first step; the step loop is the same.
+# Each also without its metric window (the generated case's window over the second half keeps
+# four series per inverter whole and reduces a dozen signals per inverter each step): the step
+# loop alone.
 for n in "$cli_n" "$big_n"; do
   "$new_cli" generate radial --inverters "$n" --dt 2e-6 --t-end "$big_t_end" >"$out/flat_$n.pbtxt"
-  res="$(run_case "$new_cli" "$out/flat_$n.pbtxt" "$out/flat_$n" 1 --set solver.init=FLAT \
-    --snapshot-at "$big_t_end")"
-  echo "flat $n 1 $res $(stat -c %s "$out/flat_$n/snapshot.bin")" >>"$out/cli.txt"
+  python3 - "$out/flat_$n.pbtxt" "$out/nowin_$n.pbtxt" <<'PY'
+import re, sys
+text = open(sys.argv[1]).read()
+stripped = re.sub(r"(?m)^windows \{\n(?:  .*\n)*\}\n", "", text)
+if stripped == text:
+    sys.exit(f"bench.sh: no window in {sys.argv[1]}")
+open(sys.argv[2], "w").write(stripped)
+PY
+  for kind in flat nowin; do
+    res="$(run_case "$new_cli" "$out/${kind}_$n.pbtxt" "$out/${kind}_$n" 1 --set solver.init=FLAT \
+      --snapshot-at "$big_t_end")"
+    echo "$kind $n 1 $res $(stat -c %s "$out/${kind}_$n/snapshot.bin")" >>"$out/cli.txt"
+  done
 done
 
 python3 scripts/bench_report.py "$out" "$mode" "$base_rev" "$step_bench" \

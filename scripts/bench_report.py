@@ -98,13 +98,15 @@ def load_step(out, name):
 
 
 def read_cli(out):
-    droop, flat = {}, {}
+    """The droop runs by (side, threads), and the flat-start runs by kind ("flat": the generated
+    case, "nowin": the same without its metric window) and inverter count."""
+    droop, flat = {}, {"flat": {}, "nowin": {}}
     for line in open(os.path.join(out, "cli.txt")):
         f = line.split()
         if f[0] == "droop":
             droop.setdefault((f[1], int(f[2])), []).append((float(f[3]), int(f[4])))
         else:
-            flat[int(f[1])] = (float(f[3]), int(f[4]), int(f[5]))
+            flat[f[0]][int(f[1])] = (float(f[3]), int(f[4]), int(f[5]))
     return droop, flat
 
 
@@ -144,10 +146,11 @@ def main():
                 print(f"  {side:<5}{t} thread(s): min {fmt_time(lo)}, median {fmt_time(med)} "
                       f"({len(xs)} runs)")
     print(f"generated feeders from a flat start, this tree, one thread:")
-    for n, (w, rss, snap) in sorted(flat.items()):
-        print(f"  {n:>6} inverters: {fmt_time(w)} per step, {w / n * 1e9:.1f} ns per inverter-step, "
-              f"peak RSS {rss / 1024:.0f} MiB ({rss * 1024 / n:.0f} B per inverter), snapshot "
-              f"{snap / n:.0f} B per inverter")
+    for kind, what in (("flat", ""), ("nowin", " (window removed)")):
+        for n, (w, rss, snap) in sorted(flat[kind].items()):
+            print(f"  {n:>6} inverters{what}: {fmt_time(w)} per step, {w / n * 1e9:.1f} ns per "
+                  f"inverter-step, peak RSS {rss / 1024:.0f} MiB ({rss * 1024 / n:.0f} B per "
+                  f"inverter), snapshot {snap / n:.0f} B per inverter")
 
     def side_stat(times, name, k):
         return stats(list(times.get(name, {}).values()))[k]
@@ -158,7 +161,7 @@ def main():
     print()
     if mode == "smoke":
         print("# smoke: tiny cases and 0.01 s per benchmark; the verdicts below mean nothing")
-    print(f"{'target':<66}{'by minima':>12}{'by medians':>12}  verdict (minima)")
+    print(f"{'target':<72}{'by minima':>12}{'by medians':>12}  verdict (minima)")
     rows = []
     t1 = [side_stat(new, step1000, k) for k in (0, 1)]
     t2 = [side_stat(new, step1000_t2, k) for k in (0, 1)]
@@ -179,10 +182,14 @@ def main():
     r = [ratio(min(runs), min(steps)) if runs and steps else None,
          statistics.median(pairs) if pairs else None]
     rows.append((f"microgrid run {cli_n} droop / bench step <= 1.15x (paired)", r, 1.15, False))
+    for kind, what in (("flat", ""), ("nowin", ", window removed")):
+        by_n = flat[kind]
+        if cli_n in by_n and big_n in by_n:
+            c = by_n[big_n][0] / big_n / (by_n[cli_n][0] / cli_n)
+            rows.append((f"{big_n} vs {cli_n} per inverter-step (one run each{what}) <= 1.2x",
+                         [c, c], 1.2, False))
+    flat = flat["flat"]
     if cli_n in flat and big_n in flat:
-        c = flat[big_n][0] / big_n / (flat[cli_n][0] / cli_n)
-        rows.append((f"{big_n} vs {cli_n} per inverter-step (one run each) <= 1.2x", [c, c],
-                     1.2, False))
         bpi = (counters.get(step1000, {}).get("bytes_per_inverter")
                or counters.get("BM_Switching/n:1000/threads:1", {}).get("bytes_per_inverter"))
         rows.append(("bank state per inverter (bytesPerInverter) <= 4096 B", [bpi, bpi], 4096,
@@ -192,7 +199,7 @@ def main():
                      4096, False))
     for label, (by_min, by_med), goal, at_least in rows:
         show = (lambda x: "-" if x is None else (f"{x:.0f} B" if goal > 100 else f"{x:.2f}x"))
-        print(f"{label:<66}{show(by_min):>12}{show(by_med):>12}  {verdict(by_min, goal, at_least)}")
+        print(f"{label:<72}{show(by_min):>12}{show(by_med):>12}  {verdict(by_min, goal, at_least)}")
     if has_base and not base:
         sys.exit("bench.sh: the baseline's inverter_bench produced no results")
 
