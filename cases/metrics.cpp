@@ -450,14 +450,32 @@ struct Gathered {
 #endif
 };
 
-// Calls loop(run, read) for each run, read a Consecutive or a Gathered.
+}  // namespace
+
+std::pair<std::size_t, std::size_t> partSlots(std::size_t slots, int part, int parts) {
+  const auto p = static_cast<std::size_t>(part), n = static_cast<std::size_t>(parts);
+  return {slots * p / n, slots * (p + 1) / n};
+}
+
+namespace {
+
+// Calls loop(run, read) for each run, clipped to the slots [lo, hi), read a Consecutive or a
+// Gathered.
 template <class Loop>
-void forRuns(const SourceRuns& runs, Loop&& loop) {
-  for (const SourceRuns::Run& r : runs.runs()) {
-    if (r.base != nullptr)
+void forRuns(const SourceRuns& runs, std::pair<std::size_t, std::size_t> slots, Loop&& loop) {
+  const auto [lo, hi] = slots;
+  for (const SourceRuns::Run& whole : runs.runs()) {
+    const std::size_t b = std::max(whole.first, lo), e = std::min(whole.first + whole.count, hi);
+    if (b >= e) continue;
+    SourceRuns::Run r = whole;
+    r.first = b;
+    r.count = e - b;
+    if (r.base != nullptr) {
+      r.base += b - whole.first;
       loop(r, Consecutive{r.base});
-    else
+    } else {
       loop(r, Gathered{runs.gathered() + r.first});
+    }
   }
 }
 
@@ -631,34 +649,42 @@ void RunningBank::reserve() {
 }
 
 // Each loop is its running form's add() on the run's slots.
-void RunningBank::sample(std::int64_t j) {
-  forRuns(peaks_, [&](const SourceRuns::Run& r, const auto& read) {
-    peakLoop(read, r.count, peak_.data() + r.first);
-  });
-  forRuns(minima_, [&](const SourceRuns::Run& r, const auto& read) {
-    if (n_ == 0) {  // RunningMinimum's n == 0: the first sample, whatever it is
-      for (std::size_t k = 0; k < r.count; ++k) low_[r.first + k] = read(k);
-    } else {
-      minimumLoop(read, r.count, low_.data() + r.first);
-    }
-  });
-  forRuns(sums_, [&](const SourceRuns::Run& r, const auto& read) {
-    if (j >= starts_[static_cast<std::size_t>(r.key)].from)
-      sumLoop(read, r.count, sum_.data() + r.first, squares_.data() + r.first);
-  });
+void RunningBank::samplePart(std::int64_t j, int part, int parts) {
+  forRuns(peaks_, partSlots(peaks_.size(), part, parts),
+          [&](const SourceRuns::Run& r, const auto& read) {
+            peakLoop(read, r.count, peak_.data() + r.first);
+          });
+  forRuns(minima_, partSlots(minima_.size(), part, parts),
+          [&](const SourceRuns::Run& r, const auto& read) {
+            if (n_ == 0) {  // RunningMinimum's n == 0: the first sample, whatever it is
+              for (std::size_t k = 0; k < r.count; ++k) low_[r.first + k] = read(k);
+            } else {
+              minimumLoop(read, r.count, low_.data() + r.first);
+            }
+          });
+  forRuns(sums_, partSlots(sums_.size(), part, parts),
+          [&](const SourceRuns::Run& r, const auto& read) {
+            if (j >= starts_[static_cast<std::size_t>(r.key)].from)
+              sumLoop(read, r.count, sum_.data() + r.first, squares_.data() + r.first);
+          });
   const std::size_t settle_mark = n_ + 1;  // RunningSettle's n + 1, n the samples before this one
-  forRuns(errors_, [&](const SourceRuns::Run& r, const auto& read) {
-    const ErrorGroup& g = error_groups_[static_cast<std::size_t>(r.key)];
-    const ErrorSlots s{error_peak_.data() + r.first, settled_from_.data() + r.first,
-                       error_sum_.data() + r.first, error_squares_.data() + r.first,
-                       harmonic_.data() + r.first};
-    if (j < starts_[g.start].from)
-      errorLoop<false, false>(read, r.count, g.band, settle_mark, {}, s);
-    else if (g.phasor == kNoPhasor)
-      errorLoop<true, false>(read, r.count, g.band, settle_mark, {}, s);
-    else
-      errorLoop<true, true>(read, r.count, g.band, settle_mark, phasors_[g.phasor].phasor.z(), s);
-  });
+  forRuns(errors_, partSlots(errors_.size(), part, parts),
+          [&](const SourceRuns::Run& r, const auto& read) {
+            const ErrorGroup& g = error_groups_[static_cast<std::size_t>(r.key)];
+            const ErrorSlots s{error_peak_.data() + r.first, settled_from_.data() + r.first,
+                               error_sum_.data() + r.first, error_squares_.data() + r.first,
+                               harmonic_.data() + r.first};
+            if (j < starts_[g.start].from)
+              errorLoop<false, false>(read, r.count, g.band, settle_mark, {}, s);
+            else if (g.phasor == kNoPhasor)
+              errorLoop<true, false>(read, r.count, g.band, settle_mark, {}, s);
+            else
+              errorLoop<true, true>(read, r.count, g.band, settle_mark,
+                                    phasors_[g.phasor].phasor.z(), s);
+          });
+}
+
+void RunningBank::endSample(std::int64_t j) {
   ++n_;
   for (Start& s : starts_)
     if (j >= s.from) ++s.n;

@@ -41,6 +41,7 @@
 #include <limits>
 #include <numbers>
 #include <span>
+#include <utility>
 #include <vector>
 
 namespace mg::cases::metrics {
@@ -196,6 +197,9 @@ class SourceRuns {
   std::vector<Run> runs_;
 };
 
+// Part `part` of `parts` of `slots` slots: [slots part / parts, slots (part + 1) / parts).
+std::pair<std::size_t, std::size_t> partSlots(std::size_t slots, int part, int parts);
+
 // The running forms above for many signals sampled at the same instants, sample() once per
 // instant j = 0, 1, ... of the window: per signal the same operations in the same order as its
 // running form (so, bit for bit, the same values), with the state as structure of arrays, one
@@ -211,7 +215,19 @@ class RunningBank {
   // from `from` on.
   int addError(const double* p, std::int64_t from, double band, bool fundamental, double f_Hz);
   void reserve();
-  void sample(std::int64_t j);
+  void sample(std::int64_t j) {
+    samplePart(j, 0, 1);
+    endSample(j);
+  }
+  // sample(j) split for threads: samplePart(j, part, parts) for every part in [0, parts) (any
+  // order, concurrently: part p writes only its share of each kind's slots, p / parts to
+  // (p + 1) / parts), then endSample(j) once (the counts). The same bits for any `parts`: each
+  // slot gets the same operations.
+  void samplePart(std::int64_t j, int part, int parts);
+  void endSample(std::int64_t j);
+  std::size_t signals() const {
+    return peaks_.size() + minima_.size() + sums_.size() + errors_.size();
+  }
 
   RunningPeak peak(int i) const;
   RunningMinimum minimum(int i) const;

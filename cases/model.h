@@ -146,6 +146,10 @@ struct Model {
 
   // Run (cases/run.cpp).
   void sample(std::int64_t n);
+  void sampleWindows(std::int64_t n);  // sample()'s metric windows
+  // Fewer signals sampled in a step than this stay on the calling thread (a fork-join costs
+  // about as much as sampling 500 of them).
+  static constexpr std::size_t kParallelWindowSignals = 512;
   void snapshotCounters(WindowPlan::InverterTap& t, bool at_t0, bool at_t1) const;
   void checkStates(double t_s) const;
 

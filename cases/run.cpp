@@ -356,8 +356,8 @@ void Model::sample(std::int64_t n) {
         trace.values[i][s].push_back(*outer->signal(unit, kFrom[s]));
     }
   }
+  sampleWindows(n);
   for (auto& w : windows) {
-    w.tap.sample(n);
     if (n == w.tap.n0 || n == w.tap.n1) {
       for (auto& t : w.inverters) snapshotCounters(t, n == w.tap.n0, n == w.tap.n1);
     }
@@ -370,6 +370,27 @@ void Model::sample(std::int64_t n) {
     for (std::size_t i = 0; i < ct_switches.size(); ++i)
       ct_status[i].push_back(ct_switches[i].second->poles.front()->closed() ? 1 : 0);
   }
+}
+
+// The windows' samples of step n, split over the solver's threads while its steps run on more
+// than one and the windows sample enough signals for a fork-join to pay (each thread its share
+// of every window's signals: the same bits for any thread count, Tap::samplePart).
+void Model::sampleWindows(std::int64_t n) {
+  std::size_t signals = 0;
+  for (const auto& w : windows)
+    if (w.tap.sampledAt(n)) signals += w.tap.signals();
+  if (signals == 0) return;
+  net::Executor* ex = signals >= kParallelWindowSignals ? solver->parallelExecutor() : nullptr;
+  if (ex != nullptr) {
+    const int parts = ex->threads();
+    ex->parallelFor(parts, [&](int b, int e) {
+      for (int part = b; part < e; ++part)
+        for (auto& w : windows) w.tap.samplePart(n, part, parts);
+    });
+  } else {
+    for (auto& w : windows) w.tap.samplePart(n, 0, 1);
+  }
+  for (auto& w : windows) w.tap.endSample(n);
 }
 
 // The inverter half of the divergence guard (build.h): NaN, Inf, or beyond voltage_limit_pu

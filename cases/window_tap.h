@@ -87,19 +87,41 @@ class Tap {
     block_means_.assign(offset, 0.0);
   }
   void sample(std::int64_t n) {
-    if (n < n0 || n > n1) return;
+    samplePart(n, 0, 1);
+    endSample(n);
+  }
+  bool sampledAt(std::int64_t n) const { return n >= n0 && n <= n1; }
+  // The signals a step samples (what splitting the sample over threads weighs).
+  std::size_t signals() const {
+    return series_sources_.size() + bank_.signals() + 8 * buses_.size() + blocks_.size();
+  }
+  // sample(n) split for threads (RunningBank::samplePart): samplePart(n, part, parts) for every
+  // part in [0, parts), concurrently, each writing only its share of every kind's signals, then
+  // endSample(n) once. The same bits for any `parts`.
+  void samplePart(std::int64_t n, int part, int parts) {
+    if (!sampledAt(n)) return;
     double* row = block_.data() + static_cast<std::size_t>(rows_) * series_sources_.size();
+    const auto [lo, hi] = metrics::partSlots(series_sources_.size(), part, parts);
     for (const metrics::SourceRuns::Run& r : series_runs_.runs()) {
+      const std::size_t b = std::max(r.first, lo), e = std::min(r.first + r.count, hi);
+      if (b >= e) continue;
       if (r.base != nullptr) {
-        std::copy_n(r.base, r.count, row + r.first);
+        std::copy_n(r.base + (b - r.first), e - b, row + b);
       } else {
-        const double* const* p = series_runs_.gathered() + r.first;
-        for (std::size_t k = 0; k < r.count; ++k) row[r.first + k] = *p[k];
+        const double* const* p = series_runs_.gathered();
+        for (std::size_t k = b; k < e; ++k) row[k] = *p[k];
       }
     }
-    bank_.sample(n - n0);
-    for (Bus& b : buses_) b.stream.add(*b.v[0], *b.v[1], *b.v[2]);
-    for (Blocks& b : blocks_) {
+    if (fills(n)) flushSlots(lo, hi, static_cast<std::size_t>(rows_) + 1);
+    bank_.samplePart(n - n0, part, parts);
+    const auto [bus_lo, bus_hi] = metrics::partSlots(buses_.size(), part, parts);
+    for (std::size_t i = bus_lo; i < bus_hi; ++i) {
+      Bus& b = buses_[i];
+      b.stream.add(*b.v[0], *b.v[1], *b.v[2]);
+    }
+    const auto [block_lo, block_hi] = metrics::partSlots(blocks_.size(), part, parts);
+    for (std::size_t i = block_lo; i < block_hi; ++i) {
+      Blocks& b = blocks_[i];
       b.sum += *b.source;
       if (++b.in_block == b.block) {
         block_means_[b.offset + b.stored++] = b.sum / static_cast<double>(b.block);
@@ -107,8 +129,14 @@ class Tap {
         b.in_block = 0;
       }
     }
-    ++rows_;
-    if (rows_ == kBlockRows || n == n1) flush();
+  }
+  void endSample(std::int64_t n) {
+    if (!sampledAt(n)) return;
+    bank_.endSample(n - n0);
+    if (++rows_ == kBlockRows || n == n1) {
+      stored_ += static_cast<std::size_t>(rows_);
+      rows_ = 0;
+    }
   }
   // Complete once the step n1 is sampled.
   std::span<const double> span(int i) const {
@@ -157,15 +185,18 @@ class Tap {
     double* data_ = nullptr;
   };
 
-  // Slot i of the block's rows to series i from stored_ on, four series per pass (four loads of
-  // a row's neighbouring doubles, four stores into four series).
-  void flush() {
+  // Whether step n's row completes the block (its samplePart then also moves its share of the
+  // block into the series, endSample counts the rows moved).
+  bool fills(std::int64_t n) const { return rows_ + 1 == kBlockRows || n == n1; }
+  // Slots [lo, hi) of the block's `rows` rows to series lo .. hi - 1 from stored_ on, four series
+  // per pass (four loads of a row's neighbouring doubles, four stores into four series). The
+  // first write of a series' pages is here: the page faults are split like the slots.
+  void flushSlots(std::size_t lo, std::size_t hi, std::size_t rows) {
     const std::size_t count = series_sources_.size();
     const auto len = static_cast<std::size_t>(length());
-    const std::size_t rows = static_cast<std::size_t>(rows_);
     const double* block = block_.data();
-    std::size_t i = 0;
-    for (; i + 4 <= count; i += 4) {
+    std::size_t i = lo;
+    for (; i + 4 <= hi; i += 4) {
       double* to = series_.data() + i * len + stored_;
       for (std::size_t r = 0; r < rows; ++r) {
         const double* from = block + r * count + i;
@@ -175,12 +206,10 @@ class Tap {
         to[3 * len + r] = from[3];
       }
     }
-    for (; i < count; ++i) {
+    for (; i < hi; ++i) {
       double* to = series_.data() + i * len + stored_;
       for (std::size_t r = 0; r < rows; ++r) to[r] = block[r * count + i];
     }
-    stored_ += rows;
-    rows_ = 0;
   }
 
   std::vector<const double*> series_sources_;

@@ -121,6 +121,9 @@ class Solver {
   // Whether the current steps run on all threads (false while adaptive threads found one
   // thread faster, SolverOptions::adaptive_threads).
   bool runningParallel() const { return use_parallel_ && executor_->threads() > 1; }
+  // The executor of the current steps while they run on more than one thread (null: on one),
+  // for work between steps that splits like the elements' (a StepHook's, on its calling thread).
+  Executor* parallelExecutor() { return runningParallel() ? executor_.get() : nullptr; }
   // A fused small-network step was accepted (SolverOptions::fused_small_network), and the steps
   // it took so far.
   bool smallNetwork() const { return small_ != nullptr; }

@@ -47,6 +47,8 @@ tests=(
   inverters.InverterBank.RhsByNodeBitIdenticalWithBusesAcrossChunkBoundaries
   # The outer loops' units on the executor, then the bank, in the same steps; 2 threads.
   sync.OuterLoops.BitIdenticalForAnyThreadCount
+  # A metric window's samples split over 3 threads (Tap::samplePart, Model::sampleWindows).
+  WindowTap.SampledInPartsOnThreadsEqualsOneSampleBitForBit
   # cases/jobs.h runJobs: 0-64 jobs on 1-100 threads, the atomic index; an exception in a job
   # stored under the mutex and rethrown after every join.
   RunJobs.EveryJobRunsOnceForAnyCountAndThreads

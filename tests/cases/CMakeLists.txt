@@ -2,6 +2,7 @@ add_executable(cases_tests
   json_test.cpp
   jobs_test.cpp
   metrics_test.cpp
+  window_tap_test.cpp
   overrides_test.cpp
   case_loader_test.cpp
   shortening_test.cpp
