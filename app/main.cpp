@@ -3,6 +3,7 @@
 // Exit codes: 0 success, 1 a run failed (or an output could not be written), 2 invalid input
 // (arguments, case or sweep files), 130 / 143 / 129 interrupted by SIGINT / SIGTERM / SIGHUP
 // (128 + the signal, as shells report it).
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <csignal>
@@ -12,6 +13,7 @@
 #include <new>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "app/cli.h"
@@ -69,13 +71,29 @@ std::string closestInnerLoop(const mc::Json& summary) {
   return closest && closest->is_string() ? closest->get<std::string>() : "-";
 }
 
-// The health findings (summary.json "health") as warnings on stderr; the exit code stays.
+// The health findings (summary.json "health") as warnings on stderr; the exit code stays. At
+// most kFindingsShown of one kind are printed, in their order; the rest of each kind as one line
+// (a 1000-inverter feeder would print a finding per inverter), all of them being in summary.json.
 void printHealth(const std::string& name, const mc::Json& summary) {
+  constexpr int kFindingsShown = 5;
   const mc::Json* findings = mc::at(summary, "health.findings", nullptr);
   if (findings == nullptr || !findings->is_array()) return;
-  for (const auto& f : *findings)
-    std::fprintf(stderr, "microgrid run: %s: warning: %s\n", name.c_str(),
-                 f.at("message").get<std::string>().c_str());
+  std::vector<std::pair<std::string, int>> kinds;  // in the order they first appear
+  for (const auto& f : *findings) {
+    const std::string kind = f.at("kind").get<std::string>();
+    auto it =
+        std::find_if(kinds.begin(), kinds.end(), [&](const auto& k) { return k.first == kind; });
+    if (it == kinds.end()) it = kinds.insert(kinds.end(), {kind, 0});
+    if (++it->second <= kFindingsShown)
+      std::fprintf(stderr, "microgrid run: %s: warning: %s\n", name.c_str(),
+                   f.at("message").get<std::string>().c_str());
+  }
+  for (const auto& [kind, count] : kinds)
+    if (count > kFindingsShown)
+      std::fprintf(stderr,
+                   "microgrid run: %s: warning: %d more %s findings (summary.json health.findings "
+                   "lists all %d)\n",
+                   name.c_str(), count - kFindingsShown, kind.c_str(), count);
   if (!findings->empty())
     std::fprintf(stderr, "microgrid run: %s: health verdict suspect (%zu findings)\n", name.c_str(),
                  findings->size());

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "tests/app/cli.h"
 
@@ -23,6 +25,44 @@ TEST(GenerateCli, PrintsACaseThatValidatesAndRuns) {
   const Result r = microgrid({"run", "r7.pbtxt", "--out", "o", "--quiet"}, dir.path());
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(jsonFile(dir.path() + "/o/summary.json").at("status"), "ok");
+}
+
+// A finding per inverter on a large feeder: stderr shows at most 5 of one kind, in their order,
+// then one line for the rest of that kind; summary.json keeps them all. The expected text is
+// built from the run's own summary.json.
+TEST(GenerateCli, HealthWarningsOfOneKindAreCappedOnStderr) {
+  TempDir dir;
+  const Result g = microgrid(
+      {"generate", "radial", "--inverters", "12", "--seed", "3", "--t-end", "0.002"}, dir.path());
+  ASSERT_EQ(g.code, 0) << g.err;
+  spit(dir.path() + "/r12.pbtxt", g.out);
+  const Result r = microgrid({"run", "r12.pbtxt", "--out", "o", "--quiet"}, dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json summary = jsonFile(dir.path() + "/o/summary.json");
+  const nlohmann::json& findings = summary.at("health").at("findings");
+  std::vector<std::pair<std::string, int>> kinds;
+  std::string want;
+  const std::string at = "microgrid run: radial_12: warning: ";
+  for (const auto& f : findings) {
+    const std::string kind = f.at("kind").get<std::string>();
+    auto it = kinds.begin();
+    while (it != kinds.end() && it->first != kind) ++it;
+    if (it == kinds.end()) it = kinds.insert(kinds.end(), {kind, 0});
+    if (++it->second <= 5) want += at + f.at("message").get<std::string>() + "\n";
+  }
+  int ripple = 0;
+  for (const auto& [kind, count] : kinds) {
+    if (kind == "switching_ripple") ripple = count;
+    if (count > 5)
+      want += at + std::to_string(count - 5) + " more " + kind +
+              " findings (summary.json health.findings lists all " + std::to_string(count) + ")\n";
+  }
+  want += "microgrid run: radial_12: health verdict suspect (" + std::to_string(findings.size()) +
+          " findings)\n";
+  // The generated inverters ripple above half their rated peak current (v_dc 330-370 V on the
+  // Table I filter): one finding each, so the cap acts.
+  EXPECT_EQ(ripple, 12);
+  EXPECT_EQ(r.err, want);
 }
 
 // summary.json without the fields that differ between the runs by design: the wall time, the
