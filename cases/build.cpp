@@ -75,7 +75,8 @@ void Model::build(const LoadedCase& loaded) {
   scheduleEvents();
   buildSolver(loaded.sources);
   initialise(loaded.sources);
-  channels = resolve(parseProbes(spec, spec.probes(), "probes", nullptr));
+  probes = parseProbes(spec, spec.probes(), "probes", nullptr);
+  channels = resolve(probes);
   planWindows();
   nominalStates();
   if (spec.has_comtrade()) planComtrade();

@@ -107,6 +107,7 @@ struct Model {
   std::map<std::string, net::LineProbe> lines;
   std::map<std::string, net::SwitchGroup*> breakers, faults, load_switches;
 
+  std::vector<ProbeSpec> probes;  // spec.probes() parsed once (build), for the windows' plans
   std::vector<Channel> channels;
   std::vector<WindowPlan> windows;
   struct StateNominal {

@@ -45,9 +45,12 @@ std::int64_t applicationSample(const Model& m, const WindowPlan& plan, const std
   return best;
 }
 
+// The elements of `kind` the case probes (Model::probes, parsed once: parsing them again per bus
+// made planning a 10000-inverter case's windows take seconds, every probe listing every element
+// of its kind).
 std::vector<std::string> probedNames(const Model& m, const ProbeKind* kind) {
   std::vector<std::string> out;
-  for (const ProbeSpec& p : parseProbes(m.spec, m.spec.probes(), "probes", nullptr))
+  for (const ProbeSpec& p : m.probes)
     if (p.kind == kind && std::find(out.begin(), out.end(), p.element) == out.end())
       out.push_back(p.element);
   return out;
