@@ -463,19 +463,13 @@ namespace {
 // Gathered.
 template <class Loop>
 void forRuns(const SourceRuns& runs, std::pair<std::size_t, std::size_t> slots, Loop&& loop) {
-  const auto [lo, hi] = slots;
   for (const SourceRuns::Run& whole : runs.runs()) {
-    const std::size_t b = std::max(whole.first, lo), e = std::min(whole.first + whole.count, hi);
-    if (b >= e) continue;
-    SourceRuns::Run r = whole;
-    r.first = b;
-    r.count = e - b;
-    if (r.base != nullptr) {
-      r.base += b - whole.first;
+    const SourceRuns::Run r = SourceRuns::clip(whole, slots.first, slots.second);
+    if (r.count == 0) continue;
+    if (r.base != nullptr)
       loop(r, Consecutive{r.base});
-    } else {
+    else
       loop(r, Gathered{runs.gathered() + r.first});
-    }
   }
 }
 

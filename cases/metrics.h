@@ -190,6 +190,12 @@ class SourceRuns {
   std::size_t slot(int i) const { return slots_[static_cast<std::size_t>(i)]; }
   const std::vector<Run>& runs() const { return runs_; }
   const double* const* gathered() const { return sources_.data(); }  // by slot
+  // Run r cut to the slots [lo, hi): first, count and base moved together (count 0: none there).
+  static Run clip(const Run& r, std::size_t lo, std::size_t hi) {
+    const std::size_t end = r.first + r.count;
+    const std::size_t b = std::clamp(lo, r.first, end), e = std::clamp(hi, b, end);
+    return {r.base != nullptr ? r.base + (b - r.first) : nullptr, b, e - b, r.key};
+  }
 
  private:
   std::vector<std::size_t> slots_;      // by signal

@@ -102,14 +102,13 @@ class Tap {
     if (!sampledAt(n)) return;
     double* row = block_.data() + static_cast<std::size_t>(rows_) * series_sources_.size();
     const auto [lo, hi] = metrics::partSlots(series_sources_.size(), part, parts);
-    for (const metrics::SourceRuns::Run& r : series_runs_.runs()) {
-      const std::size_t b = std::max(r.first, lo), e = std::min(r.first + r.count, hi);
-      if (b >= e) continue;
+    for (const metrics::SourceRuns::Run& whole : series_runs_.runs()) {
+      const metrics::SourceRuns::Run r = metrics::SourceRuns::clip(whole, lo, hi);
       if (r.base != nullptr) {
-        std::copy_n(r.base + (b - r.first), e - b, row + b);
+        std::copy_n(r.base, r.count, row + r.first);
       } else {
-        const double* const* p = series_runs_.gathered();
-        for (std::size_t k = b; k < e; ++k) row[k] = *p[k];
+        const double* const* p = series_runs_.gathered() + r.first;
+        for (std::size_t k = 0; k < r.count; ++k) row[r.first + k] = *p[k];
       }
     }
     if (fills(n)) flushSlots(lo, hi, static_cast<std::size_t>(rows_) + 1);
