@@ -171,12 +171,6 @@ void Model::planComtrade() {
   for (auto& v : ct_status) v.reserve(samples);
 }
 
-Simulation::Simulation(const LoadedCase& loaded) : model_(std::make_unique<Model>()) {
-  model_->build(loaded);
-}
-
-Simulation::~Simulation() = default;
-
 void Simulation::traceOuterLoops(double period_s) {
   Model& m = *model_;
   MG_ASSERT(!m.ran);

@@ -20,16 +20,20 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <exception>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "cases/case_loader.h"
 #include "cases/json.h"
+#include "core/recorder.h"
 
 namespace mg::cases {
 
-struct Model;  // cases/model.h
+struct Model;     // cases/model.h
+struct RunState;  // cases/run.cpp: a run between start() and finish()
 
 struct NetworkSummary {
   // Elements per kind of the case (cases/kinds.h), in registry order: {"bus", "buses", 3}, ...
@@ -63,6 +67,9 @@ struct RunOptions {
   // A snapshot file (cases/snapshot.h) to start from, at its time, instead of t = 0 ("" none).
   // InputError (before any output) if it is unreadable, corrupt or of another topology.
   std::string from_snapshot{};
+  // Also keep every recorded row in memory (Simulation::recorder), for callers that read the
+  // waveforms without a file (the Python module).
+  bool keep_in_memory = false;
 };
 
 // NOLINT below: clang-tidy 14 reports the implicit noexcept move of this struct's nlohmann::json
@@ -105,8 +112,43 @@ class Simulation {
   // against before any case runs. It is runSummary's own output, so it cannot drift from what a
   // run writes; only "comtrade" and "plots", added by the writers after the run, are not in it.
   Json summaryShape() const;
-  // Runs to t_end once. Writes the outputs into options.out_dir (created if needed).
+  // Runs to t_end once. Writes the outputs into options.out_dir (created if needed). The same as
+  // start(options), advance(last step), finish().
   RunResult run(const RunOptions& options);
+
+  // The run in parts, for a caller that acts between steps (the Python step API): start once,
+  // then advance and apply any number of times, then finish once. The result is bit for bit the
+  // one run() gives, whatever the steps advanced to (the solver continues from a step boundary:
+  // network/solver.h runSteps), plus the events applied.
+  // start: InputError before anything runs if the output folder is refused (outputs.h) or a
+  // snapshot cannot be restored; a failure to write the first outputs ends the stepping (finish
+  // reports it).
+  void start(const RunOptions& options);
+  // Steps until step() == min(step, lastStep()), the run fails or diverges, or
+  // options.interrupt holds a signal. False once the stepping has ended (any of those, or the
+  // last step reached): later calls do nothing.
+  bool advance(std::int64_t step);
+  // Between steps: `e` acts now, as an event of the case at this step would (before this step's
+  // controllers sample, network/solver.h); its t_s must be unset or this step's time. InputError
+  // naming the event and the field (nothing acts) if it is not valid for this case, or once the
+  // stepping has ended. summary.json lists the events applied ("applied_events": t_s and the
+  // event as text).
+  void apply(const Event& e);
+  // The outputs (summary.json, COMTRADE, plots) and the folder committed, as run() ends. A run
+  // finished before its last step without a failure or a signal is "interrupted" (exit code 1,
+  // "finished at t = ... before solver.t_end_s").
+  RunResult finish();
+  bool stepping() const;          // after start(): the stepping can go on
+  std::int64_t step() const;      // steps taken (the clock: t = step dt)
+  std::int64_t lastStep() const;  // the step of solver.t_end_s
+  double dt_s() const;
+  double t_s() const;
+  // The channels of the probes (case.proto Case.probes syntax, or the shorthands), resolved
+  // against this model; their sources may be read between steps. InputError naming the probe.
+  std::vector<std::pair<std::string, const double*>> channels(const std::string& probe) const;
+  // The recorded rows: during a run those so far, after finish() all of them (in memory only
+  // with RunOptions::keep_in_memory; else just the column names). Null before start().
+  const Recorder* recorder() const;
   // Before run(): record an OuterTrace every period_s (a whole multiple of dt_s).
   void traceOuterLoops(double period_s);
   const OuterTrace& outerTrace() const;
@@ -114,7 +156,10 @@ class Simulation {
   OuterTrace takeOuterTrace();
 
  private:
+  void stepFailed(const std::exception& e);
   std::unique_ptr<Model> model_;
+  std::unique_ptr<RunState> run_;
+  std::unique_ptr<Recorder> recorded_;  // the run's recorder after finish()
 };
 
 // Loads, builds and runs: what `microgrid run` does. Throws InputError for invalid input.

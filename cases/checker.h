@@ -101,6 +101,7 @@ class Checker {
     problems_.push_back(sources().where(at.path()) + ": " + message);
   }
   const SourceMap& sources() const { return s_; }
+  const std::vector<std::string>& problems() const { return problems_; }  // so far
 
   // "<what> '<name>'", or "<list>[i]" when the element has no name.
   static std::string label(const char* what, const char* list, int i, const std::string& name) {

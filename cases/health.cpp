@@ -111,7 +111,7 @@ void addWindowHealth(const Model& m, const WindowPlan& w, int tap, Json& wj) {
   const WindowPlan::InverterTap& t = w.inverters[static_cast<std::size_t>(tap)];
   const double s_va = health::ratedVa(m, t.inv);
   const double len_s = static_cast<double>(w.tap.n1 - w.tap.n0) * m.dt;
-  wj["steady"] = steadyWindow(m.spec, *w.spec);
+  wj["steady"] = steadyWindow(m.spec, m.applied_events, *w.spec);
   wj["current_limited_fraction"] = numberOrNull(fraction(t.limited, w.tap.n1 - w.tap.n0));
   std::int64_t outside = 0;
   for (int k = 0; k < 3; ++k) outside += t.outside[k];

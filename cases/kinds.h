@@ -121,8 +121,9 @@ std::span<const EventKind> eventKinds();
 // The case's events and metric windows (cases/kinds/event.cpp, cases/kinds/window.cpp).
 void validateEvents(Checker& c);
 void validateWindows(Checker& c);
-// Whether the health verdict treats window `w` as steady (case.proto Window.steady).
-bool steadyWindow(const Case& c, const Window& w);
+// Whether the health verdict treats window `w` as steady (case.proto Window.steady): no event of
+// the case, nor one applied between steps (`applied`, each with its time), acts inside it.
+bool steadyWindow(const Case& c, const std::vector<Event>& applied, const Window& w);
 
 // The descriptors, each defined in its file of cases/kinds/.
 extern const ElementKind kBusKind, kLineKind, kLoadKind, kSourceKind, kBreakerKind, kFaultKind,

@@ -93,6 +93,8 @@ struct Model {
   std::string continued_from;
   std::int64_t snapshot_step = -1;
   bool snapshot_written = false;
+  // Events applied between steps (Simulation::apply), each with the time it acted at as t_s.
+  std::vector<Event> applied_events;
 
   // The outer loops' target refers to the bank; it outlives the network that owns both.
   std::unique_ptr<sync::InverterBankTarget> outer_target;
@@ -158,6 +160,13 @@ struct Model {
   // step `reached`, if >= 0).
   Json metricsJson(std::int64_t reached = -1) const;
 };
+
+// An event acting at time t_s between steps (Simulation::apply, cases/kinds/event.cpp): checked as
+// the case's events are (InputError "apply: event: ..." listing every problem, before it acts),
+// then its action run.
+void applyEvent(Model& m, const Event& e, double t_s);
+// The event as one line of text format, for summary.json's "applied_events".
+std::string eventText(const Event& e);
 
 // Adds "clipped": true and "t1_s_case" (its end as the case file wrote it) to a window's entry in
 // summary.json if the shortening clipped it to the run's end (cases/kinds/window.cpp).

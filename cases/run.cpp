@@ -9,6 +9,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <new>
@@ -227,42 +228,6 @@ class RunHook : public net::StepHook {
   Progress& progress_;
 };
 
-// Steps from the start (t = 0 or a snapshot's time) to t_end, or until an interrupt, writing
-// `csv_path` (if not empty) as it goes and the snapshot at its step to `snapshot_path` (if not
-// empty).
-void stepToEnd(Model& m, const RunOptions& options, bool can_run, const std::string& csv_path,
-               const std::string& snapshot_path, Progress& progress, RunResult& result,
-               Ending& end) {
-  const auto& so = m.spec.solver();
-  Recorder recorder;
-  try {
-    if (!can_run) throw OutputError(result.error);
-    for (const auto& c : m.channels) recorder.addChannel(c.column, c.source);
-    recorder.setDecimation(so.record_every());
-    if (!csv_path.empty()) recorder.openCsv(csv_path);
-    recorder.sample(m.start_step, m.solver->t_s());
-    m.sample(m.start_step);
-    RunHook hook(m, options, recorder, snapshot_path, progress);
-    if (!RunHook::interrupted(options)) m.solver->runSteps(m.last_step, &hook);
-    recorder.close();
-    if (m.solver->clock().step < m.last_step && options.interrupt) {
-      const int sig = options.interrupt->load();
-      end.status = "interrupted";
-      result.exit_code = 128 + sig;
-      result.error =
-          "interrupted by " + signalText(sig) + " at t = " + forPeople(m.solver->t_s()) + " s";
-    }
-  } catch (const std::exception& e) {
-    recordFailure(m, e, result, end);
-    try {
-      recorder.close();
-    } catch (const std::exception& e2) {
-      if (result.error.find(e2.what()) == std::string::npos)  // not the same failure again
-        result.error += std::string("; and waveforms.csv: ") + e2.what();
-    }
-  }
-}
-
 // The final summary.json in place of the reserved one, then the folder moved to DIR. Never "ok"
 // inside the working folder: its summary says why the outputs are there.
 void finishOutputs(OutputCommit& commit, Json& s, RunResult& result, const std::string& status,
@@ -419,7 +384,55 @@ void Model::checkStates(double t_s) const {
   }
 }
 
-RunResult Simulation::run(const RunOptions& options) {
+// A run between Simulation::start and Simulation::finish: its output folder, the recorder, the
+// hook and how the stepping ended so far.
+struct RunState {
+  explicit RunState(const RunOptions& o, double t_end_s)
+      : options(o), progress(!o.quiet, t_end_s) {}
+  RunOptions options;
+  OutputCommit commit;
+  RunResult result;
+  Ending end;
+  Progress progress;
+  Recorder recorder;
+  std::string snapshot_path;
+  std::unique_ptr<RunHook> hook;
+  bool write = false, plot = false, csv = false;
+  bool stepping = false;  // the stepping may go on (not failed, interrupted or at the end)
+};
+
+// Here, where RunState is complete (the members' destructors need it).
+Simulation::Simulation(const LoadedCase& loaded) : model_(std::make_unique<Model>()) {
+  model_->build(loaded);
+}
+
+Simulation::~Simulation() = default;
+
+bool Simulation::stepping() const { return run_ != nullptr && run_->stepping; }
+std::int64_t Simulation::step() const { return model_->solver->clock().step; }
+std::int64_t Simulation::lastStep() const { return model_->last_step; }
+double Simulation::dt_s() const { return model_->dt; }
+double Simulation::t_s() const { return model_->solver->t_s(); }
+
+const Recorder* Simulation::recorder() const {
+  if (run_) return &run_->recorder;
+  return recorded_.get();
+}
+
+std::vector<std::pair<std::string, const double*>> Simulation::channels(
+    const std::string& probe) const {
+  const Model& m = *model_;
+  google::protobuf::RepeatedPtrField<std::string> list;
+  *list.Add() = probe;
+  std::vector<std::string> problems;
+  const std::vector<ProbeSpec> specs = parseProbes(m.spec, list, "probe", &problems);
+  if (!problems.empty()) throw InputError(problems);
+  std::vector<std::pair<std::string, const double*>> out;
+  for (const Channel& c : m.resolve(specs)) out.emplace_back(c.column, c.source);
+  return out;
+}
+
+void Simulation::start(const RunOptions& options) {
   Model& m = *model_;
   MG_ASSERT(!m.ran);  // a Simulation runs once: build another for another run
   m.ran = true;
@@ -432,24 +445,118 @@ RunResult Simulation::run(const RunOptions& options) {
   const bool csv = write && m.spec.outputs().waveforms_csv();
   if (plot && write && !csv)
     throw InputError("--plot draws from waveforms.csv: set outputs { waveforms_csv: true }");
-  OutputCommit commit;
+  if (write) checkOutputPathLengths(m.spec, options.out_dir);
+  auto r = std::make_unique<RunState>(options, so.t_end_s());
+  r->write = write;
+  r->plot = plot;
+  r->csv = csv;
   if (write) {
-    checkOutputPathLengths(m.spec, options.out_dir);
-    commit.work = beginOutputDir(options.out_dir, options.force);
-    commit.dir = options.out_dir;
-    commit.force = options.force;
+    r->commit.work = beginOutputDir(options.out_dir, options.force);
+    r->commit.dir = options.out_dir;
+    r->commit.force = options.force;
   }
+  const fs::path dir = r->commit.work;
+  r->result.out_dir = r->commit.work;
+  const bool can_run = !write || startOutputs(m, dir, r->result, r->end);
+  r->snapshot_path = write ? (dir / kSnapshotFile).string() : "";
+  run_ = std::move(r);
+  RunState& s = *run_;
+  try {
+    if (!can_run) throw OutputError(s.result.error);
+    for (const auto& c : m.channels) s.recorder.addChannel(c.column, c.source);
+    s.recorder.setDecimation(so.record_every());
+    if (options.keep_in_memory)
+      s.recorder.keepInMemory(m.last_step / so.record_every() -
+                              (m.start_step + so.record_every() - 1) / so.record_every() + 1);
+    if (csv) s.recorder.openCsv((dir / "waveforms.csv").string());
+    s.recorder.sample(m.start_step, m.solver->t_s());
+    m.sample(m.start_step);
+    s.hook = std::make_unique<RunHook>(m, s.options, s.recorder, s.snapshot_path, s.progress);
+    s.stepping = !RunHook::interrupted(s.options);
+  } catch (const std::exception& e) {
+    stepFailed(e);
+  }
+}
+
+// The stepping ended by `e`: the failure recorded, and the CSV closed with what it has.
+void Simulation::stepFailed(const std::exception& e) {
+  RunState& s = *run_;
+  s.stepping = false;
+  recordFailure(*model_, e, s.result, s.end);
+  try {
+    s.recorder.close();
+  } catch (const std::exception& e2) {
+    if (s.result.error.find(e2.what()) == std::string::npos)  // not the same failure again
+      s.result.error += std::string("; and waveforms.csv: ") + e2.what();
+  }
+}
+
+bool Simulation::advance(std::int64_t step) {
+  MG_ASSERT(run_ != nullptr);  // after start()
+  RunState& s = *run_;
+  Model& m = *model_;
+  if (!s.stepping) return false;
+  const std::int64_t target = std::min(step, m.last_step);
+  try {
+    if (target > m.solver->clock().step) m.solver->runSteps(target, s.hook.get());
+  } catch (const std::exception& e) {
+    stepFailed(e);
+    return false;
+  }
+  const std::int64_t reached = m.solver->clock().step;
+  if (reached < target || RunHook::interrupted(s.options) || reached == m.last_step)
+    s.stepping = false;
+  return s.stepping;
+}
+
+void Simulation::apply(const Event& e) {
+  Model& m = *model_;
+  if (!m.ran) throw InputError("apply: the run has not started: no event can act on it yet");
+  if (!run_ || !run_->stepping)
+    throw InputError("apply: the run has ended (at t = " + forPeople(m.solver->t_s()) +
+                     " s): no event can act on it");
+  const double t = m.solver->t_s();
+  applyEvent(m, e, t);  // InputError before it acts if the event is not valid for this case
+  // Its time as a case would write it (0.2, not the clock's 0.19999999999999998), so a window
+  // that ends where it acts is told apart as for the case's own events (steadyWindow).
+  char text[32];
+  std::snprintf(text, sizeof text, "%.12g", t);
+  m.applied_events.push_back(e);
+  m.applied_events.back().set_t_s(std::strtod(text, nullptr));
+}
+
+RunResult Simulation::finish() {
+  MG_ASSERT(run_ != nullptr);  // after start()
+  Model& m = *model_;
+  RunState& st = *run_;
+  RunResult& result = st.result;
+  const RunOptions& options = st.options;
+  const auto& so = m.spec.solver();
+  if (st.end.status == "ok") {
+    try {
+      st.recorder.close();
+    } catch (const std::exception& e) {
+      stepFailed(e);
+    }
+  }
+  if (st.end.status == "ok" && m.solver->clock().step < m.last_step) {
+    const int sig = options.interrupt ? options.interrupt->load() : 0;
+    st.end.status = "interrupted";
+    if (sig != 0) {
+      result.exit_code = 128 + sig;
+      result.error =
+          "interrupted by " + signalText(sig) + " at t = " + forPeople(m.solver->t_s()) + " s";
+    } else {
+      result.exit_code = 1;
+      result.error = "finished at t = " + forPeople(m.solver->t_s()) +
+                     " s, before solver.t_end_s = " + forPeople(so.t_end_s()) + " s";
+    }
+  }
+  st.stepping = false;
+  st.progress.finish();
+  const double wall = st.progress.elapsed();
+  OutputCommit& commit = st.commit;
   const fs::path dir = commit.work;
-  RunResult result;
-  result.out_dir = commit.work;
-  Ending end;
-  const bool can_run = !write || startOutputs(m, dir, result, end);
-  Progress progress(!options.quiet, so.t_end_s());
-  const std::string snapshot_path = write ? (dir / kSnapshotFile).string() : "";
-  stepToEnd(m, options, can_run, csv ? (dir / "waveforms.csv").string() : "", snapshot_path,
-            progress, result, end);
-  progress.finish();
-  const double wall = progress.elapsed();
   // waveforms.csv rows: the steps in [start, reached] that are multiples of record_every.
   const std::int64_t every = so.record_every();
   const std::int64_t rows = m.solver->clock().step / every - (m.start_step + every - 1) / every + 1;
@@ -458,33 +565,54 @@ RunResult Simulation::run(const RunOptions& options) {
   // fails, that failure says where they are).
   result.error = inFinalFolder(result.error, commit.work);
   bool metrics_ok = true;
-  Json s = runSummary(m, end.status, result.error, end.divergence, wall, &metrics_ok);
+  Json s = runSummary(m, st.end.status, result.error, st.end.divergence, wall, &metrics_ok);
   if (!metrics_ok) result.exit_code = 1;
   snapshotSummary(m, m.snapshot_written, s);
+  if (!m.applied_events.empty()) {
+    Json applied = Json::array();
+    for (const Event& e : m.applied_events) {
+      Json a = Json::object();
+      a["t_s"] = e.t_s();
+      Event text = e;
+      text.clear_t_s();
+      a["event"] = eventText(text);
+      applied.push_back(std::move(a));
+    }
+    s["applied_events"] = std::move(applied);
+  }
   // A later failure keeps "diverged" or "interrupted", which say more, and their exit code.
   auto fail = [&](const std::string& what) {
     if (result.exit_code == 0) result.exit_code = 1;
     result.error += (result.error.empty() ? "" : "; ") + inFinalFolder(what, commit.work);
-    if (end.status == "ok") s["status"] = "failed";
+    if (st.end.status == "ok") s["status"] = "failed";
     s["error"] = result.error;
   };
-  if (write && m.spec.has_comtrade()) {
+  if (st.write && m.spec.has_comtrade()) {
     try {
       s["comtrade"] = writeComtradeRecord(m, dir);
     } catch (const std::exception& e) {
       fail(std::string("comtrade: ") + e.what());
     }
   }
-  if (write && plot && !m.channels.empty()) {
+  if (st.write && st.plot && !m.channels.empty()) {
     try {
       s["plots"] = writePlots(m, dir, rows);
     } catch (const std::exception& e) {
       fail(e.what());
     }
   }
-  if (write) finishOutputs(commit, s, result, end.status, fail);
+  if (st.write) finishOutputs(commit, s, result, st.end.status, fail);
   result.summary = std::move(s);
-  return result;
+  RunResult out = std::move(result);
+  recorded_ = std::make_unique<Recorder>(std::move(st.recorder));
+  run_.reset();
+  return out;
+}
+
+RunResult Simulation::run(const RunOptions& options) {
+  start(options);
+  advance(model_->last_step);
+  return finish();
 }
 
 Json Simulation::summaryShape() const {

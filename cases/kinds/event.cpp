@@ -3,10 +3,14 @@
 // table below is the only place that dispatches on the kind; a test checks it covers the oneof.
 #include <cmath>
 #include <functional>
+#include <string>
+
+#include <google/protobuf/text_format.h>
 
 #include "cases/checker.h"
 #include "cases/kinds.h"
 #include "cases/model.h"
+#include "core/error.h"
 
 namespace mg::cases {
 
@@ -169,6 +173,44 @@ void validateEvents(Checker& c) {
     }
     kindOf(e).validate(c, e, el, lbl);
   }
+}
+
+void applyEvent(Model& m, const Event& e, double t_s) {
+  const std::string lbl = e.label().empty() ? "event" : "event '" + e.label() + "'";
+  SourceMap sources;
+  sources.file = "apply";
+  Checker c(m.spec, sources);
+  const P el = P()("events", 0);
+  const double half_step = 0.5 * m.dt;
+  if (e.t_s() != 0 && std::abs(e.t_s() - t_s) > half_step)
+    c.add(el("t_s"), lbl + ": field t_s is " + num(e.t_s()) +
+                         " s, but an applied event acts now, " + "at t = " + num(t_s) +
+                         " s (leave t_s out)");
+  if (e.action_case() == Event::ACTION_NOT_SET) {
+    std::string actions;
+    for (const EventKind& k : kEventKinds)
+      actions +=
+          (actions.empty() ? "" : ", ") + Event::descriptor()->FindFieldByNumber(k.action)->name();
+    c.add(el, lbl + ": no action (set one of " + actions + ")");
+  } else {
+    kindOf(e).validate(c, e, el, lbl);
+  }
+  const std::string& load = e.has_load_on() ? e.load_on() : e.load_off();
+  if ((e.has_load_on() || e.has_load_off()) && c.problems().empty() && !m.load_switches.count(load))
+    c.add(el, lbl + ": load '" + load + "' has no switch in this model (a load gets one when an " +
+                  "event of the case switches it, it starts off, or its current is probed: " +
+                  "probe 'load:" + load + ":i')");
+  if (!c.problems().empty()) throw InputError(c.problems());
+  kindOf(e).schedule(m, e)(t_s);
+}
+
+std::string eventText(const Event& e) {
+  std::string text;
+  google::protobuf::TextFormat::Printer printer;
+  printer.SetSingleLineMode(true);
+  printer.PrintToString(e, &text);
+  while (!text.empty() && text.back() == ' ') text.pop_back();
+  return text;
 }
 
 void Model::scheduleEvents() {

@@ -1,6 +1,7 @@
 // Windows: the time spans whose metrics summary.json reports (cases/metrics.h), each over the buses
 // and inverters it lists (all by default). Their taps (cases/window_tap.h) record, at every step
 // inside the window, exactly the signals the metrics need.
+#include <algorithm>
 #include <cmath>
 #include <set>
 
@@ -50,14 +51,15 @@ void validateWindows(Checker& c) {
   }
 }
 
-bool steadyWindow(const Case& c, const Window& w) {
+bool steadyWindow(const Case& c, const std::vector<Event>& applied, const Window& w) {
   if (w.has_steady()) return w.steady();
   if (!(w.t0_s() > 0)) return false;
-  for (const auto& e : c.events()) {
+  auto inside = [&](const Event& e) {
     const double end = e.t_s() + (e.has_dc_ramp() ? e.dc_ramp().duration_s() : 0.0);
-    if (e.t_s() < w.t1_s() && end >= w.t0_s()) return false;
-  }
-  return true;
+    return e.t_s() < w.t1_s() && end >= w.t0_s();
+  };
+  return std::none_of(c.events().begin(), c.events().end(), inside) &&
+         std::none_of(applied.begin(), applied.end(), inside);
 }
 
 std::int64_t WindowSpan::lineFrom(double f_Hz) const {

@@ -3,6 +3,7 @@ add_executable(cases_tests
   jobs_test.cpp
   metrics_test.cpp
   window_tap_test.cpp
+  stepwise_test.cpp
   overrides_test.cpp
   case_loader_test.cpp
   shortening_test.cpp
