@@ -12,6 +12,14 @@ option(MICROGRID_NATIVE "Tune for the build machine (-march=native); off keeps b
 option(MICROGRID_SANITIZE "ASan + UBSan build (scripts/sanitize.sh, in build-asan/)" OFF)
 option(MICROGRID_FUZZ "libFuzzer targets in fuzz/ (clang; scripts/fuzz.sh, in build-fuzz/)" OFF)
 option(MICROGRID_TSAN "ThreadSanitizer build (scripts/tsan.sh, in build-tsan/)" OFF)
+# The Python module (python/, docs/python.md); off in the sanitizer and fuzz builds (a sanitized
+# extension would need its runtime preloaded into the interpreter).
+if(MICROGRID_SANITIZE OR MICROGRID_TSAN OR MICROGRID_FUZZ)
+  set(mg_python_default OFF)
+else()
+  set(mg_python_default ON)
+endif()
+option(MICROGRID_BUILD_PYTHON "Build the Python module into <build>/python/microgrid" ${mg_python_default})
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -55,6 +63,21 @@ if(MICROGRID_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link)  # coverage for libFuzzer in every library
 endif()
 
+if(MICROGRID_BUILD_PYTHON)
+  # The libraries go into the extension module (a shared object): position-independent code.
+  # Without semantic interposition the compiler may still inline and call the libraries' own
+  # functions directly, as in the executables (no arithmetic changes: the same bits).
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+  add_compile_options(-fno-semantic-interposition)
+  # Debian's interpreter, the one python3-numpy and python3-pytest are installed for (not a
+  # pyenv or virtualenv python3 earlier on PATH); -DPython_EXECUTABLE=... chooses another.
+  if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3)
+  endif()
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+endif()
+
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(KLU REQUIRED)
@@ -67,6 +90,12 @@ add_subdirectory(inverters)
 add_subdirectory(sync)
 add_subdirectory(cases)
 add_subdirectory(app)
+if(MICROGRID_BUILD_TESTS)
+  enable_testing()
+endif()
+if(MICROGRID_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 
 add_subdirectory(fuzz)  # the seed folders always; the libFuzzer targets with MICROGRID_FUZZ
 if(MICROGRID_BUILD_TESTS)

@@ -406,8 +406,8 @@ std::string printCase(const Case& spec, const std::vector<std::string>& override
 }
 
 LoadedCase loadCaseText(std::string_view text, const std::string& display_name,
-                        const std::vector<std::string>& overrides,
-                        const std::string& default_name) {
+                        const std::vector<std::string>& overrides, const std::string& default_name,
+                        const std::vector<std::string>* probes) {
   LoadedCase out;
   out.sources.file = display_name;
   out.spec = parseCase(text, out.sources);
@@ -418,6 +418,15 @@ LoadedCase loadCaseText(std::string_view text, const std::string& display_name,
       out.overrides.push_back(o);
     } catch (const InputError& e) {
       problems.push_back(e.what());
+    }
+  }
+  if (probes != nullptr) {
+    out.spec.clear_probes();
+    const auto* field = Case::descriptor()->FindFieldByName("probes");
+    for (const std::string& p : *probes) {
+      const int i = out.spec.probes_size();
+      *out.spec.add_probes() = p;
+      out.sources.overridden({FieldRef{field, i}}, "probes[" + std::to_string(i) + "]=" + p);
     }
   }
   fillDefaults(out.spec, default_name);

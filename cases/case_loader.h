@@ -91,9 +91,12 @@ constexpr std::uint64_t kMaxInputBytes = std::uint64_t{64} << 20;
 std::string readInputFile(const std::string& path, const std::string& what);
 
 // Reads, parses, overrides, fills defaults and validates. Throws InputError with every problem.
-// `default_name` is the metadata.name used when the case gives none.
+// `default_name` is the metadata.name used when the case gives none. `probes`, if not null,
+// replaces Case.probes after the overrides (the Python module's run(probes=...)); each is then
+// named in messages as the override "probes[i]=<probe>" that would set it.
 LoadedCase loadCaseText(std::string_view text, const std::string& display_name,
-                        const std::vector<std::string>& overrides, const std::string& default_name);
+                        const std::vector<std::string>& overrides, const std::string& default_name,
+                        const std::vector<std::string>* probes = nullptr);
 LoadedCase loadCaseFile(const std::string& path, const std::vector<std::string>& overrides);
 // The embedded default case (cases/default.pbtxt).
 LoadedCase loadDefaultCase(const std::vector<std::string>& overrides);

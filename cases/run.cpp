@@ -401,6 +401,28 @@ struct RunState {
   bool stepping = false;  // the stepping may go on (not failed, interrupted or at the end)
 };
 
+namespace {
+
+// The rows a run keeps in memory (RunOptions::keep_in_memory): the steps from its start to its
+// end that are multiples of record_every.
+std::int64_t memoryRows(const Model& m) {
+  const std::int64_t every = m.spec.solver().record_every();
+  return m.last_step / every - (m.start_step + every - 1) / every + 1;
+}
+
+// InputError if they would need more memory than the metric windows may have.
+void checkMemoryRows(const Model& m) {
+  const std::int64_t rows = memoryRows(m);
+  const double bytes = static_cast<double>(rows) * 8.0 * static_cast<double>(m.channels.size() + 1);
+  if (bytes > kMaxMetricBytes)
+    throw InputError("the recorded waveforms would need " + forPeople(bytes / 1e9) +
+                     " GB in memory (" + std::to_string(rows) + " rows of " +
+                     std::to_string(m.channels.size()) +
+                     " channels): record fewer probes or raise solver.record_every");
+}
+
+}  // namespace
+
 // Here, where RunState is complete (the members' destructors need it).
 Simulation::Simulation(const LoadedCase& loaded) : model_(std::make_unique<Model>()) {
   model_->build(loaded);
@@ -446,6 +468,7 @@ void Simulation::start(const RunOptions& options) {
   if (plot && write && !csv)
     throw InputError("--plot draws from waveforms.csv: set outputs { waveforms_csv: true }");
   if (write) checkOutputPathLengths(m.spec, options.out_dir);
+  if (options.keep_in_memory) checkMemoryRows(m);
   auto r = std::make_unique<RunState>(options, so.t_end_s());
   r->write = write;
   r->plot = plot;
@@ -465,9 +488,7 @@ void Simulation::start(const RunOptions& options) {
     if (!can_run) throw OutputError(s.result.error);
     for (const auto& c : m.channels) s.recorder.addChannel(c.column, c.source);
     s.recorder.setDecimation(so.record_every());
-    if (options.keep_in_memory)
-      s.recorder.keepInMemory(m.last_step / so.record_every() -
-                              (m.start_step + so.record_every() - 1) / so.record_every() + 1);
+    if (options.keep_in_memory) s.recorder.keepInMemory(memoryRows(m));
     if (csv) s.recorder.openCsv((dir / "waveforms.csv").string());
     s.recorder.sample(m.start_step, m.solver->t_s());
     m.sample(m.start_step);

@@ -49,13 +49,14 @@ std::string shardFile(int shard, int shards) {
 }
 
 // The base case's path, resolved against the sweep file's folder, and its text.
-void readBaseCase(const std::string& path, LoadedSweep& out, ProblemList& problems) {
+void readBaseCase(const std::string& path, const fs::path& folder, LoadedSweep& out,
+                  ProblemList& problems) {
   if (out.spec.base_case().empty()) {
     problems.add(path + ": field base_case must name the base case file");
     return;
   }
   fs::path base = out.spec.base_case();
-  if (base.is_relative()) base = fs::path(path).parent_path() / base;
+  if (base.is_relative()) base = folder / base;
   out.base_path = base.lexically_normal().string();
   try {
     out.base_text = readInputFile(out.base_path, "base case");
@@ -66,10 +67,11 @@ void readBaseCase(const std::string& path, LoadedSweep& out, ProblemList& proble
 
 // The snapshot's path, resolved against the sweep file's folder; it must be a file (its content
 // is checked by each case, against its topology).
-void resolveSnapshot(const std::string& path, LoadedSweep& out, ProblemList& problems) {
+void resolveSnapshot(const std::string& path, const fs::path& folder, LoadedSweep& out,
+                     ProblemList& problems) {
   if (out.spec.snapshot().empty()) return;
   fs::path snap = out.spec.snapshot();
-  if (snap.is_relative()) snap = fs::path(path).parent_path() / snap;
+  if (snap.is_relative()) snap = folder / snap;
   out.snapshot_path = snap.lexically_normal().string();
   std::error_code ec;
   if (!fs::is_regular_file(out.snapshot_path, ec))
@@ -215,15 +217,17 @@ std::string caseDirName(int index, int grid_size) {
   return "case_" + std::string(width > n.size() ? width - n.size() : 0, '0') + n;
 }
 
-LoadedSweep loadSweep(const std::string& path) {
-  LoadedSweep out;
-  out.path = path;
-  pb::TextFormat::ParseInfoTree tree;
-  parseTextProto(readInputFile(path, "sweep file"), path, out.spec, &tree);
+namespace {
+
+// The checks of loadSweep on a parsed sweep `out.spec`, named `path` in messages, its relative
+// paths resolved against `folder`; `tree`: where its fields are in the file.
+LoadedSweep checkSweep(LoadedSweep out, const fs::path& folder,
+                       const pb::TextFormat::ParseInfoTree& tree) {
+  const std::string& path = out.path;
   ProblemList problems;
   const auto& s = out.spec;
-  readBaseCase(path, out, problems);
-  resolveSnapshot(path, out, problems);
+  readBaseCase(path, folder, out, problems);
+  resolveSnapshot(path, folder, out, problems);
   if (!s.name().empty())
     if (const std::string why = outputNameProblem(s.name(), false, 200); !why.empty())
       problems.add(path + ": field name '" + s.name() + "' " + why +
@@ -244,6 +248,25 @@ LoadedSweep loadSweep(const std::string& path) {
   }
   out.grid = cartesianGrid(s, columns, total);
   return out;
+}
+
+}  // namespace
+
+LoadedSweep loadSweep(const std::string& path) {
+  LoadedSweep out;
+  out.path = path;
+  pb::TextFormat::ParseInfoTree tree;
+  parseTextProto(readInputFile(path, "sweep file"), path, out.spec, &tree);
+  return checkSweep(std::move(out), fs::path(path).parent_path(), tree);
+}
+
+LoadedSweep loadSweepSpec(const Sweep& spec, const std::string& display_name,
+                          const std::string& folder) {
+  LoadedSweep out;
+  out.path = display_name;
+  out.spec = spec;
+  const pb::TextFormat::ParseInfoTree none;
+  return checkSweep(std::move(out), fs::path(folder), none);
 }
 
 std::vector<SweepCase> shardCases(const LoadedSweep& sweep, int shard, int shards) {

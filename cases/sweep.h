@@ -41,6 +41,10 @@ constexpr std::uint64_t kMaxSweepCases = 100000;
 // Reads and checks the sweep file and its base case (every problem: InputError). The grid's size
 // is counted (overflow-safe) before any case is built, and refused above kMaxSweepCases.
 LoadedSweep loadSweep(const std::string& path);
+// The same checks on a sweep given as a message (the Python module's sweep(dict)): messages name
+// it `display_name`, without line and column; base_case and snapshot are relative to `folder`.
+LoadedSweep loadSweepSpec(const Sweep& spec, const std::string& display_name,
+                          const std::string& folder);
 
 // Every case of shard `shard` of `shards` (0 <= shard < shards), in grid order.
 std::vector<SweepCase> shardCases(const LoadedSweep& sweep, int shard, int shards);

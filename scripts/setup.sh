@@ -8,7 +8,10 @@ packages=(build-essential cmake libeigen3-dev libsuitesparse-dev libprotobuf-dev
           nlohmann-json3-dev libcli11-dev  # summary.json (ordered_json), the CLI's options
           clang libclang-rt-14-dev         # clang: scripts/fuzz.sh (libFuzzer, ASan, UBSan)
           clang-format clang-tidy          # scripts/format.sh, scripts/tidy.sh
-          python3 time)                    # scripts/bench.sh: its JSON tables, peak RSS (GNU time)
+          python3 time                     # scripts/bench.sh: its JSON tables, peak RSS (GNU time)
+          # The Python module (python/, docs/python.md) and its tests; pandas for
+          # Result.to_pandas, matplotlib for docs/python.md's figure.
+          pybind11-dev python3-dev python3-numpy python3-pytest python3-pandas python3-matplotlib)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
