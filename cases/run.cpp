@@ -421,6 +421,20 @@ void checkMemoryRows(const Model& m) {
                      " channels): record fewer probes or raise solver.record_every");
 }
 
+// summary.json's "applied_events": when each acted and what it was.
+Json appliedEventsJson(const Model& m) {
+  Json applied = Json::array();
+  for (const Event& e : m.applied_events) {
+    Json a = Json::object();
+    a["t_s"] = e.t_s();
+    Event text = e;
+    text.clear_t_s();
+    a["event"] = eventText(text);
+    applied.push_back(std::move(a));
+  }
+  return applied;
+}
+
 }  // namespace
 
 // Here, where RunState is complete (the members' destructors need it).
@@ -589,18 +603,7 @@ RunResult Simulation::finish() {
   Json s = runSummary(m, st.end.status, result.error, st.end.divergence, wall, &metrics_ok);
   if (!metrics_ok) result.exit_code = 1;
   snapshotSummary(m, m.snapshot_written, s);
-  if (!m.applied_events.empty()) {
-    Json applied = Json::array();
-    for (const Event& e : m.applied_events) {
-      Json a = Json::object();
-      a["t_s"] = e.t_s();
-      Event text = e;
-      text.clear_t_s();
-      a["event"] = eventText(text);
-      applied.push_back(std::move(a));
-    }
-    s["applied_events"] = std::move(applied);
-  }
+  if (!m.applied_events.empty()) s["applied_events"] = appliedEventsJson(m);
   // A later failure keeps "diverged" or "interrupted", which say more, and their exit code.
   auto fail = [&](const std::string& what) {
     if (result.exit_code == 0) result.exit_code = 1;

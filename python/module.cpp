@@ -19,6 +19,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdint>
+#include <cstdio>
 #include <exception>
 #include <filesystem>
 #include <map>
@@ -112,7 +113,9 @@ mc::Event parseEvent(const std::string& text, bool json) {
 // --- Results ------------------------------------------------------------------------------
 
 // What a finished run returns: the simulation (whose recorder holds the rows) and its result.
-struct Result {
+// NOLINT below: as for RunResult (cases/build.h), clang-tidy 14 takes the nlohmann::json
+// member's implicit noexcept move for a throwing one.
+struct Result {  // NOLINT(bugprone-exception-escape)
   std::shared_ptr<mc::Simulation> sim;
   mc::RunResult run;
   std::string summary_text;
@@ -152,6 +155,19 @@ class Simulation {
     o.from_snapshot = from_snapshot;
     sim_->start(o);
   }
+
+  ~Simulation() {
+    // Dropped before finish(): the outputs still written (the run "interrupted" where it is).
+    if (!result_) {
+      try {
+        sim_->finish();
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "microgrid: %s\n", e.what());
+      }
+    }
+  }
+  Simulation(const Simulation&) = delete;
+  Simulation& operator=(const Simulation&) = delete;
 
   // Steps to the step of t_s (at most the case's end); false once the stepping has ended.
   bool runUntil(double t_s) {
@@ -332,7 +348,8 @@ PYBIND11_MODULE(_core, m) {
       "command line's message; .problems lists one message per problem.",
       PyExc_ValueError, nullptr);
   m.attr("InputError") = py::handle(g_input_error);
-  py::register_exception_translator([](std::exception_ptr p) {
+  // By value: pybind11's translator type is void (*)(std::exception_ptr).
+  py::register_exception_translator([](std::exception_ptr p) {  // NOLINT(performance-*)
     try {
       if (p) std::rethrow_exception(p);
     } catch (const mg::InputError& e) {

@@ -87,10 +87,10 @@ def _value_text(value):
     """A Python value as a --set VALUE."""
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, float):
+    if isinstance(value, float):  # numpy's float64 too
         if not math.isfinite(value):
             raise InputError("override value %r is not finite" % value)
-        return repr(value)
+        return repr(float(value))
     return str(value)
 
 
@@ -221,6 +221,11 @@ class Result:
     def __getitem__(self, column):
         if column == "t_s":
             return self._core.t
+        if column not in self._core.columns:
+            try:
+                self._core.column(column)  # its message lists the close names
+            except InputError as e:
+                raise KeyError(str(e)) from None
         return self._core.column(column)
 
     def __contains__(self, column):

@@ -24,10 +24,12 @@ def test_run_interrupted_keeps_the_partial_result(tmp_path):
     assert r.status == "interrupted" and r.exit_code == 130
     t = r.summary["t_reached_s"]
     assert 0 < t < 60
-    assert r.error == "interrupted by SIGINT at t = %s s" % r.summary["t_reached_s"] or \
-        r.error.startswith("interrupted by SIGINT at t = ")
-    assert len(r.t) == round(t / 1e-5) + 1  # every row up to where it stopped
-    assert r.t[-1] == pytest.approx(t, abs=1e-12)
+    words = r.error.split()
+    assert words[:6] == ["interrupted", "by", "SIGINT", "at", "t", "="] and words[7] == "s"
+    assert float(words[6]) == pytest.approx(t, rel=1e-8)
+    step = round(t / 1e-6)
+    assert len(r.t) == step // 10 + 1  # every row up to where it stopped (every 10 steps)
+    assert r.t[-1] == pytest.approx(step // 10 * 1e-5, abs=1e-12)
     assert numpy.all(numpy.isfinite(r["inv1_uo_a_V"]))
     # The outputs so far were written: summary.json says interrupted.
     import json
