@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # clang-format (the root .clang-format, clang-format 14 as Debian 12 ships it) on the C++ sources:
-# every .cpp and .h under core network inverters sync cases app tests bench fuzz.
+# every .cpp and .h under core network inverters sync cases app python tests bench fuzz.
 #   scripts/format.sh           formats them in place
 #   scripts/format.sh --check   changes nothing: lists the files that are not formatted and exits 1
 #                               if there is any (CI)
@@ -21,7 +21,7 @@ if [ -z "$tool" ]; then
 fi
 version=$("$tool" --version | sed -n 's/.*version \([0-9]*\).*/\1/p')
 [ "$version" = 14 ] || echo "format.sh: $tool is version $version, not 14: its output may differ" >&2
-folders=(core network inverters sync cases app tests bench fuzz)
+folders=(core network inverters sync cases app python tests bench fuzz)
 if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then
   # Tracked and new files (not ignored ones), so a build folder inside a layer is never touched.
   mapfile -t files < <(git ls-files --cached --others --exclude-standard -- "${folders[@]}" |
