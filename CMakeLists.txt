@@ -65,9 +65,12 @@ endif()
 
 if(MICROGRID_BUILD_PYTHON)
   # The libraries go into the extension module (a shared object): position-independent code.
-  # Without semantic interposition the compiler may still inline and call the libraries' own
-  # functions directly, as in the executables (no arithmetic changes: the same bits).
+  # Hidden visibility and no semantic interposition let the compiler call the libraries' own
+  # functions and reach their data directly, as in position-independent executables (no
+  # arithmetic changes: the same bits); the module exports only its PyInit function.
   set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+  set(CMAKE_CXX_VISIBILITY_PRESET hidden)
+  set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
   add_compile_options(-fno-semantic-interposition)
   # Debian's interpreter, the one python3-numpy and python3-pytest are installed for (not a
   # pyenv or virtualenv python3 earlier on PATH); -DPython_EXECUTABLE=... chooses another.
