@@ -397,7 +397,7 @@ struct RunState {
   Recorder recorder;
   std::string snapshot_path;
   std::unique_ptr<RunHook> hook;
-  bool write = false, plot = false, csv = false;
+  bool write = false, plot = false;
   bool stepping = false;  // the stepping may go on (not failed, interrupted or at the end)
 };
 
@@ -486,7 +486,6 @@ void Simulation::start(const RunOptions& options) {
   auto r = std::make_unique<RunState>(options, so.t_end_s());
   r->write = write;
   r->plot = plot;
-  r->csv = csv;
   if (write) {
     r->commit.work = beginOutputDir(options.out_dir, options.force);
     r->commit.dir = options.out_dir;

@@ -145,6 +145,19 @@ const EventKind& kindOf(const Event& e) {
   MG_ASSERT(false);  // eventKinds() covers the oneof (tests/cases/kinds_test.cpp)
 }
 
+// The event's action checked by its kind; an event without one is a problem listing the actions.
+void checkAction(Checker& c, const Event& e, const P& el, const std::string& lbl) {
+  if (e.action_case() != Event::ACTION_NOT_SET) {
+    kindOf(e).validate(c, e, el, lbl);
+    return;
+  }
+  std::string actions;
+  for (const EventKind& k : kEventKinds)
+    actions +=
+        (actions.empty() ? "" : ", ") + Event::descriptor()->FindFieldByNumber(k.action)->name();
+  c.add(el, lbl + ": no action (set one of " + actions + ")");
+}
+
 }  // namespace
 
 std::span<const EventKind> eventKinds() { return kEventKinds; }
@@ -163,15 +176,7 @@ void validateEvents(Checker& c) {
     if (!(e.t_s() >= 0 && e.t_s() <= t_max))
       c.add(el("t_s"), lbl + ": field t_s must be in [0, t_end_s = " + num(t_end) + "] (got " +
                            num(e.t_s()) + ")");
-    if (e.action_case() == Event::ACTION_NOT_SET) {
-      std::string actions;
-      for (const EventKind& k : kEventKinds)
-        actions += (actions.empty() ? "" : ", ") +
-                   Event::descriptor()->FindFieldByNumber(k.action)->name();
-      c.add(el, lbl + ": no action (set one of " + actions + ")");
-      continue;
-    }
-    kindOf(e).validate(c, e, el, lbl);
+    checkAction(c, e, el, lbl);
   }
 }
 
@@ -186,15 +191,7 @@ void applyEvent(Model& m, const Event& e, double t_s) {
     c.add(el("t_s"), lbl + ": field t_s is " + num(e.t_s()) +
                          " s, but an applied event acts now, " + "at t = " + num(t_s) +
                          " s (leave t_s out)");
-  if (e.action_case() == Event::ACTION_NOT_SET) {
-    std::string actions;
-    for (const EventKind& k : kEventKinds)
-      actions +=
-          (actions.empty() ? "" : ", ") + Event::descriptor()->FindFieldByNumber(k.action)->name();
-    c.add(el, lbl + ": no action (set one of " + actions + ")");
-  } else {
-    kindOf(e).validate(c, e, el, lbl);
-  }
+  checkAction(c, e, el, lbl);
   const std::string& load = e.has_load_on() ? e.load_on() : e.load_off();
   if ((e.has_load_on() || e.has_load_off()) && c.problems().empty() && !m.load_switches.count(load))
     c.add(el, lbl + ": load '" + load + "' has no switch in this model (a load gets one when an " +

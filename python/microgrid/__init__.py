@@ -221,12 +221,10 @@ class Result:
     def __getitem__(self, column):
         if column == "t_s":
             return self._core.t
-        if column not in self._core.columns:
-            try:
-                self._core.column(column)  # its message lists the close names
-            except InputError as e:
-                raise KeyError(str(e)) from None
-        return self._core.column(column)
+        try:
+            return self._core.column(column)
+        except InputError as e:  # its message lists the close names
+            raise KeyError(str(e)) from None
 
     def __contains__(self, column):
         return column == "t_s" or column in self._core.columns

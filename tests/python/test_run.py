@@ -58,6 +58,8 @@ def test_arrays_are_views_without_copy_and_read_only():
     assert a.__array_interface__["data"][0] == b.__array_interface__["data"][0]
     with pytest.raises(ValueError):
         a[0] = 1.0
+    with pytest.raises(KeyError):
+        result["inv1_uo_x_V"]
     del result  # the arrays keep the run's memory alive
     assert math.isfinite(float(a.sum()))
 
