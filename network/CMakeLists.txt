@@ -12,6 +12,7 @@ add_library(mg_network STATIC
   element.cpp
   passive_bank.cpp
   network.cpp
+  transformer.cpp
   solver.cpp
   executor.cpp
 )

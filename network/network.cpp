@@ -214,6 +214,32 @@ ThreePhaseSource* Network::addSource(const std::string& name, const std::string&
   return add(std::make_unique<ThreePhaseSource>(name, bus(bus_name).nodes, p, dt_s_));
 }
 
+Transformer* Network::addTransformer(const std::string& name, const std::string& bus1,
+                                     const std::string& bus2, const TransformerParams& p) {
+  const TransformerLeg leg = transformerLeg(name, p);
+  if (bus1 == bus2) throw InputError("transformer '" + name + "': bus1 and bus2 are the same bus");
+  const Nodes3 hv = bus(bus1).nodes, lv = bus(bus2).nodes;
+  const Nodes3 hv_next{hv[1], hv[2], hv[0]}, lv_next{lv[1], lv[2], lv[0]};
+  Nodes3 q1 = kGround3, q2 = kGround3;
+  switch (p.group) {
+    case VectorGroup::kDyn11:  // leg k across (A_k, A_k+1): V_ab/n leads V_A by 30 degrees
+      q1 = hv_next;
+      break;
+    case VectorGroup::kYnyn0:
+      break;
+    case VectorGroup::kYyn0: {
+      const NodeId star = addNode(name + ".n1");
+      q1 = {star, star, star};
+      break;
+    }
+    case VectorGroup::kDd0:
+      q1 = hv_next;
+      q2 = lv_next;
+      break;
+  }
+  return add(std::make_unique<Transformer>(name, hv, q1, lv, q2, leg, dt_s_));
+}
+
 SwitchGroup* Network::addBreaker(const std::string& name, const std::string& from_bus,
                                  const std::string& to_bus, const SwitchParams& p) {
   if (p.r_closed_ohm <= 0 || p.r_open_ohm <= p.r_closed_ohm)

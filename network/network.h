@@ -24,6 +24,7 @@
 #include "network/element.h"
 #include "network/passive_bank.h"
 #include "network/small_step.h"
+#include "network/transformer.h"
 
 namespace mg::net {
 
@@ -189,6 +190,10 @@ class Network {
   void addLoad(const std::string& name, const std::string& bus, const LoadParams& p);
   ThreePhaseSource* addSource(const std::string& name, const std::string& bus,
                               const SourceParams& p);
+  // A two-winding transformer, winding 1 at bus1, winding 2 at bus2 (transformer.h); a YYN0's
+  // winding-1 star point is a node of its own, "<name>.n1".
+  Transformer* addTransformer(const std::string& name, const std::string& bus1,
+                              const std::string& bus2, const TransformerParams& p);
   SwitchGroup* addBreaker(const std::string& name, const std::string& from_bus,
                           const std::string& to_bus, const SwitchParams& p);
   SwitchGroup* addFault(const std::string& name, const std::string& bus, const FaultParams& p);
