@@ -6,6 +6,7 @@ add_executable(network_tests
   solver_run_test.cpp
   passive_bank_test.cpp
   element_registry_test.cpp
+  transformer_test.cpp
 )
 target_link_libraries(network_tests PRIVATE mg_network mg_test_support GTest::gtest_main)
 target_include_directories(network_tests PRIVATE ${CMAKE_SOURCE_DIR})

@@ -54,7 +54,14 @@ using net::NodeId;
 // every shipped case is of one of them.
 inline const std::vector<std::string>& registeredClasses() {
   static const std::vector<std::string> k{"PassiveBank", "ThreePhaseSource", "Switch",
-                                          "InverterBank"};
+                                          "InverterBank", "Transformer"};
+  return k;
+}
+// Registered classes that no shipped case can contain yet (the case schema has no element of
+// theirs): tests/cases/element_registry_coverage_test.cpp does not ask the cases to exercise
+// them. Transformer: issue 18 (the network element; its case schema comes next).
+inline const std::vector<std::string>& notYetInCases() {
+  static const std::vector<std::string> k{"Transformer"};
   return k;
 }
 inline const char* kNoCompanion = "OuterLoops";

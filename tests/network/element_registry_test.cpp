@@ -299,6 +299,68 @@ KindEntry capacitorClass(const std::string& name, const std::array<NodeId, N>& f
           }};
 }
 
+// ---- the transformer, against the textbook trapezoidal rule of its unit's equations --------
+
+// Per leg (transformer.h): L_s di_s/dt = u1/n - u2 - R_s i_s, L_m di_m/dt = u1, the port
+// currents I1 = i_s/n + u1/R_m + i_m and I2 = -i_s, integrated in the textbook form
+//     trapezoidal  i1 = Y (d0 + d1) + Y (2L/dt - R) i0     (d = u1/n - u2; for L_m: d = u1, R = 0)
+//     BE           i1 = Y d1 + Y (2L/dt) i0
+// To 1e-12 of the peak current: the element carries the history J = Y d + K i (companion.h),
+// the textbook recomputes Y (d0 + d1), so the two round differently.
+KindEntry transformerKind(const char* name, const Nodes3& p1, const Nodes3& q1, const Nodes3& p2,
+                          const Nodes3& q2) {
+  return {std::string("Transformer/") + name, [=] {
+            const net::TransformerLeg leg{2.5, 0.05, 2e-3, 2000.0, 2.0};
+            Instance x;
+            auto xf = std::make_unique<net::Transformer>("t", p1, q1, p2, q2, leg, kDt);
+            net::Transformer* e = xf.get();
+            x.stepped = std::move(xf);
+            for (int k = 0; k < 3; ++k) x.ports.push_back({p1[k], q1[k]});
+            for (int k = 0; k < 3; ++k) x.ports.push_back({p2[k], q2[k]});
+            x.currents = [e] {
+              std::vector<double> i;
+              for (int k = 0; k < 3; ++k) i.push_back(e->winding1Current(k));
+              for (int k = 0; k < 3; ++k) i.push_back(e->winding2Current(k));
+              return i;
+            };
+            struct Textbook {
+              net::TransformerLeg leg;
+              Nodes3 p1, q1, p2, q2;
+              std::array<double, 3> is{}, im{}, d{}, u1{}, i1{}, i2{};
+            };
+            auto tb = std::make_shared<Textbook>(Textbook{leg, p1, q1, p2, q2});
+            x.oracle_step = [tb](const StepContext& s, const double*, const double* v1) {
+              const net::TransformerLeg& l = tb->leg;
+              const double ys = 1.0 / (l.r_s_ohm + (2.0 / kDt) * l.l_s_H);
+              const double ym = 1.0 / ((2.0 / kDt) * l.l_m_H);
+              const bool trap = s.method == net::Integration::kTrapezoidal;
+              for (int k = 0; k < 3; ++k) {
+                const double u1 = at(v1, tb->p1[k]) - at(v1, tb->q1[k]);
+                const double d = u1 / l.n - (at(v1, tb->p2[k]) - at(v1, tb->q2[k]));
+                if (trap) {
+                  tb->is[k] =
+                      ys * (tb->d[k] + d) + ys * ((2.0 / kDt) * l.l_s_H - l.r_s_ohm) * tb->is[k];
+                  tb->im[k] = ym * (tb->u1[k] + u1) + tb->im[k];
+                } else {
+                  tb->is[k] = ys * d + ys * ((2.0 / kDt) * l.l_s_H) * tb->is[k];
+                  tb->im[k] = ym * u1 + tb->im[k];
+                }
+                tb->d[k] = d;
+                tb->u1[k] = u1;
+                tb->i1[k] = tb->is[k] / l.n + u1 / l.r_m_ohm + tb->im[k];
+                tb->i2[k] = -tb->is[k];
+              }
+            };
+            x.oracle_currents = [tb] {
+              std::vector<double> i(tb->i1.begin(), tb->i1.end());
+              i.insert(i.end(), tb->i2.begin(), tb->i2.end());
+              return i;
+            };
+            x.oracle_tol = 1e-12;
+            return x;
+          }};
+}
+
 // The registry: every kind the network's builders make (network.cpp: addLine -> RL3 or R3 and
 // shunt C3; addLoad -> R, L, RL, C, with a star-point R; addSource; addBreaker, addFault and
 // the loads' switches -> Switch), and the oracle classes.
@@ -332,6 +394,11 @@ std::vector<KindEntry> registry() {
       rlClass<3>("ControlledSource<3> (oracle)", net::kGround3, kB, r3, l3, -90.0),
       capacitorClass<1>("Capacitor<1> (oracle)", one(3), one(kGround), M1::Constant(30e-6)),
       capacitorClass<3>("Capacitor<3> (oracle)", kA, kB, kC3),
+      // The builder's vector groups over the six nodes (a Yyn0 is a YNyn0 whose winding-1 star
+      // point is a seventh node: the same unit, not a kind of its own).
+      transformerKind("Dyn11", kA, Nodes3{1, 2, 0}, kB, net::kGround3),
+      transformerKind("YNyn0", kA, net::kGround3, kB, net::kGround3),
+      transformerKind("Dd0", kA, Nodes3{1, 2, 0}, kB, Nodes3{4, 5, 3}),
   };
 }
 
@@ -429,6 +496,8 @@ TEST(ElementRegistry, RegistryCoversEveryKindTheBuildersMake) {
   net.addFault("flt", "m2", net::FaultParams{});
   net.addLine("cable", "m1", "m2", net::LineParams{0.05, 0.2e-3, 0.15, 0.6e-3, 0.5e-6, 0.3e-6});
   net.addLine("res", "m2", "m3", net::LineParams{0.5, 0.0, 1.5, 0.0, 0.0, 0.0});
+  net.addBus("lv");
+  net.addTransformer("xf", "m3", "lv", net::TransformerParams{});
   using C = net::LoadConnection;
   using A = net::LoadArrangement;
   int n = 0;
@@ -454,6 +523,7 @@ TEST(ElementRegistry, RegistryCoversEveryKindTheBuildersMake) {
     std::string cls = typeid(el) == typeid(PassiveBank)             ? "PassiveBank"
                       : typeid(el) == typeid(net::ThreePhaseSource) ? "ThreePhaseSource"
                       : typeid(el) == typeid(net::Switch)           ? "Switch"
+                      : typeid(el) == typeid(net::Transformer)      ? "Transformer"
                                                                     : typeid(el).name();
     EXPECT_TRUE(entries.count(cls))
         << "element '" << el.name() << "' of class " << cls << " has no registry entry";
