@@ -307,6 +307,34 @@ TEST(Transformer, SlgFaultOnDyn11LvSideMatchesTheSequenceNetwork) {
       std::abs(i0_seq) / std::sqrt(2.0));
 }
 
+// Snapshots (element.h): a solver restored from a saved state continues bit-identically, the
+// transformer's state (series and magnetising currents, their histories, the port quantities)
+// included. Saved mid-transient, 30 ms after energisation of a Dyn11 feeding a load.
+TEST(Transformer, SnapshotContinuesBitIdentically) {
+  const TransformerParams p = nameplate(VectorGroup::kDyn11);
+  auto build = [&] {
+    auto r = std::make_unique<Rig>(p, p.v1_ll_rms_V);
+    r->net.addLoad("ld", "lv", LoadParams{150e3, 60e3, 400.0, kF});
+    return r;
+  };
+  auto a = build(), b = build();
+  Solver sa(a->net), sb(b->net);
+  for (int s = 0; s < 3000; ++s) sa.step();
+  StateWriter w;
+  sa.saveState(w);
+  StateReader rd(w.buffer().data(), w.buffer().size());
+  sb.restoreState(rd);
+  for (int s = 0; s < 1000; ++s) {
+    sa.step();
+    sb.step();
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_EQ(a->xf->winding1Current(k), b->xf->winding1Current(k)) << "step " << s;
+      ASSERT_EQ(a->xf->winding2Current(k), b->xf->winding2Current(k)) << "step " << s;
+    }
+  }
+  EXPECT_EQ(a->xf->storedEnergy(), b->xf->storedEnergy());
+}
+
 TEST(Transformer, BadNameplateNamesElementAndField) {
   TransformerParams p = nameplate(VectorGroup::kDyn11);
   p.pcu_W = 20e3;  // 8 % > uk 4 %
