@@ -16,10 +16,14 @@
 #include <numbers>
 #include <vector>
 
+#include <Eigen/LU>
+
 #include "core/error.h"
 #include "network/network.h"
+#include "network/phasor.h"
 #include "network/solver.h"
 #include "tests/network/test_util.h"
+#include "tests/support/alloc_counter.h"
 
 namespace mg::net {
 namespace {
@@ -65,14 +69,54 @@ struct Rig {
   }
 };
 
+// The network's phasor solution (phasor.h) at the sources' frequency: dt = kDt the discrete
+// steady state (every stamp at w_eff), dt = 0 the continuous one (at w).
+struct PhasorState {
+  std::vector<cd> v;
+  double w = 2 * kPi * kF, dt = 0.0;
+  PhasorSolution solution() const { return {&v, w, warpedOmega(w, dt), 0.0, dt}; }
+};
+PhasorState solvePhasor(const Network& net, double dt) {
+  PhasorState s;
+  s.dt = dt;
+  const int n = net.nodeCount();
+  PhasorStamper y(n);
+  for (const auto& e : net.elements()) {
+    EXPECT_TRUE(e->hasPhasorModel()) << e->name();
+    e->stampPhasor(y, s.solution());
+  }
+  Eigen::MatrixXcd a = Eigen::MatrixXcd::Zero(n, n);
+  for (const auto& t : y.triplets()) a(t.row(), t.col()) += t.value();
+  Eigen::VectorXcd b(n);
+  for (int i = 0; i < n; ++i) b[i] = y.rhs()[i];
+  const Eigen::VectorXcd x = a.fullPivLu().solve(b);
+  s.v.assign(x.data(), x.data() + n);
+  return s;
+}
+
+// Leg k's winding currents (I1 into p1, I2 into p2) from the node phasors, transformer.h's leg
+// equations at frequency w: I_s = (U1/n - U2)/(R_s + j w L_s), I1 = I_s/n + U1/R_m + U1/(j w
+// L_m), I2 = -I_s.
+std::array<cd, 2> windingPhasors(const Transformer& x, const PhasorState& s, int k) {
+  const PhasorSolution at = s.solution();
+  const TransformerLeg& l = x.leg();
+  const double w = at.omega_eff_rad_s;
+  const cd u1 = at.at(x.p1()[k]) - at.at(x.q1()[k]), u2 = at.at(x.p2()[k]) - at.at(x.q2()[k]);
+  const cd i_s = (u1 / l.n - u2) / cd(l.r_s_ohm, w * l.l_s_H);
+  return {i_s / l.n + u1 / l.r_m_ohm + u1 / cd(0.0, w * l.l_m_H), -i_s};
+}
+
 // Phasors (test_util.h's fundamental) and mean power over `cycles` whole cycles from t_settle.
 struct Measured {
   std::array<cd, 3> v_hv, v_lv, i_hv;  // bus voltages; source current into the hv bus
   std::array<cd, 3> i_s;               // the legs' series currents (out of the lv terminals)
   double p_hv_W = 0.0;                 // mean power into the hv bus's transformer side
 };
-Measured measure(Rig& r, double t_settle_s, int cycles) {
+// steady: start from the discrete phasor solution (Solver::setSteadyState, checked by test 9)
+// rather than energise from zero.
+Measured measure(Rig& r, double t_settle_s, int cycles, bool steady = false) {
   Solver solver(r.net);
+  if (steady) solver.setSteadyState(solvePhasor(r.net, kDt).solution());
   solver.runUntil(t_settle_s);
   const Nodes3 hv = r.net.bus("hv").nodes, lv = r.net.bus("lv").nodes;
   std::array<std::vector<double>, 3> vh, vl, ih, is;
@@ -305,6 +349,183 @@ TEST(Transformer, SlgFaultOnDyn11LvSideMatchesTheSequenceNetwork) {
       "(I_f/n %.6g, magnetising %.6g), |I0_hv| %.3g A\n",
       i_meas, i_f, rms(m.i_hv[0]), rms(m.i_hv[1]), rms(m.i_hv[2]), i_f / leg.n, i_mag,
       std::abs(i0_seq) / std::sqrt(2.0));
+}
+
+// 7. SLG fault (1e-4 ohm) on the lv side of a YNyn0 behind the stiff source: both stars are
+// grounded, so the legs are independent single-phase units and leg a alone feeds the fault,
+// I_f = V/(Z_s + R_f) (sequence network with Z1 = Z2 = Z0 = Z_s; the source's 1e-4 ohm is
+// 1.6e-7 ohm referred to lv, 6e-6 of Z_s, left out: tolerance 2e-5 as in test 6). The zero
+// sequence passes: I0_hv = I0_lv / n. In the model line A carries i_s,a/n + the magnetising
+// current of leg a, lines B and C their legs' magnetising currents, so
+//     I_A + I_B + I_C - (i_s,a + i_s,b + i_s,c)/n = Y_m (u1,a + u1,b + u1,c)
+// and the winding-1 voltages sum to the source's drop, r_src (I_A + I_B + I_C) ~ 0.01 V against
+// the 8.2 kV peak: the relation holds to 1e-9 of I0_lv/n (Y_m 3e-5 S times that drop, 4e-7 A,
+// on 120 A) — 1e-7 leaves room for the DFT's rounding. The unfaulted legs keep the no-load
+// current (|I_B|, |I_C| = i0 of rated to 1e-4, as line C in test 6).
+TEST(Transformer, SlgOnYnyn0LvSidePassesZeroSequenceToTheHvSide) {
+  const TransformerParams p = nameplate(VectorGroup::kYnyn0);
+  Rig r(p, p.v1_ll_rms_V);
+  const double r_f = 1e-4;
+  r.shortLv("a", r_f);
+  const Measured m = measure(r, 0.25, 5);
+  const TransformerLeg& leg = r.xf->leg();
+  const double w_eff = warpedOmega(2 * kPi * kF, kDt);
+  const cd z_s(leg.r_s_ohm, w_eff * leg.l_s_H);
+  const double v = p.v2_ll_rms_V / std::sqrt(3.0);
+  const double i_f = std::abs(v / (z_s + r_f));
+  const double i_meas = rms(m.i_s[0]);
+  EXPECT_NEAR(i_meas / i_f, 1.0, 2e-5);
+  const cd i0_lv = (m.i_s[0] + m.i_s[1] + m.i_s[2]) / 3.0;
+  const cd i0_hv = (m.i_hv[0] + m.i_hv[1] + m.i_hv[2]) / 3.0;
+  EXPECT_NEAR(std::abs(i0_lv) / (std::abs(m.i_s[0]) / 3.0), 1.0, 1e-9);  // legs b, c open
+  EXPECT_LE(std::abs(i0_hv - i0_lv / leg.n), 1e-7 * std::abs(i0_lv / leg.n));
+  const double i_rated = p.s_rated_VA / (std::sqrt(3.0) * p.v1_ll_rms_V);
+  const double i_mag = p.i0_pct / 100.0 * i_rated;
+  EXPECT_NEAR(rms(m.i_hv[1]) / i_mag, 1.0, 1e-4);
+  EXPECT_NEAR(rms(m.i_hv[2]) / i_mag, 1.0, 1e-4);
+  std::printf(
+      "YNyn0 SLG: I_f = %.9g A (expected %.9g), I0_lv = %.9g A, I0_hv = %.9g A (I0_lv/n %.9g, "
+      "relative gap %.3g), |I_B| %.6g |I_C| %.6g A (magnetising %.6g)\n",
+      i_meas, i_f, rms(i0_lv), rms(i0_hv), rms(i0_lv) / leg.n,
+      std::abs(i0_hv - i0_lv / leg.n) / std::abs(i0_lv / leg.n), rms(m.i_hv[1]), rms(m.i_hv[2]),
+      i_mag);
+}
+
+// 8. The same fault on a Yyn0: the winding-1 star floats, so I_A + I_B + I_C = 0 (KCL at the
+// star point) and the hv lines carry no zero sequence. The legs being independent units (no
+// delta, no three-limb core: transformer.h), the model's only path for the lv zero-sequence
+// current is the magnetising branches: with Y_m = 1/R_m + 1/(j w L_m) per leg and leg a loaded
+// by the fault, Y_a = Y_m + 1/(n^2 (Z_s + R_f)), the star point sits at
+//     V_N = (Y_a V_A + Y_m V_B + Y_m V_C) / (Y_a + 2 Y_m),   u1,a = V_A - V_N,
+//     I_f = u1,a / (n (Z_s + R_f)) = 3 n Y_m V_A (Y_a - Y_m)/(Y_a + 2 Y_m)   (V_B + V_C = -V_A)
+// so I_f = 3 n Y_m V_A to 3 |Y_m/Y_a| (1.7e-3 here): three times the no-load current referred
+// to lv, a thousandth of the YNyn0's fault current, I0_lv = I_f/3 the no-load current. Lines B
+// and C carry Y_m (V_B - V_N), Y_m (V_C - V_N): the no-load current at line voltage (sqrt3 i0).
+// V_A.. are the measured hv bus phasors, the admittances at w_eff.
+// Started in the discrete steady state (test 9): energised from zero, the magnetising currents'
+// offsets decay here through leg a's short circuit over seconds, and their slow ramp leaks into
+// the whole-cycle DFT at 7e-4 of I_f after 0.25 s, 5e-4 after 4 s. From the steady start the
+// comparison is to rounding: I_f (the lv series current) to 1e-9; the hv line currents are the
+// source's, Y_src (e - v) with Y_src = 1e4 S, so a rounding of v at the 8.2 kV peak (1.8e-12 V)
+// is 1.8e-8 A of them, 7e-8 of the 0.25 A in B and C: to 1e-6, and |I0_hv| to 2e-8 A (had the
+// star been grounded it would be 3.6 A, I_f/(3n) of the YNyn0's 120 A at this fault).
+TEST(Transformer, SlgOnYyn0LvSideSeesOnlyTheMagnetisingPath) {
+  const TransformerParams p = nameplate(VectorGroup::kYyn0);
+  Rig r(p, p.v1_ll_rms_V);
+  const double r_f = 1e-4;
+  r.shortLv("a", r_f);
+  const Measured m = measure(r, 0.02, 5, true);
+  const TransformerLeg& leg = r.xf->leg();
+  const double w_eff = warpedOmega(2 * kPi * kF, kDt);
+  const cd z = cd(leg.r_s_ohm, w_eff * leg.l_s_H) + r_f;
+  const cd y_m = 1.0 / leg.r_m_ohm + 1.0 / cd(0.0, w_eff * leg.l_m_H);
+  const cd y_a = y_m + 1.0 / (leg.n * leg.n * z);
+  const cd v_n = (y_a * m.v_hv[0] + y_m * (m.v_hv[1] + m.v_hv[2])) / (y_a + 2.0 * y_m);
+  const cd i_f = (m.v_hv[0] - v_n) / (leg.n * z);
+  const cd i_b = y_m * (m.v_hv[1] - v_n), i_c = y_m * (m.v_hv[2] - v_n);
+  const double gap_f = std::abs(m.i_s[0] - i_f) / std::abs(i_f);
+  const double gap_b = std::abs(m.i_hv[1] - i_b) / std::abs(i_b);
+  const double gap_c = std::abs(m.i_hv[2] - i_c) / std::abs(i_c);
+  EXPECT_LE(gap_f, 1e-9);
+  EXPECT_LE(gap_b, 1e-6);
+  EXPECT_LE(gap_c, 1e-6);
+  const cd i0_hv = (m.i_hv[0] + m.i_hv[1] + m.i_hv[2]) / 3.0;
+  const cd i0_lv = (m.i_s[0] + m.i_s[1] + m.i_s[2]) / 3.0;
+  EXPECT_LE(std::abs(i0_hv), 2e-8);
+  const cd approx = 3.0 * leg.n * y_m * m.v_hv[0];
+  EXPECT_LE(std::abs(m.i_s[0] - approx), 3.5 * std::abs(y_m / y_a) * std::abs(approx));
+  const double i_rated = p.s_rated_VA / (std::sqrt(3.0) * p.v1_ll_rms_V);
+  const double i_mag = p.i0_pct / 100.0 * i_rated;
+  std::printf(
+      "Yyn0 SLG: I_f = %.9g A (expected %.9g, gap %.3g; 3 n Y_m V_A %.6g, 3 n I_mag %.6g), "
+      "I0_lv %.6g A; |I_B| %.9g (expected %.9g, gap %.3g) |I_C| %.9g (expected %.9g, gap %.3g) "
+      "A, sqrt3 I_mag %.6g; |I0_hv| %.3g A, |I_A| %.6g A\n",
+      rms(m.i_s[0]), rms(i_f), gap_f, rms(approx), 3.0 * leg.n * i_mag, rms(i0_lv), rms(m.i_hv[1]),
+      rms(i_b), gap_b, rms(m.i_hv[2]), rms(i_c), gap_c, std::sqrt(3.0) * i_mag, rms(i0_hv),
+      rms(m.i_hv[0]));
+}
+
+// 9. Steady start: a transformer + source + R-L load (150 kW, 60 kvar, series R-L, star
+// grounded) set from the discrete phasor solution (Solver::setSteadyState) continues it. Over the
+// first two cycles the largest deviation of each winding's currents from sqrt2 Im(I e^{j w t})
+// is, relative to that winding's peak:
+//  - against the discrete phasors (w_eff): rounding only. The start is an exact trapezoidal
+//    steady state, so nothing grows; the solve's rounding, the residual of a matrix whose
+//    conductances span 1e4 S (source) to 3e-5 S (magnetising), stays near 1e-12: bound 1e-9.
+//    A wrong history at t0 (say J_m from the continuous phasors, or the magnetising current's
+//    sign) leaves a DC offset of the order of the magnetising current, 1e-2 of winding 1's peak.
+//  - against the continuous phasors (w): the warping. Every reactance is (1 + eps) times its
+//    value, eps = w_eff/w - 1 = (w dt)^2/12 = 8.2e-7, and a current I = V/Z moves by at most
+//    eps |X|/|Z| |I| <= eps |I|, so the deviation lies in [0, eps] of the peak plus rounding:
+//    bound 1.2 eps (1e-6).
+TEST(Transformer, SteadyStartFromThePhasorModelStaysOnThePhasors) {
+  const double w = 2 * kPi * kF, eps = warpedOmega(w, kDt) / w - 1.0;
+  for (VectorGroup g :
+       {VectorGroup::kDyn11, VectorGroup::kYnyn0, VectorGroup::kYyn0, VectorGroup::kDd0}) {
+    SCOPED_TRACE(static_cast<int>(g));
+    const TransformerParams p = nameplate(g);
+    Rig r(p, p.v1_ll_rms_V);
+    r.net.addLoad("ld", "lv",
+                  LoadParams{150e3, 60e3, 400.0, kF, LoadConnection::kStarGrounded,
+                             LoadArrangement::kSeries, 0.0});
+    const PhasorState discrete = solvePhasor(r.net, kDt), continuous = solvePhasor(r.net, 0.0);
+    Solver solver(r.net);
+    solver.setSteadyState(discrete.solution());
+    std::array<std::array<cd, 2>, 3> id, ic;
+    for (int k = 0; k < 3; ++k) {
+      id[k] = windingPhasors(*r.xf, discrete, k);
+      ic[k] = windingPhasors(*r.xf, continuous, k);
+    }
+    auto instant = [&](cd x, double t) {
+      return std::sqrt(2.0) * std::imag(x * std::polar(1.0, w * t));
+    };
+    std::array<double, 2> dev_d{}, dev_c{}, peak{};
+    for (int s = 0; s < 2 * kPerCycle; ++s) {
+      solver.step();
+      const double t = solver.t_s();
+      for (int k = 0; k < 3; ++k) {
+        const double got[2] = {r.xf->winding1Current(k), r.xf->winding2Current(k)};
+        for (int wdg = 0; wdg < 2; ++wdg) {
+          dev_d[wdg] = std::max(dev_d[wdg], std::abs(got[wdg] - instant(id[k][wdg], t)));
+          dev_c[wdg] = std::max(dev_c[wdg], std::abs(got[wdg] - instant(ic[k][wdg], t)));
+          peak[wdg] = std::max(peak[wdg], std::abs(got[wdg]));
+        }
+      }
+    }
+    for (int wdg = 0; wdg < 2; ++wdg) {
+      EXPECT_GT(peak[wdg], 0.9 * std::sqrt(2.0) * std::abs(id[0][wdg])) << "winding " << wdg + 1;
+      EXPECT_LE(dev_d[wdg], 1e-9 * peak[wdg]) << "winding " << wdg + 1;
+      EXPECT_LE(dev_c[wdg], 1.2 * eps * peak[wdg]) << "winding " << wdg + 1;
+      std::printf(
+          "steady start group %d winding %d: peak %.6g A, deviation from the discrete phasors "
+          "%.3g, from the continuous %.3g (eps %.3g) of the peak\n",
+          static_cast<int>(g), wdg + 1, peak[wdg], dev_d[wdg] / peak[wdg], dev_c[wdg] / peak[wdg],
+          eps);
+    }
+  }
+}
+
+// 10. The step loop does not allocate with a transformer in the network (every group, two
+// threads as the parallel updates run), across an lv fault and its clearing at current zeros.
+TEST(Transformer, StepDoesNotAllocate) {
+  for (VectorGroup g :
+       {VectorGroup::kDyn11, VectorGroup::kYnyn0, VectorGroup::kYyn0, VectorGroup::kDd0}) {
+    SCOPED_TRACE(static_cast<int>(g));
+    const TransformerParams p = nameplate(g);
+    Rig r(p, p.v1_ll_rms_V);
+    r.net.addLoad("ld", "lv", LoadParams{150e3, 60e3, 400.0, kF});
+    SwitchGroup* flt = r.net.addFault("f", "lv", FaultParams{});
+    r.net.schedule(0.001, "fault", [flt](double) { flt->command(true); });
+    r.net.schedule(0.003, "clear", [flt](double) { flt->command(false); });
+    SolverOptions o;
+    o.threads = 2;
+    Solver solver(r.net, o);
+    for (int k = 0; k < 10; ++k) solver.step();
+    const auto before = test::allocationCount();
+    for (int k = 0; k < 4000; ++k) solver.step();  // the fault's poles open by 40 ms
+    EXPECT_EQ(test::allocationCount() - before, 0);
+    EXPECT_GE(solver.topologyChanges(), 2);
+  }
 }
 
 // Snapshots (element.h): a solver restored from a saved state continues bit-identically, the
