@@ -394,10 +394,15 @@ std::vector<KindEntry> registry() {
       rlClass<3>("ControlledSource<3> (oracle)", net::kGround3, kB, r3, l3, -90.0),
       capacitorClass<1>("Capacitor<1> (oracle)", one(3), one(kGround), M1::Constant(30e-6)),
       capacitorClass<3>("Capacitor<3> (oracle)", kA, kB, kC3),
-      // The builder's vector groups over the six nodes (a Yyn0 is a YNyn0 whose winding-1 star
-      // point is a seventh node: the same unit, not a kind of its own).
+      // The builder's vector groups over the six nodes. A Yyn0 needs seven (its winding-1 star
+      // point is a node of its own) and the registry's node count is shared with the filter
+      // registry (tests/inverters), so its entry puts the star on node 5 and grounds leg c's
+      // lv terminal (that leg's winding 2 short-circuited): the three legs' winding-1 stamps
+      // into one floating node, the part of Yyn0 the other entries do not have.
       transformerKind("Dyn11", kA, Nodes3{1, 2, 0}, kB, net::kGround3),
       transformerKind("YNyn0", kA, net::kGround3, kB, net::kGround3),
+      transformerKind("Yyn0 (star on node 5, lv c grounded)", kA, Nodes3{5, 5, 5},
+                      Nodes3{3, 4, kGround}, net::kGround3),
       transformerKind("Dd0", kA, Nodes3{1, 2, 0}, kB, Nodes3{4, 5, 3}),
   };
 }
