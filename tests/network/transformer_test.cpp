@@ -358,10 +358,11 @@ TEST(Transformer, SlgFaultOnDyn11LvSideMatchesTheSequenceNetwork) {
 // sequence passes: I0_hv = I0_lv / n. In the model line A carries i_s,a/n + the magnetising
 // current of leg a, lines B and C their legs' magnetising currents, so
 //     I_A + I_B + I_C - (i_s,a + i_s,b + i_s,c)/n = Y_m (u1,a + u1,b + u1,c)
-// and the winding-1 voltages sum to the source's drop, r_src (I_A + I_B + I_C) ~ 0.01 V against
-// the 8.2 kV peak: the relation holds to 1e-9 of I0_lv/n (Y_m 3e-5 S times that drop, 4e-7 A,
-// on 120 A) — 1e-7 leaves room for the DFT's rounding. The unfaulted legs keep the no-load
-// current (|I_B|, |I_C| = i0 of rated to 1e-4, as line C in test 6).
+// and the winding-1 voltages sum to the source's drop, -r_src (I_A + I_B + I_C) = 3 I0 r_src,
+// 0.036 V against the 8.2 kV peak: the relation holds to 4e-9 of I0_lv/n (|Y_m| 3.6e-5 S times
+// a third of that drop, 4.3e-7 A, on 120 A); 1e-7 leaves room for the DFT's rounding. The
+// unfaulted legs keep the no-load current (|I_B|, |I_C| = i0 of rated to 1e-4, as line C in
+// test 6).
 TEST(Transformer, SlgOnYnyn0LvSidePassesZeroSequenceToTheHvSide) {
   const TransformerParams p = nameplate(VectorGroup::kYnyn0);
   Rig r(p, p.v1_ll_rms_V);
