@@ -115,6 +115,23 @@ void Transformer::update(const StepContext&, const double* v) {
     i1_[k] = i_s / leg_.n + g_m_ * u1 + i_m;
     i2_[k] = -i_s;
   }
+  lineCurrents();
+}
+
+// Each node's current is the sum over the legs that start (p) or end (q) at it, whatever the
+// vector group: a star leg ends at ground or at its star point, never at a bus node.
+void Transformer::lineCurrents() {
+  for (int k = 0; k < 3; ++k) {
+    double drawn1 = 0.0, drawn2 = 0.0;
+    for (int j = 0; j < 3; ++j) {
+      if (p1_[j] == p1_[k]) drawn1 += i1_[j];
+      if (q1_[j] == p1_[k]) drawn1 -= i1_[j];
+      if (p2_[j] == p2_[k]) drawn2 += i2_[j];
+      if (q2_[j] == p2_[k]) drawn2 -= i2_[j];
+    }
+    line1_[k] = drawn1;
+    line2_[k] = -drawn2;
+  }
 }
 
 double Transformer::storedEnergy() const {
@@ -160,6 +177,7 @@ void Transformer::setSteadyState(const PhasorSolution& s) {
                   : companion::rlTrapHistoryOf(y_s_, k_s_trap_, u1_[k] / leg_.n - u2_[k], i_s_[k]);
     j_m_[k] = companion::rlTrapHistoryOf(y_m_, k_m_trap_, u1_[k], i_m_[k]);
   }
+  lineCurrents();
 }
 
 void Transformer::saveState(StateWriter& w) const {
@@ -172,6 +190,7 @@ void Transformer::restoreState(StateReader& r) {
   for (int k = 0; k < 3; ++k)
     for (double* x : {&i_s_[k], &i_m_[k], &j_s_[k], &j_m_[k], &u1_[k], &u2_[k], &i1_[k], &i2_[k]})
       *x = r.f64();
+  lineCurrents();
 }
 
 }  // namespace mg::net

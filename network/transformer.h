@@ -114,6 +114,12 @@ class Transformer : public Element {
   double winding1Current(int k) const { return i1_[k]; }
   double winding2Current(int k) const { return i2_[k]; }
   double seriesCurrent(int k) const { return i_s_[k]; }  // [A] i_s, out of p2
+  // The line currents at the last solve [A], phase k: drawn from node p1[k] of the winding-1 bus,
+  // and delivered into node p2[k] of the winding-2 bus. A star winding's is its leg's port
+  // current; a delta winding's the difference of the two legs at the node (Dyn11:
+  // i_A = I1_leg_A - I1_leg_C, leg k being across (A_k, A_k+1)).
+  const double* lineCurrent1Ptr(int k) const { return &line1_[k]; }
+  const double* lineCurrent2Ptr(int k) const { return &line2_[k]; }
   const Ports& p1() const { return p1_; }
   const Ports& q1() const { return q1_; }
   const Ports& p2() const { return p2_; }
@@ -121,6 +127,7 @@ class Transformer : public Element {
 
  private:
   Eigen::Matrix2cd portAdmittance(double omega_eff) const;
+  void lineCurrents();  // line1_, line2_ from the port currents i1_, i2_
   Ports p1_, q1_, p2_, q2_;
   TransformerLeg leg_;
   double g_m_ = 0.0;                                  // [S] 1/R_m (0: none)
@@ -131,6 +138,7 @@ class Transformer : public Element {
   // State per leg: series and magnetising currents at the last solve, their histories for the
   // next interval (trapezoidal, set by update), and the port quantities.
   std::array<double, 3> i_s_{}, i_m_{}, j_s_{}, j_m_{}, u1_{}, u2_{}, i1_{}, i2_{};
+  std::array<double, 3> line1_{}, line2_{};  // derived from i1_, i2_ (not saved)
 };
 
 }  // namespace mg::net
