@@ -32,6 +32,7 @@ add_library(mg_cases STATIC
   kinds/load.cpp
   kinds/source.cpp
   kinds/breaker.cpp
+  kinds/transformer.cpp
   kinds/fault.cpp
   kinds/branch.cpp
   kinds/inverter.cpp

@@ -14,12 +14,12 @@ namespace pb = google::protobuf;
 
 namespace {
 
-constexpr const ElementKind* kElementKinds[] = {&kBusKind,      &kLineKind,     &kLoadKind,
-                                                &kSourceKind,   &kBreakerKind,  &kFaultKind,
-                                                &kInverterKind, &kOuterLoopKind};
-constexpr const ProbeKind* kProbeKinds[] = {&kBusProbe,      &kLineProbe, &kSourceProbe,
-                                            &kBreakerProbe,  &kLoadProbe, &kFaultProbe,
-                                            &kInverterProbe, &kOuterProbe};
+constexpr const ElementKind* kElementKinds[] = {&kBusKind,    &kLineKind,     &kLoadKind,
+                                                &kSourceKind, &kBreakerKind,  &kTransformerKind,
+                                                &kFaultKind,  &kInverterKind, &kOuterLoopKind};
+constexpr const ProbeKind* kProbeKinds[] = {&kBusProbe,     &kLineProbe,        &kSourceProbe,
+                                            &kBreakerProbe, &kTransformerProbe, &kLoadProbe,
+                                            &kFaultProbe,   &kInverterProbe,    &kOuterProbe};
 
 const ProbeKind* probeKind(const std::string& name) {
   for (const ProbeKind* k : kProbeKinds)

@@ -1,9 +1,9 @@
 // One descriptor per kind of element and of probe (internal to cases/).
 //
-// An element kind (bus, line, load, source, breaker, fault, inverter, outer loop) is a list of the
-// case (case.proto) with its own file in cases/kinds/ holding everything about it: its defaults,
-// the checks of its fields (validation), what it joins or grounds (the grounding check), the
-// impedances the solver must resolve (conditioning), how it is built into the network, its
+// An element kind (bus, line, load, source, breaker, transformer, fault, inverter, outer loop) is a
+// list of the case (case.proto) with its own file in cases/kinds/ holding everything about it: its
+// defaults, the checks of its fields (validation), what it joins or grounds (the grounding check),
+// the impedances the solver must resolve (conditioning), how it is built into the network, its
 // window metrics if it has any, and the probe kinds that record it. The registries below list
 // them in the order the case is filled, validated and built; the validator's grounding check,
 // defaults, the build, `microgrid validate`'s counts and the node labels all loop over them.
@@ -126,9 +126,9 @@ void validateWindows(Checker& c);
 bool steadyWindow(const Case& c, const std::vector<Event>& applied, const Window& w);
 
 // The descriptors, each defined in its file of cases/kinds/.
-extern const ElementKind kBusKind, kLineKind, kLoadKind, kSourceKind, kBreakerKind, kFaultKind,
-    kInverterKind, kOuterLoopKind;
-extern const ProbeKind kBusProbe, kLineProbe, kSourceProbe, kBreakerProbe, kLoadProbe, kFaultProbe,
-    kInverterProbe, kOuterProbe;
+extern const ElementKind kBusKind, kLineKind, kLoadKind, kSourceKind, kBreakerKind,
+    kTransformerKind, kFaultKind, kInverterKind, kOuterLoopKind;
+extern const ProbeKind kBusProbe, kLineProbe, kSourceProbe, kBreakerProbe, kTransformerProbe,
+    kLoadProbe, kFaultProbe, kInverterProbe, kOuterProbe;
 
 }  // namespace mg::cases

@@ -108,6 +108,8 @@ struct Model {
   std::map<std::string, net::ThreePhaseSource*> sources;
   std::map<std::string, net::LineProbe> lines;
   std::map<std::string, net::SwitchGroup*> breakers, faults, load_switches;
+  std::map<std::string, net::Transformer*> transformers;
+  std::map<std::string, double> transformer_taps;  // tap_pu, the xfmr:<name>:tap channel's value
 
   std::vector<ProbeSpec> probes;  // spec.probes() parsed once (build), for the windows' plans
   std::vector<Channel> channels;

@@ -326,7 +326,8 @@ TEST(Cli, Validate) {
   ASSERT_EQ(l.size(), 6u) << r.out;
   EXPECT_NE(l[0].find("default.pbtxt: valid"), std::string::npos);
   EXPECT_EQ(l[2],
-            "  network   1 bus, 0 lines, 1 load, 0 sources, 0 breakers, 0 faults, 1 inverter");
+            "  network   1 bus, 0 lines, 1 load, 0 sources, 0 breakers, 0 transformers, 0 faults, "
+            "1 inverter");
   EXPECT_EQ(l[3].rfind("  matrix    ", 0), 0u);
   EXPECT_NE(l[3].find(" nodes, "), std::string::npos);
   EXPECT_NE(l[3].find(" nonzeros"), std::string::npos);

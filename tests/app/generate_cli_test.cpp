@@ -19,7 +19,8 @@ TEST(GenerateCli, PrintsACaseThatValidatesAndRuns) {
   spit(dir.path() + "/r7.pbtxt", g.out);
   const Result v = microgrid({"validate", "r7.pbtxt"}, dir.path());
   ASSERT_EQ(v.code, 0) << v.err;
-  EXPECT_NE(v.out.find("3 buses, 2 lines, 3 loads, 0 sources, 0 breakers, 0 faults, 7 inverters"),
+  EXPECT_NE(v.out.find("3 buses, 2 lines, 3 loads, 0 sources, 0 breakers, 0 transformers, 0 "
+                       "faults, 7 inverters"),
             std::string::npos)
       << v.out;
   const Result r = microgrid({"run", "r7.pbtxt", "--out", "o", "--quiet"}, dir.path());
