@@ -26,6 +26,7 @@ std::string className(const net::Element& e) {
   if (typeid(e) == typeid(net::PassiveBank)) return "PassiveBank";
   if (typeid(e) == typeid(net::ThreePhaseSource)) return "ThreePhaseSource";
   if (typeid(e) == typeid(net::Switch)) return "Switch";
+  if (typeid(e) == typeid(net::Transformer)) return "Transformer";
   if (typeid(e) == typeid(inv::InverterBank)) return "InverterBank";
   if (typeid(e) == typeid(sync::OuterLoops)) return test::kNoCompanion;
   return typeid(e).name();

@@ -59,9 +59,9 @@ inline const std::vector<std::string>& registeredClasses() {
 }
 // Registered classes that no shipped case can contain yet (the case schema has no element of
 // theirs): tests/cases/element_registry_coverage_test.cpp does not ask the cases to exercise
-// them. Transformer: issue 18 (the network element; its case schema comes next).
+// them. None at present.
 inline const std::vector<std::string>& notYetInCases() {
-  static const std::vector<std::string> k{"Transformer"};
+  static const std::vector<std::string> k{};
   return k;
 }
 inline const char* kNoCompanion = "OuterLoops";
