@@ -64,6 +64,7 @@ TEST(Build, NetworkSummaryOfTheDemo) {
                                                               {"loads", 1},
                                                               {"sources", 1},
                                                               {"breakers", 0},
+                                                              {"transformers", 0},
                                                               {"faults", 1},
                                                               {"inverters", 0}}));
   EXPECT_EQ(s.count("faults"), 1);

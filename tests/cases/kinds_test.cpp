@@ -69,27 +69,32 @@ std::string readFile(const std::string& path) {
   return s.str();
 }
 
-// A shipped case with every element kind but a fault, plus a fault, probed by every kind.
+// A shipped case with every element kind but a fault and a transformer, plus a fault and a
+// transformer to a bus of its own, probed by every kind.
 LoadedCase everyKind(const std::vector<std::string>& probes) {
   std::string text =
       readFile(std::string(MG_SOURCE_DIR) + "/cases/microgrid/grid_presync_islanding.pbtxt");
   text += "faults { name: \"f1\" bus: \"b1\" kind: SLG phases: \"a\" r_fault_ohm: 1 }\n";
+  text += "buses { name: \"lv\" v_ll_rms_V: 400 }\n";
+  text +=
+      "transformers { name: \"t1\" from: \"b1\" to: \"lv\" s_rated_VA: 1e4 uk_pct: 4 i0_pct: 1 }\n";
   for (const auto& p : probes) text += "probes: \"" + p + "\"\n";
   return loadCaseText(text, "every_kind.pbtxt", {}, "every_kind");  // built, never run
 }
 
 TEST(Kinds, EveryProbeKindResolvesToItsChannels) {
-  // bus 3 phases, line 3, source 3, load 3, fault (SLG: one pole) 1, inv u_o phase b 1, outer f 1;
-  // the breaker's 3 are already among the case's own probes (a column is recorded once).
-  const std::vector<std::string> probes = {"bus:b1:v",      "line:line1:i", "source:utility:i",
-                                           "breaker:pcc:i", "load:load:i",  "fault:f1:i",
-                                           "inv:inv1:uo:b", "outer:inv2:f"};
+  // bus 3 phases, line 3, source 3, transformer 3, load 3, fault (SLG: one pole) 1, inv u_o
+  // phase b 1, outer f 1; the breaker's 3 are already among the case's own probes (a column is
+  // recorded once).
+  const std::vector<std::string> probes = {"bus:b1:v",      "line:line1:i",  "source:utility:i",
+                                           "breaker:pcc:i", "xfmr:t1:i1",    "load:load:i",
+                                           "fault:f1:i",    "inv:inv1:uo:b", "outer:inv2:f"};
   ASSERT_EQ(probes.size(), probeKinds().size());
   for (std::size_t k = 0; k < probes.size(); ++k)
     EXPECT_EQ(probes[k].substr(0, probes[k].find(':')), probeKinds()[k]->name);
   Simulation base(everyKind({}));
   Simulation sim(everyKind(probes));
-  EXPECT_EQ(sim.summary().channels - base.summary().channels, 3 + 3 + 3 + 3 + 1 + 1 + 1);
+  EXPECT_EQ(sim.summary().channels - base.summary().channels, 3 + 3 + 3 + 3 + 3 + 1 + 1 + 1);
 }
 
 // Every probe kind refuses a quantity it does not have, on an element that exists: the message is
@@ -120,7 +125,7 @@ TEST(Kinds, EachProbeKindChecksItsQuantity) {
 
 TEST(Kinds, UnknownProbeKindListsEveryKind) {
   try {
-    everyKind({"transformer:t1:i"});
+    everyKind({"motor:m1:i"});
     FAIL();
   } catch (const InputError& e) {
     ASSERT_EQ(e.problems().size(), 1u);
@@ -128,7 +133,7 @@ TEST(Kinds, UnknownProbeKindListsEveryKind) {
     for (const ProbeKind* k : probeKinds())
       kinds += (kinds.empty() ? "" : ", ") + std::string(k->name);
     EXPECT_EQ(e.problems()[0].substr(e.problems()[0].find("probes[")),
-              "probes[5]: 'transformer:t1:i': unknown kind 'transformer' (kinds: " + kinds + ")");
+              "probes[5]: 'motor:m1:i': unknown kind 'motor' (kinds: " + kinds + ")");
   }
 }
 
@@ -141,6 +146,7 @@ TEST(Kinds, FindElementNamesTheKindOfEveryElement) {
                                                         {"utility", "source"},
                                                         {"pcc", "breaker"},
                                                         {"f1", "fault"},
+                                                        {"t1", "transformer"},
                                                         {"inv2", "inverter"}}) {
     const auto [kind, index] = findElement(c.spec, name);
     ASSERT_NE(kind, nullptr) << name;

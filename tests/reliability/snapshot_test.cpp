@@ -159,6 +159,12 @@ TEST(Snapshot, ContinuationIsBitIdenticalWithAnEventAtTheSnapshotTime) {
   expectBitIdenticalContinuation("microgrid/two_inverter_sharing", "1", "2", {"step", "steady2"});
 }
 
+// A Dyn11 transformer (its legs' series and magnetising currents and histories) 10 ms after a
+// load step behind it.
+TEST(Snapshot, ContinuationIsBitIdenticalThroughATransformer) {
+  expectBitIdenticalContinuation("microgrid/grid_transformer_lv", "0.21", "0.3", {"after_step"});
+}
+
 // A case with kShort's topology, its snapshot at 5 ms.
 struct Snap {
   TempDir dir;
