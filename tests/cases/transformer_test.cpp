@@ -121,6 +121,25 @@ TEST(TransformerCase, NameplateBoundsAndBusVoltagesAreChecked) {
   EXPECT_EQ(problemsOf(text), want);
 }
 
+// A series impedance the solve cannot resolve (issue 12) is refused at uk_pct: 10 TVA at 0.1 %
+// is 5e-9 ohm at the network step next to 327 V peak, below the 3.3e-8 ohm bound.
+TEST(TransformerCase, UnresolvableSeriesImpedanceIsRefusedAtUk) {
+  const std::string text = kBase +
+                           "transformers { name: \"t1\" from: \"mv\" to: \"lv\" s_rated_VA: "
+                           "1e13 uk_pct: 0.1 }\n";
+  const std::vector<Problem> p = problemsOf(text);
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_EQ(p[0].line, 6);
+  EXPECT_EQ(p[0].col, colOf(text, 6, "uk_pct"));
+  EXPECT_EQ(p[0].message.rfind("transformer 't1': its series impedance per leg referred to "
+                               "winding 2 (R_s + 2 L_s / dt_s, from uk_pct, pcu_W, s_rated_VA and "
+                               "v2_ll_rms_V) is ",
+                               0),
+            0u)
+      << p[0];
+  EXPECT_NE(p[0].message.find("; raise uk_pct or lower s_rated_VA"), std::string::npos) << p[0];
+}
+
 // A YN or yn winding grounds its bus; a D winding does not, and no ground crosses a transformer
 // otherwise. A 400 V source grounds lv; the 20 kV side has only the transformer and a delta
 // load: floating through a Dyn11's delta or a Dd0, grounded by a YNyn0's YN winding.
