@@ -76,8 +76,9 @@ void validate(Checker& c) {
     if (!t.from().empty() && t.from() == t.to())
       c.add(el("to"), lbl + ": fields from and to are the same bus '" + t.to() + "'");
     c.positive(el, lbl, "s_rated_VA", t.s_rated_va());
-    c.positive(el, lbl, "v1_ll_rms_V", t.v1_ll_rms_v());
-    c.positive(el, lbl, "v2_ll_rms_V", t.v2_ll_rms_v());
+    // Unset after fill(): its bus is unknown or has no voltage, reported there.
+    if (t.has_v1_ll_rms_v()) c.positive(el, lbl, "v1_ll_rms_V", t.v1_ll_rms_v());
+    if (t.has_v2_ll_rms_v()) c.positive(el, lbl, "v2_ll_rms_V", t.v2_ll_rms_v());
     ratedAgainstBus(c, el, lbl, "v1_ll_rms_V", t.v1_ll_rms_v(), "from", t.from());
     ratedAgainstBus(c, el, lbl, "v2_ll_rms_V", t.v2_ll_rms_v(), "to", t.to());
     if (!(t.uk_pct() > 0 && t.uk_pct() < 100))

@@ -74,9 +74,11 @@ int colOf(const std::string& text, int line, const std::string& field) {
   return static_cast<int>(at) + 1;
 }
 
+// Each problem once, at its field: v2_ll_rms_V, which would default to the voltage of the bus
+// that does not exist, is not reported besides the bus.
 TEST(TransformerCase, EveryBadFieldIsReportedAtItsPosition) {
   const std::string t =
-      "transformers { name: \"t1\" from: \"mv\" to: \"nowhere\" v2_ll_rms_V: 400 s_rated_VA: -1 "
+      "transformers { name: \"t1\" from: \"mv\" to: \"nowhere\" s_rated_VA: -1 "
       "uk_pct: 100 pcu_W: -5 i0_pct: -1 p0_W: -2 tap_pu: 1.5 }\n";
   const std::string text = kBase + t;
   const std::string who = "transformer 't1': field ";
