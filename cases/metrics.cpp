@@ -817,6 +817,23 @@ BranchWindow branchWindow(const BranchSamples& s, double dt_s, double f_nominal_
   return out;
 }
 
+std::array<std::array<double, 3>, 2> phasePowers(const BranchSamples& s, double dt_s, double f_Hz) {
+  std::array<std::array<double, 3>, 2> out{{{kNaN, kNaN, kNaN}, {kNaN, kNaN, kNaN}}};
+  if (s.i[0].empty() || s.v_from[0].empty() || std::isnan(f_Hz)) return out;
+  if (lineSpanSamples(s.i[0].size(), dt_s, f_Hz) == 0) return out;
+  const auto v = lineSpans(s.v_from, dt_s, f_Hz);
+  const auto i = lineSpans(s.i, dt_s, f_Hz);
+  for (int k = 0; k < 3; ++k) {
+    const std::size_t n = std::min(v[k].size(), i[k].size());
+    double p = 0.0;
+    for (std::size_t j = 0; j < n; ++j) p += v[k][j] * i[k][j];
+    out[0][k] = p / static_cast<double>(n);
+    out[1][k] = std::imag(fundamentalPhasor(v[k].first(n), dt_s, f_Hz) *
+                          std::conj(fundamentalPhasor(i[k].first(n), dt_s, f_Hz)));
+  }
+  return out;
+}
+
 BusSequence busSequence(const std::array<std::span<const double>, 3>& v, double dt_s,
                         double f_nominal_Hz) {
   BusSequence out;

@@ -338,6 +338,10 @@ struct BranchWindow {
   double p_from_W = kNaN, q_from_var = kNaN, p_to_W = kNaN, q_to_var = kNaN;
 };
 BranchWindow branchWindow(const BranchSamples& s, double dt_s, double f_nominal_Hz);
+// Per phase k, at the from end: {P_k, Q_k}, P_k the mean of v_k i_k and Q_k = Im(V_k conj I_k) of
+// their fundamentalPhasors over the line span of f_Hz (what branchPower sums over the phases);
+// NaN where there is no whole cycle.
+std::array<std::array<double, 3>, 2> phasePowers(const BranchSamples& s, double dt_s, double f_Hz);
 // P and Q (as above) of voltages v and currents i over their samples (whole cycles of f_Hz), {NaN,
 // NaN} if empty.
 std::array<double, 2> branchPower(const std::array<std::span<const double>, 3>& v,

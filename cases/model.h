@@ -215,6 +215,7 @@ BranchCurrents lineCurrents(const Model& m, const std::string& name);     // kin
 BranchCurrents breakerCurrents(const Model& m, const std::string& name);  // kinds/breaker.cpp
 BranchCurrents sourceCurrents(const Model& m, const std::string& name);   // kinds/source.cpp
 BranchCurrents faultCurrents(const Model& m, const std::string& name);    // kinds/fault.cpp
+BranchCurrents loadCurrents(const Model& m, const std::string& name);     // kinds/load.cpp
 // summary.json's sequence fields <q>0_<unit>, <q>0_deg, <q>1_..., <q>2_... of s.
 void sequenceJson(const metrics::Sequence& s, const char* q, const char* unit, Json& j);
 void tapBranches(const Model& m, WindowPlan& plan,

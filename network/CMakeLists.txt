@@ -11,6 +11,7 @@ add_library(mg_network STATIC
   sparse.cpp
   element.cpp
   passive_bank.cpp
+  zip_load.cpp
   network.cpp
   transformer.cpp
   solver.cpp

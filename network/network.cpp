@@ -93,13 +93,11 @@ LineSequences lineSequences(const LineParams& p) {
   return s;
 }
 
-LoadLeg loadLeg(const LoadParams& p) {
-  const double w = kTwoPi * p.f_Hz;
-  const double v =
-      p.connection == LoadConnection::kDelta ? p.v_ll_rms_V : p.v_ll_rms_V / std::sqrt(3.0);
-  const double pp = p.p_W / 3.0, qp = p.q_var / 3.0;
+namespace {
+
+LoadLeg legImpedance(double pp, double qp, double v, double w, LoadArrangement arrangement) {
   LoadLeg leg;
-  if (p.arrangement == LoadArrangement::kParallel) {
+  if (arrangement == LoadArrangement::kParallel) {
     if (pp > 0) leg.r_ohm = v * v / pp;
     if (qp > 0) leg.l_H = v * v / qp / w;
     if (qp < 0) leg.c_F = -qp / (w * v * v);
@@ -115,48 +113,131 @@ LoadLeg loadLeg(const LoadParams& p) {
   return leg;
 }
 
-void Network::addLoad(const std::string& name, const std::string& bus_name, const LoadParams& p) {
+double legVoltage(const LoadParams& p) {
+  return p.connection == LoadConnection::kDelta ? p.v_ll_rms_V : p.v_ll_rms_V / std::sqrt(3.0);
+}
+
+}  // namespace
+
+LoadLeg loadLeg(const LoadParams& p) {
+  return legImpedance(p.p_W / 3.0, p.q_var / 3.0, legVoltage(p), kTwoPi * p.f_Hz, p.arrangement);
+}
+
+int legPhases(const std::string& phases, bool delta, std::array<int, 3>& phase) {
+  if (delta) {
+    static const char* kPairs[3] = {"ab", "bc", "ca"};
+    if (phases == "abc") {
+      phase = {0, 1, 2};
+      return 3;
+    }
+    for (int k = 0; k < 3; ++k)
+      if (phases == kPairs[k]) {
+        phase[0] = k;
+        return 1;
+      }
+    return 0;
+  }
+  if (phases.empty() || phases.size() > 3) return 0;
+  int last = -1;
+  for (size_t j = 0; j < phases.size(); ++j) {
+    const int k = phaseIndex(phases[j]);
+    if (k <= last) return 0;  // not a phase, repeated or out of order
+    phase[j] = last = k;
+  }
+  return static_cast<int>(phases.size());
+}
+
+LoadLegs loadLegs(const LoadParams& p) {
+  LoadLegs legs;
+  legs.count = legPhases(p.phases, p.connection == LoadConnection::kDelta, legs.phase);
+  const double w = kTwoPi * p.f_Hz, v = legVoltage(p);
+  // A ZIP load's legs in the matrix draw k(v_min) times its P and Q, the most its law asks for
+  // (zip_load.h: its compensation then only ever gives current back, which keeps it stable).
+  const double vm = p.zip.v_min_pu;
+  const double scale = p.has_zip ? p.zip.z + p.zip.i / vm + p.zip.p / (vm * vm) : 1.0;
+  for (int j = 0; j < legs.count; ++j) {
+    // Divided by 3.0 for three legs, as loadLeg does (a balanced load is unchanged to the bit).
+    legs.p_W[j] = p.per_leg ? p.leg_p_W[j] : p.p_W / static_cast<double>(legs.count);
+    legs.q_var[j] = p.per_leg ? p.leg_q_var[j] : p.q_var / static_cast<double>(legs.count);
+    legs.leg[j] =
+        p.has_zip ? legImpedance(scale * legs.p_W[j], scale * legs.q_var[j], v, w, p.arrangement)
+                  : legImpedance(legs.p_W[j], legs.q_var[j], v, w, p.arrangement);
+  }
+  return legs;
+}
+
+ZipLoad* Network::addLoad(const std::string& name, const std::string& bus_name,
+                          const LoadParams& p) {
   ProblemList problems;
-  if (p.p_W < 0) problems.add("load '" + name + "': p_W must be >= 0 (a load absorbs power)");
-  if (p.p_W == 0 && p.q_var == 0) problems.add("load '" + name + "': p_W and q_var are both 0");
+  const bool delta = p.connection == LoadConnection::kDelta;
+  const LoadLegs legs = loadLegs(p);
+  if (legs.count == 0)
+    problems.add(
+        "load '" + name + "': phases '" + p.phases + "' do not fit a " +
+        (delta ? "delta (ab, bc, ca or abc)" : "star (a, b, c in order, e.g. a, bc, abc)"));
+  if (p.connection == LoadConnection::kStarFloating && legs.count == 1)
+    problems.add("load '" + name + "': a floating star needs at least two phases");
+  if (!p.per_leg) {
+    if (p.p_W < 0) problems.add("load '" + name + "': p_W must be >= 0 (a load absorbs power)");
+    if (p.p_W == 0 && p.q_var == 0) problems.add("load '" + name + "': p_W and q_var are both 0");
+  }
+  for (int j = 0; p.per_leg && j < legs.count; ++j) {
+    if (legs.p_W[j] < 0)
+      problems.add("load '" + name + "': leg " + std::to_string(j) + " P must be >= 0");
+    if (legs.p_W[j] == 0 && legs.q_var[j] == 0)
+      problems.add("load '" + name + "': leg " + std::to_string(j) + " P and Q are both 0");
+  }
   if (p.v_ll_rms_V <= 0) problems.add("load '" + name + "': v_ll_rms_V must be > 0");
   if (p.f_Hz <= 0) problems.add("load '" + name + "': f_Hz must be > 0");
   if (p.neutral_r_ohm < 0) problems.add("load '" + name + "': neutral_r_ohm must be >= 0");
+  if (p.has_zip) {
+    const ZipParams& z = p.zip;
+    if (!(z.z >= 0 && z.i >= 0 && z.p >= 0 && std::abs(z.z + z.i + z.p - 1.0) <= 1e-9))
+      problems.add("load '" + name + "': zip shares must be >= 0 and sum to 1");
+    if (!(z.v_min_pu > 0 && z.v_min_pu <= 1))
+      problems.add("load '" + name + "': zip v_min_pu must be in (0, 1]");
+  }
   problems.throwIfAny();
 
   const Nodes3 ph = bus(bus_name).nodes;
-  const bool delta = p.connection == LoadConnection::kDelta;
-  const LoadLeg leg = loadLeg(p);
-
-  Nodes3 to = kGround3;
-  if (delta) {
-    to = {ph[1], ph[2], ph[0]};
-  } else if (p.connection == LoadConnection::kStarFloating ||
-             (p.connection == LoadConnection::kStarGrounded && p.neutral_r_ohm > 0)) {
-    const NodeId star = addNode(name + ".n");
-    to = {star, star, star};
+  NodeId star = kGround;
+  if (!delta && (p.connection == LoadConnection::kStarFloating ||
+                 (p.connection == LoadConnection::kStarGrounded && p.neutral_r_ohm > 0))) {
+    star = addNode(name + ".n");
     if (p.connection == LoadConnection::kStarGrounded)
       passives().addRl(star, kGround, p.neutral_r_ohm, 0.0);
   }
   PassiveBank& bank = passives();
-  for (int k = 0; k < 3; ++k) {
-    const NodeId f = ph[k], t = to[k];
+  std::array<ZipLoad::LegSpec, 3> specs{};
+  for (int j = 0; j < legs.count; ++j) {
+    const int k = legs.phase[j];
+    const LoadLeg& leg = legs.leg[j];
+    const NodeId f = ph[k], t = delta ? ph[(k + 1) % 3] : star;
+    ZipLoad::LegSpec& spec = specs[j];
+    spec = {f,       t,       legVoltage(p),
+            {},      0,       leg.r_ohm,
+            leg.l_H, leg.c_F, p.arrangement == LoadArrangement::kSeries};
+    auto item = [&](PassiveBank::Item it) { spec.items[spec.item_count++] = it; };
     if (p.arrangement == LoadArrangement::kParallel) {
-      if (leg.r_ohm > 0) bank.addRl(f, t, leg.r_ohm, 0.0);
-      if (leg.l_H > 0) bank.addRl(f, t, 0.0, leg.l_H);
-      if (leg.c_F > 0) bank.addCapacitor(f, t, leg.c_F);
+      if (leg.r_ohm > 0) item(bank.addRl(f, t, leg.r_ohm, 0.0));
+      if (leg.l_H > 0) item(bank.addRl(f, t, 0.0, leg.l_H));
+      if (leg.c_F > 0) item(bank.addCapacitor(f, t, leg.c_F));
     } else if (leg.c_F == 0.0) {
-      bank.addRl(f, t, leg.r_ohm, leg.l_H);
+      item(bank.addRl(f, t, leg.r_ohm, leg.l_H));
     } else if (leg.r_ohm > 0) {
       static const char* kLeg[3] = {"a", "b", "c"};
       static const char* kDeltaLeg[3] = {"ab", "bc", "ca"};
       const NodeId mid = addNode(name + "." + (delta ? kDeltaLeg[k] : kLeg[k]) + ".m");
-      bank.addRl(f, mid, leg.r_ohm, 0.0);
+      item(bank.addRl(f, mid, leg.r_ohm, 0.0));  // the leg's current
       bank.addCapacitor(mid, t, leg.c_F);
     } else {
-      bank.addCapacitor(f, t, leg.c_F);
+      item(bank.addCapacitor(f, t, leg.c_F));
     }
   }
+  if (!p.has_zip) return nullptr;
+  auto* zip = add(std::make_unique<ZipLoad>(name + ".zip", &bank, p.zip, p.f_Hz, dt_s_));
+  for (int j = 0; j < legs.count; ++j) zip->addLeg(specs[j]);
+  return zip;
 }
 
 ThreePhaseSource::ThreePhaseSource(std::string name, const Nodes3& bus, const SourceParams& p,

@@ -7,7 +7,9 @@
 //           companion computed per sequence, PassiveBank::addRl3), and half the shunt
 //           capacitance matrix (Cs = (2 C1 + C0)/3, Cm = (C0 - C1)/3) at each end;
 //   load:   constant impedance from P, Q at a nominal line-to-line voltage, series or parallel,
-//           star (grounded, through a neutral resistance, or floating) or delta;
+//           star (grounded, through a neutral resistance, or floating) or delta, on all three
+//           phases or on chosen ones (a leg per phase of a star, per phase pair of a delta), with
+//           optionally a ZIP law on top (network/zip_load.h);
 //   source: three-phase Thevenin source e_k = sqrt(2/3) V_ll sin(theta(t) + phi - k 2 pi/3)
 //           behind R-L, amplitude, frequency and phase changed by events (theta continuous);
 //   breaker, switch and fault poles: resistive switches that refactor the matrix when they
@@ -25,6 +27,7 @@
 #include "network/passive_bank.h"
 #include "network/small_step.h"
 #include "network/transformer.h"
+#include "network/zip_load.h"
 
 namespace mg::net {
 
@@ -58,6 +61,18 @@ struct LoadParams {
   LoadConnection connection = LoadConnection::kStarGrounded;
   LoadArrangement arrangement = LoadArrangement::kParallel;
   double neutral_r_ohm = 0.0;  // [ohm] star point to ground (grounded star only)
+  // The legs. A star: any non-empty subset of a, b, c in that order ("a", "bc", "abc"), each a
+  // leg from its phase to the star point (at least two for a floating star). A delta: "ab",
+  // "bc" or "ca" (one leg between the two phases) or "abc" (the legs ab, bc, ca).
+  std::string phases = "abc";
+  // false: p_W and q_var are the total of the legs, split equally. true: leg_p_W[j] and
+  // leg_q_var[j] are leg j's [W] and [var] (j in the order of the legs; p_W, q_var unused).
+  bool per_leg = false;
+  std::array<double, 3> leg_p_W{};
+  std::array<double, 3> leg_q_var{};
+  // A ZIP law on the legs (network/zip_load.h); false: constant impedance.
+  bool has_zip = false;
+  ZipParams zip{};
 };
 
 // One phase's leg of a load as the builder makes it (addLoad): parallel, a resistance r (if
@@ -69,7 +84,22 @@ struct LoadLeg {
   double l_H = 0.0;
   double c_F = 0.0;
 };
-LoadLeg loadLeg(const LoadParams& p);
+LoadLeg loadLeg(const LoadParams& p);  // a balanced three-phase load's leg (p_W / 3, q_var / 3)
+
+// The legs of a load as addLoad builds them: leg j runs from phase phase[j] to the star point
+// (star) or to phase (phase[j] + 1) % 3 (delta: 0 ab, 1 bc, 2 ca), with impedances leg[j] from
+// its P and Q at its voltage (v_ll / sqrt 3 for a star, v_ll for a delta). count 0: phases not
+// valid for the connection (legPhases).
+struct LoadLegs {
+  int count = 0;
+  std::array<int, 3> phase{};
+  std::array<LoadLeg, 3> leg{};
+  std::array<double, 3> p_W{};    // [W] each leg's P at its nominal voltage
+  std::array<double, 3> q_var{};  // [var]
+};
+LoadLegs loadLegs(const LoadParams& p);
+// The legs' phases of `phases` for a star or a delta (as above); 0 if not valid.
+int legPhases(const std::string& phases, bool delta, std::array<int, 3>& phase);
 
 // One sequence of a line as the builder makes it (addLine): series R-L and the shunt
 // capacitance of the whole line (half of it at each end). Zero-sequence series data left at 0
@@ -187,7 +217,8 @@ class Network {
   // Three-phase builders. Lines and loads become items of the passive bank.
   LineProbe addLine(const std::string& name, const std::string& from_bus, const std::string& to_bus,
                     const LineParams& p);
-  void addLoad(const std::string& name, const std::string& bus, const LoadParams& p);
+  // The ZIP element of a load with has_zip, else null.
+  ZipLoad* addLoad(const std::string& name, const std::string& bus, const LoadParams& p);
   ThreePhaseSource* addSource(const std::string& name, const std::string& bus,
                               const SourceParams& p);
   // A two-winding transformer, winding 1 at bus1, winding 2 at bus2 (transformer.h); a YYN0's

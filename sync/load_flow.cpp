@@ -10,6 +10,7 @@
 #include <Eigen/SparseLU>
 
 #include "core/error.h"
+#include "network/zip_load.h"
 
 namespace mg::sync {
 namespace {
@@ -313,10 +314,10 @@ struct Newton {
   }
 };
 
-}  // namespace
-
-LoadFlowResult loadFlow(const net::Network& net, const inv::InverterBank* bank,
-                        const OuterLoops* outer, const LoadFlowOptions& o) {
+// The load flow at the ZIP loads' factors as they stand (their phasor models are admittances
+// (k - 1) Y0, network/zip_load.h).
+LoadFlowResult loadFlowAtFactors(const net::Network& net, const inv::InverterBank* bank,
+                                 const OuterLoops* outer, const LoadFlowOptions& o) {
   std::vector<Unit> units = makeUnits(bank, outer);
   const auto sources = sourcesOf(net);
   const double w_fixed = fixedOmega(sources, units);
@@ -514,6 +515,49 @@ LoadFlowResult loadFlow(const net::Network& net, const inv::InverterBank* bank,
                        fmt(f) + " Hz, " + fmt(mag[k]) +
                        " V, outside its outer loop's limits: use solver.init FLAT");
     r.inverters.push_back(li);
+  }
+  return r;
+}
+
+}  // namespace
+
+// ZIP loads: a fixed-point iteration on each leg's factor k around the Newton above. Each pass
+// solves the network with the ZIP legs as admittances (k - 1) Y0, then sets k from the solved leg
+// voltages; it stops when no k moves by more than kZipTolerance. The map V -> k is a contraction
+// for any load that the network can carry (dk/dV is at most (i + 2 p) / V0 over the load's share
+// of the voltage drop), so the passes converge geometrically; a case where they do not is refused
+// with the load of the largest change.
+LoadFlowResult loadFlow(const net::Network& net, const inv::InverterBank* bank,
+                        const OuterLoops* outer, const LoadFlowOptions& o) {
+  constexpr double kZipTolerance = 1e-13;
+  constexpr int kZipPasses = 100;
+  std::vector<net::ZipLoad*> zips;
+  for (const auto& e : net.elements())
+    if (auto* z = dynamic_cast<net::ZipLoad*>(e.get())) zips.push_back(z);
+  LoadFlowResult r = loadFlowAtFactors(net, bank, outer, o);
+  for (int pass = 0; !zips.empty(); ++pass) {
+    net::PhasorSolution s;
+    s.v = &r.v;
+    s.omega_rad_s = r.omega_rad_s;
+    s.omega_eff_rad_s = r.omega_eff_rad_s;
+    s.t0_s = o.t0_s;
+    double change = 0.0;
+    const net::ZipLoad* worst = nullptr;
+    for (net::ZipLoad* z : zips) {
+      const double c = z->setFactorsFrom(s);
+      if (c > change || worst == nullptr) change = std::max(change, c), worst = z;
+    }
+    if (change <= kZipTolerance) break;
+    if (pass == kZipPasses) {
+      const std::string& n = worst->name();
+      throw InputError("steady-state initialisation: the ZIP law of load '" +
+                       n.substr(0, n.rfind('.')) + "' did not converge in " +
+                       std::to_string(kZipPasses) + " passes (its factor still moves by " +
+                       fmt(change) +
+                       "): can the network carry it? (solver.init FLAT starts from "
+                       "the zero state)");
+    }
+    r = loadFlowAtFactors(net, bank, outer, o);
   }
   return r;
 }

@@ -100,6 +100,14 @@ Json branchWindowJson(const Model& m, const WindowPlan& w, const WindowPlan::Bra
   j["dc_offset_A"] = triple(r.dc_offset_A);
   j["dc_from_s"] = static_cast<double>(w.tap.n0 + t.dc_from) * m.dt;
   sequenceJson(r.sequence, "i", "A", j);
+  if (std::string(t.kind) == "load") {
+    // Per phase, at its bus: P the mean of v_k i_k, Q the fundamental Im(V_k conj I_k), over the
+    // window's whole cycles (metrics::branchPower per phase; a delta's legs' powers split
+    // between their two phases as the phase currents carry them).
+    const auto ph = metrics::phasePowers(series.s, m.dt, r.f_Hz);
+    j["p_phase_W"] = triple(ph[0]);
+    j["q_phase_var"] = triple(ph[1]);
+  }
   if (std::string(t.kind) == "line") {
     j["p_from_W"] = numberOrNull(r.p_from_W);
     j["q_from_var"] = numberOrNull(r.q_from_var);
@@ -188,7 +196,8 @@ void tapBranches(const Model& m, WindowPlan& plan,
   const std::pair<const ProbeKind*, BranchCurrents (*)(const Model&, const std::string&)> kinds[] =
       {{&kLineProbe, lineCurrents},
        {&kBreakerProbe, breakerCurrents},
-       {&kSourceProbe, sourceCurrents}};
+       {&kSourceProbe, sourceCurrents},
+       {&kLoadProbe, loadCurrents}};
   for (const auto& [probe, currents] : kinds)
     for (const std::string& name : probedNames(m, probe))
       if (wanted(name)) addBranchTap(m, plan, currents(m, name));

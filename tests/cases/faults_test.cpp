@@ -233,5 +233,33 @@ TEST(Faults, BreakerBranchCarriesTheLoad) {
   EXPECT_NEAR(number(s, "branches[brk].windows[w].q_var") / 3000.0, 0.0, 1e-6);
 }
 
+// A probed load's entry in "branches" (kind load) carries its P and Q per phase at its bus: a
+// star load on phases a and c of 1 kW + 0.5 kvar and 2 kW (phase_p_W), and a ZIP load on phase b
+// (z 0.2, i 0.3, p 0.5) fed at 0.9 pu, drawing P0 (0.2 0.81 + 0.3 0.9 + 0.5) = 0.932 P0 (network/
+// zip_load.h: within 2e-5 of P0).
+TEST(Faults, ProbedLoadWindowHasPerPhasePowers) {
+  const Json s = run(R"pb(solver { dt_s: 2e-5 t_end_s: 0.2 }
+    buses { name: "b1" v_ll_rms_V: 360 }
+    sources { name: "g" bus: "b1" r_ohm: 1e-6 }
+    loads { name: "ac" bus: "b1" phases: "ac" phase_p_W: [1000, 2000] phase_q_var: [500, 0]
+            v_ll_rms_V: 360 }
+    loads { name: "zb" bus: "b1" phases: "b" p_W: 3000 q_var: 1000 v_ll_rms_V: 400
+            zip { z: 0.2 i: 0.3 p: 0.5 } }
+    probes: "load:ac:i"
+    probes: "load:zb:i"
+    windows { name: "w" t0_s: 0.1 t1_s: 0.2 })pb");
+  EXPECT_EQ(s.at("branches").at(0).at("kind").get<std::string>(), "load");
+  EXPECT_NEAR(number(s, "branches[ac].windows[w].p_phase_W[0]"), 1000.0, 0.05);
+  EXPECT_NEAR(number(s, "branches[ac].windows[w].q_phase_var[0]"), 500.0, 0.05);
+  EXPECT_NEAR(number(s, "branches[ac].windows[w].p_phase_W[1]"), 0.0, 1e-6);
+  EXPECT_NEAR(number(s, "branches[ac].windows[w].p_phase_W[2]"), 2000.0, 0.05);
+  EXPECT_NEAR(number(s, "branches[ac].windows[w].q_phase_var[2]"), 0.0, 0.05);
+  const double law = 0.2 * 0.81 + 0.3 * 0.9 + 0.5;
+  EXPECT_NEAR(number(s, "branches[zb].windows[w].p_phase_W[1]"), 3000.0 * law, 2e-5 * 3000.0);
+  EXPECT_NEAR(number(s, "branches[zb].windows[w].q_phase_var[1]"), 1000.0 * law, 2e-5 * 3000.0);
+  EXPECT_NEAR(number(s, "branches[zb].windows[w].p_phase_W[0]"), 0.0, 1e-6);
+  EXPECT_NEAR(number(s, "branches[zb].windows[w].p_W"), 3000.0 * law, 2e-5 * 3000.0);
+}
+
 }  // namespace
 }  // namespace mg::cases

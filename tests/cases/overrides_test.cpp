@@ -133,7 +133,8 @@ TEST(Overrides, WildcardProblems) {
             "--set 'faults[*].r_fault_ohm=1': [*] matches nothing: faults has no elements");
   EXPECT_EQ(error("loads[*].nope=1"),
             "--set 'loads[*].nope=1': at loads[0].nope: no field 'nope' in loads[0]; valid fields: "
-            "name, bus, p_W, q_var, v_ll_rms_V, connection, arrangement, neutral_r_ohm, connected");
+            "name, bus, p_W, q_var, v_ll_rms_V, connection, arrangement, neutral_r_ohm, connected, "
+            "phases, phase_p_W, phase_q_var, zip");
   EXPECT_EQ(error("loads[*].p_W=abc"),
             "--set 'loads[*].p_W=abc': at loads[0].p_W: field loads[0].p_W expects a number, got "
             "'abc'");

@@ -115,6 +115,34 @@ INSTANTIATE_TEST_SUITE_P(Microgrid, AveragedStart,
                          ::testing::Values("two_inverter_sharing", "four_inverter_ratings",
                                            "cigre_lv_islanded"));
 
+// ZIP loads (network/zip_load.h) start settled: the load flow iterates each leg's factor to its
+// solved voltage, and the rms window and current history start filled. two_inverter_sharing with
+// its running load made a ZIP load (balanced: an unbalanced load's 2f ripple in the units' P would
+// be the deviation measured here; the load flow solves unbalanced loads as it always did).
+TEST(SteadyStateStart, ZipLoadsStaySettled) {
+  std::string text = shortened("two_inverter_sharing");
+  const std::string load = R"(p_W: 2400 q_var: 600 arrangement: SERIES)";
+  const auto at = text.find(load);
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, load.size(), load + R"( zip { z: 0.2 i: 0.3 p: 0.5 })");
+  const OuterTrace flat =
+      trace(text, {"solver.t_end_s=1.2", "solver.init=FLAT", "solver.record_every=1000"}, 1e-3);
+  const Settled settled = settledOf(flat, 1.0);
+  const OuterTrace start = trace(
+      text, {"solver.t_end_s=0.02", "solver.init=STEADY_STATE", "solver.record_every=1000"}, 1e-4);
+  const Deviation d = deviation(start, settled, 0.01);
+  std::printf("[ measured ] ZIP loads: %.3g of |S| in P, Q; %.3g Hz (settled f %.6f)\n", d.pq_rel,
+              d.f_Hz, settled.f[0]);
+  // The EMT load measures V over the nominal cycle, 20 ms, while the droop runs the island at
+  // 49.4 Hz: the window's V then ripples at 2f by sin(w T0)/(2 w T0) = 0.6 %, and that ripple
+  // times each leg's 2f power pulsation draws 0.2 % more P than the law at the mean V (the load
+  // flow's), which the droop turns into 2.3 mHz (measured: 0.38 % in P and Q, 2.3 mHz). At the
+  // nominal frequency the window is exact. Bounds: 0.5 % (as the shipped cases) and 3 mHz.
+  EXPECT_LT(d.pq_rel, 0.005);
+  EXPECT_LT(d.f_Hz, 3e-3);
+  EXPECT_NEAR(start.values[0][OuterTrace::kF][0], settled.f[0], 3e-3);
+}
+
 // The cascaded dq PI inner loop (averaged): its integrators start holding the steady-state
 // references. Measured: 0.009 % in Q and 6e-6 Hz over the first 10 ms.
 TEST(SteadyStateStart, PiInnerLoopStaysAtItsSettledState) {

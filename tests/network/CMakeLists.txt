@@ -5,6 +5,7 @@ add_executable(network_tests
   executor_test.cpp
   solver_run_test.cpp
   passive_bank_test.cpp
+  zip_load_test.cpp
   element_registry_test.cpp
   transformer_test.cpp
 )

@@ -562,5 +562,127 @@ TEST(Network, LineWithSequencesFarApartCarriesThePositiveSequenceExactly) {
   }
 }
 
+// Per-phase loads against the hand phasor solution. A stiff source feeds one load; over one
+// cycle the complex power of each phase, S_k = V_k conj(I_k) / 2 (peak phasors of the bus's
+// phase voltage and the current into the load), is what the legs draw.
+struct PhaseRun {
+  std::array<cd, 3> s;  // [VA] per phase, P + jQ
+  std::array<cd, 3> v, i;
+};
+
+PhaseRun runPhases(const LoadParams& lp) {
+  const double dt = 10e-6;
+  Network net(dt);
+  net.addBus("b");
+  auto* src = net.addSource("stiff", "b", SourceParams{kVll, kF, 0.0, 1e-6, 0.0});
+  net.addLoad("ld", "b", lp);
+  Solver solver(net);
+  solver.runUntil(0.2);
+  const int n = static_cast<int>(std::llround(1.0 / kF / dt));
+  std::array<std::vector<double>, 3> v, i;
+  const Nodes3 b = net.bus("b").nodes;
+  const double t0 = solver.t_s() + dt;
+  for (int k = 0; k < n; ++k) {
+    solver.step();
+    for (int ph = 0; ph < 3; ++ph) {
+      v[ph].push_back(solver.voltage(b[ph]));
+      i[ph].push_back(src->current()[ph]);
+    }
+  }
+  PhaseRun r;
+  for (int ph = 0; ph < 3; ++ph) {
+    r.v[ph] = test::fundamental(v[ph], dt, t0, kF);
+    r.i[ph] = test::fundamental(i[ph], dt, t0, kF);
+    r.s[ph] = r.v[ph] * std::conj(r.i[ph]) / 2.0;
+  }
+  return r;
+}
+
+TEST(LoadPhases, SinglePhaseStarLoadDrawsOnItsPhaseOnly) {
+  LoadParams lp{2e3, 1e3, kVll, kF, LoadConnection::kStarGrounded, LoadArrangement::kParallel, 0};
+  lp.phases = "b";
+  const PhaseRun r = runPhases(lp);
+  EXPECT_NEAR(r.s[1].real(), 2e3, 0.5);
+  EXPECT_NEAR(r.s[1].imag(), 1e3, 0.5);
+  // The source's current carries the bus voltage's rounding over its 1 uohm (a few 1e-8 A).
+  for (int ph : {0, 2}) EXPECT_NEAR(std::abs(r.i[ph]), 0.0, 1e-6) << ph;
+}
+
+TEST(LoadPhases, DeltaLegBetweenTwoPhases) {
+  // One leg b-c of 3 kW, -1 kvar (series R-C) at the line-to-line voltage: its current enters at
+  // b and leaves at c (I_b = -I_c), and S_leg = (V_b - V_c) conj(I_b) / 2.
+  LoadParams lp{3e3, -1e3, kVll, kF, LoadConnection::kDelta, LoadArrangement::kSeries, 0};
+  lp.phases = "bc";
+  const PhaseRun r = runPhases(lp);
+  const cd s_leg = (r.v[1] - r.v[2]) * std::conj(r.i[1]) / 2.0;
+  EXPECT_NEAR(s_leg.real(), 3e3, 0.5);
+  EXPECT_NEAR(s_leg.imag(), -1e3, 0.5);
+  EXPECT_NEAR(std::abs(r.i[1] + r.i[2]), 0.0, 1e-6);
+  EXPECT_NEAR(std::abs(r.i[0]), 0.0, 1e-6);
+  // The two phases share the leg's power unequally (the leg is 30 degrees off each phase).
+  EXPECT_NEAR((r.s[1] + r.s[2]).real(), 3e3, 0.5);
+}
+
+TEST(LoadPhases, UnbalancedPerLegPowers) {
+  LoadParams lp{0, 0, kVll, kF, LoadConnection::kStarGrounded, LoadArrangement::kParallel, 0};
+  lp.per_leg = true;
+  lp.leg_p_W = {1e3, 4e3, 2.5e3};
+  lp.leg_q_var = {0.0, 1e3, -0.5e3};
+  const PhaseRun r = runPhases(lp);
+  for (int ph = 0; ph < 3; ++ph) {
+    EXPECT_NEAR(r.s[ph].real(), lp.leg_p_W[ph], 0.5) << ph;
+    EXPECT_NEAR(r.s[ph].imag(), lp.leg_q_var[ph], 0.5) << ph;
+  }
+}
+
+TEST(LoadPhases, DeltaAbcPerLegPowersInLegOrder) {
+  LoadParams lp{0, 0, kVll, kF, LoadConnection::kDelta, LoadArrangement::kParallel, 0};
+  lp.per_leg = true;
+  lp.leg_p_W = {1e3, 2e3, 3e3};  // ab, bc, ca
+  lp.leg_q_var = {0.5e3, 0.0, 0.0};
+  const PhaseRun r = runPhases(lp);
+  // Leg currents from the phase currents are not unique (a circulating current); the leg
+  // voltages and impedances are: S_ab = |V_ab|^2 conj(Y_ab) / 2 with Y from P and Q at v_ll.
+  const double vll2 = kVll * kVll;
+  for (int k = 0; k < 3; ++k) {
+    const cd vleg = r.v[k] - r.v[(k + 1) % 3];
+    const cd y(lp.leg_p_W[k] / vll2, -lp.leg_q_var[k] / vll2);  // rms: S = |V|^2 conj(Y)
+    const cd s = std::norm(vleg) / 2.0 * std::conj(y);
+    EXPECT_NEAR(s.real(), lp.leg_p_W[k], 0.5) << k;
+    EXPECT_NEAR(s.imag(), lp.leg_q_var[k], 0.5) << k;
+  }
+  EXPECT_NEAR((r.s[0] + r.s[1] + r.s[2]).real(), 6e3, 1.0);
+  EXPECT_NEAR((r.s[0] + r.s[1] + r.s[2]).imag(), 0.5e3, 1.0);
+}
+
+TEST(LoadPhases, FloatingStarOnTwoPhasesIsTwoLegsInSeries) {
+  // Its star point floats to the middle of a and b: each leg sees V_ab / 2, not v_ll / sqrt 3.
+  LoadParams lp{2e3, 0, kVll, kF, LoadConnection::kStarFloating, LoadArrangement::kParallel, 0};
+  lp.phases = "ab";
+  const PhaseRun r = runPhases(lp);
+  const double r_leg = kVll * kVll / 3.0 / 1e3;  // each leg: 1 kW at v_ll / sqrt 3
+  EXPECT_NEAR((r.s[0] + r.s[1]).real(), kVll * kVll / (2.0 * r_leg), 0.5);
+  EXPECT_NEAR(std::abs(r.i[0] + r.i[1]), 0.0, 1e-6);
+}
+
+TEST(LoadPhases, BadPhasesAreRefused) {
+  Network net(1e-5);
+  net.addBus("b");
+  auto expectThrow = [&](LoadConnection c, const std::string& phases, const std::string& what) {
+    LoadParams lp{1e3, 0, kVll, kF, c, LoadArrangement::kParallel, 0};
+    lp.phases = phases;
+    try {
+      net.addLoad("ld", "b", lp);
+      ADD_FAILURE() << phases;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  expectThrow(LoadConnection::kStarGrounded, "ba", "phases 'ba' do not fit a star");
+  expectThrow(LoadConnection::kStarGrounded, "", "phases '' do not fit a star");
+  expectThrow(LoadConnection::kDelta, "ac", "phases 'ac' do not fit a delta");
+  expectThrow(LoadConnection::kStarFloating, "c", "a floating star needs at least two phases");
+}
+
 }  // namespace
 }  // namespace mg::net
