@@ -208,6 +208,28 @@ TEST(ZipLoad, SnapshotContinuesBitIdentically) {
   }
 }
 
+// The ZIP element's work is serial (beginStep on the calling thread, after the fused phase): any
+// thread count gives the same bits.
+TEST(ZipLoad, BitIdenticalForAnyThreadCount) {
+  Rig a = rig(kMix, 0.9, 0.05, 0.5e-3);
+  Rig b = rig(kMix, 0.9, 0.05, 0.5e-3);
+  SolverOptions two;
+  two.threads = 2;
+  two.adaptive_threads = false;
+  Solver sa(*a.net);
+  Solver sb(*b.net, two);
+  const Nodes3 n = a.net->bus("b").nodes;
+  for (int k = 0; k < 6000; ++k) {
+    if (k == 3000) {
+      a.fault->command(true);
+      b.fault->command(true);
+    }
+    sa.step();
+    sb.step();
+    for (int ph = 0; ph < 3; ++ph) ASSERT_EQ(sa.voltage(n[ph]), sb.voltage(n[ph])) << k;
+  }
+}
+
 TEST(ZipLoad, StepLoopDoesNotAllocate) {
   Rig r = rig(kMix, 0.9);
   Solver s(*r.net);
