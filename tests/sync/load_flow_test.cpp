@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <complex>
 #include <cstdio>
@@ -323,6 +324,60 @@ TEST(LoadFlow, OverloadDoesNotConvergeAndNamesAUnit) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("inverter 'inv"), std::string::npos) << e.what();
   }
+}
+
+// ZIP loads (network/zip_load.h) behind a grid source: the load flow's fixed point on each leg's
+// factor gives the voltage at which the law holds, and the stepped network started from it stays
+// there: the first cycle's P and Q equal the last of a 0.5 s run (measured: 2.5e-7 apart) and
+// the ZIP law at the solved voltage (to the lag's (w dt)^2 of k_max P0; measured 4.7e-6).
+TEST(LoadFlow, ZipLoadsStartSettledBehindAGridSource) {
+  const double dt = 10e-6;
+  net::Network net(dt);
+  net.addBus("b");
+  net::SourceParams sp;
+  sp.r_ohm = 0.2;
+  sp.l_H = 2e-3;  // a weak source: the bus sits near 0.93 pu
+  auto* src = net.addSource("grid", "b", sp);
+  net::LoadParams lp;
+  lp.p_W = 20e3;
+  lp.q_var = 8e3;
+  lp.has_zip = true;
+  lp.zip = {0.2, 0.3, 0.5, 0.7};
+  net::ZipLoad* zip = net.addLoad("load", "b", lp);
+  net::Solver solver(net);
+  const LoadFlowResult r = loadFlow(net, nullptr, nullptr);
+  setSteadyState(r, solver, net, nullptr, nullptr);
+  const double k0 = zip->legFactor(0);
+  const auto& nb = net.bus("b").nodes;
+  const int cycle = static_cast<int>(std::llround(0.02 / dt));
+  auto power = [&] {
+    double p = 0.0, q = 0.0;
+    for (int n = 0; n < cycle; ++n) {
+      solver.step();
+      const Eigen::Vector3d v(solver.voltage(nb[0]), solver.voltage(nb[1]), solver.voltage(nb[2]));
+      const Eigen::Vector3d i = src->current();
+      p += v.dot(i);
+      q += ((v[1] - v[2]) * i[0] + (v[2] - v[0]) * i[1] + (v[0] - v[1]) * i[2]) / std::sqrt(3.0);
+    }
+    return std::array<double, 2>{p / cycle, q / cycle};
+  };
+  const auto first = power();
+  const double x = std::abs(r.v[nb[0]]) / (400.0 / std::sqrt(3.0));
+  const double law = 0.2 * x * x + 0.3 * x + 0.5;
+  for (int n = 0; n < 24; ++n) power();
+  const auto last = power();
+  std::printf(
+      "[ measured ] ZIP steady start at %.4f pu: P %.3f W first cycle, %.3f W at 0.5 s, "
+      "law %.3f W; k %.9f -> %.9f\n",
+      x, first[0], last[0], 20e3 * law, k0, zip->legFactor(0));
+  EXPECT_LT(x, 0.97);
+  EXPECT_NEAR(first[0], last[0], 1e-6 * 20e3);
+  EXPECT_NEAR(first[1], last[1], 1e-6 * 20e3);
+  EXPECT_NEAR(first[0], 20e3 * law, 4e-5 * 20e3);
+  EXPECT_NEAR(first[1], 8e3 * law, 4e-5 * 20e3);
+  // The lag's error moves the stepped equilibrium off the phasor one by a few 1e-6 of P, the
+  // factor by 5e-7 (measured).
+  EXPECT_NEAR(zip->legFactor(0), k0, 2e-6);
 }
 
 }  // namespace
