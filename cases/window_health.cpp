@@ -60,7 +60,7 @@ SettleTest settleTest(std::span<const double> y, double tolerance) {
 DampedMode dampedMode(std::span<const double> y, double cycle_s) {
   DampedMode m;
   const std::size_t n = y.size();
-  if (n < kMinCycles || !(cycle_s > 0)) return m;
+  if (n < kMinModeCycles || !(cycle_s > 0)) return m;
   // Scaled about the mean so the normal equations are well conditioned whatever the unit.
   double mean = 0.0, scale = 0.0;
   for (double v : y) mean += v;
@@ -94,8 +94,10 @@ DampedMode dampedMode(std::span<const double> y, double cycle_s) {
   if (!(disc < 0)) return m;  // real poles: no oscillation
   const std::complex<double> z(0.5 * a1, 0.5 * std::sqrt(-disc));
   const std::complex<double> s = std::log(z) / cycle_s;
+  const double f_Hz = std::abs(s.imag()) / (2.0 * std::numbers::pi);
+  if (static_cast<double>(n) * cycle_s * f_Hz < 1.0) return m;  // less than one period seen
   m.found = true;
-  m.f_Hz = std::abs(s.imag()) / (2.0 * std::numbers::pi);
+  m.f_Hz = f_Hz;
   m.zeta = -s.real() / std::abs(s);
   return m;
 }

@@ -13,7 +13,12 @@
 //   dampedMode: the slow mode of the cycle means, from the linear prediction
 //     y_k = a1 y_{k-1} + a2 y_{k-2} + c fitted by least squares (exact for one damped sinusoid
 //     on a constant): the poles z of z^2 - a1 z - a2, s = ln(z) / T, f = Im(s) / 2 pi and the
-//     damping ratio zeta = -Re(s) / |s|. No mode (found false) when the poles are real.
+//     damping ratio zeta = -Re(s) / |s|. No mode (found false) when the poles are real, or when
+//     the K means span less than one period of it (K T f < 1): a ramp or a bend over a part of a
+//     period fits a "mode" whose frequency and damping the window cannot tell apart from a
+//     trend; and none from fewer than kMinModeCycles means: the fit's K - 2 equations then
+//     number less than twice its 3 unknowns, and 5 means (a 0.1 s fault window) are fitted
+//     exactly by some "mode" whatever they hold (a 20 Hz growing one from a bend in a fault's P).
 #pragma once
 
 #include <array>
@@ -26,6 +31,7 @@
 namespace mg::cases::metrics {
 
 inline constexpr std::size_t kMinCycles = 5;
+inline constexpr std::size_t kMinModeCycles = 8;  // dampedMode: K - 2 >= 2 x 3 unknowns
 
 // Means of consecutive blocks of `block` samples (the last partial block left out).
 std::vector<double> blockMeans(std::span<const double> x, std::size_t block);
@@ -46,7 +52,7 @@ struct DampedMode {
   bool found = false;
   double f_Hz = kNaN, zeta = kNaN;
 };
-// `cycle_s`: the spacing T of the cycle means. Needs kMinCycles means.
+// `cycle_s`: the spacing T of the cycle means. Needs kMinModeCycles means.
 DampedMode dampedMode(std::span<const double> cycle_means, double cycle_s);
 // Phase [deg] of the component at f_Hz of the cycle means about their mean:
 // arg sum_k (y_k - mean) exp(-j 2 pi f k T), so y_k = c + A cos(2 pi f k T + phi) gives phi

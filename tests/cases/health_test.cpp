@@ -36,7 +36,8 @@ std::vector<double> dampedSinusoid(double f_Hz, double zeta, double t_s, int n, 
 TEST(DampedMode, RecoversFrequencyAndDampingOfADampedSinusoid) {
   for (const auto& [f, zeta] : std::vector<std::pair<double, double>>{
            {2.0, 0.03}, {2.0, 0.3}, {0.7, 0.0}, {6.0, -0.02}, {11.0, 0.1}}) {
-    const auto y = dampedSinusoid(f, zeta, 0.02, 25, 5000.0);
+    // 25 cycle means (0.5 s), 75 for 0.7 Hz: at least one period (1.05 of it).
+    const auto y = dampedSinusoid(f, zeta, 0.02, f < 2.0 ? 75 : 25, 5000.0);
     const metrics::DampedMode m = metrics::dampedMode(y, 0.02);
     ASSERT_TRUE(m.found) << f << " Hz, zeta " << zeta;
     EXPECT_NEAR(m.f_Hz, f, 1e-9 * f) << zeta;
@@ -72,6 +73,22 @@ TEST(DampedMode, NoModeInAnExponentialOrTooShort) {
   EXPECT_FALSE(metrics::dampedMode(y, 0.02).found);
   EXPECT_FALSE(metrics::dampedMode(std::vector<double>(30, 4.0), 0.02).found);
   EXPECT_FALSE(metrics::dampedMode(dampedSinusoid(2, 0.1, 0.02, 4, 0), 0.02).found);
+}
+
+// Less than one period in the window: the fit is exact for a clean sinusoid, but a window cannot
+// tell a part of a period from a trend, so no mode is reported (window_health.h). Just over one
+// period it is.
+TEST(DampedMode, NoModeFromLessThanOnePeriod) {
+  // 2.9 Hz over 5 cycle means (0.1 s, a fault window): 0.29 of a period, growing.
+  EXPECT_FALSE(metrics::dampedMode(dampedSinusoid(2.9, -0.25, 0.02, 5, 100.0), 0.02).found);
+  EXPECT_FALSE(metrics::dampedMode(dampedSinusoid(2.0, 0.05, 0.02, 24, 100.0), 0.02).found);
+  // 20 Hz over 7 means holds 2.8 periods, but 7 means are too few to tell a mode (kMinModeCycles).
+  EXPECT_FALSE(metrics::dampedMode(dampedSinusoid(20.0, 0.05, 0.02, 7, 100.0), 0.02).found);
+  EXPECT_TRUE(metrics::dampedMode(dampedSinusoid(20.0, 0.05, 0.02, 8, 100.0), 0.02).found);
+  const metrics::DampedMode m =
+      metrics::dampedMode(dampedSinusoid(2.0, 0.05, 0.02, 26, 100.0), 0.02);
+  ASSERT_TRUE(m.found);  // 26 means: 1.04 periods
+  EXPECT_NEAR(m.f_Hz, 2.0, 1e-9);
 }
 
 TEST(SettleTest, TrendAndOscillationOfKnownSignals) {
