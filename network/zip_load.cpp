@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "core/error.h"
 
@@ -11,6 +12,7 @@ ZipLoad::ZipLoad(std::string name, const PassiveBank* bank, const ZipParams& zip
                  double dt_s)
     : Element(std::move(name)), bank_(bank), zip_(zip), dt_s_(dt_s) {
   steps_ = 1.0 / (f0_Hz * dt_s);
+  c2_ = 2.0 * std::cos(2.0 * std::numbers::pi * f0_Hz * dt_s);
   // A period a whole number of steps to rounding is one.
   if (std::abs(steps_ - std::round(steps_)) <= 1e-9 * steps_) steps_ = std::round(steps_);
   const int m = static_cast<int>(std::floor(steps_));
@@ -66,7 +68,7 @@ void ZipLoad::beginStep(const StepContext&, const double* v) {
     double i_nom = 0.0;
     for (int n = 0; n < leg.spec.item_count; ++n) i_nom += bank_->current(leg.spec.items[n]);
     leg.k = primed_ ? factor(legRms(j), leg.spec.v0_rms_V) : 1.0;
-    leg.i_comp = (leg.k / k_max - 1.0) * (2.0 * i_nom - leg.i_prev);
+    leg.i_comp = (leg.k / k_max - 1.0) * (c2_ * i_nom - leg.i_prev);
     leg.i_prev = i_nom;
   }
 }

@@ -10,10 +10,13 @@
 // The matrix stays constant: the leg's impedance in it is Z0 / k_max (the load at k_max P0, k_max
 // Q0: network.cpp loadLegs), the most the law asks for, and this element adds beside it a current
 // source from the leg's f to its t node that gives back what the law does not draw,
-//     i_comp(t1) = (k(V)/k_max - 1) i_mat^(t1),   i_mat^(t1) = 2 i_mat(t0) - i_mat(t0 - dt),
+//     i_comp(t1) = (k(V)/k_max - 1) i_mat^(t1),
+//     i_mat^(t1) = 2 cos(w0 dt) i_mat(t0) - i_mat(t0 - dt),
 // i_mat the current of the leg's matrix impedance (read from the passive bank at beginStep, after
-// every update: the solver runs a plain beginStep after the fused phase), extrapolated linearly to
-// t1. Why the legs at k_max and not at Z0 (with i_comp = (k - 1) i_nom): the explicit source
+// every update: the solver runs a plain beginStep after the fused phase), extrapolated to t1 by
+// the recurrence of a sinusoid at the nominal w0 = 2 pi f0 (exact for one: the stepped network's
+// steady state at w0 is a sampled sinusoid at w0, its warping being in the impedances only).
+// Why the legs at k_max and not at Z0 (with i_comp = (k - 1) i_nom): the explicit source
 // closes a loop through the impedance the network presents at the step's scale (a source's
 // 2L/dt, 100 ohm for 0.5 mH at 10 us) over the leg's; with i_nom(n+1) = -a (2 i_nom(n) -
 // i_nom(n-1)), a = (k - 1) Zeq/Z0, the roots of z^2 + 2 a z - a leave the unit circle at a = 1/3,
@@ -24,11 +27,13 @@
 // At a fault the source is exactly 0 (k = k_max). tests/network/zip_load_test.cpp:
 // StableAtABoltedFaultAndRecovers, StableBehindAWeakSource.
 //
-// Lag and error: the source is one step behind; the extrapolation's error on a sinusoid is
-// (w dt)^2 of i_mat (1e-5 at 50 Hz, 10 us: 4e-5 at 20 us), times |k/k_max - 1| <= 1, in phase
-// with it, so P and Q are off the law by at most (w dt)^2 of k_max P0 (measured: 5e-6 P0 at
-// 0.9, 1.0 and 1.1 pu). k follows V over its one-cycle window: a voltage step reaches the law
-// after one cycle (and below v_min after one cycle of the fault).
+// Lag and error: the source is one step behind; its extrapolation is exact for a sinusoid at w0
+// and errs by 2 (cos(w0 dt) - cos(w dt)) = (w0 dt)^2 (w - w0)/w0 of i_mat at w (6e-7 at 49.6 Hz,
+// 20 us), times |k/k_max - 1| <= 1. (A linear extrapolation, 2 i(t0) - i(t0 - dt), erred by
+// (w dt)^2 = 4e-5 at 50 Hz and 20 us: the steady start of the CIGRE LV case then drifted off its
+// load flow by 3e-6 pu.) The 0.9, 1.0 and 1.1 pu tests measure P and Q within 7e-7 of P0 of the
+// law (5e-6 with the linear extrapolation). k follows V over its one-cycle window: a voltage step
+// reaches the law after one cycle (and below v_min after one cycle of the fault).
 //
 // V is the rms of the leg voltage u = v_f - v_t over the last nominal cycle T = 1/f0 of the
 // solutions at the step boundaries: a ring of M + 1 samples of u^2, M = floor(T/dt), preallocated
@@ -116,6 +121,7 @@ class ZipLoad : public Element {
   double dt_s_;
   int ring_ = 0;         // samples per leg: floor(T/dt) + 1
   double steps_ = 0.0;   // T/dt
+  double c2_ = 2.0;      // 2 cos(w0 dt): the extrapolation's coefficient
   double frac_ = 0.0;    // weight of the oldest sample
   int head_ = 0;         // index of the newest sample (the same for every leg)
   bool primed_ = false;  // the window holds a whole cycle (set by setSteadyState, or after T)

@@ -71,9 +71,10 @@ const ZipParams kMix{0.3, 0.3, 0.4, 0.7};
 
 double law(const ZipParams& z, double x) { return z.z * x * x + z.i * x + z.p; }
 
-// The lag's error: i_comp uses the extrapolated nominal current, 2 i(n) - i(n-1), whose error on a
-// sinusoid is (w dt)^2 of its amplitude (1e-5 at 50 Hz, 10 us), times |k - 1| <= 0.3 here; the
-// window rms is exact (2000 steps a cycle). Tolerance 2e-5 of P0: a few times the bound.
+// The lag's error: i_comp uses the nominal current extrapolated by the recurrence of a sinusoid
+// at f0, 2 cos(w0 dt) i(n) - i(n-1), exact at the source's 50 Hz; the window rms is exact (2000
+// steps a cycle). Measured within 6.3e-7 of P0 of the law (5e-6 with the linear extrapolation
+// 2 i(n) - i(n-1), whose error is (w dt)^2 = 1e-5 of the current). Tolerance 2e-6 of P0.
 TEST(ZipLoad, DrawsTheZipLawAt09And10And11Pu) {
   for (const double x : {0.9, 1.0, 1.1}) {
     Rig r = rig(kMix, x);
@@ -82,8 +83,8 @@ TEST(ZipLoad, DrawsTheZipLawAt09And10And11Pu) {
     const Pq m = measure(s, r);
     std::printf("ZIP at %.1f pu: P = %.4f W (law %.4f), Q = %.4f var (law %.4f)\n", x, m.p_W,
                 kP0 * law(kMix, x), m.q_var, kQ0 * law(kMix, x));
-    EXPECT_NEAR(m.p_W, kP0 * law(kMix, x), 2e-5 * kP0) << x;
-    EXPECT_NEAR(m.q_var, kQ0 * law(kMix, x), 2e-5 * kP0) << x;
+    EXPECT_NEAR(m.p_W, kP0 * law(kMix, x), 2e-6 * kP0) << x;
+    EXPECT_NEAR(m.q_var, kQ0 * law(kMix, x), 2e-6 * kP0) << x;
   }
 }
 
@@ -92,8 +93,8 @@ TEST(ZipLoad, SeriesArrangementFollowsTheLawToo) {
   Solver s(*r.net);
   s.runUntil(0.1);
   const Pq m = measure(s, r);
-  EXPECT_NEAR(m.p_W, kP0 * law(kMix, 0.9), 2e-5 * kP0);
-  EXPECT_NEAR(m.q_var, kQ0 * law(kMix, 0.9), 2e-5 * kP0);
+  EXPECT_NEAR(m.p_W, kP0 * law(kMix, 0.9), 2e-6 * kP0);
+  EXPECT_NEAR(m.q_var, kQ0 * law(kMix, 0.9), 2e-6 * kP0);
 }
 
 // Below v_min the I and P parts are impedances at k(v_min): P = P0 k(v_min) (V/V0)^2.
