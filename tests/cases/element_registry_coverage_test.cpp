@@ -14,6 +14,7 @@
 #include "inverters/inverter_bank.h"
 #include "network/network.h"
 #include "network/passive_bank.h"
+#include "network/zip_load.h"
 #include "sync/outer_loops.h"
 #include "tests/network/element_registry.h"
 
@@ -28,7 +29,8 @@ std::string className(const net::Element& e) {
   if (typeid(e) == typeid(net::Switch)) return "Switch";
   if (typeid(e) == typeid(net::Transformer)) return "Transformer";
   if (typeid(e) == typeid(inv::InverterBank)) return "InverterBank";
-  if (typeid(e) == typeid(sync::OuterLoops)) return test::kNoCompanion;
+  if (typeid(e) == typeid(sync::OuterLoops)) return "OuterLoops";
+  if (typeid(e) == typeid(net::ZipLoad)) return "ZipLoad";
   return typeid(e).name();
 }
 
@@ -57,7 +59,8 @@ TEST(ElementRegistryCoverage, EveryElementOfEveryShippedCaseIsRegistered) {
     for (const auto& e : m.net->elements()) {
       const std::string c = className(*e);
       seen.insert(c);
-      if (c == test::kNoCompanion) {
+      const auto& none = test::noCompanionClasses();
+      if (std::find(none.begin(), none.end(), c) != none.end()) {
         // No companion: no conductance and no history current.
         net::SparseMatrix g;
         e->stampMatrix(g.beginRecord());

@@ -48,10 +48,10 @@ using net::NodeId;
 
 // The element classes the solver steps, each with its registry entries: the network's in
 // element_registry_test.cpp (entries named "<class>/..."), InverterBank's in
-// tests/inverters/filter_registry_test.cpp. OuterLoops (sync/) stamps nothing and has no
-// companion (tests/cases/element_registry_coverage_test.cpp checks that). Each of those tests
-// checks that its entries' classes are these; the coverage test checks that every element of
-// every shipped case is of one of them.
+// tests/inverters/filter_registry_test.cpp. OuterLoops and ZipLoad have no companion
+// (noCompanionClasses below; tests/cases/element_registry_coverage_test.cpp checks that). Each of
+// those tests checks that its entries' classes are these; the coverage test checks that every
+// element of every shipped case is of one of them.
 inline const std::vector<std::string>& registeredClasses() {
   static const std::vector<std::string> k{"PassiveBank", "ThreePhaseSource", "Switch",
                                           "InverterBank", "Transformer"};
@@ -64,7 +64,17 @@ inline const std::vector<std::string>& notYetInCases() {
   static const std::vector<std::string> k{};
   return k;
 }
-inline const char* kNoCompanion = "OuterLoops";
+// Element classes with no companion of their own, so no registry entry: each must stamp no
+// conductance (the coverage test checks it). OuterLoops (sync/) stamps nothing; ZipLoad
+// (network/zip_load.h) is an explicit current source beside its load's passive-bank legs (which
+// the PassiveBank entries check), one step behind, reading the bank's currents: the registry's
+// energy, stamp and oracle checks do not apply to it, and tests/network/zip_load_test.cpp checks
+// it against the ZIP law, at a fault, behind a weak source, across a snapshot, for any thread
+// count and for allocation.
+inline const std::vector<std::string>& noCompanionClasses() {
+  static const std::vector<std::string> k{"OuterLoops", "ZipLoad"};
+  return k;
+}
 
 // A branch of a kind: its current runs from f to t.
 struct Port {
