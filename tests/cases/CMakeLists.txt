@@ -16,6 +16,7 @@ add_executable(cases_tests
   steady_state_test.cpp
   health_test.cpp
   faults_test.cpp
+  cigre_lv_test.cpp
   transformer_test.cpp
   element_registry_coverage_test.cpp
   plots_test.cpp
