@@ -809,8 +809,15 @@ BranchWindow branchWindow(const BranchSamples& s, double dt_s, double f_nominal_
   const auto p_from = branchPower(lineSpans(s.v_from, dt_s, out.f_Hz), i_span, dt_s, out.f_Hz);
   out.p_from_W = p_from[0];
   out.q_from_var = p_from[1];
+  const bool own_to = !s.i_to[0].empty();
+  const auto i_to_span = own_to ? lineSpans(s.i_to, dt_s, out.f_Hz) : i_span;
+  if (own_to) {
+    for (int k = 0; k < 3; ++k) out.i_to_rms_A[k] = rms(i_to_span[k]);
+    if (lineSpanSamples(s.i_to[0].size(), dt_s, out.f_Hz) > 0)
+      out.sequence_to = sequenceOver(i_to_span, dt_s, out.f_Hz);
+  }
   if (!s.v_to[0].empty()) {
-    const auto p_to = branchPower(lineSpans(s.v_to, dt_s, out.f_Hz), i_span, dt_s, out.f_Hz);
+    const auto p_to = branchPower(lineSpans(s.v_to, dt_s, out.f_Hz), i_to_span, dt_s, out.f_Hz);
     out.p_to_W = p_to[0];
     out.q_to_var = p_to[1];
   }

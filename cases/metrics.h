@@ -328,6 +328,10 @@ double angleDeg(std::complex<double> x);
 //     for a balanced set, not in a fault.)
 struct BranchSamples {
   std::array<std::span<const double>, 3> i, v_from, v_to;
+  // The current at the to end where it is not i (a transformer's winding-2 line currents into the
+  // to bus); empty: i. Its rms and sequence then go to i_to_rms_A and sequence_to, and p_to_W,
+  // q_to_var use it.
+  std::array<std::span<const double>, 3> i_to;
   std::size_t dc_from = 0;  // the sample the dc offset counts from
 };
 struct BranchWindow {
@@ -336,6 +340,8 @@ struct BranchWindow {
       dc_offset_A{kNaN, kNaN, kNaN};
   Sequence sequence{{kNaN, kNaN}, {kNaN, kNaN}, {kNaN, kNaN}};
   double p_from_W = kNaN, q_from_var = kNaN, p_to_W = kNaN, q_to_var = kNaN;
+  std::array<double, 3> i_to_rms_A{kNaN, kNaN, kNaN};  // with BranchSamples::i_to only
+  Sequence sequence_to{{kNaN, kNaN}, {kNaN, kNaN}, {kNaN, kNaN}};
 };
 BranchWindow branchWindow(const BranchSamples& s, double dt_s, double f_nominal_Hz);
 // Per phase k, at the from end: {P_k, Q_k}, P_k the mean of v_k i_k and Q_k = Im(V_k conj I_k) of

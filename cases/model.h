@@ -67,8 +67,9 @@ struct WindowPlan {
     std::string name;
     std::array<int, 3> i{-1, -1, -1};           // series of each phase's current; -1: none (0 A)
     std::array<double, 3> sign{1.0, 1.0, 1.0};  // the phase current is sign * the series
-    int from = -1, to = -1;                     // buses (index in the case); to: lines only
-    std::int64_t dc_from = 0;                   // samples into the window (the application)
+    int from = -1, to = -1;  // buses (index in the case); to: lines and transformers only
+    std::array<int, 3> i_to{-1, -1, -1};  // series of the to end's current (transformers)
+    std::int64_t dc_from = 0;             // samples into the window (the application)
   };
   std::vector<BusTap> buses;
   std::vector<InverterTap> inverters;
@@ -209,13 +210,17 @@ struct BranchCurrents {
   std::string name;
   std::array<const double*, 3> i{};
   std::array<double, 3> sign{1.0, 1.0, 1.0};
-  std::string from, to;  // to: "" but for lines
+  std::string from, to;  // to: "" but for lines and transformers
+  // A transformer's winding-2 line currents into bus `to` (metrics::BranchSamples::i_to); null:
+  // the current at the to end is i.
+  std::array<const double*, 3> i_to{};
 };
-BranchCurrents lineCurrents(const Model& m, const std::string& name);     // kinds/line.cpp
-BranchCurrents breakerCurrents(const Model& m, const std::string& name);  // kinds/breaker.cpp
-BranchCurrents sourceCurrents(const Model& m, const std::string& name);   // kinds/source.cpp
-BranchCurrents faultCurrents(const Model& m, const std::string& name);    // kinds/fault.cpp
-BranchCurrents loadCurrents(const Model& m, const std::string& name);     // kinds/load.cpp
+BranchCurrents lineCurrents(const Model& m, const std::string& name);         // kinds/line.cpp
+BranchCurrents breakerCurrents(const Model& m, const std::string& name);      // kinds/breaker.cpp
+BranchCurrents sourceCurrents(const Model& m, const std::string& name);       // kinds/source.cpp
+BranchCurrents faultCurrents(const Model& m, const std::string& name);        // kinds/fault.cpp
+BranchCurrents loadCurrents(const Model& m, const std::string& name);         // kinds/load.cpp
+BranchCurrents transformerCurrents(const Model& m, const std::string& name);  // transformer.cpp
 // summary.json's sequence fields <q>0_<unit>, <q>0_deg, <q>1_..., <q>2_... of s.
 void sequenceJson(const metrics::Sequence& s, const char* q, const char* unit, Json& j);
 void tapBranches(const Model& m, WindowPlan& plan,

@@ -1,4 +1,5 @@
-// Branches' window metrics: the faults, and the lines, breakers and sources with a current probe
+// Branches' window metrics: the faults, and the lines, breakers, sources, loads and transformers
+// with a probe
 // (metrics::branchWindow), and the buses' voltage series they and the probed buses' sequence
 // voltages need. Each kind's file says which currents and buses its element has (tapLine in
 // line.cpp, ...); this file keeps their series and writes summary.json's "faults" and "branches".
@@ -67,6 +68,9 @@ struct BranchSeries {
   std::array<std::vector<double>, 3> i;
   metrics::BranchSamples s;
 };
+bool isTwoEnded(const char* kind) {
+  return std::string(kind) == "line" || std::string(kind) == "transformer";
+}
 void branchSeries(const WindowPlan& w, const WindowPlan::BranchTap& t, BranchSeries& out) {
   const auto n = static_cast<std::size_t>(w.tap.length());
   for (int k = 0; k < 3; ++k) {
@@ -76,6 +80,7 @@ void branchSeries(const WindowPlan& w, const WindowPlan::BranchTap& t, BranchSer
       for (std::size_t j = 0; j < x.size() && j < n; ++j) out.i[k][j] = t.sign[k] * x[j];
     }
     out.s.i[k] = out.i[k];
+    if (t.i_to[k] >= 0) out.s.i_to[k] = w.tap.span(t.i_to[k]);
   }
   const auto* from = busVoltageSeries(w, t.from);
   const auto* to = busVoltageSeries(w, t.to);
@@ -100,6 +105,11 @@ Json branchWindowJson(const Model& m, const WindowPlan& w, const WindowPlan::Bra
   j["dc_offset_A"] = triple(r.dc_offset_A);
   j["dc_from_s"] = static_cast<double>(w.tap.n0 + t.dc_from) * m.dt;
   sequenceJson(r.sequence, "i", "A", j);
+  if (std::string(t.kind) == "transformer") {
+    // Winding 2's line currents into bus `to` (i: winding 1's, drawn from bus `from`).
+    j["i_to_rms_A"] = triple(r.i_to_rms_A);
+    sequenceJson(r.sequence_to, "i_to", "A", j);
+  }
   if (std::string(t.kind) == "load") {
     // Per phase, at its bus: P the mean of v_k i_k, Q the fundamental Im(V_k conj I_k), over the
     // window's whole cycles (metrics::branchPower per phase; a delta's legs' powers split
@@ -108,7 +118,7 @@ Json branchWindowJson(const Model& m, const WindowPlan& w, const WindowPlan::Bra
     j["p_phase_W"] = triple(ph[0]);
     j["q_phase_var"] = triple(ph[1]);
   }
-  if (std::string(t.kind) == "line") {
+  if (isTwoEnded(t.kind)) {
     j["p_from_W"] = numberOrNull(r.p_from_W);
     j["q_from_var"] = numberOrNull(r.q_from_var);
     j["p_to_W"] = numberOrNull(r.p_to_W);
@@ -179,6 +189,7 @@ void addBranchTap(const Model& m, WindowPlan& plan, const BranchCurrents& c) {
   t.name = c.name;
   for (int k = 0; k < 3; ++k) {
     if (c.i[k] != nullptr) t.i[k] = plan.tap.add(c.i[k]);
+    if (c.i_to[k] != nullptr) t.i_to[k] = plan.tap.add(c.i_to[k]);
     t.sign[k] = c.sign[k];
   }
   t.from = busIndex(m.spec, c.from);
@@ -197,7 +208,8 @@ void tapBranches(const Model& m, WindowPlan& plan,
       {{&kLineProbe, lineCurrents},
        {&kBreakerProbe, breakerCurrents},
        {&kSourceProbe, sourceCurrents},
-       {&kLoadProbe, loadCurrents}};
+       {&kLoadProbe, loadCurrents},
+       {&kTransformerProbe, transformerCurrents}};
   for (const auto& [probe, currents] : kinds)
     for (const std::string& name : probedNames(m, probe))
       if (wanted(name)) addBranchTap(m, plan, currents(m, name));

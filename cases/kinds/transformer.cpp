@@ -193,6 +193,25 @@ void connect(const Case& c, Topology& t) {
 
 }  // namespace
 
+// Its line currents: winding 1's drawn from bus `from` (i), winding 2's delivered into bus `to`
+// (i_to): summary.json's branch of kind "transformer" (p_from_W - p_to_W its losses).
+BranchCurrents transformerCurrents(const Model& m, const std::string& name) {
+  BranchCurrents c;
+  c.kind = "transformer";
+  c.name = name;
+  const net::Transformer* t = m.transformers.at(name);
+  for (int k = 0; k < 3; ++k) {
+    c.i[k] = t->lineCurrent1Ptr(k);
+    c.i_to[k] = t->lineCurrent2Ptr(k);
+  }
+  for (const auto& x : m.spec.transformers())
+    if (x.name() == name) {
+      c.from = x.from();
+      c.to = x.to();
+    }
+  return c;
+}
+
 const ElementKind kTransformerKind{"transformers", "transformer", fill, validate,
                                    connect,        condition,     build};
 const ProbeKind kTransformerProbe{"xfmr", "transformers", "transformer", check, resolve};

@@ -439,3 +439,50 @@ inverters {
 
 }  // namespace
 }  // namespace mg::cases
+
+namespace mg::cases {
+namespace {
+
+// summary.json's branch of kind "transformer" (a probed transformer): winding 1's line currents
+// and P, Q at bus `from`, winding 2's (i_to) and P, Q at bus `to`. Its losses p_from_W - p_to_W
+// against the nameplate's circuit worked by hand: copper 3 R_s I_2^2 with R_s = pcu v2^2 / S^2 (r =
+// pcu/S on the winding-2 base (v2/sqrt3)^2 / (S/3)), R_s carrying winding 2's line current (yn);
+// core p0 (V_1 / v1)^2 (R_m across each delta leg, V_1 the HV line-to-line rms, from the mv bus's
+// phase rms times sqrt3: the 20 kV side is balanced to 1e-6). Both P means and rms are over the
+// same whole cycles, so harmonics count alike in both; tolerance 1e-5 of the 1.1 kW loss.
+TEST(TransformerCase, WindowMetricsGiveBothSidesAndTheLosses) {
+  const std::string text =
+      readFile(std::string(MG_SOURCE_DIR) + "/cases/microgrid/grid_transformer_lv.pbtxt");
+  Simulation sim(loadCaseText(text, "case.pbtxt", {}, "x"));
+  const RunResult r = sim.run({"", true, false});
+  ASSERT_EQ(r.exit_code, 0) << r.error;
+  const Json* t = nullptr;
+  for (const auto& b : r.summary["branches"])
+    if (b["name"] == "t1") t = &b;
+  ASSERT_NE(t, nullptr);
+  EXPECT_EQ((*t)["kind"], "transformer");
+  const Json& w = (*t)["windows"][0];
+  ASSERT_EQ(w["name"], "steady");
+  double v1 = 0.0;
+  for (const auto& b : r.summary["buses"])
+    if (b["name"] == "mv")
+      for (int k = 0; k < 3; ++k) v1 += b["windows"][0]["v_rms_V"][k].get<double>() / 3.0;
+  v1 *= std::sqrt(3.0);
+  const double s = 500e3, pcu = 5250, p0 = 950, v1n = 20e3, v2n = 400;
+  const double r_s = pcu * v2n * v2n / (s * s);
+  double copper = 0.0;
+  for (int k = 0; k < 3; ++k) copper += r_s * std::pow(w["i_to_rms_A"][k].get<double>(), 2);
+  const double core = p0 * (v1 / v1n) * (v1 / v1n);
+  const double loss = w["p_from_W"].get<double>() - w["p_to_W"].get<double>();
+  std::printf("[ measured ] losses %.4f W, copper %.4f + core %.4f = %.4f W\n", loss, copper, core,
+              copper + core);
+  EXPECT_NEAR(loss, copper + core, 1e-5 * loss);
+  // The two sides' currents by the ratio (balanced, no zero sequence on either side; the
+  // magnetising current, i0 0.5 % of rated, is in winding 1's: within 0.5 % of rated current).
+  const double i1_rated = s / (std::sqrt(3.0) * v1n);
+  EXPECT_NEAR(w["i1_A"].get<double>(), w["i_to1_A"].get<double>() * v2n / v1n, 5e-3 * i1_rated);
+  EXPECT_LT(w["i_to0_A"].get<double>(), 1e-9);
+}
+
+}  // namespace
+}  // namespace mg::cases
