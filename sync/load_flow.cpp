@@ -523,13 +523,15 @@ LoadFlowResult loadFlowAtFactors(const net::Network& net, const inv::InverterBan
 
 // ZIP loads: a fixed-point iteration on each leg's factor k around the Newton above. Each pass
 // solves the network with the ZIP legs as admittances (k - 1) Y0, then sets k from the solved leg
-// voltages; it stops when no k moves by more than kZipTolerance. The map V -> k is a contraction
-// for any load that the network can carry (dk/dV is at most (i + 2 p) / V0 over the load's share
-// of the voltage drop), so the passes converge geometrically; a case where they do not is refused
-// with the load of the largest change.
+// voltages; it stops when no k moves by more than the magnitude tolerance tol_pu of the Newton
+// (a pass cannot settle k finer than the voltages it solves: a Newton stopped at a mismatch of
+// 1e-11 would leave k jittering above a tighter bound, and the case refused). The map V -> k is a
+// contraction for any load that the network can carry (dk/dV is at most (i + 2 p) / V0 over the
+// load's share of the voltage drop), so the passes converge geometrically; a case where they do
+// not is refused with the load of the largest change.
 LoadFlowResult loadFlow(const net::Network& net, const inv::InverterBank* bank,
                         const OuterLoops* outer, const LoadFlowOptions& o) {
-  constexpr double kZipTolerance = 1e-13;
+  const double zip_tolerance = o.tol_pu;
   constexpr int kZipPasses = 100;
   std::vector<net::ZipLoad*> zips;
   for (const auto& e : net.elements())
@@ -547,7 +549,7 @@ LoadFlowResult loadFlow(const net::Network& net, const inv::InverterBank* bank,
       const double c = z->setFactorsFrom(s);
       if (c > change || worst == nullptr) change = std::max(change, c), worst = z;
     }
-    if (change <= kZipTolerance) break;
+    if (change <= zip_tolerance) break;
     if (pass == kZipPasses) {
       const std::string& n = worst->name();
       throw InputError("steady-state initialisation: the ZIP law of load '" +
