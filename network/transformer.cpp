@@ -141,9 +141,13 @@ double Transformer::storedEnergy() const {
   return e;
 }
 
+Transformer::LegAdmittances Transformer::legAdmittances(double omega_eff) const {
+  return {1.0 / Complex(leg_.r_s_ohm, omega_eff * leg_.l_s_H),
+          leg_.l_m_H > 0 ? 1.0 / Complex(0.0, omega_eff * leg_.l_m_H) : Complex(0.0)};
+}
+
 Eigen::Matrix2cd Transformer::portAdmittance(double omega_eff) const {
-  const Complex ys = 1.0 / Complex(leg_.r_s_ohm, omega_eff * leg_.l_s_H);
-  const Complex ym = leg_.l_m_H > 0 ? 1.0 / Complex(0.0, omega_eff * leg_.l_m_H) : Complex(0.0);
+  const auto [ys, ym] = legAdmittances(omega_eff);
   const double n = leg_.n;
   Eigen::Matrix2cd y;
   y << ys / (n * n) + g_m_ + ym, -ys / n, -ys / n, ys;
@@ -159,9 +163,7 @@ void Transformer::stampPhasor(PhasorStamper& y, const PhasorSolution& at) const 
 }
 
 void Transformer::setSteadyState(const PhasorSolution& s) {
-  const double w = s.omega_eff_rad_s;
-  const Complex ys = 1.0 / Complex(leg_.r_s_ohm, w * leg_.l_s_H);
-  const Complex ym = leg_.l_m_H > 0 ? 1.0 / Complex(0.0, w * leg_.l_m_H) : Complex(0.0);
+  const auto [ys, ym] = legAdmittances(s.omega_eff_rad_s);
   for (int k = 0; k < 3; ++k) {
     const Complex u1 = s.at(p1_[k]) - s.at(q1_[k]), u2 = s.at(p2_[k]) - s.at(q2_[k]);
     const Complex is = ys * (u1 / leg_.n - u2), im = ym * u1;

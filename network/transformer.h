@@ -126,6 +126,11 @@ class Transformer : public Element {
   const Ports& q2() const { return q2_; }
 
  private:
+  // The series branch's and the magnetising inductance's admittances at omega_eff.
+  struct LegAdmittances {
+    Complex series, magnetising;
+  };
+  LegAdmittances legAdmittances(double omega_eff) const;
   Eigen::Matrix2cd portAdmittance(double omega_eff) const;
   void lineCurrents();  // line1_, line2_ from the port currents i1_, i2_
   Ports p1_, q1_, p2_, q2_;
