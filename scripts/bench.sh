@@ -50,7 +50,7 @@ if [[ $mode == smoke ]]; then
   cli_rounds=1
   cli_t_end=0.002
   big_t_end=0.0004
-  big_n=100
+  big_n=150  # above the load flow's dense limit (100 units): its sparse path runs too
 fi
 launcher=()
 command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
@@ -100,22 +100,23 @@ for ((r = 0; r < rounds; ++r)); do
 done
 
 # --- microgrid run on generated feeders ---------------------------------------------------
-# One run: its summary.json's wall per step [s] and the peak RSS [KB] (GNU time's %M).
+# One run: its summary.json's wall per step [s], the peak RSS [KB] and the whole process's
+# elapsed time [s] (GNU time's %M and %e: loading, the load flow and the outputs included).
 run_case() {  # run_case BINARY CASE OUT_DIR THREADS EXTRA...
   local bin="$1" case_file="$2" dir="$3" threads="$4"
   shift 4
-  if ! /usr/bin/time -f %M -o "$dir.rss" "$bin" run "$case_file" --out "$dir" --force --quiet \
+  if ! /usr/bin/time -f "%M %e" -o "$dir.rss" "$bin" run "$case_file" --out "$dir" --force --quiet \
     --threads "$threads" "$@" >/dev/null 2>"$dir.err"; then
     tail -5 "$dir.err" >&2
     echo "bench.sh: $bin run $case_file failed" >&2
     return 1
   fi
-  python3 - "$dir/summary.json" "$(cat "$dir.rss")" <<'PY'
+  python3 - "$dir/summary.json" $(cat "$dir.rss") <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
 if s.get("status") != "ok" or not s.get("steps"):
     sys.exit(f"bench.sh: {sys.argv[1]}: status {s.get('status')}")
-print(s["wall_s"] / s["steps"], sys.argv[2])
+print(s["wall_s"] / s["steps"], sys.argv[2], sys.argv[3])
 PY
 }
 cli_n=1000
@@ -149,10 +150,10 @@ for ((r = 0; r < cli_rounds; ++r)); do
     done
   done
 done
-# 1000 and 10000 (--smoke: 100) inverters from a flat start: the steady-state load flow reduces
-# the network to a dense N x N admittance and a dense 2N Jacobian (sync/load_flow.h), which at
-# 10000 units is gigabytes and minutes before the first step; the step loop is the same.
-# Each also without its metric window (the generated case's window over the second half keeps
+# 1000 and 10000 (--smoke: 100) inverters from a flat start (the step loop from the zero state)
+# and from their steady state (the generated cases' default: the load flow's sparse path above
+# 100 units, sync/load_flow.h, then the same steps; its cost is in the elapsed time). The flat
+# ones also without their metric window (the generated case's window over the second half keeps
 # four series per inverter whole and reduces a dozen signals per inverter each step): the step
 # loop alone.
 for n in "$cli_n" "$big_n"; do
@@ -170,6 +171,7 @@ PY
       --snapshot-at "$big_t_end")"
     echo "$kind $n 1 $res $(stat -c %s "$out/${kind}_$n/snapshot.bin")" >>"$out/cli.txt"
   done
+  echo "steady $n 1 $(run_case "$new_cli" "$out/flat_$n.pbtxt" "$out/steady_$n" 1)" >>"$out/cli.txt"
 done
 
 python3 scripts/bench_report.py "$out" "$mode" "$base_rev" "$step_bench" \

@@ -2,8 +2,9 @@
 """The tables of scripts/bench.sh from its run folder (see the top of bench.sh).
 
 Reads OUT/bench_{base,new}_<round>.json (Google Benchmark JSON) and OUT/cli.txt (one line per
-`microgrid run`: "droop SIDE THREADS WALL_PER_STEP_S PEAK_RSS_KB" or
-"flat N 1 WALL_PER_STEP_S PEAK_RSS_KB SNAPSHOT_BYTES"). Exits non-zero only when a result is
+`microgrid run`: "droop SIDE THREADS WALL_PER_STEP_S PEAK_RSS_KB ELAPSED_S",
+"flat N 1 WALL_PER_STEP_S PEAK_RSS_KB ELAPSED_S SNAPSHOT_BYTES" (also "nowin") or
+"steady N 1 WALL_PER_STEP_S PEAK_RSS_KB ELAPSED_S"). Exits non-zero only when a result is
 missing (a benchmark or run that did not run), never on timing.
 """
 import glob
@@ -98,16 +99,19 @@ def load_step(out, name):
 
 
 def read_cli(out):
-    """The droop runs by (side, threads), and the flat-start runs by kind ("flat": the generated
-    case, "nowin": the same without its metric window) and inverter count."""
-    droop, flat = {}, {"flat": {}, "nowin": {}}
+    """The droop runs by (side, threads), the flat-start runs by kind ("flat": the generated
+    case, "nowin": the same without its metric window) and inverter count, and the steady-start
+    runs by inverter count."""
+    droop, flat, steady = {}, {"flat": {}, "nowin": {}}, {}
     for line in open(os.path.join(out, "cli.txt")):
         f = line.split()
         if f[0] == "droop":
             droop.setdefault((f[1], int(f[2])), []).append((float(f[3]), int(f[4])))
+        elif f[0] == "steady":
+            steady[int(f[1])] = (float(f[3]), int(f[4]), float(f[5]))
         else:
-            flat[f[0]][int(f[1])] = (float(f[3]), int(f[4]), int(f[5]))
-    return droop, flat
+            flat[f[0]][int(f[1])] = (float(f[3]), int(f[4]), int(f[6]))
+    return droop, flat, steady
 
 
 def verdict(value, goal, at_least=True):
@@ -134,7 +138,7 @@ def main():
           " thread (less sensitive to a busy host for one-thread benchmarks; meaningless for two)")
     bench_table(base, new, base_cpu, new_cpu, has_base)
 
-    droop, flat = read_cli(out)
+    droop, flat, steady = read_cli(out)
     print()
     print(f"microgrid run, generated {cli_n}-inverter droop feeder (switching, dt = 2 us), "
           "wall per step from summary.json (wall_s / steps):")
@@ -151,6 +155,11 @@ def main():
             print(f"  {n:>6} inverters{what}: {fmt_time(w)} per step, {w / n * 1e9:.1f} ns per "
                   f"inverter-step, peak RSS {rss / 1024:.0f} MiB ({rss * 1024 / n:.0f} B per "
                   f"inverter), snapshot {snap / n:.0f} B per inverter")
+    print("the same feeders from their steady state (the default start: the load flow, then the "
+          "same steps), this tree, one thread:")
+    for n, (w, rss, elapsed) in sorted(steady.items()):
+        print(f"  {n:>6} inverters: {elapsed:.2f} s elapsed in all (loading, load flow, steps, "
+              f"outputs), {fmt_time(w)} per step, peak RSS {rss / 1024:.0f} MiB")
 
     def side_stat(times, name, k):
         return stats(list(times.get(name, {}).values()))[k]

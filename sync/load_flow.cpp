@@ -137,13 +137,20 @@ class PhasorSystem {
     return out;
   }
   const net::PhasorSolution& at() const { return at_; }
+  // Row r of the network's admittance as the elements stamped it (a held node's too, not its
+  // identity row): f(column, value) for each entry.
+  template <class F>
+  void forRow(int r, F&& f) const {
+    // y_ is column-major: the row through the transpose, kept once.
+    if (yt_.rows() == 0) yt_ = y_.transpose();
+    for (SpMat::InnerIterator it(yt_, r); it; ++it) f(static_cast<int>(it.index()), it.value());
+  }
+  int heldBy(int node) const { return fixed_[node]; }  // the unit holding it, or -1
 
  private:
   Complex row(int r, const CVec& x) const {
-    // y_ is column-major: the row through the transpose, kept once.
-    if (yt_.rows() == 0) yt_ = y_.transpose();
     Complex s = 0.0;
-    for (SpMat::InnerIterator it(yt_, r); it; ++it) s += it.value() * x[it.index()];
+    forRow(r, [&](int j, Complex y) { s += y * x[j]; });
     return s;
   }
   net::PhasorSolution at_;
@@ -291,28 +298,136 @@ struct Newton {
   const OuterLoops* outer;
   double dt, t0;
   std::vector<Unit>& units;
+  bool sparse = false;  // LoadFlowMethod: no reduced network, the Newton matrix sparse
   bool w_free = false;
   int x_w = -1, nx = 0;
-  std::unique_ptr<PhasorSystem> sys{};
-  Reduced red{}, red_h{};  // at w and at w + h
+  std::unique_ptr<PhasorSystem> sys{}, sys_h{};  // at w, and at w + h (sparse path)
+  Reduced red{}, red_h{};                        // at w and at w + h (dense path)
   double w_built = -1.0, h = 0.0;
-  bool need_derivative = false;  // the next build also reduces at w + h
+  bool need_derivative = false;  // the next build also solves at w + h
 
   double eff(double w) const { return dt > 0.0 ? net::warpedOmega(w, dt) : w; }
   void build(double w) {
     if (w != w_built) {
       sys = std::make_unique<PhasorSystem>(net, bank, outer, units, w, eff(w), t0);
-      red = reduce(*sys, units);
+      if (!sparse) red = reduce(*sys, units);
       w_built = w;
     }
     if (w_free && need_derivative) {
       need_derivative = false;
       h = 1e-6 * w;
-      PhasorSystem sh(net, bank, outer, units, w + h, eff(w + h), t0);
-      red_h = reduce(sh, units);
+      auto at_h = std::make_unique<PhasorSystem>(net, bank, outer, units, w + h, eff(w + h), t0);
+      if (sparse)
+        sys_h = std::move(at_h);
+      else
+        red_h = reduce(*at_h, units);
     }
   }
+  // Every unit's J_k for the sources v at w (or at w + h): through the reduced network (dense
+  // path) or one solve of the phasor network (sparse path); the same by linearity.
+  CVec currents(const std::vector<Complex>& v, bool at_h) const {
+    const int n = static_cast<int>(units.size());
+    if (!sparse) {
+      const Reduced& r = at_h ? red_h : red;
+      return r.y * Eigen::Map<const CVec>(v.data(), n) + r.jg;
+    }
+    const PhasorSystem& s = at_h ? *sys_h : *sys;
+    const CVec x = s.solve(units, v, true);
+    CVec j(n);
+    for (int k = 0; k < n; ++k) j[k] = seqCurrent(s.currents(x, units[k], true));
+    return j;
+  }
 };
+
+// The sparse path's Newton matrix: the laws' linearisation and the phasor network's in one real
+// system, so that the reduced network (dense, N x N) is never formed. Unknowns: the Newton's
+// (columns 0 .. nx - 1, as the dense Jacobian's), then Re and Im of every node's change dx_i
+// (columns nx + 2 i, nx + 2 i + 1). Rows: the laws (0 .. nx - 1, in the order of the
+// residuals), then two per node:
+//     node i not held:                 sum_j Y_ij dx_j = 0
+//     node i held by unit m, phase p:  dx_i = a_p dv_m,   dv_m = j v_m d(delta_m) + e^{j delta_m}
+//     dE_m the laws of unit k:  as the dense Jacobian, with
+//         dS_k = v_k conj(dJ_k) + dv_k conj(J_k) + v_k conj(dJ_k/dw) dw,
+//         dJ_k = sum_p conj(a_p) sum_j Y_{src_p(k), j} dx_j
+// (Re(w conj(z)) = w_r z_r + w_i z_i, Im(w conj(z)) = w_i z_r - w_r z_i.)
+Eigen::SparseMatrix<double> sparseNewtonMatrix(const Newton& nw, const std::vector<Complex>& v,
+                                               const std::vector<double>& delta, const CVec& jn,
+                                               const CVec& djdw) {
+  const PhasorSystem& sys = *nw.sys;
+  const auto& units = nw.units;
+  const int n = static_cast<int>(units.size()), nodes = sys.nodes(), nx = nw.nx;
+  const int size = nx + 2 * nodes;
+  auto re = [nx](int node) { return nx + 2 * node; };
+  auto im = [nx](int node) { return nx + 2 * node + 1; };
+  std::vector<Eigen::Triplet<double>> t;
+  t.reserve(static_cast<std::size_t>(size) * 8);
+  auto add = [&t](int r, int c, double x) {  // (zeros too: the pattern is the same each time)
+    if (c >= 0) t.emplace_back(r, c, x);
+  };
+  for (int i = 0; i < nodes; ++i) {
+    const int m = sys.heldBy(i);
+    if (m < 0) {
+      sys.forRow(i, [&](int j, Complex y) {
+        add(re(i), re(j), y.real());
+        add(re(i), im(j), -y.imag());
+        add(im(i), re(j), y.imag());
+        add(im(i), im(j), y.real());
+      });
+      continue;
+    }
+    const Unit& u = units[m];
+    const int p = static_cast<int>(std::find(u.src.begin(), u.src.end(), i) - u.src.begin());
+    const Complex g = kPhase[p] * Complex(0.0, 1.0) * v[m],
+                  e = kPhase[p] * std::polar(1.0, delta[m]);
+    t.emplace_back(re(i), re(i), 1.0);
+    t.emplace_back(im(i), im(i), 1.0);
+    add(re(i), u.x_angle, -g.real());
+    add(im(i), u.x_angle, -g.imag());
+    add(re(i), u.x_mag, -e.real());
+    add(im(i), u.x_mag, -e.imag());
+  }
+  int q = 0;
+  for (int k = 0; k < n; ++k) {
+    const Unit& u = units[k];
+    const double e_scale = std::max(u.e_set, 1.0);
+    const bool f_row = u.law == Law::kDroop || u.law == Law::kVsm;
+    const bool e_row = u.law != Law::kFixed;
+    const bool q_in_e = e_row && u.law != Law::kIsochronous;
+    const int rf = f_row ? q++ : -1, re_row = e_row ? q++ : -1;
+    // dS_k's coefficient w on column c: Re into the frequency law, Im into the magnitude law.
+    auto ds = [&](int c, Complex w) {
+      if (f_row) add(rf, c, u.k_f * w.real());
+      if (q_in_e) add(re_row, c, u.n_q * w.imag() / e_scale);
+    };
+    for (int p = 0; p < 3; ++p)
+      sys.forRow(u.src[p], [&](int j, Complex y) {
+        const Complex w = v[k] * std::conj(std::conj(kPhase[p]) * y);
+        // Re(w conj(dx)) = w_r a + w_i b; Im(w conj(dx)) = w_i a - w_r b
+        if (f_row) {
+          add(rf, re(j), u.k_f * w.real());
+          add(rf, im(j), u.k_f * w.imag());
+        }
+        if (q_in_e) {
+          add(re_row, re(j), u.n_q * w.imag() / e_scale);
+          add(re_row, im(j), -u.n_q * w.real() / e_scale);
+        }
+      });
+    const Complex dj = std::conj(jn[k]);
+    const Complex by_angle = Complex(0.0, 1.0) * v[k] * dj, by_mag = std::polar(1.0, delta[k]) * dj;
+    ds(u.x_angle, by_angle);
+    ds(u.x_mag, by_mag);
+    if (nw.w_free) {
+      const Complex by_w = v[k] * std::conj(djdw[k]);
+      ds(nw.x_w, by_w);
+      if (f_row) add(rf, nw.x_w, 1.0 / kTwoPiLF);
+    }
+    if (e_row) add(re_row, u.x_mag, 1.0 / e_scale);
+  }
+  Eigen::SparseMatrix<double> a(size, size);
+  a.setFromTriplets(t.begin(), t.end());
+  a.makeCompressed();
+  return a;
+}
 
 // The load flow at the ZIP loads' factors as they stand (their phasor models are admittances
 // (k - 1) Y0, network/zip_load.h).
@@ -323,6 +438,8 @@ LoadFlowResult loadFlowAtFactors(const net::Network& net, const inv::InverterBan
   const double w_fixed = fixedOmega(sources, units);
   const int n = static_cast<int>(units.size());
   Newton nw{net, bank, outer, o.discrete ? net.dt_s() : 0.0, o.t0_s, units};
+  nw.sparse = o.method == LoadFlowMethod::kSparse ||
+              (o.method == LoadFlowMethod::kAuto && n > kDenseLoadFlowUnits);
   nw.w_free = std::isnan(w_fixed);
   // The angle reference: a source or fixed reference fixes angles; else the first isochronous
   // unit, else the first unit, at its theta0.
@@ -371,12 +488,12 @@ LoadFlowResult loadFlowAtFactors(const net::Network& net, const inv::InverterBan
   std::vector<Complex> v(n);
   CVec jn(n), s(n);
   Eigen::VectorXd res(nw.nx);
-  Eigen::MatrixXd jac(nw.nx, nw.nx);
+  Eigen::MatrixXd jac;  // the dense path's Jacobian and its factorisation
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu;
   auto evaluate = [&] {
     nw.build(w);
     for (int k = 0; k < n; ++k) v[k] = std::polar(mag[k], delta[k]);
-    const CVec vv = Eigen::Map<const CVec>(v.data(), n);
-    jn = nw.red.y * vv + nw.red.jg;
+    jn = nw.currents(v, false);
     for (int k = 0; k < n; ++k) s[k] = v[k] * std::conj(jn[k]);
     int q = 0;
     double worst = 0.0;
@@ -397,7 +514,7 @@ LoadFlowResult loadFlowAtFactors(const net::Network& net, const inv::InverterBan
     return worst;
   };
   auto jacobian = [&] {
-    jac.setZero();
+    jac.setZero(nw.nx, nw.nx);
     CVec ds(n);
     auto column = [&](int col, double dfdw) {
       int q = 0;
@@ -422,29 +539,55 @@ LoadFlowResult loadFlowAtFactors(const net::Network& net, const inv::InverterBan
       }
     }
     if (nw.w_free) {
-      const CVec vv = Eigen::Map<const CVec>(v.data(), n);
-      const CVec dj = (nw.red_h.y * vv + nw.red_h.jg - jn) / nw.h;
+      const CVec dj = (nw.currents(v, true) - jn) / nw.h;
       for (int k = 0; k < n; ++k) ds[k] = v[k] * std::conj(dj[k]);
       column(nw.x_w, 1.0 / kTwoPiLF);
     }
   };
+  // The sparse path: the Newton matrix of the laws and the network (sparseNewtonMatrix), its
+  // right-hand side the residuals over zero node rows.
+  Eigen::SparseLU<Eigen::SparseMatrix<double>> sparse_lu;
+  bool analysed = false;
+  Eigen::VectorXd rhs;
+  auto sparseJacobian = [&] {
+    const CVec dj = nw.w_free ? CVec((nw.currents(v, true) - jn) / nw.h) : CVec();
+    const Eigen::SparseMatrix<double> a = sparseNewtonMatrix(nw, v, delta, jn, dj);
+    if (!analysed) sparse_lu.analyzePattern(a);  // the pattern is fixed: ordered once
+    analysed = true;
+    sparse_lu.factorize(a);
+    if (sparse_lu.info() != Eigen::Success)
+      throw InputError(
+          "steady-state initialisation: the load flow's Jacobian is singular (a law that does "
+          "not depend on the unknowns): use solver.init FLAT");
+    rhs = Eigen::VectorXd::Zero(a.rows());
+  };
+  auto newtonStep = [&]() -> Eigen::VectorXd {
+    if (!nw.sparse) return -lu.solve(res);
+    rhs.head(nw.nx) = res;
+    return -Eigen::VectorXd(sparse_lu.solve(rhs).head(nw.nx));
+  };
   double worst = evaluate();
   int it = 0;
   // Newton, keeping the Jacobian's factorisation while the mismatch falls fast (a chord step
-  // costs one reduction and a back-substitution; a new Jacobian a dense LU of 2N unknowns).
-  Eigen::PartialPivLU<Eigen::MatrixXd> lu;
+  // costs one reduction and a back-substitution; a new Jacobian a dense LU of 2N unknowns, or
+  // on the sparse path one sparse LU of the network and the laws).
   bool fresh = false;
   double previous = worst;
   for (; worst > 1.0 && it < o.max_iterations; ++it) {
     if (!fresh || worst > 0.5 * previous) {
       nw.need_derivative = true;
       nw.build(w);
-      jacobian();
-      lu.compute(jac);
+      if (nw.sparse) {
+        sparseJacobian();
+      } else {
+        jacobian();
+        lu.compute(jac);
+      }
       fresh = true;
     }
     previous = worst;
-    Eigen::VectorXd dx = -lu.solve(res);
+    const Eigen::VectorXd dx = newtonStep();
+    r.step_norms.push_back(dx.size() > 0 ? dx.lpNorm<Eigen::Infinity>() : 0.0);
     if (!dx.allFinite())
       throw InputError(
           "steady-state initialisation: the load flow's Jacobian is singular (a law that does "
@@ -490,6 +633,7 @@ LoadFlowResult loadFlowAtFactors(const net::Network& net, const inv::InverterBan
   r.omega_rad_s = w;
   r.omega_eff_rad_s = nw.eff(w);
   r.iterations = it;
+  r.sparse = nw.sparse;
   r.max_mismatch = 0.0;
   for (int q = 0; q < nw.nx; ++q) r.max_mismatch = std::max(r.max_mismatch, std::abs(res[q]));
   r.v.assign(x.data(), x.data() + x.size());

@@ -22,9 +22,10 @@
 //     no outer loop (fixed reference): f, E and the angle of its reference.
 // The network being linear for given w, the inverter currents are a linear function of the
 // sources, J_k = sum_j Y_kj V_j + J_k^grid (J_k = sum_p conj(a_p) I_kp, a_p = 1, a^2, a), from
-// one sparse LU factorisation (Eigen SparseLU) and one solve per inverter; Newton then solves
-// the 2N real equations with the analytic Jacobian in delta and E and a difference quotient in
-// w (one more factorisation per iteration). A case whose Newton does not converge is refused
+// one sparse LU factorisation (Eigen SparseLU); Newton then solves the 2N real equations with the
+// analytic Jacobian in delta and E and a difference quotient in w (one more factorisation per
+// iteration), through the reduced network Y_kj (one solve per inverter) or without it
+// (LoadFlowMethod below). A case whose Newton does not converge is refused
 // with the unit of the largest mismatch (InputError); nothing falls back to the zero state.
 //
 // A PCC synchroniser is modelled when its breaker is closed (setSteadyState locks both PLLs on
@@ -45,7 +46,17 @@
 
 namespace mg::sync {
 
+// How the Newton solves its linear steps. Dense: the network reduced to the units' terminals
+// (an N x N complex admittance, one solve per unit) and a dense Jacobian of the 2N + 1 unknowns,
+// O(N^3) time and about 96 N^2 bytes. Sparse: the laws' linearisation and the phasor network in
+// one real sparse system (no reduction), O(N) for a radial feeder. Both solve the same equations
+// to the same tolerances; they differ by rounding and by the iterate the tolerance stops at.
+// Auto: dense up to kDenseLoadFlowUnits units (the shipped cases and their goldens), sparse above.
+enum class LoadFlowMethod { kAuto, kDense, kSparse };
+inline constexpr int kDenseLoadFlowUnits = 100;
+
 struct LoadFlowOptions {
+  LoadFlowMethod method = LoadFlowMethod::kAuto;
   double t0_s = 0.0;     // [s] the instant the state is set at
   bool discrete = true;  // warp the reactances to the trapezoidal rule at dt (network/phasor.h)
   int max_iterations = 40;
@@ -65,7 +76,11 @@ struct LoadFlowResult {
   double omega_eff_rad_s = 0.0;  // warped (network/phasor.h)
   std::vector<net::Complex> v;   // node phasors (network nodes, then eliminated filter nodes)
   std::vector<LoadFlowInverter> inverters;  // by bank index
+  bool sparse = false;                      // the path that solved it (LoadFlowMethod)
   int iterations = 0;
+  // Each Newton step's largest component (rad, V or rad/s) before the step limit, in order: the
+  // convergence history.
+  std::vector<double> step_norms;
   double max_mismatch = 0.0;  // the largest law mismatch at the end (Hz or per unit)
 };
 

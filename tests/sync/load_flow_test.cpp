@@ -96,13 +96,20 @@ Independent independent() {
   return {x[0], x[1], x[2], x[3], pq[0], pq[1], pq[2], pq[3]};
 }
 
-class TwoUnits : public ::testing::TestWithParam<OuterMode> {};
+// Each test of a solution written out here runs both paths of the Newton (LoadFlowMethod): the
+// dense one through the reduced network, the sparse one without it.
+const LoadFlowMethod kMethods[] = {LoadFlowMethod::kDense, LoadFlowMethod::kSparse};
+const char* toString(LoadFlowMethod m) { return m == LoadFlowMethod::kDense ? "dense" : "sparse"; }
+
+class TwoUnits : public ::testing::TestWithParam<std::tuple<OuterMode, LoadFlowMethod>> {};
 
 TEST_P(TwoUnits, MatchAnIndependentPhasorSolution) {
-  TwoDroop c(GetParam());
+  TwoDroop c(std::get<0>(GetParam()));
   LoadFlowOptions o;
   o.discrete = false;  // continuous phasors, as the solution above
+  o.method = std::get<1>(GetParam());
   const LoadFlowResult r = loadFlow(c.rig.net(), c.rig.bank(), &c.rig.loops(), o);
+  EXPECT_EQ(r.sparse, o.method == LoadFlowMethod::kSparse);
   const Independent x = independent();
   // Both solve the same equations to their Newton tolerance (1e-9 Hz, 1e-10 per unit here, the
   // difference quotient's ~1e-8 there), so 1e-6 relative is a margin of about 100.
@@ -119,7 +126,11 @@ TEST_P(TwoUnits, MatchAnIndependentPhasorSolution) {
   EXPECT_NEAR(r.inverters[1].p_W / r.inverters[0].p_W, 1.5, 1e-8);
 }
 
-INSTANTIATE_TEST_SUITE_P(LoadFlow, TwoUnits, ::testing::Values(OuterMode::kDroop, OuterMode::kVsm));
+INSTANTIATE_TEST_SUITE_P(LoadFlow, TwoUnits,
+                         ::testing::Combine(::testing::Values(OuterMode::kDroop, OuterMode::kVsm),
+                                            ::testing::ValuesIn(kMethods)));
+
+void checkGridSourceFixedInverter(const LoadFlowResult& r, const net::Nodes3& nodes);
 
 // A grid source behind its impedance, a fixed-reference inverter behind a coupling inductor and
 // an unbalanced load (one R-L phase to ground): linear, so the node phasors are one complex 3x3
@@ -147,9 +158,16 @@ TEST(LoadFlow, GridSourceFixedInverterAndUnbalancedLoad) {
   ip.filter.l_coupling_H = 0.5e-3;
   bank->add(ip);
   const inv::InverterBank* b = net.add(std::move(bank));
-  LoadFlowOptions o;
-  o.discrete = false;
-  const LoadFlowResult r = loadFlow(net, b, nullptr, o);
+  for (const LoadFlowMethod method : kMethods) {
+    SCOPED_TRACE(toString(method));
+    LoadFlowOptions o;
+    o.discrete = false;
+    o.method = method;
+    checkGridSourceFixedInverter(loadFlow(net, b, nullptr, o), bus.nodes);
+  }
+}
+
+void checkGridSourceFixedInverter(const LoadFlowResult& r, const net::Nodes3& nodes) {
   const double w = kTwoPi * 50;
   const C a2 = std::polar(1.0, -kTwoPi / 3), a1 = std::polar(1.0, kTwoPi / 3);
   const C ps[3] = {1.0, a2, a1};
@@ -165,7 +183,7 @@ TEST(LoadFlow, GridSourceFixedInverterAndUnbalancedLoad) {
   const Eigen::Vector3cd v = y.partialPivLu().solve(j);
   EXPECT_NEAR(r.omega_rad_s, w, 1e-12 * w);
   for (int p = 0; p < 3; ++p) {
-    EXPECT_NEAR(std::abs(r.v[bus.nodes[p]] - v[p]), 0.0, 1e-6 * std::abs(v[p])) << p;
+    EXPECT_NEAR(std::abs(r.v[nodes[p]] - v[p]), 0.0, 1e-6 * std::abs(v[p])) << p;
     const C io = yc * (ei * ps[p] - v[p]);
     EXPECT_NEAR(std::abs(r.inverters[0].i_o[p] - io), 0.0, 1e-6 * std::abs(io)) << p;
   }
@@ -318,13 +336,141 @@ TEST(LoadFlow, PccPllsStartLockedOnTheLoadFlowPhasors) {
 TEST(LoadFlow, OverloadDoesNotConvergeAndNamesAUnit) {
   TwoDroop c;
   c.rig.net().addLoad("huge", "pcc", {2.4e6, 0.0, 190.52559});
-  try {
-    loadFlow(c.rig.net(), c.rig.bank(), &c.rig.loops());
-    FAIL();
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("inverter 'inv"), std::string::npos) << e.what();
+  for (const LoadFlowMethod method : kMethods) {
+    LoadFlowOptions o;
+    o.method = method;
+    try {
+      loadFlow(c.rig.net(), c.rig.bank(), &c.rig.loops(), o);
+      ADD_FAILURE() << toString(method);
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("inverter 'inv"), std::string::npos) << e.what();
+    }
   }
 }
+
+// A radial feeder of 12 buses (lines with shunt capacitance), three units per bus behind coupling
+// inductors (the filter nodes the phasor system adds), a load per bus, one ZIP load and one
+// single-phase load (unbalance); islanded with droop and VSM units, islanded with one
+// isochronous unit (it fixes f and the angle reference), or fed by a grid source at its head
+// (f and the angles fixed by it).
+enum class Feeder { kIslanded, kIsochronous, kGridFed };
+struct RadialFeeder {
+  test::MicrogridRig rig{test::TargetKind::kBankAveraged, 10e-6};
+  explicit RadialFeeder(Feeder kind) {
+    auto& net = rig.net();
+    constexpr int kBuses = 12;
+    for (int b = 0; b < kBuses; ++b) net.addBus("b" + std::to_string(b));
+    for (int b = 1; b < kBuses; ++b)
+      net.addLine("l" + std::to_string(b), "b" + std::to_string(b - 1), "b" + std::to_string(b),
+                  {0.02 + 0.002 * b, 0.05e-3, 0.06, 0.15e-3, 2e-7, 1e-7});
+    for (int b = 0; b < kBuses; ++b) {
+      net::LoadParams lp;
+      lp.p_W = 3000.0 + 250.0 * b;
+      lp.q_var = 800.0 + 50.0 * (b % 3);
+      lp.v_ll_rms_V = 190.52559;
+      if (b == 5) {
+        lp.has_zip = true;
+        lp.zip = {0.3, 0.3, 0.4, 0.7};
+      }
+      net.addLoad("load" + std::to_string(b), "b" + std::to_string(b), lp);
+    }
+    net::LoadParams single;
+    single.p_W = 1500.0;
+    single.v_ll_rms_V = 190.52559;
+    single.phases = "b";
+    net.addLoad("single", "b9", single);
+    if (kind == Feeder::kGridFed) {
+      net::SourceParams sp;
+      sp.v_ll_rms_V = 190.52559;
+      sp.phase_rad = 0.2;
+      sp.r_ohm = 0.02;
+      sp.l_H = 0.2e-3;
+      net.addSource("grid", "b0", sp);
+    }
+    rig.coupling_r_ohm = 0.03;
+    rig.coupling_l_H = 0.6e-3;
+    std::vector<OuterLoopParams> units;
+    for (int b = 0; b < kBuses; ++b)
+      for (int j = 0; j < 3; ++j) {
+        const int k = rig.addInverter("inv" + std::to_string(b) + "_" + std::to_string(j),
+                                      "b" + std::to_string(b));
+        OuterLoopParams u;
+        u.inverter = k;
+        u.droop.rating.s_rated_VA = 2000.0 + 500.0 * ((b + j) % 3);
+        u.setpoints.e_V = 110.0;
+        u.setpoints.p_W = kind == Feeder::kGridFed ? 600.0 : 0.0;
+        u.theta0_rad = 0.1;
+        if (k % 4 == 1) {
+          u.mode = OuterMode::kVsm;
+          u.vsm.rating = u.droop.rating;
+          u.vsm.damping_pu = 40.0;
+          u.vsm.q_droop_pct = 4.0;
+        }
+        if (kind == Feeder::kIsochronous && k == 7) u.mode = OuterMode::kIsochronous;
+        units.push_back(u);
+      }
+    rig.addOuterLoops({}, units);
+  }
+};
+
+// The two paths solve the same equations to the same tolerances (1e-9 Hz, 1e-10 of E*); they
+// stop at different iterates, so they agree to those tolerances, not bit for bit: the frequency
+// to 2e-9 Hz (twice the tolerance), E to 2e-10 of E*, and the power a unit carries to what its
+// laws allow for that, 2e-9 Hz / k_f in P (k_f = 2 % 50 Hz / S_n: 1e-5 W for 5 kVA) and
+// 2e-10 E* / n_q in Q; node phasors to 1e-9 of the nominal, the angles to 1e-9 rad.
+class Paths : public ::testing::TestWithParam<Feeder> {};
+
+TEST_P(Paths, SparseAgreesWithDenseOnARadialFeeder) {
+  RadialFeeder c(GetParam());
+  LoadFlowOptions o;
+  o.method = LoadFlowMethod::kDense;
+  const LoadFlowResult d = loadFlow(c.rig.net(), c.rig.bank(), &c.rig.loops(), o);
+  o.method = LoadFlowMethod::kSparse;
+  const LoadFlowResult s = loadFlow(c.rig.net(), c.rig.bank(), &c.rig.loops(), o);
+  o.method = LoadFlowMethod::kAuto;  // 36 units: dense
+  EXPECT_FALSE(loadFlow(c.rig.net(), c.rig.bank(), &c.rig.loops(), o).sparse);
+  ASSERT_EQ(d.inverters.size(), 36u);
+  ASSERT_EQ(s.inverters.size(), d.inverters.size());
+  ASSERT_EQ(s.v.size(), d.v.size());
+  EXPECT_TRUE(s.sparse);
+  EXPECT_FALSE(d.sparse);
+  double df = std::abs(s.omega_rad_s - d.omega_rad_s) / kTwoPi, de = 0, dp = 0, dq = 0, da = 0;
+  double dv = 0;
+  for (std::size_t k = 0; k < d.inverters.size(); ++k) {
+    const LoadFlowInverter &a = d.inverters[k], &b = s.inverters[k];
+    de = std::max(de, std::abs(a.e_V - b.e_V) / 110.0);
+    dp = std::max(dp, std::abs(a.p_W - b.p_W));
+    dq = std::max(dq, std::abs(a.q_var - b.q_var));
+    da = std::max(da, std::abs(std::remainder(a.theta_rad - b.theta_rad, kTwoPi)));
+  }
+  for (std::size_t i = 0; i < d.v.size(); ++i) dv = std::max(dv, std::abs(d.v[i] - s.v[i]) / 110.0);
+  std::printf(
+      "[ measured ] dense %d, sparse %d iterations; f %.3g Hz, E %.3g pu, P %.3g W, Q %.3g var, "
+      "angle %.3g rad, v %.3g pu apart; f = %.9f Hz, P0 = %.3f W\n",
+      d.iterations, s.iterations, df, de, dp, dq, da, dv, d.omega_rad_s / kTwoPi,
+      d.inverters[0].p_W);
+  // The sparse path's matrix is the dense Jacobian's linearisation exactly, not an approximation
+  // that would still converge (to the same solution, more slowly): the same Newton steps, to
+  // rounding. The first two (from the same start; the first moves f by ~0.6 Hz) to 1e-7 of
+  // their size: the matrix's column in w is a difference quotient over h = 1e-6 w, so it carries
+  // the two paths' different roundings of J times 1e6 (measured: 4e-9 on the second step; 1e-15
+  // on the first). A 10 % error in that column moves them by 1e-5 and 3e-3 (checked).
+  EXPECT_EQ(s.iterations, d.iterations);
+  ASSERT_GE(d.step_norms.size(), 2u);
+  ASSERT_EQ(s.step_norms.size(), d.step_norms.size());
+  for (int i = 0; i < 2; ++i)
+    EXPECT_NEAR(s.step_norms[i], d.step_norms[i], 1e-7 * d.step_norms[i]) << "step " << i;
+  EXPECT_LT(df, 2e-9);
+  EXPECT_LT(de, 2e-10);
+  EXPECT_LT(dp, 1e-5);
+  EXPECT_LT(dq, 2e-10 * 110.0 / (0.04 * 110.0 / 2000.0));
+  EXPECT_LT(da, 1e-9);
+  EXPECT_LT(dv, 1e-9);
+}
+
+INSTANTIATE_TEST_SUITE_P(LoadFlow, Paths,
+                         ::testing::Values(Feeder::kIslanded, Feeder::kIsochronous,
+                                           Feeder::kGridFed));
 
 // ZIP loads (network/zip_load.h) behind a grid source: the load flow's fixed point on each leg's
 // factor gives the voltage at which the law holds, and the stepped network started from it stays

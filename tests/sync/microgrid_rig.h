@@ -64,8 +64,13 @@ class MicrogridRig {
     p.reference.v_rms_V = e_V;
     p.reference.f_Hz = f_Hz;
     p.reference.phase_rad = theta0_rad;
+    p.filter.r_coupling_ohm = coupling_r_ohm;
+    p.filter.l_coupling_H = coupling_l_H;
     return bank_->add(p);
   }
+
+  // The coupling impedance of the inverters added from now on (default none: u_o is the bus).
+  double coupling_r_ohm = 0.0, coupling_l_H = 0.0;
 
   // Creates the outer loops on the inverters added so far and puts them (then the bank) into
   // the network, in the order outer_loops.h requires.
