@@ -462,6 +462,73 @@ MG_TARGET_AVX2 void InverterBank::beginRunAvx2(int b, int e, double t0, double t
   beginRunBody<kMode, true>(b, e, t0, t1);
 }
 
+namespace {
+
+// Inverters per block of the lane-wise hysteresis bridge (beginRunBody): the block's per-lane
+// v_dc and limiter constants are gathered on the stack, and its lanes are still in L1 when the
+// bridge pass reads them.
+constexpr int kBridgeBlock = 64;
+
+// Lane-wise hysteresis bridge without dead time over lanes [lb, le): the per-phase code of
+// beginRunBody (limitBridge, the transition count, the limiter's bookkeeping) as selects, one
+// lane an element (`omp simd`: the operations are element-wise and the same as the scalar
+// path's, so the bits are too). vdc, i_peak, dtl: per lane from lb. kLimit false: no inverter
+// of the block limits (limitBridge returns the command).
+struct HysteresisLanes {
+  const double* command;
+  const double* i_f;
+  const double* u_o;
+  double* last_sign;
+  double* bridge;
+  double* emf;
+  std::int64_t* transitions;
+  std::int64_t* limiter_transitions;
+  std::int32_t* limited_prev;
+};
+
+template <bool kLimit>
+[[gnu::always_inline]] inline void hysteresisLanes(const HysteresisLanes& x, int lb, int le,
+                                                   const double* vdc, const double* i_peak,
+                                                   const double* dtl) {
+  const double* command = x.command;
+  const double* i_f_lane = x.i_f;
+  const double* u_o = x.u_o;
+  double* last_sign = x.last_sign;
+  double* bridge = x.bridge;
+  double* emf = x.emf;
+  std::int64_t* transitions = x.transitions;
+  std::int64_t* limiter_transitions = x.limiter_transitions;
+  std::int32_t* limited_prev = x.limited_prev;
+#pragma omp simd
+  for (int l = lb; l < le; ++l) {
+    const double br = command[l], v_dc = vdc[l - lb];
+    double limited = br;
+    bool overrode = false, limiting = false;
+    if constexpr (kLimit) {
+      const double i_f = i_f_lane[l], i_pk = i_peak[l - lb];
+      const double i_pred = i_f + (br * v_dc - u_o[l]) * dtl[l - lb];
+      limiting = i_pk > 0.0;
+      const bool acts = limiting && v_dc > 0.0 && !(i_pred <= i_pk && i_pred >= -i_pk);
+      const double forced = i_f > 0.0 ? -1.0 : (i_f < 0.0 ? 1.0 : br);
+      limited = acts ? forced : br;
+      overrode = limited != br;
+    }
+    const double sg = limited > 0.0 ? 1.0 : (limited < 0.0 ? -1.0 : 0.0);
+    const std::int64_t edge = sg * last_sign[l] < 0.0 ? 1 : 0;
+    transitions[l] += edge;
+    last_sign[l] = sg;
+    if constexpr (kLimit) {
+      const std::int32_t prev = limited_prev[l];
+      limiter_transitions[l] += limiting && (overrode || prev != 0) ? edge : 0;
+      limited_prev[l] = limiting ? (overrode ? 1 : 0) : prev;
+    }
+    bridge[l] = limited;
+    emf[l] = limited * v_dc;
+  }
+}
+
+}  // namespace
+
 template <InverterBank::BridgeMode kMode, bool kAvx2>
 [[gnu::always_inline]] inline void InverterBank::beginRunBody(int b, int e, double t0, double t1) {
   double* const* L = lp_.data();
@@ -477,10 +544,11 @@ template <InverterBank::BridgeMode kMode, bool kAvx2>
   std::int64_t* limiter_transitions = limiter_transitions_.data();
   std::int64_t* limited_steps = limited_steps_.data();
   std::int32_t* limited_prev = limited_prev_.data();
-  for (int k = b; k < e; ++k) {
+  // Per inverter up to the bridge: dc source, reference, sample countdowns and the sampled
+  // controller, the reference's rotation and u_d at t1.
+  auto front = [&](int k) __attribute__((always_inline)) {
     Hot& h = hot_[k];
     if (h.vdc_ramp && !h.dc_capacitor) h.dc.v_dc_V = dcSourceAt(h, t0);
-    const double v_dc = h.dc.v_dc_V;
     // sin, cos of the reference angle at t0: carried from step to step by rotation, taken
     // afresh after a change of the reference and every kExactAngleEvery steps (rounding drift
     // ~1e-16 per step), so no transcendental function runs per step.
@@ -506,15 +574,19 @@ template <InverterBank::BridgeMode kMode, bool kAvx2>
     // the controllers use exact values at their samples).
     const double sn0 = h.ref_sn, cs0 = h.ref_cs;
     rotateReference(h, ud_end, k);
-    const double sn = h.ref_sn, cs = h.ref_cs;
-    const int l0 = 3 * k;
-
     if constexpr (kMode == BridgeMode::kIdeal) {
       // E1 of the algebraic branch, u_d(t1), and C_f over [t0, t1] (sn0, cs0: at t0)
-      idealCapacitor(k, sn0, cs0, sn, cs, units_[k].decay_c);
+      const double v_dc = h.dc.v_dc_V;
+      idealCapacitor(k, sn0, cs0, h.ref_sn, h.ref_cs, units_[k].decay_c);
+      const int l0 = 3 * k;
       for (int j = 0; j < 3; ++j) bridge[l0 + j] = v_dc > 0.0 ? emf[l0 + j] / v_dc : 0.0;
-      continue;
     }
+  };
+  // Per inverter, the bridge of each phase (any mode but ideal).
+  auto bridgeOf = [&](int k) __attribute__((always_inline)) {
+    const Hot& h = hot_[k];
+    const double v_dc = h.dc.v_dc_V;
+    const int l0 = 3 * k;
     const CurrentLimitCoeffs limit = h.limit;
     const int dead_steps = h.dead_steps;
     const bool limiting = limit.i_peak_A > 0.0;
@@ -575,6 +647,50 @@ template <InverterBank::BridgeMode kMode, bool kAvx2>
       emf[l] = limited * v_dc;
     }
     if (any_limited) ++limited_steps[k];
+  };
+  if constexpr (kAvx2 && kMode == BridgeMode::kHysteresis) {
+    // AVX2, hysteresis: per block of inverters, the part up to the bridge per inverter, then
+    // the bridge lane-wise over the block's lanes (hysteresisLanes) unless an inverter of the
+    // block has dead time (then per inverter, as above). The bridge of inverter k reads only
+    // what its own front part wrote, so the order of the two passes changes no result.
+    const HysteresisLanes x{command,     i_f_lane, u_o,         last_sign,
+                            bridge,      emf,      transitions, limiter_transitions,
+                            limited_prev};
+    double vdc[3 * kBridgeBlock], i_peak[3 * kBridgeBlock], dtl[3 * kBridgeBlock];
+    for (int k0 = b; k0 < e; k0 += kBridgeBlock) {
+      const int k1 = std::min(e, k0 + kBridgeBlock);
+      bool dead = false, limit = false;
+      for (int k = k0; k < k1; ++k) {
+        front(k);
+        const Hot& h = hot_[k];
+        dead = dead || h.dead_steps > 0;
+        limit = limit || h.limit.i_peak_A > 0.0;
+        const int m = 3 * (k - k0);
+        for (int j = 0; j < 3; ++j) {
+          vdc[m + j] = h.dc.v_dc_V;
+          i_peak[m + j] = h.limit.i_peak_A;
+          dtl[m + j] = h.limit.dt_over_l_per_H;
+        }
+      }
+      if (dead) {
+        for (int k = k0; k < k1; ++k) bridgeOf(k);
+      } else if (limit) {
+        hysteresisLanes<true>(x, 3 * k0, 3 * k1, vdc, i_peak, dtl);
+        for (int k = k0; k < k1; ++k) {
+          const int l0 = 3 * k;
+          if (hot_[k].limit.i_peak_A > 0.0 &&
+              (limited_prev[l0] != 0 || limited_prev[l0 + 1] != 0 || limited_prev[l0 + 2] != 0))
+            ++limited_steps[k];
+        }
+      } else {
+        hysteresisLanes<false>(x, 3 * k0, 3 * k1, vdc, i_peak, dtl);
+      }
+    }
+  } else {
+    for (int k = b; k < e; ++k) {
+      front(k);
+      if constexpr (kMode != BridgeMode::kIdeal) bridgeOf(k);
+    }
   }
 }
 

@@ -76,11 +76,33 @@ std::vector<InverterParams> groupedInverters() {
 struct SimdRun {
   std::vector<double> values;  // every lane signal, per-inverter signal and bus voltage
   std::vector<std::int64_t> counts;
-  std::int64_t limited_steps = 0, transitions = 0;
+  std::int64_t limited_steps = 0, transitions = 0, limiter_transitions = 0;
 };
 
-SimdRun runGrouped(LaneIsa isa, int threads, bool eliminate) {
-  const auto ps = groupedInverters();
+// One run of kLongRun switching SSMC inverters (hysteresis bridge, coupling inductance): the
+// AVX2 bridge's blocks of 64 inverters (inverter_bank.cpp, kBridgeBlock), the first with the
+// limiter on every other inverter (acting at start-up and through the fault), the second
+// without limiter or dead time, the third (22 inverters, 66 lanes: not a multiple of the vector
+// width) with the limiter and, on one inverter, dead time (that block's bridge per inverter).
+constexpr int kLongRun = 150;
+std::vector<InverterParams> longHysteresisRun() {
+  std::vector<InverterParams> ps;
+  for (int k = 0; k < kLongRun; ++k) {
+    InverterParams p;
+    p.name = "inv" + std::to_string(k);
+    p.reference.phase_rad = 1e-3 * k;
+    p.controller = ControllerKind::kSsmc;
+    p.filter.l_coupling_H = 1e-3 + 1e-5 * (k % 7);
+    p.filter.r_coupling_ohm = 0.05;
+    if ((k < 64 && k % 2 == 0) || k >= 128) p.current_limit.i_peak_A = 25.0;
+    if (k == 140) p.sampling.dead_time_s = 2e-6;
+    ps.push_back(p);
+  }
+  return ps;
+}
+
+SimdRun runGrouped(LaneIsa isa, int threads, bool eliminate,
+                   const std::vector<InverterParams>& ps = groupedInverters()) {
   RigOptions o;
   o.load_p_W = 4800.0 * ps.size() / 4;
   o.load_q_var = 2400.0 * ps.size() / 4;
@@ -121,6 +143,7 @@ SimdRun runGrouped(LaneIsa isa, int threads, bool eliminate) {
     r.counts.push_back(rig.bank->samplesTaken(k));
     for (int j = 0; j < 3; ++j) {
       r.transitions += rig.bank->transitions(k, j);
+      r.limiter_transitions += rig.bank->limiterTransitions(k, j);
       r.counts.push_back(rig.bank->transitions(k, j));
       r.counts.push_back(rig.bank->limiterTransitions(k, j));
       r.counts.push_back(rig.bank->samplesOutsideRegion(k, j));
@@ -152,6 +175,18 @@ TEST(InverterBankSimd, Avx2AndSse2KernelsGiveTheSameBits) {
     expectSameBits(sse2, runGrouped(LaneIsa::kAvx2, 2, eliminate), what + ", avx2, 2 threads");
     expectSameBits(sse2, runGrouped(LaneIsa::kSse2, 2, eliminate), what + ", sse2, 2 threads");
   }
+}
+
+// The AVX2 hysteresis bridge (lane-wise over blocks of a run) against the scalar one (SSE2).
+TEST(InverterBankSimd, Avx2HysteresisBridgeGivesTheScalarBits) {
+  if (!cpuHasAvx2()) GTEST_SKIP() << "this CPU has no AVX2";
+  const auto ps = longHysteresisRun();
+  const SimdRun sse2 = runGrouped(LaneIsa::kSse2, 1, true, ps);
+  EXPECT_GT(sse2.limited_steps, 1000);
+  EXPECT_GT(sse2.transitions, 10000);
+  EXPECT_GT(sse2.limiter_transitions, 100);
+  expectSameBits(sse2, runGrouped(LaneIsa::kAvx2, 1, true, ps), "avx2, 1 thread");
+  expectSameBits(sse2, runGrouped(LaneIsa::kAvx2, 2, true, ps), "avx2, 2 threads");
 }
 
 TEST(InverterBankSimd, SetLaneIsaRefusesAvx2WithoutIt) {
