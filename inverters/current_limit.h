@@ -19,14 +19,29 @@ struct CurrentLimitCoeffs {
   double dt_over_l_per_H = 0.0;  // dt / L_f [s/H]
 };
 
+// The limiter's prediction and whether it acts (off when i_peak <= 0 or v_dc <= 0), and the
+// switching leg's override: selects only, so the bank's lane-wise bridge uses them as they are
+// (inverter_bank.cpp hysteresisLanes) and limitBridge below is the same equation.
+struct LimiterTest {
+  double i_pred_A;
+  bool acts;
+};
+inline LimiterTest limiterTest(double i_peak_A, double dt_over_l_per_H, double b, double i_f_A,
+                               double u_o_V, double v_dc_V) {
+  const double i_pred = i_f_A + (b * v_dc_V - u_o_V) * dt_over_l_per_H;
+  return {i_pred, i_peak_A > 0.0 && v_dc_V > 0.0 && !(i_pred <= i_peak_A && i_pred >= -i_peak_A)};
+}
+inline double switchingOverride(double b, double i_f_A) {
+  return i_f_A > 0.0 ? -1.0 : (i_f_A < 0.0 ? 1.0 : b);
+}
+
 // Returns the bridge state b (E = b v_dc) to apply; `b` is the controller's.
 inline double limitBridge(const CurrentLimitCoeffs& c, double b, double i_f_A, double u_o_V,
                           double v_dc_V, bool switching) {
-  if (c.i_peak_A <= 0.0 || v_dc_V <= 0.0) return b;
-  const double i_pred = i_f_A + (b * v_dc_V - u_o_V) * c.dt_over_l_per_H;
-  if (i_pred <= c.i_peak_A && i_pred >= -c.i_peak_A) return b;
-  if (switching) return i_f_A > 0.0 ? -1.0 : (i_f_A < 0.0 ? 1.0 : b);
-  const double target = i_pred > c.i_peak_A ? c.i_peak_A : -c.i_peak_A;
+  const LimiterTest t = limiterTest(c.i_peak_A, c.dt_over_l_per_H, b, i_f_A, u_o_V, v_dc_V);
+  if (!t.acts) return b;
+  if (switching) return switchingOverride(b, i_f_A);
+  const double target = t.i_pred_A > c.i_peak_A ? c.i_peak_A : -c.i_peak_A;
   const double e = u_o_V + (target - i_f_A) / c.dt_over_l_per_H;
   return std::clamp(e / v_dc_V, -1.0, 1.0);
 }

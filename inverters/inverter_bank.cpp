@@ -506,14 +506,12 @@ template <bool kLimit>
     bool overrode = false, limiting = false;
     if constexpr (kLimit) {
       const double i_f = i_f_lane[l], i_pk = i_peak[l - lb];
-      const double i_pred = i_f + (br * v_dc - u_o[l]) * dtl[l - lb];
       limiting = i_pk > 0.0;
-      const bool acts = limiting && v_dc > 0.0 && !(i_pred <= i_pk && i_pred >= -i_pk);
-      const double forced = i_f > 0.0 ? -1.0 : (i_f < 0.0 ? 1.0 : br);
-      limited = acts ? forced : br;
+      const bool acts = limiterTest(i_pk, dtl[l - lb], br, i_f, u_o[l], v_dc).acts;
+      limited = acts ? switchingOverride(br, i_f) : br;
       overrode = limited != br;
     }
-    const double sg = limited > 0.0 ? 1.0 : (limited < 0.0 ? -1.0 : 0.0);
+    const double sg = sign(limited);
     const std::int64_t edge = sg * last_sign[l] < 0.0 ? 1 : 0;
     transitions[l] += edge;
     last_sign[l] = sg;
