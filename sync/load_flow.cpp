@@ -345,10 +345,11 @@ struct Newton {
 // (columns nx + 2 i, nx + 2 i + 1). Rows: the laws (0 .. nx - 1, in the order of the
 // residuals), then two per node:
 //     node i not held:                 sum_j Y_ij dx_j = 0
-//     node i held by unit m, phase p:  dx_i = a_p dv_m,   dv_m = j v_m d(delta_m) + e^{j delta_m}
-//     dE_m the laws of unit k:  as the dense Jacobian, with
-//         dS_k = v_k conj(dJ_k) + dv_k conj(J_k) + v_k conj(dJ_k/dw) dw,
-//         dJ_k = sum_p conj(a_p) sum_j Y_{src_p(k), j} dx_j
+//     node i held by unit m, phase p:  dx_i = a_p dv_m,
+//                                      dv_m = j v_m d(delta_m) + e^{j delta_m} dE_m
+// and the laws of unit k are the dense Jacobian's, with
+//     dS_k = v_k conj(dJ_k) + dv_k conj(J_k) + v_k conj(dJ_k/dw) dw,
+//     dJ_k = sum_p conj(a_p) sum_j Y_{src_p(k), j} dx_j
 // (Re(w conj(z)) = w_r z_r + w_i z_i, Im(w conj(z)) = w_i z_r - w_r z_i.)
 Eigen::SparseMatrix<double> sparseNewtonMatrix(const Newton& nw, const std::vector<Complex>& v,
                                                const std::vector<double>& delta, const CVec& jn,
@@ -569,8 +570,9 @@ LoadFlowResult loadFlowAtFactors(const net::Network& net, const inv::InverterBan
   double worst = evaluate();
   int it = 0;
   // Newton, keeping the Jacobian's factorisation while the mismatch falls fast (a chord step
-  // costs one reduction and a back-substitution; a new Jacobian a dense LU of 2N unknowns, or
-  // on the sparse path one sparse LU of the network and the laws).
+  // costs one reduction, or on the sparse path one solve of the phasor network, and a
+  // back-substitution; a new Jacobian a dense LU of 2N unknowns, or one sparse LU of the network
+  // and the laws).
   bool fresh = false;
   double previous = worst;
   for (; worst > 1.0 && it < o.max_iterations; ++it) {

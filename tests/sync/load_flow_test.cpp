@@ -356,14 +356,13 @@ TEST(LoadFlow, OverloadDoesNotConvergeAndNamesAUnit) {
 enum class Feeder { kIslanded, kIsochronous, kGridFed };
 struct RadialFeeder {
   test::MicrogridRig rig{test::TargetKind::kBankAveraged, 10e-6};
-  explicit RadialFeeder(Feeder kind) {
+  explicit RadialFeeder(Feeder kind, int buses = 12) {
     auto& net = rig.net();
-    constexpr int kBuses = 12;
-    for (int b = 0; b < kBuses; ++b) net.addBus("b" + std::to_string(b));
-    for (int b = 1; b < kBuses; ++b)
+    for (int b = 0; b < buses; ++b) net.addBus("b" + std::to_string(b));
+    for (int b = 1; b < buses; ++b)
       net.addLine("l" + std::to_string(b), "b" + std::to_string(b - 1), "b" + std::to_string(b),
                   {0.02 + 0.002 * b, 0.05e-3, 0.06, 0.15e-3, 2e-7, 1e-7});
-    for (int b = 0; b < kBuses; ++b) {
+    for (int b = 0; b < buses; ++b) {
       net::LoadParams lp;
       lp.p_W = 3000.0 + 250.0 * b;
       lp.q_var = 800.0 + 50.0 * (b % 3);
@@ -390,7 +389,7 @@ struct RadialFeeder {
     rig.coupling_r_ohm = 0.03;
     rig.coupling_l_H = 0.6e-3;
     std::vector<OuterLoopParams> units;
-    for (int b = 0; b < kBuses; ++b)
+    for (int b = 0; b < buses; ++b)
       for (int j = 0; j < 3; ++j) {
         const int k = rig.addInverter("inv" + std::to_string(b) + "_" + std::to_string(j),
                                       "b" + std::to_string(b));
@@ -466,6 +465,25 @@ TEST_P(Paths, SparseAgreesWithDenseOnARadialFeeder) {
   EXPECT_LT(dq, 2e-10 * 110.0 / (0.04 * 110.0 / 2000.0));
   EXPECT_LT(da, 1e-9);
   EXPECT_LT(dv, 1e-9);
+}
+
+// Above kDenseLoadFlowUnits (100) units the default takes the sparse path: 35 buses, 105 units,
+// with the same agreement as above.
+TEST(LoadFlow, AutoTakesTheSparsePathAboveTheDenseLimit) {
+  RadialFeeder c(Feeder::kIslanded, 35);
+  ASSERT_EQ(c.rig.bank()->size(), 105);
+  const LoadFlowResult a = loadFlow(c.rig.net(), c.rig.bank(), &c.rig.loops());
+  LoadFlowOptions o;
+  o.method = LoadFlowMethod::kDense;
+  const LoadFlowResult d = loadFlow(c.rig.net(), c.rig.bank(), &c.rig.loops(), o);
+  EXPECT_TRUE(a.sparse);
+  EXPECT_FALSE(d.sparse);
+  EXPECT_EQ(a.iterations, d.iterations);
+  EXPECT_LT(std::abs(a.omega_rad_s - d.omega_rad_s) / kTwoPi, 2e-9);
+  double de = 0.0;
+  for (std::size_t k = 0; k < d.inverters.size(); ++k)
+    de = std::max(de, std::abs(a.inverters[k].e_V - d.inverters[k].e_V) / 110.0);
+  EXPECT_LT(de, 2e-10);
 }
 
 INSTANTIATE_TEST_SUITE_P(LoadFlow, Paths,
