@@ -337,6 +337,10 @@ struct Newton {
     for (int k = 0; k < n; ++k) j[k] = seqCurrent(s.currents(x, units[k], true));
     return j;
   }
+  // dJ/dw by the difference quotient over h (after a build with need_derivative), jn = J at w.
+  CVec currentsDerivative(const std::vector<Complex>& v, const CVec& jn) const {
+    return (currents(v, true) - jn) / h;
+  }
 };
 
 // The sparse path's Newton matrix: the laws' linearisation and the phasor network's in one real
@@ -350,7 +354,6 @@ struct Newton {
 // and the laws of unit k are the dense Jacobian's, with
 //     dS_k = v_k conj(dJ_k) + dv_k conj(J_k) + v_k conj(dJ_k/dw) dw,
 //     dJ_k = sum_p conj(a_p) sum_j Y_{src_p(k), j} dx_j
-// (Re(w conj(z)) = w_r z_r + w_i z_i, Im(w conj(z)) = w_i z_r - w_r z_i.)
 Eigen::SparseMatrix<double> sparseNewtonMatrix(const Newton& nw, const std::vector<Complex>& v,
                                                const std::vector<double>& delta, const CVec& jn,
                                                const CVec& djdw) {
@@ -400,18 +403,13 @@ Eigen::SparseMatrix<double> sparseNewtonMatrix(const Newton& nw, const std::vect
       if (f_row) add(rf, c, u.k_f * w.real());
       if (q_in_e) add(re_row, c, u.n_q * w.imag() / e_scale);
     };
+    // v_k conj(c dx_j) = w conj(dx_j) with w = v_k conj(c), c = conj(a_p) Y: a coefficient w on
+    // Re dx_j and -j w on Im dx_j (Re(w conj(z)) = w_r z_r + w_i z_i, Im = w_i z_r - w_r z_i).
     for (int p = 0; p < 3; ++p)
       sys.forRow(u.src[p], [&](int j, Complex y) {
         const Complex w = v[k] * std::conj(std::conj(kPhase[p]) * y);
-        // Re(w conj(dx)) = w_r a + w_i b; Im(w conj(dx)) = w_i a - w_r b
-        if (f_row) {
-          add(rf, re(j), u.k_f * w.real());
-          add(rf, im(j), u.k_f * w.imag());
-        }
-        if (q_in_e) {
-          add(re_row, re(j), u.n_q * w.imag() / e_scale);
-          add(re_row, im(j), -u.n_q * w.real() / e_scale);
-        }
+        ds(re(j), w);
+        ds(im(j), Complex(w.imag(), -w.real()));
       });
     const Complex dj = std::conj(jn[k]);
     const Complex by_angle = Complex(0.0, 1.0) * v[k] * dj, by_mag = std::polar(1.0, delta[k]) * dj;
@@ -429,6 +427,69 @@ Eigen::SparseMatrix<double> sparseNewtonMatrix(const Newton& nw, const std::vect
   a.makeCompressed();
   return a;
 }
+
+// The dense path's Jacobian of the laws in the Newton's unknowns, through the reduced network:
+// dS_k = v_k conj(Y_km dv_m) + [k = m] dv_m conj(J_k) for dv_m = j v_m d(delta_m) or
+// e^{j delta_m} dE_m, and the difference quotient in w.
+void denseJacobian(const Newton& nw, const std::vector<Complex>& v,
+                   const std::vector<double>& delta, const CVec& jn, Eigen::MatrixXd& jac) {
+  const auto& units = nw.units;
+  const int n = static_cast<int>(units.size());
+  jac.setZero(nw.nx, nw.nx);
+  CVec ds(n);
+  auto column = [&](int col, double dfdw) {
+    int q = 0;
+    for (int k = 0; k < n; ++k) {
+      const Unit& u = units[k];
+      const double e_scale = std::max(u.e_set, 1.0);
+      if (u.law == Law::kDroop || u.law == Law::kVsm) jac(q++, col) = u.k_f * ds[k].real() + dfdw;
+      if (u.law != Law::kFixed)
+        jac(q++, col) = (col == u.x_mag ? 1.0 : 0.0) / e_scale +
+                        (u.law == Law::kIsochronous ? 0.0 : u.n_q * ds[k].imag() / e_scale);
+    }
+  };
+  for (int m = 0; m < n; ++m) {
+    const Unit& u = units[m];
+    for (int which = 0; which < 2; ++which) {
+      const int col = which == 0 ? u.x_angle : u.x_mag;
+      if (col < 0) continue;
+      const Complex dv = which == 0 ? Complex(0.0, 1.0) * v[m] : std::polar(1.0, delta[m]);
+      for (int k = 0; k < n; ++k)
+        ds[k] = v[k] * std::conj(nw.red.y(k, m) * dv) + (k == m ? dv * std::conj(jn[k]) : 0.0);
+      column(col, 0.0);
+    }
+  }
+  if (nw.w_free) {
+    const CVec dj = nw.currentsDerivative(v, jn);
+    for (int k = 0; k < n; ++k) ds[k] = v[k] * std::conj(dj[k]);
+    column(nw.x_w, 1.0 / kTwoPiLF);
+  }
+}
+
+// The sparse path's Newton step: the matrix's LU (its pattern is the same at every refresh, so
+// it is ordered once), and dx from the residuals over zero node rows.
+class SparseStep {
+ public:
+  void factorize(const Eigen::SparseMatrix<double>& a) {
+    if (!analysed_) lu_.analyzePattern(a);
+    analysed_ = true;
+    lu_.factorize(a);
+    if (lu_.info() != Eigen::Success)
+      throw InputError(
+          "steady-state initialisation: the load flow's Jacobian is singular (a law that does "
+          "not depend on the unknowns): use solver.init FLAT");
+    rhs_ = Eigen::VectorXd::Zero(a.rows());
+  }
+  Eigen::VectorXd solve(const Eigen::VectorXd& res) {
+    rhs_.head(res.size()) = res;
+    return -Eigen::VectorXd(lu_.solve(rhs_).head(res.size()));
+  }
+
+ private:
+  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu_;
+  bool analysed_ = false;
+  Eigen::VectorXd rhs_;
+};
 
 // The load flow at the ZIP loads' factors as they stand (their phasor models are admittances
 // (k - 1) Y0, network/zip_load.h).
@@ -491,6 +552,7 @@ LoadFlowResult loadFlowAtFactors(const net::Network& net, const inv::InverterBan
   Eigen::VectorXd res(nw.nx);
   Eigen::MatrixXd jac;  // the dense path's Jacobian and its factorisation
   Eigen::PartialPivLU<Eigen::MatrixXd> lu;
+  SparseStep sparse_step;  // the sparse path's
   auto evaluate = [&] {
     nw.build(w);
     for (int k = 0; k < n; ++k) v[k] = std::polar(mag[k], delta[k]);
@@ -515,57 +577,9 @@ LoadFlowResult loadFlowAtFactors(const net::Network& net, const inv::InverterBan
     return worst;
   };
   auto jacobian = [&] {
-    jac.setZero(nw.nx, nw.nx);
-    CVec ds(n);
-    auto column = [&](int col, double dfdw) {
-      int q = 0;
-      for (int k = 0; k < n; ++k) {
-        const Unit& u = units[k];
-        const double e_scale = std::max(u.e_set, 1.0);
-        if (u.law == Law::kDroop || u.law == Law::kVsm) jac(q++, col) = u.k_f * ds[k].real() + dfdw;
-        if (u.law != Law::kFixed)
-          jac(q++, col) = (col == u.x_mag ? 1.0 : 0.0) / e_scale +
-                          (u.law == Law::kIsochronous ? 0.0 : u.n_q * ds[k].imag() / e_scale);
-      }
-    };
-    for (int m = 0; m < n; ++m) {
-      const Unit& u = units[m];
-      for (int which = 0; which < 2; ++which) {
-        const int col = which == 0 ? u.x_angle : u.x_mag;
-        if (col < 0) continue;
-        const Complex dv = which == 0 ? Complex(0.0, 1.0) * v[m] : std::polar(1.0, delta[m]);
-        for (int k = 0; k < n; ++k)
-          ds[k] = v[k] * std::conj(nw.red.y(k, m) * dv) + (k == m ? dv * std::conj(jn[k]) : 0.0);
-        column(col, 0.0);
-      }
-    }
-    if (nw.w_free) {
-      const CVec dj = (nw.currents(v, true) - jn) / nw.h;
-      for (int k = 0; k < n; ++k) ds[k] = v[k] * std::conj(dj[k]);
-      column(nw.x_w, 1.0 / kTwoPiLF);
-    }
-  };
-  // The sparse path: the Newton matrix of the laws and the network (sparseNewtonMatrix), its
-  // right-hand side the residuals over zero node rows.
-  Eigen::SparseLU<Eigen::SparseMatrix<double>> sparse_lu;
-  bool analysed = false;
-  Eigen::VectorXd rhs;
-  auto sparseJacobian = [&] {
-    const CVec dj = nw.w_free ? CVec((nw.currents(v, true) - jn) / nw.h) : CVec();
-    const Eigen::SparseMatrix<double> a = sparseNewtonMatrix(nw, v, delta, jn, dj);
-    if (!analysed) sparse_lu.analyzePattern(a);  // the pattern is fixed: ordered once
-    analysed = true;
-    sparse_lu.factorize(a);
-    if (sparse_lu.info() != Eigen::Success)
-      throw InputError(
-          "steady-state initialisation: the load flow's Jacobian is singular (a law that does "
-          "not depend on the unknowns): use solver.init FLAT");
-    rhs = Eigen::VectorXd::Zero(a.rows());
-  };
-  auto newtonStep = [&]() -> Eigen::VectorXd {
-    if (!nw.sparse) return -lu.solve(res);
-    rhs.head(nw.nx) = res;
-    return -Eigen::VectorXd(sparse_lu.solve(rhs).head(nw.nx));
+    if (!nw.sparse) return denseJacobian(nw, v, delta, jn, jac);
+    const CVec dj = nw.w_free ? nw.currentsDerivative(v, jn) : CVec();
+    sparse_step.factorize(sparseNewtonMatrix(nw, v, delta, jn, dj));
   };
   double worst = evaluate();
   int it = 0;
@@ -579,16 +593,12 @@ LoadFlowResult loadFlowAtFactors(const net::Network& net, const inv::InverterBan
     if (!fresh || worst > 0.5 * previous) {
       nw.need_derivative = true;
       nw.build(w);
-      if (nw.sparse) {
-        sparseJacobian();
-      } else {
-        jacobian();
-        lu.compute(jac);
-      }
+      jacobian();
+      if (!nw.sparse) lu.compute(jac);
       fresh = true;
     }
     previous = worst;
-    const Eigen::VectorXd dx = newtonStep();
+    const Eigen::VectorXd dx = nw.sparse ? sparse_step.solve(res) : Eigen::VectorXd(-lu.solve(res));
     r.step_norms.push_back(dx.size() > 0 ? dx.lpNorm<Eigen::Infinity>() : 0.0);
     if (!dx.allFinite())
       throw InputError(
