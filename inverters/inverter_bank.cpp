@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <functional>
 #include <numbers>
 
 #include "inverters/current_limit.h"
@@ -1135,6 +1136,30 @@ void InverterBank::updateChunk(const net::StepContext& step, const double* v, in
   if (b >= e) return;
   const bool trap = step.method == net::Integration::kTrapezoidal;
   trap ? updateRuns<true>(b, e, v, step) : updateRuns<false>(b, e, v, step);
+}
+
+// The lanes and the hot records are the per-inverter state updateChunk and beginStepChunk write
+// (inverter i in chunk c when n c / chunks <= i < n (c + 1) / chunks); the rest is written
+// between steps or never.
+int InverterBank::chunkWriting(const double* p, int chunks) const {
+  const std::less_equal<const void*> le;
+  const std::less<const void*> lt;
+  int inv = -1;
+  ensureLanes();
+  if (!lanes_.empty() && le(lanes_.data(), p) && lt(p, lanes_.data() + lanes_.size())) {
+    inv = static_cast<int>(static_cast<std::size_t>(p - lanes_.data()) % lane_stride_) / 3;
+  } else if (!hot_.empty()) {
+    const auto* b = reinterpret_cast<const char*>(hot_.data());
+    const auto* q = reinterpret_cast<const char*>(p);
+    if (le(b, q) && lt(q, b + hot_.size() * sizeof(Hot)))
+      inv = static_cast<int>(static_cast<std::size_t>(q - b) / sizeof(Hot));
+  }
+  if (inv < 0) return kNotMine;
+  const std::int64_t n = size();
+  inv = std::min<int>(inv, static_cast<int>(n) - 1);  // a lane's padding: the last chunk's
+  for (int c = 0; c < chunks; ++c)
+    if (inv < n * (c + 1) / chunks) return c;
+  return chunks - 1;
 }
 
 void InverterBank::setSteadyState(int inv, const std::array<net::Complex, 3>& u_o,

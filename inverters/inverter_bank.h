@@ -220,6 +220,7 @@ class InverterBank : public net::Element {
   bool chunkedUpdate() const override { return true; }
   bool parallelUpdate() const override { return size() >= updateThreshold(); }
   void updateChunk(const net::StepContext& step, const double* v, int chunk, int chunks) override;
+  int chunkWriting(const double* p, int chunks) const override;
   double storedEnergy() const override;
   // The lanes' state (kLiF .. kLpf1), each inverter's step and controller state, the counters.
   void saveState(StateWriter& w) const override;

@@ -87,6 +87,17 @@ class Element {
   virtual void updateChunk(const StepContext& step, const double* v, int chunk, int chunks) {
     if (chunk == 0) update(step, v);
   }
+  // Who writes the double at p inside a fused phase of `chunks` chunks (Solver::chunkWriting;
+  // asked between steps only): for a chunked element the chunk c whose updateChunk(c, chunks)
+  // (and beginStepChunk) writes it; kNotWrittenInPhase if p is the element's but only its
+  // beginStep after the phase's join, or nothing, writes it; kNotMine if p is none of the
+  // element's state; kUnknownChunk if it cannot tell (the default of a chunked element: whoever
+  // samples p must then not do so inside a fused phase). A serial element's own state is
+  // written on chunk 0 (its update), whatever it answers other than kNotWrittenInPhase.
+  static constexpr int kNotMine = -1, kUnknownChunk = -2, kNotWrittenInPhase = -3;
+  virtual int chunkWriting(const double* p, int chunks) const {
+    return chunkedUpdate() ? kUnknownChunk : kNotMine;
+  }
 
   // Fused phase (Solver::runSteps): on a step where nothing acts between update(n) and
   // beginStep(n + 1) (no event due, no stop of the run's hook), the solver runs both in one

@@ -1,5 +1,9 @@
 #include "network/passive_bank.h"
 
+#include <algorithm>
+#include <functional>
+#include <iterator>
+
 #include "core/error.h"
 #include "network/companion.h"
 
@@ -311,6 +315,44 @@ void PassiveBank::stampRhs(const StepContext& step, double* rhs) {
       }
     }
   }
+}
+
+int PassiveBank::chunkWriting(const double* p, int chunks) const {
+  const std::less_equal<const void*> le;
+  const std::less<const void*> lt;
+  // The chunk of item k of n (updateSlice's slices), or -1.
+  auto chunkOf = [&](std::size_t k, std::size_t n) {
+    for (int c = 0; c < chunks; ++c)
+      if (k < n * static_cast<std::size_t>(c + 1) / static_cast<std::size_t>(chunks)) return c;
+    return chunks - 1;
+  };
+  // p within the items of v (any element type, one item each): its item's chunk.
+  auto in = [&](const auto& v) {
+    if (v.empty()) return -1;
+    const auto* b = reinterpret_cast<const char*>(v.data());
+    const auto* q = reinterpret_cast<const char*>(p);
+    const std::size_t size = sizeof(v[0]);
+    if (!le(b, q) || !lt(q, b + v.size() * size)) return -1;
+    return chunkOf(static_cast<std::size_t>(q - b) / size, v.size());
+  };
+  for (const auto* v : {&r_g_, &r_v_, &r_i_, &rl_y_, &rl_k_trap_, &rl_k_be_, &rl_l_, &rl_r_, &rl_v_,
+                        &rl_i_, &rl_j_, &c_gc_, &c_c_, &c_v_, &c_i_, &c_j_})
+    if (const int c = in(*v); c >= 0) return c;
+  if (const int c = in(rl3_); c >= 0) return c;
+  if (const int c = in(c3_); c >= 0) return c;
+  // The three-phase R-L currents (rl3_current_, a deque: not one block), by address.
+  if (rl3_by_address_.size() != rl3_.size()) {
+    rl3_by_address_.clear();
+    for (std::size_t k = 0; k < rl3_.size(); ++k) rl3_by_address_.emplace_back(rl3_[k].i, k);
+    std::sort(rl3_by_address_.begin(), rl3_by_address_.end(),
+              [&](const auto& a, const auto& b) { return lt(a.first, b.first); });
+  }
+  // The last item starting at or before p.
+  const auto it = std::upper_bound(rl3_by_address_.begin(), rl3_by_address_.end(), p,
+                                   [&](const double* q, const auto& e) { return lt(q, e.first); });
+  if (it != rl3_by_address_.begin() && lt(p, std::prev(it)->first + 3))
+    return chunkOf(std::prev(it)->second, rl3_.size());
+  return kNotMine;
 }
 
 void PassiveBank::updateSlice(int c, int threads, const double* v) {

@@ -108,6 +108,7 @@ class PassiveBank : public Element {
   void updateChunk(const StepContext&, const double* v, int chunk, int chunks) override {
     updateSlice(chunk, chunks, v);
   }
+  int chunkWriting(const double* p, int chunks) const override;
   double storedEnergy() const override;
   bool hasPhasorModel() const override { return true; }
   void stampPhasor(PhasorStamper& y, const PhasorSolution& at) const override;
@@ -174,6 +175,8 @@ class PassiveBank : public Element {
   // Three-phase items.
   std::vector<Rl3> rl3_;
   std::deque<std::array<double, 3>> rl3_current_;
+  // chunkWriting's index of rl3_ by the address of its current (built on first use).
+  mutable std::vector<std::pair<const double*, std::size_t>> rl3_by_address_;
   std::vector<C3> c3_;
 };
 

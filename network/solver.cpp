@@ -4,6 +4,7 @@
 #include <climits>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -209,7 +210,8 @@ bool Solver::canFuse(std::int64_t next, const StepContext& next_ctx) const {
 // update(n) and beginStep(n + 1) in one parallel phase (element.h, fused phase). Chunks are
 // by thread whatever the elements' own thresholds: results do not depend on the partition, and
 // the phase's one synchronisation is paid anyway.
-void Solver::fusedPhase(const StepContext& up, const StepContext& next, Executor* ex) {
+bool Solver::fusedPhase(const StepContext& up, const StepContext& next, Executor* ex,
+                        PhaseSampler* sampler) {
   // Sorted per phase (chunkedBeginStep() follows the element's size; reserved, no allocation).
   chunked_begins_.clear();
   other_begins_.clear();
@@ -218,12 +220,15 @@ void Solver::fusedPhase(const StepContext& up, const StepContext& next, Executor
         .push_back(e.get());
   // A fork only where the unfused step would have forked too (small networks stay serial).
   const int chunks = parallel_update_ || !chunked_begins_.empty() ? ex->threads() : 1;
+  if (sampler != nullptr && !sampler->splits(chunks)) return false;
+  const std::int64_t m = clock_.step + 1;  // the step whose state the updates complete
   for (Element* e : chunked_begins_) e->prepareBeginStepChunks(next, chunks);
   const double* v = x_.data();
   auto chunk = [&](int c) {
     for (Element* e : chunked_updates_) e->updateChunk(up, v, c, chunks);
     if (c == 0)
       for (Element* e : serial_updates_) e->update(up, v);
+    if (sampler != nullptr) sampler->samplePart(m, c, chunks);
     for (Element* e : chunked_begins_) e->beginStepChunk(next, v, c, chunks);
   };
   ex->parallelFor(chunks, [&](int b, int e) {
@@ -233,6 +238,21 @@ void Solver::fusedPhase(const StepContext& up, const StepContext& next, Executor
   // state (element.h), so running it after the chunked ones changes nothing.
   for (Element* e : other_begins_) e->beginStep(next, v);
   ++fused_steps_;
+  return true;
+}
+
+int Solver::chunkWriting(const double* p, int chunks) const {
+  if (chunks == 1) return 0;
+  for (const auto& e : network_.elements()) {
+    const int c = e->chunkWriting(p, chunks);
+    if (c == Element::kNotMine) continue;
+    if (c == Element::kNotWrittenInPhase || c == Element::kUnknownChunk) return c;
+    return e->chunkedUpdate() ? c : 0;
+  }
+  if (!x_.empty() && std::less_equal<const double*>()(x_.data(), p) &&
+      std::less<const double*>()(p, x_.data() + x_.size()))
+    return kAnyChunk;
+  return 0;
 }
 
 void Solver::runSteps(std::int64_t last_step, StepHook* hook) {
@@ -244,6 +264,12 @@ void Solver::runSteps(std::int64_t last_step, StepHook* hook) {
 void Solver::runLoop(std::int64_t last_step, StepHook* hook) {
   constexpr std::int64_t kNever = INT64_MAX;
   std::int64_t stop = hook ? hook->nextStop(clock_.step + 1) : kNever;
+  PhaseSampler* const sampler = hook ? hook->sampler() : nullptr;
+  // Step m's samples after an update that did not take them (not at a stop: at(m) does).
+  auto sampleAfterUpdate = [&](std::int64_t m) {
+    sampler->samplePart(m, 0, 1);
+    sampler->endSample(m);
+  };
   bool begun = false;  // the current step's beginStep ran in the phase before
   while (clock_.step < last_step) {
     const std::int64_t n = clock_.step;
@@ -254,6 +280,8 @@ void Solver::runLoop(std::int64_t last_step, StepHook* hook) {
       if (n + 1 == stop) {
         if (!hook->at(n + 1)) return;
         stop = hook->nextStop(n + 2);
+      } else if (sampler != nullptr && sampler->due(n + 1)) {
+        sampleAfterUpdate(n + 1);
       }
       continue;
     }
@@ -268,18 +296,23 @@ void Solver::runLoop(std::int64_t last_step, StepHook* hook) {
     solveOnly(last);
     const std::int64_t m = n + 1;
     begun = false;
+    PhaseSampler* const sample =
+        sampler != nullptr && m != stop && sampler->due(m) ? sampler : nullptr;
     // A small network takes its steps whole in its kernel (one thread): no phases to fuse.
     if (m < last_step && m != stop && !small_) {
       const StepContext next{t1, clock_.timeAt(m + 1), dt, Integration::kTrapezoidal, ex};
       if (canFuse(m, next)) {
         if (adaptive_) adaptThreads(m);  // the executor of step m, chosen now
-        if (currentExecutor() == ex) {
-          fusedPhase(last, next, ex);
-          begun = true;
-        }
+        if (currentExecutor() == ex) begun = fusedPhase(last, next, ex, sample);
       }
     }
     if (!begun) updateAll(last);
+    if (sample != nullptr) {
+      if (begun)
+        sample->endSample(m);
+      else
+        sampleAfterUpdate(m);
+    }
     ++clock_.step;
     if (m == stop) {
       if (!hook->at(m)) return;

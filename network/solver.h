@@ -60,10 +60,30 @@ struct SolverOptions {
   bool fused_small_network = true;
 };
 
+// Samples that runSteps takes inside its fused phases, so that the steps they sample need no stop
+// of the hook (StepHook::sampler). At every step m with due(m) that is not one of the hook's
+// stops, the state after update(m - 1) goes to samplePart(m, c, chunks) for every chunk c of the
+// fused phase, each on chunk c's thread after its updates and before its beginSteps, then to
+// endSample(m) once on the calling thread. Part c reads only what chunk c writes
+// (Solver::chunkWriting) or what nothing writes in the phase; splits(chunks) false: the sampler
+// cannot split so, and such a step is not fused. A step that is not fused gets samplePart(m, 0, 1)
+// and endSample(m) after its update. At its stops the hook's at(m) samples them itself. The same
+// bits as sampling at a stop: the parts read the same state.
+class PhaseSampler {
+ public:
+  virtual ~PhaseSampler() = default;
+  virtual bool due(std::int64_t m) const = 0;
+  virtual bool splits(int chunks) const = 0;  // true for 1
+  virtual void samplePart(std::int64_t m, int part, int parts) = 0;
+  virtual void endSample(std::int64_t m) = 0;
+};
+
 // What runSteps hands the state to between steps, on the calling thread.
 class StepHook {
  public:
   virtual ~StepHook() = default;
+  // The samples taken without a stop (null: none); asked once per runSteps.
+  virtual PhaseSampler* sampler() { return nullptr; }
   // The first step m >= n at which at(m) must run (the state after step m - 1's update, before
   // step m's beginStep); a value past the run's last step: none.
   virtual std::int64_t nextStop(std::int64_t n) = 0;
@@ -118,6 +138,13 @@ class Solver {
   const LinearSystem& system() const { return system_; }
   Executor& executor() { return *executor_; }
   int threads() const { return executor_->threads(); }
+  // Which chunk of a fused phase of `chunks` chunks writes the double at p (PhaseSampler): that
+  // of the chunked element whose state it is (Element::chunkWriting), 0 for the others' (their
+  // update runs on chunk 0), kAnyChunk for the node voltages (written only by the solve) and
+  // what no element writes inside the phase (Element::kNotWrittenInPhase), or
+  // Element::kUnknownChunk.
+  static constexpr int kAnyChunk = Element::kNotWrittenInPhase;
+  int chunkWriting(const double* p, int chunks) const;
   // Whether the current steps run on all threads (false while adaptive threads found one
   // thread faster, SolverOptions::adaptive_threads).
   bool runningParallel() const { return use_parallel_ && executor_->threads() > 1; }
@@ -149,7 +176,9 @@ class Solver {
   // damping, the kernel ready): true if it was taken.
   bool smallNetworkStep(std::int64_t n, bool changed, Executor* ex);
   bool canFuse(std::int64_t next, const StepContext& next_ctx) const;
-  void fusedPhase(const StepContext& up, const StepContext& next, Executor* ex);
+  // False (nothing done) if `sampler`, due at the phase's step, cannot split into its chunks.
+  bool fusedPhase(const StepContext& up, const StepContext& next, Executor* ex,
+                  PhaseSampler* sampler);
   void runLoop(std::int64_t last_step, StepHook* hook);
   Executor* currentExecutor() { return use_parallel_ ? executor_.get() : serial_.get(); }
 

@@ -37,6 +37,9 @@ tests=(
   SolverRun.FusedBitIdenticalToStepByStepForOneTwoThreeThreadsAndBothBackends
   SolverRun.AdaptiveThreadsFusedBitIdentical
   SolverRun.ExceptionInAWorkersChunkReachesTheCaller
+  # Samples taken inside the fused phase by the chunk that writes them (PhaseSampler), 1-3
+  # threads: part c reads only chunk c's items, before chunk c's beginStep.
+  SolverRun.SamplesInsideTheFusedPhaseEqualAStopsAndKeepTheStepsFused
   # The bank's beginStep and update chunks forced parallel, 10 inverters on 2 and 3 threads
   # (step by step and fused through runSteps).
   inverters.InverterBank.BitIdenticalForOneTwoAndThreeThreads
@@ -57,7 +60,8 @@ tests=(
   Sweep.RunsShardsAndMergesThem
   # runDecouple in this process: 5 variants on 2 jobs.
   Decouple.WritesEveryVariantAndIdealAgainstItselfIsZero
-  # microgrid run --threads 2 on 300 inverters: the whole run loop (recorder, metrics).
+  # microgrid run --threads 2 on 300 inverters: the whole run loop (recorder, metrics; the
+  # window's samples inside the fused phase, by the chunk that writes each).
   GenerateCli.OneAndTwoThreadsGiveIdenticalSummaryAndWaveforms
   # microgrid sweep --jobs 2; the shards on the default jobs (one per core).
   Cli.SweepAndShardsCoverTheGridOnce

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <iterator>
 
 #include "core/error.h"
 #include "sync/check.h"
@@ -301,6 +303,16 @@ void OuterLoops::restoreState(StateReader& r) {
 const double* OuterLoops::signal(int unit, OuterSignal s) const {
   MG_ASSERT(unit >= 0 && unit < size() && s != OuterSignal::kCount);
   return &states_[unit].out[static_cast<int>(s)];
+}
+
+int OuterLoops::chunkWriting(const double* p, int) const {
+  const std::less_equal<const void*> le;
+  const std::less<const void*> lt;
+  const void* b = states_.data();
+  const void* e = states_.data() + states_.size();
+  const bool unit = !states_.empty() && le(b, p) && lt(p, e);
+  const bool pcc = le(std::begin(pcc_signals_), p) && lt(p, std::end(pcc_signals_));
+  return unit || pcc ? kNotWrittenInPhase : kNotMine;
 }
 
 const double* OuterLoops::pccSignal(PccSignal s) const {

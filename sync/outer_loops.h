@@ -176,6 +176,9 @@ class OuterLoops : public net::Element {
   bool fusedBeginStep(const net::StepContext& next) const override;
   void stampRhs(const net::StepContext&, double*) override {}
   void update(const net::StepContext&, const double*) override {}
+  // Its signals are written in beginStep only, after a fused phase's join: any chunk may read
+  // them inside the phase.
+  int chunkWriting(const double* p, int chunks) const override;
   // Each unit's mode, setpoints, meter, controller and outputs; the secondary control and the
   // PCC (PLLs, synchroniser, close time).
   void saveState(StateWriter& w) const override;

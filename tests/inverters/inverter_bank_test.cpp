@@ -3,8 +3,11 @@
 // the absence of allocation in the step loop.
 #include "inverters/inverter_bank.h"
 
+#include <bit>
 #include <cmath>
 #include <complex>
+#include <cstdint>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <numbers>
@@ -561,7 +564,8 @@ TEST(InverterBank, BitIdenticalOn300InvertersAndNoAllocationInParallel) {
 // buses), loops forced parallel, the first step's damping half steps (history recomputed in
 // stampRhs) included: every bus voltage and inverter signal bit for bit the same for 1, 2 and 3
 // threads.
-std::vector<double> runFeeder(int threads) {
+std::vector<double> runFeeder(int threads,
+                              const std::function<void(InverterBank&, net::Solver&)>& after = {}) {
   const double dt = 1e-6;
   net::Network net(dt);
   auto bank = std::make_unique<InverterBank>(net, dt);
@@ -589,6 +593,7 @@ std::vector<double> runFeeder(int threads) {
   o.adaptive_threads = false;
   net::Solver solver(net, o);
   solver.runUntil(0.0005);
+  if (after) after(*bk, solver);
   std::vector<double> out;
   for (int b = 0; b < 5; ++b)
     for (int j = 0; j < 3; ++j)
@@ -611,6 +616,52 @@ TEST(InverterBank, RhsByNodeBitIdenticalWithBusesAcrossChunkBoundaries) {
     ASSERT_EQ(one.size(), other.size());
     for (std::size_t k = 0; k < one.size(); ++k) ASSERT_EQ(one[k], other[k]) << threads << " " << k;
   }
+}
+
+// chunkWriting names the chunk whose updateChunk and beginStepChunk write an inverter's signals
+// (the solver's phase samplers rely on it): inverter i of n in chunk c when n c / 3 <= i <
+// n (c + 1) / 3, and running chunk c alone changes no signal it gives to another chunk.
+TEST(InverterBank, ChunkWritingNamesTheChunkThatWritesASignal) {
+  runFeeder(1, [](InverterBank& bank, net::Solver& solver) {
+    constexpr int kChunks = 3;
+    const int n = bank.size();
+    std::vector<const double*> signals;
+    std::vector<int> inverter;
+    for (int i = 0; i < n; ++i)
+      for (int s = 0; s < static_cast<int>(Signal::kCount); ++s)
+        for (int j = 0; j < 3; ++j) {
+          signals.push_back(bank.signal(i, static_cast<Signal>(s), j));
+          inverter.push_back(i);
+        }
+    auto chunkOf = [&](int i) {  // n c / 3 <= i < n (c + 1) / 3
+      int c = 0;
+      while (i >= n * (c + 1) / kChunks) ++c;
+      return c;
+    };
+    for (std::size_t k = 0; k < signals.size(); ++k)
+      EXPECT_EQ(bank.chunkWriting(signals[k], kChunks), chunkOf(inverter[k])) << k;
+    const double dt = 1e-6, t = solver.t_s();
+    const net::StepContext up{t - dt, t, dt, net::Integration::kTrapezoidal, nullptr};
+    const net::StepContext next{t, t + dt, dt, net::Integration::kTrapezoidal, nullptr};
+    bank.prepareBeginStepChunks(next, kChunks);
+    for (int c = 0; c < kChunks; ++c) {
+      std::vector<double> before;
+      for (const double* p : signals) before.push_back(*p);
+      bank.updateChunk(up, solver.voltages(), c, kChunks);
+      bank.beginStepChunk(next, solver.voltages(), c, kChunks);
+      int changed = 0;
+      for (std::size_t k = 0; k < signals.size(); ++k) {
+        if (std::bit_cast<std::uint64_t>(*signals[k]) == std::bit_cast<std::uint64_t>(before[k]))
+          continue;
+        ++changed;
+        EXPECT_EQ(bank.chunkWriting(signals[k], kChunks), c) << "signal " << k << " chunk " << c;
+      }
+      EXPECT_GT(changed, 50) << c;
+    }
+    const double elsewhere = 0.0;
+    EXPECT_EQ(bank.chunkWriting(&elsewhere, kChunks), net::Element::kNotMine);
+    EXPECT_EQ(bank.chunkWriting(solver.voltages(), kChunks), net::Element::kNotMine);
+  });
 }
 
 // Local elimination of the filter nodes (Norton equivalent at the bus, u_f recovered after the

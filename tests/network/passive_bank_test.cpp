@@ -392,6 +392,40 @@ TEST(PassiveBank, BitIdenticalForAnyThreadCount) {
   }
 }
 
+// chunkWriting names the chunk whose updateChunk writes a line's current (the solver's phase
+// samplers rely on it): updating chunk c alone changes exactly the currents it gives to c.
+TEST(PassiveBank, ChunkWritingNamesTheChunkThatUpdatesAnItem) {
+  auto net = feeder(240);
+  PassiveBank& bank = *net->passiveBank();
+  ASSERT_TRUE(bank.chunkedUpdate());
+  Solver solver(*net);
+  for (int k = 0; k < 50; ++k) solver.step();
+  const int lines = bank.count(PassiveBank::Kind::kRl3);
+  ASSERT_GT(lines, 200);
+  constexpr int kChunks = 3;
+  std::vector<int> seen(kChunks, 0);
+  for (int c = 0; c < kChunks; ++c) {
+    std::vector<double> before;
+    for (int k = 0; k < lines; ++k)
+      before.push_back(*bank.probe({PassiveBank::Kind::kRl3, k}).currentPtr(0));
+    const StepContext ctx{solver.t_s(), solver.t_s() + kDt, kDt, Integration::kTrapezoidal,
+                          nullptr};
+    bank.updateChunk(ctx, solver.voltages(), c, kChunks);
+    for (int k = 0; k < lines; ++k) {
+      const LineProbe probe = bank.probe({PassiveBank::Kind::kRl3, k});
+      const bool changed = *probe.currentPtr(0) != before[static_cast<std::size_t>(k)];
+      for (int phase = 0; phase < 3; ++phase)
+        EXPECT_EQ(bank.chunkWriting(probe.currentPtr(phase), kChunks) == c, changed)
+            << "line " << k << " chunk " << c;
+      seen[static_cast<std::size_t>(c)] += changed;
+    }
+  }
+  for (int c = 0; c < kChunks; ++c) EXPECT_GT(seen[static_cast<std::size_t>(c)], 50) << c;
+  const double elsewhere = 0.0;
+  EXPECT_EQ(bank.chunkWriting(&elsewhere, kChunks), Element::kNotMine);
+  EXPECT_EQ(bank.chunkWriting(solver.voltages(), kChunks), Element::kNotMine);
+}
+
 // The energy the bank reports is each item's 1/2 L i^2 and 1/2 C v^2, summed.
 TEST(PassiveBank, StoredEnergySumsAllItems) {
   Network net(kDt);

@@ -54,9 +54,17 @@ class Toy : public Element {
   }
   void saveState(StateWriter&) const override {}
   void restoreState(StateReader&) override {}
+  int chunkWriting(const double* p, int chunks) const override {
+    for (const std::vector<double>* v : {&s_, &j_})
+      for (int c = 0; c < chunks; ++c)
+        for (int k = begin(c, chunks); k < begin(c + 1, chunks); ++k)
+          if (p == &(*v)[static_cast<std::size_t>(k)]) return c;
+    return kNotMine;
+  }
 
   int size() const { return static_cast<int>(s_.size()); }
   const std::vector<double>& state() const { return s_; }
+  const std::vector<double>& sources() const { return j_; }
   bool chunked_begin = true;
   std::int64_t throw_step = -1;
   int throw_chunk = 1, throw_chunk2 = -1;
@@ -140,6 +148,55 @@ class EveryHook : public StepHook {
 
 constexpr std::int64_t kSteps = 400;
 
+// Samples the toy's state and sources (j, which beginStep writes: read before it) and node 0's
+// voltage at every step from `from` on without a stop (PhaseSampler), part c the items chunk c
+// writes (Solver::chunkWriting), into per-step rows; stops every `every` steps, where at()
+// samples itself. Rows by step: what a stop at every step would have read.
+class SamplingHook : public StepHook, public PhaseSampler {
+ public:
+  SamplingHook(const Solver& s, const Toy& toy, std::int64_t from, std::int64_t every)
+      : s_(s), toy_(toy), from_(from), every_(every) {
+    for (int k = 0; k < toy.size(); ++k) {
+      sources_.push_back(&toy.state()[static_cast<std::size_t>(k)]);
+      sources_.push_back(&toy.sources()[static_cast<std::size_t>(k)]);
+    }
+    sources_.push_back(s.voltages());
+    for (const double* p : sources_) {
+      owner_.push_back(s.chunkWriting(p, s.threads()));
+      EXPECT_NE(owner_.back(), Element::kUnknownChunk);
+    }
+    rows.assign(static_cast<std::size_t>(kSteps + 1), std::vector<double>(sources_.size(), -1.0));
+  }
+  PhaseSampler* sampler() override { return this; }
+  std::int64_t nextStop(std::int64_t n) override { return (n + every_ - 1) / every_ * every_; }
+  bool at(std::int64_t n) override {
+    EXPECT_EQ(n, s_.clock().step);
+    if (due(n)) {
+      samplePart(n, 0, 1);
+      endSample(n);
+    }
+    return true;
+  }
+  bool due(std::int64_t m) const override { return m >= from_; }
+  bool splits(int chunks) const override { return chunks == 1 || chunks == s_.threads(); }
+  void samplePart(std::int64_t m, int part, int parts) override {
+    for (std::size_t i = 0; i < sources_.size(); ++i) {
+      const int o = parts == 1 ? 0 : owner_[i] == Solver::kAnyChunk ? 0 : owner_[i];
+      if (o == part) rows[static_cast<std::size_t>(m)][i] = *sources_[i];
+    }
+  }
+  void endSample(std::int64_t m) override { ++ended[static_cast<std::size_t>(m)]; }
+  std::vector<std::vector<double>> rows;
+  std::vector<int> ended = std::vector<int>(static_cast<std::size_t>(kSteps + 1), 0);
+
+ private:
+  const Solver& s_;
+  const Toy& toy_;
+  std::int64_t from_, every_;
+  std::vector<const double*> sources_;
+  std::vector<int> owner_;
+};
+
 std::vector<ExecutorBackend> backends() {
   std::vector<ExecutorBackend> b{ExecutorBackend::kPool};
   if (Executor::openMpAvailable()) b.push_back(ExecutorBackend::kOpenMp);
@@ -181,6 +238,34 @@ TEST(SolverRun, FusedBitIdenticalToStepByStepForOneTwoThreeThreadsAndBothBackend
         EXPECT_GT(hooked.solver->fusedSteps(), kSteps / 2);
         EXPECT_EQ(hook.seen, ref_seen);
         EXPECT_EQ(result(hooked), want);
+      }
+    }
+  }
+}
+
+// Samples taken inside the fused phase by the chunk that writes them read what a stop at that
+// step reads, bit for bit, on 1, 2 and 3 threads and either backend, and keep the steps fused.
+TEST(SolverRun, SamplesInsideTheFusedPhaseEqualAStopsAndKeepTheStepsFused) {
+  Case ref = build(1, ExecutorBackend::kPool);
+  SamplingHook want(*ref.solver, *ref.toy, 0, 1);  // a stop at every step
+  ref.solver->runSteps(kSteps, &want);
+  EXPECT_EQ(ref.solver->fusedSteps(), 0);
+  for (ExecutorBackend backend : backends()) {
+    for (int threads : {1, 2, 3}) {
+      SCOPED_TRACE(testing::Message()
+                   << "backend " << static_cast<int>(backend) << " threads " << threads);
+      Case c = build(threads, backend);
+      SamplingHook got(*c.solver, *c.toy, 120, 50);
+      c.solver->runSteps(kSteps / 2, &got);  // in two runs, as a continued run does
+      c.solver->runSteps(kSteps, &got);
+      EXPECT_GT(c.solver->fusedSteps(), kSteps - kSteps / 50 - 10);
+      EXPECT_EQ(result(c), result(ref));
+      for (std::int64_t m = 0; m <= kSteps; ++m) {
+        const auto k = static_cast<std::size_t>(m);
+        EXPECT_EQ(got.ended[k], m >= 120 ? 1 : 0) << m;
+        if (m >= 120) {
+          EXPECT_EQ(got.rows[k], want.rows[k]) << "step " << m;
+        }
       }
     }
   }

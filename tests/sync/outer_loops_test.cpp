@@ -74,6 +74,21 @@ TEST(OuterLoops, BitIdenticalForAnyThreadCount) {
   EXPECT_EQ(std::memcmp(one.data(), two.data(), one.size() * sizeof(double)), 0);
 }
 
+// Its signals are written in beginStep only, after a fused phase's join: a phase sampler may read
+// them on any chunk (net::PhaseSampler), and nothing else is claimed.
+TEST(OuterLoops, SignalsAreNotWrittenInsideAFusedPhase) {
+  MicrogridRig rig(TargetKind::kIdealSource, 20e-6);
+  buildStar(rig, 3, 3000.0);
+  OuterLoops& loops = rig.addOuterLoops(OuterLoopsParams{}, units(3));
+  for (int k = 0; k < 3; ++k)
+    for (int s = 0; s < static_cast<int>(OuterSignal::kCount); ++s)
+      EXPECT_EQ(loops.chunkWriting(loops.signal(k, static_cast<OuterSignal>(s)), 2),
+                net::Element::kNotWrittenInPhase);
+  EXPECT_EQ(loops.chunkWriting(loops.pccSignal(PccSignal{}), 2), net::Element::kNotWrittenInPhase);
+  const double elsewhere = 0.0;
+  EXPECT_EQ(loops.chunkWriting(&elsewhere, 2), net::Element::kNotMine);
+}
+
 TEST(OuterLoops, StepsDoNotAllocate) {
   MicrogridRig rig(TargetKind::kIdealSource, 20e-6);
   buildStar(rig, 3, 3000.0);
