@@ -210,6 +210,8 @@ int NetworkSummary::count(const std::string& many) const {
   return 0;
 }
 
+bool Simulation::windowsSampledInPhase() const { return model_->windows_in_phase; }
+
 NetworkSummary Simulation::summary() const {
   const Model& m = *model_;
   NetworkSummary s;

@@ -107,6 +107,10 @@ class Simulation {
   Simulation& operator=(const Simulation&) = delete;
 
   NetworkSummary summary() const;
+  // Whether the metric windows' samples are taken inside the solver's fused phases, each signal
+  // by the thread whose chunk writes it (net::PhaseSampler; false: at stops of the run, when the
+  // solver cannot tell which chunk writes some signal). The same bits either way.
+  bool windowsSampledInPhase() const;
   // Before run(): the summary.json this case will write, every window reported, its metrics
   // computed from no samples (nulls): the keys and lists that a sweep's metric paths are checked
   // against before any case runs. It is runSummary's own output, so it cannot drift from what a

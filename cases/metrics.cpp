@@ -6,6 +6,9 @@
 #include <complex>
 #include <functional>
 #include <numbers>
+#include <utility>
+
+#include "core/error.h"
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -401,15 +404,34 @@ InverterWindow inverterWindow(const InverterSamples& s, double dt_s, double wind
   return out;
 }
 
-SourceRuns::SourceRuns(std::span<const double* const> sources, std::span<const int> keys) {
+SourceRuns::SourceRuns(std::span<const double* const> sources, std::span<const int> keys,
+                       const PartOf& owner, int parts) {
   const std::size_t count = sources.size();
+  std::vector<int> owners(count, 0);
+  if (owner) {
+    MG_ASSERT(parts >= 1);
+    int next = 0;  // the part the next kAnyPart signal goes to
+    for (std::size_t i = 0; i < count; ++i) {
+      const int o = owner(sources[i]);
+      MG_ASSERT(o == kAnyPart || (o >= 0 && o < parts));
+      owners[i] = o == kAnyPart ? std::exchange(next, (next + 1) % parts) : o;
+    }
+  }
   std::vector<std::size_t> order(count);
   for (std::size_t i = 0; i < count; ++i) order[i] = i;
   // std::less orders any two pointers (the built-in < only those into one array).
   std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    if (owners[a] != owners[b]) return owners[a] < owners[b];
     if (keys[a] != keys[b]) return keys[a] < keys[b];
     return std::less<const double*>()(sources[a], sources[b]);
   });
+  if (owner) {
+    owner_first_.assign(static_cast<std::size_t>(parts) + 1, count);
+    for (std::size_t s = count; s-- > 0;)
+      owner_first_[static_cast<std::size_t>(owners[order[s]])] = s;
+    for (std::size_t p = static_cast<std::size_t>(parts); p-- > 0;)
+      owner_first_[p] = std::min(owner_first_[p], owner_first_[p + 1]);
+  }
   slots_.resize(count);
   sources_.resize(count);
   for (std::size_t s = 0; s < count; ++s) {
@@ -417,9 +439,11 @@ SourceRuns::SourceRuns(std::span<const double* const> sources, std::span<const i
     sources_[s] = sources[order[s]];
   }
   for (std::size_t s = 0; s < count;) {
-    const int key = keys[order[s]];
+    const int key = keys[order[s]], own = owners[order[s]];
     std::size_t e = s + 1;
-    while (e < count && keys[order[e]] == key && sources_[e] == sources_[e - 1] + 1) ++e;
+    while (e < count && keys[order[e]] == key && owners[order[e]] == own &&
+           sources_[e] == sources_[e - 1] + 1)
+      ++e;
     if (e - s >= kMinRun) {
       runs_.push_back({sources_[s], s, e - s, key});
     } else if (!runs_.empty() && runs_.back().base == nullptr && runs_.back().key == key &&
@@ -455,6 +479,13 @@ struct Gathered {
 std::pair<std::size_t, std::size_t> partSlots(std::size_t slots, int part, int parts) {
   const auto p = static_cast<std::size_t>(part), n = static_cast<std::size_t>(parts);
   return {slots * p / n, slots * (p + 1) / n};
+}
+
+std::pair<std::size_t, std::size_t> SourceRuns::part(int p, int parts) const {
+  if (owner_first_.size() == static_cast<std::size_t>(parts) + 1)
+    return {owner_first_[static_cast<std::size_t>(p)],
+            owner_first_[static_cast<std::size_t>(p) + 1]};
+  return partSlots(size(), p, parts);
 }
 
 namespace {
@@ -624,12 +655,12 @@ std::size_t RunningBank::phasorFor(std::int64_t from, double f_Hz) {
   return k;
 }
 
-void RunningBank::reserve() {
+void RunningBank::reserve(const PartOf& owner, int parts) {
   const std::vector<int> none_p(peak_sources_.size(), 0), none_m(min_sources_.size(), 0);
-  peaks_ = SourceRuns(peak_sources_, none_p);
-  minima_ = SourceRuns(min_sources_, none_m);
-  sums_ = SourceRuns(sum_sources_, sum_keys_);
-  errors_ = SourceRuns(error_sources_, error_keys_);
+  peaks_ = SourceRuns(peak_sources_, none_p, owner, parts);
+  minima_ = SourceRuns(min_sources_, none_m, owner, parts);
+  sums_ = SourceRuns(sum_sources_, sum_keys_, owner, parts);
+  errors_ = SourceRuns(error_sources_, error_keys_, owner, parts);
   // The initial values of the running forms.
   peak_.assign(peaks_.size(), 0.0);
   low_.assign(minima_.size(), kNaN);
@@ -644,38 +675,33 @@ void RunningBank::reserve() {
 
 // Each loop is its running form's add() on the run's slots.
 void RunningBank::samplePart(std::int64_t j, int part, int parts) {
-  forRuns(peaks_, partSlots(peaks_.size(), part, parts),
-          [&](const SourceRuns::Run& r, const auto& read) {
-            peakLoop(read, r.count, peak_.data() + r.first);
-          });
-  forRuns(minima_, partSlots(minima_.size(), part, parts),
-          [&](const SourceRuns::Run& r, const auto& read) {
-            if (n_ == 0) {  // RunningMinimum's n == 0: the first sample, whatever it is
-              for (std::size_t k = 0; k < r.count; ++k) low_[r.first + k] = read(k);
-            } else {
-              minimumLoop(read, r.count, low_.data() + r.first);
-            }
-          });
-  forRuns(sums_, partSlots(sums_.size(), part, parts),
-          [&](const SourceRuns::Run& r, const auto& read) {
-            if (j >= starts_[static_cast<std::size_t>(r.key)].from)
-              sumLoop(read, r.count, sum_.data() + r.first, squares_.data() + r.first);
-          });
+  forRuns(peaks_, peaks_.part(part, parts), [&](const SourceRuns::Run& r, const auto& read) {
+    peakLoop(read, r.count, peak_.data() + r.first);
+  });
+  forRuns(minima_, minima_.part(part, parts), [&](const SourceRuns::Run& r, const auto& read) {
+    if (n_ == 0) {  // RunningMinimum's n == 0: the first sample, whatever it is
+      for (std::size_t k = 0; k < r.count; ++k) low_[r.first + k] = read(k);
+    } else {
+      minimumLoop(read, r.count, low_.data() + r.first);
+    }
+  });
+  forRuns(sums_, sums_.part(part, parts), [&](const SourceRuns::Run& r, const auto& read) {
+    if (j >= starts_[static_cast<std::size_t>(r.key)].from)
+      sumLoop(read, r.count, sum_.data() + r.first, squares_.data() + r.first);
+  });
   const std::size_t settle_mark = n_ + 1;  // RunningSettle's n + 1, n the samples before this one
-  forRuns(errors_, partSlots(errors_.size(), part, parts),
-          [&](const SourceRuns::Run& r, const auto& read) {
-            const ErrorGroup& g = error_groups_[static_cast<std::size_t>(r.key)];
-            const ErrorSlots s{error_peak_.data() + r.first, settled_from_.data() + r.first,
-                               error_sum_.data() + r.first, error_squares_.data() + r.first,
-                               harmonic_.data() + r.first};
-            if (j < starts_[g.start].from)
-              errorLoop<false, false>(read, r.count, g.band, settle_mark, {}, s);
-            else if (g.phasor == kNoPhasor)
-              errorLoop<true, false>(read, r.count, g.band, settle_mark, {}, s);
-            else
-              errorLoop<true, true>(read, r.count, g.band, settle_mark,
-                                    phasors_[g.phasor].phasor.z(), s);
-          });
+  forRuns(errors_, errors_.part(part, parts), [&](const SourceRuns::Run& r, const auto& read) {
+    const ErrorGroup& g = error_groups_[static_cast<std::size_t>(r.key)];
+    const ErrorSlots s{error_peak_.data() + r.first, settled_from_.data() + r.first,
+                       error_sum_.data() + r.first, error_squares_.data() + r.first,
+                       harmonic_.data() + r.first};
+    if (j < starts_[g.start].from)
+      errorLoop<false, false>(read, r.count, g.band, settle_mark, {}, s);
+    else if (g.phasor == kNoPhasor)
+      errorLoop<true, false>(read, r.count, g.band, settle_mark, {}, s);
+    else
+      errorLoop<true, true>(read, r.count, g.band, settle_mark, phasors_[g.phasor].phasor.z(), s);
+  });
 }
 
 void RunningBank::endSample(std::int64_t j) {

@@ -38,6 +38,7 @@
 #include <complex>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <numbers>
 #include <span>
@@ -171,10 +172,18 @@ struct RunningError {
   RunningHarmonic fundamental;
 };
 
+// Which part of `parts` samples the signal at p (the thread that writes it: Tap::setOwners), or
+// kAnyPart: any part may (nothing writes it while the parts run).
+using PartOf = std::function<int(const double* p)>;
+inline constexpr int kAnyPart = -1;
+
 // Signals read through pointers, grouped once into runs: at least kMinRun sources with the same
 // key that are consecutive doubles (p[k + 1] == p[k] + 1) make a run read through one base
 // pointer; the others are gathered through their pointers. A signal's slot is its position in
 // the runs (ordered by key, then address): where its state lives in a structure of arrays.
+// Given owners (each signal's part of `parts`, PartOf), the slots are ordered by owner first, so
+// that part p's signals are the slots part(p, parts); the kAnyPart ones are dealt to the parts in
+// turn.
 class SourceRuns {
  public:
   static constexpr std::size_t kMinRun = 4;
@@ -185,8 +194,12 @@ class SourceRuns {
   };
   SourceRuns() = default;
   // keys.size() == sources.size(); signal i is sources[i].
-  SourceRuns(std::span<const double* const> sources, std::span<const int> keys);
+  SourceRuns(std::span<const double* const> sources, std::span<const int> keys,
+             const PartOf& owner = {}, int parts = 1);
   std::size_t size() const { return sources_.size(); }
+  // The slots of part p of `parts`: by owner where the runs were built with owners for `parts`
+  // parts, else an equal share (partSlots).
+  std::pair<std::size_t, std::size_t> part(int p, int parts) const;
   std::size_t slot(int i) const { return slots_[static_cast<std::size_t>(i)]; }
   const std::vector<Run>& runs() const { return runs_; }
   const double* const* gathered() const { return sources_.data(); }  // by slot
@@ -201,6 +214,7 @@ class SourceRuns {
   std::vector<std::size_t> slots_;      // by signal
   std::vector<const double*> sources_;  // by slot
   std::vector<Run> runs_;
+  std::vector<std::size_t> owner_first_;  // with owners: part p's slots from [p] to [p + 1]
 };
 
 // Part `part` of `parts` of `slots` slots: [slots part / parts, slots (part + 1) / parts).
@@ -220,14 +234,15 @@ class RunningBank {
   // Peak and settle (band) over all samples, sum and, if `fundamental`, the fundamental of f_Hz
   // from `from` on.
   int addError(const double* p, std::int64_t from, double band, bool fundamental, double f_Hz);
-  void reserve();
+  // With `owner` (SourceRuns), samplePart(j, p, parts) takes the signals of owner p.
+  void reserve(const PartOf& owner = {}, int parts = 1);
   void sample(std::int64_t j) {
     samplePart(j, 0, 1);
     endSample(j);
   }
   // sample(j) split for threads: samplePart(j, part, parts) for every part in [0, parts) (any
-  // order, concurrently: part p writes only its share of each kind's slots, p / parts to
-  // (p + 1) / parts), then endSample(j) once (the counts). The same bits for any `parts`: each
+  // order, concurrently: part p writes only its share of each kind's slots, SourceRuns::part),
+  // then endSample(j) once (the counts). The same bits for any `parts`: each
   // slot gets the same operations.
   void samplePart(std::int64_t j, int part, int parts);
   void endSample(std::int64_t j);

@@ -115,6 +115,10 @@ struct Model {
   std::vector<ProbeSpec> probes;  // spec.probes() parsed once (build), for the windows' plans
   std::vector<Channel> channels;
   std::vector<WindowPlan> windows;
+  // The windows' samples split by the chunk of the solver's fused phase that writes each signal,
+  // so that the run takes them inside its phases without a stop (net::PhaseSampler); false where
+  // the solver cannot tell for some signal: they are taken at stops (planWindows).
+  bool windows_in_phase = false;
   struct StateNominal {
     double i_A, vdc_V;                 // [A] filter current, [V] dc link
     std::array<const double*, 3> i_f;  // the signals checked, resolved once

@@ -188,13 +188,41 @@ class RunHook : public net::StepHook {
         snapshot_(snapshot_path),
         progress_(progress) {}
 
+  // The windows' samples between stops (Model::windows_in_phase); their first and last steps
+  // stay stops, for the bank's counters (snapshotCounters).
+  class WindowSampler : public net::PhaseSampler {
+   public:
+    explicit WindowSampler(Model& m) : m_(m) {}
+    bool due(std::int64_t m) const override {
+      for (const auto& w : m_.windows)
+        if (w.tap.sampledAt(m)) return true;
+      return false;
+    }
+    bool splits(int chunks) const override { return chunks == 1 || chunks == m_.solver->threads(); }
+    void samplePart(std::int64_t m, int part, int parts) override {
+      for (auto& w : m_.windows) w.tap.samplePart(m, part, parts);
+    }
+    void endSample(std::int64_t m) override {
+      for (auto& w : m_.windows) w.tap.endSample(m);
+    }
+
+   private:
+    Model& m_;
+  };
+  net::PhaseSampler* sampler() override { return m_.windows_in_phase ? &sampler_ : nullptr; }
+
   std::int64_t nextStop(std::int64_t n) override {
     std::int64_t s =
         std::min({nextMultiple(n, recorder_.decimation()), nextMultiple(n, kStateCheckSteps),
                   nextMultiple(n, 1024), std::max(n, m_.last_step)});
     if (m_.trace_every > 0) s = std::min(s, nextMultiple(n, m_.trace_every));
-    for (const auto& w : m_.windows)
-      if (n <= w.tap.n1) s = std::min(s, std::max(n, w.tap.n0));
+    for (const auto& w : m_.windows) {
+      if (n > w.tap.n1) continue;
+      if (!m_.windows_in_phase || n <= w.tap.n0)
+        s = std::min(s, std::max(n, w.tap.n0));
+      else
+        s = std::min(s, w.tap.n1);
+    }
     if (!m_.ct_channels.empty() && n <= m_.ct_last) {
       const std::int64_t from = std::max(n, m_.ct_first);
       s = std::min(s, m_.ct_first + nextMultiple(from - m_.ct_first, m_.ct_every));
@@ -226,6 +254,7 @@ class RunHook : public net::StepHook {
   Recorder& recorder_;
   const std::string& snapshot_;
   Progress& progress_;
+  WindowSampler sampler_{m_};
 };
 
 // The final summary.json in place of the reserved one, then the folder moved to DIR. Never "ok"

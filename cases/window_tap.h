@@ -71,13 +71,29 @@ class Tap {
     return d;
   }
 
+  // Before reserve(): samplePart(n, p, parts) then takes the signals `owner` gives to part p
+  // (metrics::PartOf: the thread whose work writes them, so that it can sample them inside its
+  // share of the solver's fused phase, Solver::PhaseSampler); the buses' voltages, which nothing
+  // writes then, in equal shares.
+  void setOwners(metrics::PartOf owner, int parts) {
+    owner_ = std::move(owner);
+    owner_parts_ = parts;
+  }
   // Allocates everything sample() writes (it never allocates).
   void reserve() {
-    series_runs_ =
-        metrics::SourceRuns(series_sources_, std::vector<int>(series_sources_.size(), 0));
+    series_runs_ = metrics::SourceRuns(series_sources_, std::vector<int>(series_sources_.size(), 0),
+                                       owner_, owner_parts_);
     series_.allocate(series_sources_.size() * static_cast<std::size_t>(length()));
     block_.assign(series_sources_.size() * kBlockRows, 0.0);
-    bank_.reserve();
+    bank_.reserve(owner_, owner_parts_);
+    // The block means' sources as one more kind of slots (keys: their index), by owner.
+    std::vector<const double*> block_sources;
+    for (const Blocks& b : blocks_) block_sources.push_back(b.source);
+    block_runs_ = metrics::SourceRuns(block_sources, std::vector<int>(blocks_.size(), 0), owner_,
+                                      owner_parts_);
+    block_order_.assign(blocks_.size(), 0);
+    for (std::size_t i = 0; i < blocks_.size(); ++i)
+      block_order_[block_runs_.slot(static_cast<int>(i))] = i;
     for (Bus& b : buses_) b.stream.reserve(b.prefix);
     std::size_t offset = 0;
     for (Blocks& b : blocks_) {
@@ -101,7 +117,7 @@ class Tap {
   void samplePart(std::int64_t n, int part, int parts) {
     if (!sampledAt(n)) return;
     double* row = block_.data() + static_cast<std::size_t>(rows_) * series_sources_.size();
-    const auto [lo, hi] = metrics::partSlots(series_sources_.size(), part, parts);
+    const auto [lo, hi] = series_runs_.part(part, parts);
     for (const metrics::SourceRuns::Run& whole : series_runs_.runs()) {
       const metrics::SourceRuns::Run r = metrics::SourceRuns::clip(whole, lo, hi);
       if (r.base != nullptr) {
@@ -118,9 +134,9 @@ class Tap {
       Bus& b = buses_[i];
       b.stream.add(*b.v[0], *b.v[1], *b.v[2]);
     }
-    const auto [block_lo, block_hi] = metrics::partSlots(blocks_.size(), part, parts);
-    for (std::size_t i = block_lo; i < block_hi; ++i) {
-      Blocks& b = blocks_[i];
+    const auto [block_lo, block_hi] = block_runs_.part(part, parts);
+    for (std::size_t slot = block_lo; slot < block_hi; ++slot) {
+      Blocks& b = blocks_[block_order_[slot]];
       b.sum += *b.source;
       if (++b.in_block == b.block) {
         block_means_[b.offset + b.stored++] = b.sum / static_cast<double>(b.block);
@@ -226,7 +242,11 @@ class Tap {
     std::size_t offset = 0, stored = 0;  // in block_means_
   };
   std::vector<Blocks> blocks_;
+  metrics::SourceRuns block_runs_;        // the blocks' slots, by owner
+  std::vector<std::size_t> block_order_;  // by slot: the index into blocks_
   std::vector<double> block_means_;
+  metrics::PartOf owner_;  // setOwners
+  int owner_parts_ = 1;
 };
 
 }  // namespace mg::cases

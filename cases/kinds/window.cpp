@@ -106,7 +106,27 @@ void Model::planWindows() {
         " GB of full-rate samples (at most 4 GiB): shorten them or list fewer elements in their "
         "`elements`");
   }
-  for (auto& w : windows) w.tap.reserve();
+  // Each signal to the chunk that writes it (Solver::chunkWriting) for the solver's threads; the
+  // node voltages (kAnyChunk) to any.
+  const int parts = solver->threads();
+  bool known = true;
+  metrics::PartOf owner;
+  if (parts > 1)
+    owner = [&](const double* p) {
+      const int c = solver->chunkWriting(p, parts);
+      known = known && c != net::Element::kUnknownChunk;
+      return c >= 0 ? c : metrics::kAnyPart;
+    };
+  for (auto& w : windows) {
+    w.tap.setOwners(owner, parts);
+    w.tap.reserve();
+  }
+  if (!known)
+    for (auto& w : windows) {
+      w.tap.setOwners({}, 1);
+      w.tap.reserve();
+    }
+  windows_in_phase = known;
 }
 
 }  // namespace mg::cases

@@ -1,6 +1,7 @@
 #include "cases/generate.h"
 
 #include <algorithm>
+#include <string>
 #include <utility>
 
 #include <gtest/gtest.h>
@@ -42,6 +43,22 @@ TEST(GenerateRadial, LayoutFollowsTheOptionsAndTheCaseIsValid) {
   Simulation sim(loaded);
   EXPECT_EQ(sim.summary().count("inverters"), 1001);
   EXPECT_EQ(sim.summary().count("buses"), 201);
+}
+
+// The generated feeder's metric window is sampled inside the solver's fused phases on two
+// threads (every signal's writing chunk known: the bank's lanes, the node voltages, the lines'
+// currents), and so it is on one. (That the bits are those of one thread: GenerateCli.)
+TEST(GenerateRadial, WindowsAreSampledInsideTheFusedPhase) {
+  RadialOptions o;
+  o.inverters = 300;
+  o.t_end_s = 0.004;
+  for (int threads : {1, 2}) {
+    const LoadedCase loaded = loadCaseText(printCase(generateRadial(o), {}, "test"), "radial.pbtxt",
+                                           {"solver.threads=" + std::to_string(threads)}, "radial");
+    ASSERT_GT(loaded.spec.windows_size(), 0);
+    const Simulation sim(loaded);
+    EXPECT_TRUE(sim.windowsSampledInPhase()) << threads;
+  }
 }
 
 TEST(GenerateRadial, AveragedFidelitySamplesEveryStep) {

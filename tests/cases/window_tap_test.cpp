@@ -66,7 +66,8 @@ struct Ids {
   std::vector<int> series, peaks, minima, sums, errors, blocks, buses;
 };
 
-Ids plan(Tap& tap, const Signals& signals) {
+// With `owner`: the parts by owner (Tap::setOwners, 3 parts). Buses only with `buses`.
+Ids plan(Tap& tap, const Signals& signals, const metrics::PartOf& owner = {}, bool buses = true) {
   tap.n0 = kN0;
   tap.n1 = kN1;
   tap.setDt(kDt);
@@ -81,8 +82,10 @@ Ids plan(Tap& tap, const Signals& signals) {
     ids.errors.push_back(tap.addError(p, 300, 0.3, s % 2 == 0, kF));
     ids.blocks.push_back(tap.addBlockMean(p, 20 + static_cast<std::int64_t>(s % 7)));
   }
-  for (std::size_t b = 0; b + 3 <= sources.size(); b += 3)
-    ids.buses.push_back(tap.addBus({sources[b], sources[b + 1], sources[b + 2]}, 50));
+  if (buses)
+    for (std::size_t b = 0; b + 3 <= sources.size(); b += 3)
+      ids.buses.push_back(tap.addBus({sources[b], sources[b + 1], sources[b + 2]}, 50));
+  if (owner) tap.setOwners(owner, 3);
   tap.reserve();
   return ids;
 }
@@ -151,6 +154,65 @@ TEST(WindowTap, SampledInPartsOnThreadsEqualsOneSampleBitForBit) {
   EXPECT_TRUE(std::isnan(whole.error(ids.errors[1]).fundamental.amplitude()));  // none asked
   EXPECT_NEAR(whole.bus(ids.buses[0]).value(kDt, kF, 45.0).f_Hz, kF, 1.0);
   EXPECT_FALSE(whole.blockMeans(ids.blocks[0]).empty());
+}
+
+// Parts by owner (Tap::setOwners, as the solver's fused phase samples them: part c on the thread
+// of chunk c, Solver::PhaseSampler): part c reads only the signals its owner gives it, and the
+// kAnyPart ones dealt in turn, with the same bits as one sample() per step. Checked by making
+// every signal of the other owners garbage while a part samples.
+TEST(WindowTap, SampledByOwnerReadsOnlyItsOwnSignalsAndGivesTheSameBits) {
+  Signals signals;
+  const auto sources = signals.all();
+  // Lanes 0-7 owner 2, 8-15 owner 0, 16-22 owner 1 (a part boundary inside a run, owners not in
+  // address order); the structs' fields: unit u's a owner u % 3, its b any part.
+  auto ownerOf = [&](const double* p) {
+    for (std::size_t k = 0; k < signals.lanes.size(); ++k)
+      if (p == &signals.lanes[k]) return k < 8 ? 2 : k < 16 ? 0 : 1;
+    for (std::size_t u = 0; u < signals.units.size(); ++u) {
+      if (p == &signals.units[u].a) return static_cast<int>(u % 3);
+      if (p == &signals.units[u].b) return metrics::kAnyPart;
+    }
+    ADD_FAILURE() << "not a source";
+    return 0;
+  };
+  Tap whole, owned;
+  // No buses: they read their sources in equal shares (in a run, node voltages: any part).
+  const Ids ids = plan(whole, signals, {}, false);
+  plan(owned, signals, ownerOf, false);
+  std::vector<double> truth(sources.size());
+  for (std::int64_t n = 0; n <= kLast; ++n) {
+    signals.set(n);
+    whole.sample(n);
+    for (std::size_t s = 0; s < sources.size(); ++s) truth[s] = *sources[s];
+    for (int part : {1, 0, 2}) {
+      // Owner `part`'s signals true, the other owners' garbage; the any-part ones true.
+      for (std::size_t s = 0; s < sources.size(); ++s) {
+        const int o = ownerOf(sources[s]);
+        *const_cast<double*>(sources[s]) = o == part || o == metrics::kAnyPart ? truth[s] : 1e300;
+      }
+      owned.samplePart(n, part, 3);
+    }
+    owned.endSample(n);
+  }
+  const std::vector<double> want = valuesOf(whole, ids);
+  const std::vector<double> got = valuesOf(owned, ids);
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t k = 0; k < want.size(); ++k)
+    ASSERT_TRUE(sameBits(got[k], want[k])) << "value " << k << ": " << got[k] << " vs " << want[k];
+  // A split by equal shares (no owners) would read garbage: the test can fail.
+  Tap shares;
+  plan(shares, signals, {}, false);
+  signals.set(kN0);
+  for (std::size_t s = 0; s < sources.size(); ++s) truth[s] = *sources[s];
+  for (int part : {0, 1, 2}) {
+    for (std::size_t s = 0; s < sources.size(); ++s) {
+      const int o = ownerOf(sources[s]);
+      *const_cast<double*>(sources[s]) = o == part || o == metrics::kAnyPart ? truth[s] : 1e300;
+    }
+    shares.samplePart(kN0, part, 3);
+  }
+  shares.endSample(kN0);
+  EXPECT_EQ(shares.peak(ids.peaks[0]).value(), 1e300);  // lane 0 (owner 2) read by part 0
 }
 
 // The signals Model::sampleWindows weighs against the fork-join: every kind counted.
