@@ -208,7 +208,8 @@ class InverterBank : public net::Element {
   void setSteadyState(int inv, const std::array<net::Complex, 3>& u_o,
                       const std::array<net::Complex, 3>& i_o,
                       const std::array<net::Complex, 3>& u_bus, const net::PhasorSolution& s);
-  using net::Element::setSteadyState;  // the whole network's form stays visible (not hidden)
+  // The element's whole-network form stays visible (not hidden by the per-unit one).
+  using net::Element::setSteadyState;
   // net::Element
   void stampMatrix(net::MatrixStamper& g) const override;
   void beginStep(const net::StepContext& step, const double* v) override;

@@ -154,7 +154,8 @@ class OuterLoops : public net::Element {
     double p_W = 0.0, q_var = 0.0, u_V = 0.0, e_V = 0.0, w_rad_s = 0.0, theta_rad = 0.0;
   };
   void setSteadyState(int unit, const UnitSteadyState& s, double t0_s);
-  using net::Element::setSteadyState;  // the whole network's form stays visible (not hidden)
+  // The element's whole-network form stays visible (not hidden by the per-unit one).
+  using net::Element::setSteadyState;
   void startSynchronising();   // matching again (after islanding), from the present offsets
   void releaseSynchroniser();  // offsets decay (the breaker was closed by someone else)
   bool synchronised() const { return pcc_out_.ready; }
