@@ -439,11 +439,9 @@ SourceRuns::SourceRuns(std::span<const double* const> sources, std::span<const i
     sources_[s] = sources[order[s]];
   }
   for (std::size_t s = 0; s < count;) {
-    const int key = keys[order[s]], own = owners[order[s]];
+    const int key = keys[order[s]];
     std::size_t e = s + 1;
-    while (e < count && keys[order[e]] == key && owners[order[e]] == own &&
-           sources_[e] == sources_[e - 1] + 1)
-      ++e;
+    while (e < count && keys[order[e]] == key && sources_[e] == sources_[e - 1] + 1) ++e;
     if (e - s >= kMinRun) {
       runs_.push_back({sources_[s], s, e - s, key});
     } else if (!runs_.empty() && runs_.back().base == nullptr && runs_.back().key == key &&

@@ -10,6 +10,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <initializer_list>
 #include <limits>
 #include <numbers>
 #include <vector>
@@ -179,20 +180,25 @@ TEST(WindowTap, SampledByOwnerReadsOnlyItsOwnSignalsAndGivesTheSameBits) {
   // No buses: they read their sources in equal shares (in a run, node voltages: any part).
   const Ids ids = plan(whole, signals, {}, false);
   plan(owned, signals, ownerOf, false);
-  std::vector<double> truth(sources.size());
-  for (std::int64_t n = 0; n <= kLast; ++n) {
+  // Step n's samples into `tap`, part by part in `order`: while part p samples, the signals of
+  // every other owner hold garbage (the any-part ones stay true).
+  auto sampleByParts = [&](Tap& tap, std::int64_t n, std::initializer_list<int> order) {
     signals.set(n);
-    whole.sample(n);
-    for (std::size_t s = 0; s < sources.size(); ++s) truth[s] = *sources[s];
-    for (int part : {1, 0, 2}) {
-      // Owner `part`'s signals true, the other owners' garbage; the any-part ones true.
+    std::vector<double> truth;
+    for (const double* p : sources) truth.push_back(*p);
+    for (int part : order) {
       for (std::size_t s = 0; s < sources.size(); ++s) {
         const int o = ownerOf(sources[s]);
         *const_cast<double*>(sources[s]) = o == part || o == metrics::kAnyPart ? truth[s] : 1e300;
       }
-      owned.samplePart(n, part, 3);
+      tap.samplePart(n, part, 3);
     }
-    owned.endSample(n);
+    tap.endSample(n);
+  };
+  for (std::int64_t n = 0; n <= kLast; ++n) {
+    signals.set(n);
+    whole.sample(n);
+    sampleByParts(owned, n, {1, 0, 2});
   }
   const std::vector<double> want = valuesOf(whole, ids);
   const std::vector<double> got = valuesOf(owned, ids);
@@ -202,16 +208,7 @@ TEST(WindowTap, SampledByOwnerReadsOnlyItsOwnSignalsAndGivesTheSameBits) {
   // A split by equal shares (no owners) would read garbage: the test can fail.
   Tap shares;
   plan(shares, signals, {}, false);
-  signals.set(kN0);
-  for (std::size_t s = 0; s < sources.size(); ++s) truth[s] = *sources[s];
-  for (int part : {0, 1, 2}) {
-    for (std::size_t s = 0; s < sources.size(); ++s) {
-      const int o = ownerOf(sources[s]);
-      *const_cast<double*>(sources[s]) = o == part || o == metrics::kAnyPart ? truth[s] : 1e300;
-    }
-    shares.samplePart(kN0, part, 3);
-  }
-  shares.endSample(kN0);
+  sampleByParts(shares, kN0, {0, 1, 2});
   EXPECT_EQ(shares.peak(ids.peaks[0]).value(), 1e300);  // lane 0 (owner 2) read by part 0
 }
 

@@ -155,7 +155,7 @@ constexpr std::int64_t kSteps = 400;
 class SamplingHook : public StepHook, public PhaseSampler {
  public:
   SamplingHook(const Solver& s, const Toy& toy, std::int64_t from, std::int64_t every)
-      : s_(s), toy_(toy), from_(from), every_(every) {
+      : s_(s), from_(from), every_(every) {
     for (int k = 0; k < toy.size(); ++k) {
       sources_.push_back(&toy.state()[static_cast<std::size_t>(k)]);
       sources_.push_back(&toy.sources()[static_cast<std::size_t>(k)]);
@@ -191,7 +191,6 @@ class SamplingHook : public StepHook, public PhaseSampler {
 
  private:
   const Solver& s_;
-  const Toy& toy_;
   std::int64_t from_, every_;
   std::vector<const double*> sources_;
   std::vector<int> owner_;
