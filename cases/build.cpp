@@ -211,6 +211,8 @@ int NetworkSummary::count(const std::string& many) const {
 }
 
 bool Simulation::windowsSampledInPhase() const { return model_->windows_in_phase; }
+bool Simulation::rowsRecordedInPhase() const { return model_->rows_in_phase; }
+std::int64_t Simulation::fusedSteps() const { return model_->solver->fusedSteps(); }
 
 NetworkSummary Simulation::summary() const {
   const Model& m = *model_;

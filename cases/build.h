@@ -61,8 +61,9 @@ struct RunOptions {
   bool quiet = false;   // no progress on stderr
   bool plot = false;    // PNG plots (also outputs.plot in the case)
   bool force = false;   // replace a non-empty out_dir of a previous run (cases/outputs.h)
-  // Polled every step: when it holds a signal number (SIGINT, SIGTERM) the run stops after the
-  // step, keeps its outputs, and summary.json says "status": "interrupted". May be null.
+  // Polled at least every 256 steps (the run's stops): when it holds a signal number (SIGINT,
+  // SIGTERM) the run stops after that step, keeps its outputs, and summary.json says "status":
+  // "interrupted". May be null.
   const std::atomic<int>* interrupt = nullptr;
   // A snapshot file (cases/snapshot.h) to start from, at its time, instead of t = 0 ("" none).
   // InputError (before any output) if it is unreadable, corrupt or of another topology.
@@ -111,6 +112,11 @@ class Simulation {
   // by the thread whose chunk writes it (net::PhaseSampler; false: at stops of the run, when the
   // solver cannot tell which chunk writes some signal). The same bits either way.
   bool windowsSampledInPhase() const;
+  // After start(): the same for the recorder's rows (waveforms.csv and the in-memory samples).
+  bool rowsRecordedInPhase() const;
+  // The solver's fused phases so far (net::Solver::fusedSteps): the steps that took one
+  // synchronisation, the others took two (a stop of the run, an event, the last step).
+  std::int64_t fusedSteps() const;
   // Before run(): the summary.json this case will write, every window reported, its metrics
   // computed from no samples (nulls): the keys and lists that a sweep's metric paths are checked
   // against before any case runs. It is runSummary's own output, so it cannot drift from what a

@@ -119,6 +119,8 @@ struct Model {
   // so that the run takes them inside its phases without a stop (net::PhaseSampler); false where
   // the solver cannot tell for some signal: they are taken at stops (planWindows).
   bool windows_in_phase = false;
+  // The same for the recorder's rows (run.cpp, splitRecorder), set when the run starts.
+  bool rows_in_phase = false;
   struct StateNominal {
     double i_A, vdc_V;                 // [A] filter current, [V] dc link
     std::array<const double*, 3> i_f;  // the signals checked, resolved once
@@ -161,7 +163,15 @@ struct Model {
   // about as much as sampling 500 of them).
   static constexpr std::size_t kParallelWindowSignals = 512;
   void snapshotCounters(WindowPlan::InverterTap& t, bool at_t0, bool at_t1) const;
+  // DivergenceError at t_s for the first inverter whose filter current or dc-link voltage is not
+  // finite or beyond solver.voltage_limit_pu of its nominal (the inverters in order; each one's
+  // badState, then throwBadState).
   void checkStates(double t_s) const;
+  // Inverter i's first state out of bounds: 0-2 the filter current's phase, 3 the dc link; -1
+  // none.
+  int badState(int i) const;
+  double stateValue(int i, int which) const;
+  [[noreturn]] void throwBadState(double t_s, int i, int which, double value) const;
 
   // Summary (cases/summary.cpp): the windows' metrics, for the steps reached so far (or up to
   // step `reached`, if >= 0).

@@ -37,6 +37,7 @@ namespace {
 constexpr std::size_t kLongestPlotPath = 160;
 // Inverter states are checked against the divergence guard every this many steps (build.h).
 constexpr std::int64_t kStateCheckSteps = 16;
+constexpr std::int64_t kPollSteps = 256;  // the interrupt poll's stops (the progress line's: 1024)
 
 // Progress on stderr: simulated time, percent, real-time factor, ETA. Silent for runs that end
 // within about 2 s of wall time.
@@ -174,6 +175,24 @@ std::int64_t nextMultiple(std::int64_t n, std::int64_t every) {
   return (n + every - 1) / every * every;
 }
 
+// The recorder's channels split by the chunk of the solver's fused phase that writes each
+// (Solver::chunkWriting), as the windows' signals are (Model::planWindows), the node voltages
+// dealt round robin (Model::rows_in_phase; false, and the rows taken at stops, where the solver
+// cannot tell for one).
+bool splitRecorder(const Model& m, Recorder& recorder) {
+  const int parts = m.solver->threads();
+  std::vector<int> owner;
+  owner.reserve(m.channels.size());
+  int any = 0;
+  for (const Channel& c : m.channels) {
+    const int o = parts > 1 ? m.solver->chunkWriting(c.source, parts) : 0;
+    if (o == net::Element::kUnknownChunk) return false;
+    owner.push_back(o >= 0 ? o : any++ % parts);
+  }
+  recorder.setOwners(owner, parts);
+  return true;
+}
+
 // The run loop's work between steps (Solver::runSteps): the recorder, the metric windows, the
 // trace and the COMTRADE record, the state checks, the snapshot, the progress line and the
 // interrupt poll, at the steps where any of them acts (Model::sample and Recorder::sample do
@@ -186,35 +205,112 @@ class RunHook : public net::StepHook {
         options_(options),
         recorder_(recorder),
         snapshot_(snapshot_path),
-        progress_(progress) {}
+        progress_(progress),
+        samples_(m, recorder) {}
 
-  // The windows' samples between stops (Model::windows_in_phase); their first and last steps
-  // stay stops, for the bank's counters (snapshotCounters).
-  class WindowSampler : public net::PhaseSampler {
+  // The samples between stops: the state checks (checks(), split by splitChecks), the
+  // recorder's rows (Model::rows_in_phase) and the windows' samples (Model::windows_in_phase;
+  // their first and last steps stay stops, for the bank's counters, snapshotCounters).
+  class PhaseSamples : public net::PhaseSampler {
    public:
-    explicit WindowSampler(Model& m) : m_(m) {}
+    PhaseSamples(Model& m, Recorder& recorder)
+        : m_(m), recorder_(recorder), rows_(m.rows_in_phase), checks_(splitChecks()) {}
+    bool rows() const { return rows_; }
+    bool checks() const { return checks_; }
+    bool any() const { return checks_ || rows_ || m_.windows_in_phase; }
     bool due(std::int64_t m) const override {
-      for (const auto& w : m_.windows)
-        if (w.tap.sampledAt(m)) return true;
+      if (checks_ && m % kStateCheckSteps == 0) return true;
+      if (rows_ && recorder_.due(m)) return true;
+      if (m_.windows_in_phase)
+        for (const auto& w : m_.windows)
+          if (w.tap.sampledAt(m)) return true;
       return false;
     }
-    bool splits(int chunks) const override { return chunks == 1 || chunks == m_.solver->threads(); }
-    void samplePart(std::int64_t m, int part, int parts) override {
-      for (auto& w : m_.windows) w.tap.samplePart(m, part, parts);
+    bool splits(int chunks) const override {
+      return (chunks == 1 || chunks == m_.solver->threads()) &&
+             (!rows_ || recorder_.splits(chunks));
     }
+    void samplePart(std::int64_t m, int part, int parts) override {
+      if (checks_ && m % kStateCheckSteps == 0) checkPart(part, parts);
+      if (rows_) recorder_.samplePart(m, part, parts);
+      if (m_.windows_in_phase)
+        for (auto& w : m_.windows) w.tap.samplePart(m, part, parts);
+    }
+    // A state out of bounds throws first, as at a stop (checkStates before the samples): the
+    // row and the windows' sample of that step are not taken. The solver's clock is at m here
+    // (net::PhaseSampler), the exception reaches the caller as at a stop.
     void endSample(std::int64_t m) override {
-      for (auto& w : m_.windows) w.tap.endSample(m);
+      const double t = m_.solver->t_s();
+      if (checks_ && m % kStateCheckSteps == 0) throwFound(t);
+      if (rows_) recorder_.endSample(m, t);
+      if (m_.windows_in_phase)
+        for (auto& w : m_.windows) w.tap.endSample(m);
     }
 
    private:
+    // Inverter i's checks to the chunk that writes its filter current and dc link (the bank's
+    // lanes: Solver::chunkWriting), for the solver's threads; false, and the checks at stops,
+    // where the solver cannot tell or the four signals are not one chunk's.
+    bool splitChecks() {
+      const int parts = m_.solver->threads();
+      part_inverters_.assign(static_cast<std::size_t>(parts), {});
+      found_.assign(static_cast<std::size_t>(parts), {});
+      for (int i = 0; i < inverters(); ++i) {
+        const Model::StateNominal& n = m_.state_nominals[static_cast<std::size_t>(i)];
+        int owner = parts > 1 ? m_.solver->chunkWriting(n.vdc, parts) : 0;
+        for (const double* p : n.i_f)
+          if (parts > 1 && m_.solver->chunkWriting(p, parts) != owner) return false;
+        if (owner == net::Element::kUnknownChunk) return false;
+        if (owner < 0) owner = i % parts;  // nothing writes them inside the phase
+        part_inverters_[static_cast<std::size_t>(owner)].push_back(i);
+      }
+      return true;
+    }
+    int inverters() const { return m_.bank != nullptr ? m_.bank->size() : 0; }
+    // Part p's first inverter (in order) with a state out of bounds, for throwFound.
+    void checkPart(int part, int parts) {
+      if (parts == 1) {
+        for (int i = 0; i < inverters(); ++i)
+          if (record(0, i)) return;
+        return;
+      }
+      for (const int i : part_inverters_[static_cast<std::size_t>(part)])
+        if (record(part, i)) return;
+    }
+    bool record(int part, int i) {
+      const int which = m_.badState(i);
+      if (which < 0) return false;
+      found_[static_cast<std::size_t>(part)] = {i, which, m_.stateValue(i, which)};
+      return true;
+    }
+    // The lowest inverter found by any part: the one checkStates would name.
+    void throwFound(double t) {
+      Found first;
+      for (Found& f : found_) {
+        if (f.inverter >= 0 && (first.inverter < 0 || f.inverter < first.inverter)) first = f;
+        f = {};
+      }
+      if (first.inverter >= 0) m_.throwBadState(t, first.inverter, first.which, first.value);
+    }
+
+    struct Found {
+      int inverter = -1, which = -1;
+      double value = 0.0;
+    };
     Model& m_;
+    Recorder& recorder_;
+    const bool rows_;
+    std::vector<std::vector<int>> part_inverters_;  // [part] ascending
+    std::vector<Found> found_;                      // [part], written by the part's thread
+    const bool checks_;
   };
-  net::PhaseSampler* sampler() override { return m_.windows_in_phase ? &sampler_ : nullptr; }
+  net::PhaseSampler* sampler() override { return samples_.any() ? &samples_ : nullptr; }
 
   std::int64_t nextStop(std::int64_t n) override {
-    std::int64_t s =
-        std::min({nextMultiple(n, recorder_.decimation()), nextMultiple(n, kStateCheckSteps),
-                  nextMultiple(n, 1024), std::max(n, m_.last_step)});
+    // Every kPollSteps a stop for the interrupt poll, whatever is sampled in phase.
+    std::int64_t s = std::min(nextMultiple(n, kPollSteps), std::max(n, m_.last_step));
+    if (!samples_.checks()) s = std::min(s, nextMultiple(n, kStateCheckSteps));
+    if (!samples_.rows()) s = std::min(s, nextMultiple(n, recorder_.decimation()));
     if (m_.trace_every > 0) s = std::min(s, nextMultiple(n, m_.trace_every));
     for (const auto& w : m_.windows) {
       if (n > w.tap.n1) continue;
@@ -254,7 +350,7 @@ class RunHook : public net::StepHook {
   Recorder& recorder_;
   const std::string& snapshot_;
   Progress& progress_;
-  WindowSampler sampler_{m_};
+  PhaseSamples samples_;
 };
 
 // The final summary.json in place of the reserved one, then the folder moved to DIR. Never "ok"
@@ -391,26 +487,39 @@ void Model::sampleWindows(std::int64_t n) {
 // times the nominal. Read-only, between steps, so the engine stays free of it.
 void Model::checkStates(double t_s) const {
   if (!bank) return;
+  for (int i = 0; i < bank->size(); ++i)
+    if (const int which = badState(i); which >= 0)
+      throwBadState(t_s, i, which, stateValue(i, which));
+}
+
+int Model::badState(int i) const {
   const double multiple = spec.solver().voltage_limit_pu();
-  auto where = [&](int i) { return "inverter '" + bank->params(i).name + "'"; };
-  for (int i = 0; i < bank->size(); ++i) {
-    const StateNominal& nominal = state_nominals[static_cast<std::size_t>(i)];
-    const double i_nominal_A = nominal.i_A;
-    for (int k = 0; k < 3; ++k) {
-      const double v = *nominal.i_f[k];
-      if (!std::isfinite(v) || (i_nominal_A > 0 && std::abs(v) > multiple * i_nominal_A))
-        throw DivergenceError(t_s, where(i),
-                              std::string("filter current i_f,") + "abc"[k] + " [A] (limit " +
-                                  formatNumber(multiple * i_nominal_A) + ")",
-                              v);
-    }
-    const double vdc_nominal_V = nominal.vdc_V;
-    const double vdc = *nominal.vdc;
-    if (!std::isfinite(vdc) || (vdc_nominal_V > 0 && std::abs(vdc) > multiple * vdc_nominal_V))
-      throw DivergenceError(
-          t_s, where(i),
-          "dc-link voltage v_dc [V] (limit " + formatNumber(multiple * vdc_nominal_V) + ")", vdc);
-  }
+  const StateNominal& nominal = state_nominals[static_cast<std::size_t>(i)];
+  auto bad = [&](double v, double nominal_value) {
+    return !std::isfinite(v) || (nominal_value > 0 && std::abs(v) > multiple * nominal_value);
+  };
+  for (int k = 0; k < 3; ++k)
+    if (bad(*nominal.i_f[k], nominal.i_A)) return k;
+  return bad(*nominal.vdc, nominal.vdc_V) ? 3 : -1;
+}
+
+double Model::stateValue(int i, int which) const {
+  const StateNominal& nominal = state_nominals[static_cast<std::size_t>(i)];
+  return which < 3 ? *nominal.i_f[static_cast<std::size_t>(which)] : *nominal.vdc;
+}
+
+void Model::throwBadState(double t_s, int i, int which, double value) const {
+  const double multiple = spec.solver().voltage_limit_pu();
+  const StateNominal& nominal = state_nominals[static_cast<std::size_t>(i)];
+  const std::string where = "inverter '" + bank->params(i).name + "'";
+  if (which < 3)
+    throw DivergenceError(t_s, where,
+                          std::string("filter current i_f,") + "abc"[which] + " [A] (limit " +
+                              formatNumber(multiple * nominal.i_A) + ")",
+                          value);
+  throw DivergenceError(
+      t_s, where, "dc-link voltage v_dc [V] (limit " + formatNumber(multiple * nominal.vdc_V) + ")",
+      value);
 }
 
 // A run between Simulation::start and Simulation::finish: its output folder, the recorder, the
@@ -532,6 +641,7 @@ void Simulation::start(const RunOptions& options) {
     s.recorder.setDecimation(so.record_every());
     if (options.keep_in_memory) s.recorder.keepInMemory(memoryRows(m));
     if (csv) s.recorder.openCsv((dir / "waveforms.csv").string());
+    m.rows_in_phase = splitRecorder(m, s.recorder);
     s.recorder.sample(m.start_step, m.solver->t_s());
     m.sample(m.start_step);
     s.hook = std::make_unique<RunHook>(m, s.options, s.recorder, s.snapshot_path, s.progress);

@@ -50,6 +50,11 @@ Recorder::Recorder(Recorder&& o) noexcept
       scales_(std::move(o.scales_)),
       decimation_(o.decimation_),
       samples_taken_(o.samples_taken_),
+      row_(std::move(o.row_)),
+      owner_parts_(o.owner_parts_),
+      part_channels_(std::move(o.part_channels_)),
+      part_begin_(std::move(o.part_begin_)),
+      deferred_error_(std::move(o.deferred_error_)),
       path_(std::move(o.path_)),
       fd_(std::exchange(o.fd_, -1)),
       guard_slot_(std::exchange(o.guard_slot_, -1)),
@@ -88,6 +93,7 @@ void Recorder::addChannel(std::string name, const double* source, double scale) 
   names_.push_back(std::move(name));
   sources_.push_back(source);
   scales_.push_back(scale);
+  row_.push_back(0.0);
   if (in_memory_) {
     values_.emplace_back();
     values_.back().reserve(static_cast<std::size_t>(expected_samples_));
@@ -142,7 +148,55 @@ void Recorder::keepInMemory(std::int64_t expected_samples) {
 }
 
 void Recorder::sample(std::int64_t step, double t_s) {
-  if (step % decimation_ != 0) return;
+  throwDeferred();
+  if (!due(step)) return;
+  samplePart(step, 0, 1);
+  writeRow(t_s);
+}
+
+void Recorder::setOwners(const std::vector<int>& owner, int parts) {
+  MG_ASSERT(parts >= 1 && owner.size() == sources_.size() && samples_taken_ == 0);
+  owner_parts_ = parts;
+  part_begin_.assign(static_cast<std::size_t>(parts) + 1, 0);
+  for (const int o : owner) {
+    MG_ASSERT(o >= 0 && o < parts);
+    ++part_begin_[static_cast<std::size_t>(o) + 1];
+  }
+  for (std::size_t p = 1; p < part_begin_.size(); ++p) part_begin_[p] += part_begin_[p - 1];
+  part_channels_.assign(owner.size(), 0);
+  std::vector<std::size_t> next(part_begin_.begin(), part_begin_.end() - 1);
+  for (std::size_t k = 0; k < owner.size(); ++k)
+    part_channels_[next[static_cast<std::size_t>(owner[k])]++] = k;
+}
+
+void Recorder::samplePart(std::int64_t step, int part, int parts) {
+  if (!due(step)) return;
+  if (parts == 1) {
+    for (std::size_t i = 0; i < sources_.size(); ++i) row_[i] = *sources_[i];
+    return;
+  }
+  MG_ASSERT(parts == owner_parts_ && part >= 0 && part < parts);
+  const auto p = static_cast<std::size_t>(part);
+  for (std::size_t j = part_begin_[p]; j < part_begin_[p + 1]; ++j) {
+    const std::size_t i = part_channels_[j];
+    row_[i] = *sources_[i];
+  }
+}
+
+void Recorder::endSample(std::int64_t step, double t_s) {
+  if (!due(step) || !deferred_error_.empty()) return;
+  try {
+    writeRow(t_s);
+  } catch (const OutputError& e) {
+    deferred_error_ = e.what();
+  }
+}
+
+void Recorder::throwDeferred() {
+  if (!deferred_error_.empty()) throw OutputError(std::exchange(deferred_error_, std::string()));
+}
+
+void Recorder::writeRow(double t_s) {
   ++samples_taken_;
   const std::size_t n = sources_.size();
   const bool csv = fd_ >= 0;
@@ -152,7 +206,7 @@ void Recorder::sample(std::int64_t step, double t_s) {
   if (csv) p = writeShortest(p, end, t_s);
   if (in_memory_) times_.push_back(t_s);
   for (std::size_t i = 0; i < n; ++i) {
-    const double v = *sources_[i] * scales_[i];
+    const double v = row_[i] * scales_[i];
     if (csv) {
       *p++ = ',';
       p = writeShortest(p, end, v);
@@ -203,18 +257,23 @@ void Recorder::writeBuffer() {
 }
 
 void Recorder::flush() {
+  throwDeferred();
   if (fd_ < 0) return;
   writeBuffer();
 }
 
 void Recorder::close() {
-  if (fd_ < 0) return;
-  // Release the file even if the last write fails, and report the first failure.
-  std::string error;
+  if (fd_ < 0) {
+    throwDeferred();
+    return;
+  }
+  // Release the file even if the last write fails, and report the first failure (a row's write
+  // in endSample first; the text it kept is tried again here).
+  std::string error = std::exchange(deferred_error_, std::string());
   try {
-    flush();
+    writeBuffer();
   } catch (const OutputError& e) {
-    error = e.what();
+    if (error.empty()) error = e.what();
   }
   used_ = 0;
   emergency::close(std::exchange(guard_slot_, -1));

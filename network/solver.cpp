@@ -307,13 +307,13 @@ void Solver::runLoop(std::int64_t last_step, StepHook* hook) {
       }
     }
     if (!begun) updateAll(last);
+    ++clock_.step;  // before the samples: an exception from them leaves the clock at m
     if (sample != nullptr) {
       if (begun)
         sample->endSample(m);
       else
         sampleAfterUpdate(m);
     }
-    ++clock_.step;
     if (m == stop) {
       if (!hook->at(m)) return;
       stop = hook->nextStop(m + 1);

@@ -68,7 +68,9 @@ struct SolverOptions {
 // (Solver::chunkWriting) or what nothing writes in the phase; splits(chunks) false: the sampler
 // cannot split so, and such a step is not fused. A step that is not fused gets samplePart(m, 0, 1)
 // and endSample(m) after its update. At its stops the hook's at(m) samples them itself. The same
-// bits as sampling at a stop: the parts read the same state.
+// bits as sampling at a stop: the parts read the same state. endSample runs with the clock at m
+// (clock().step == m), so an exception it throws reaches runSteps' caller as one thrown by at(m)
+// would, at the same step.
 class PhaseSampler {
  public:
   virtual ~PhaseSampler() = default;

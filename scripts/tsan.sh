@@ -60,9 +60,13 @@ tests=(
   Sweep.RunsShardsAndMergesThem
   # runDecouple in this process: 5 variants on 2 jobs.
   Decouple.WritesEveryVariantAndIdealAgainstItselfIsZero
-  # microgrid run --threads 2 on 300 inverters: the whole run loop (recorder, metrics; the
-  # window's samples inside the fused phase, by the chunk that writes each).
+  # microgrid run --threads 2 on 300 inverters: the whole run loop (the recorder's rows, the
+  # state checks and the window's samples inside the fused phase, by the chunk that writes each).
   GenerateCli.OneAndTwoThreadsGiveIdenticalSummaryAndWaveforms
+  # The same in this process: rows of signals of every chunk at every step, and a state check
+  # that fails the run inside the fused phase (the parts' findings read after the join).
+  GenerateRadial.RowsAreRecordedInsideTheFusedPhaseWithTheBitsOfOneThread
+  GenerateRadial.AStateCheckInsideTheFusedPhaseFailsTheRunAtItsStep
   # microgrid sweep --jobs 2; the shards on the default jobs (one per core).
   Cli.SweepAndShardsCoverTheGridOnce
   # microgrid sweep --jobs 2, again with --force.

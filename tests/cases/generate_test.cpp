@@ -1,14 +1,18 @@
 #include "cases/generate.h"
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 
 #include "cases/build.h"
 #include "cases/case_loader.h"
 #include "core/error.h"
+#include "core/recorder.h"
 
 namespace mg::cases {
 namespace {
@@ -59,6 +63,98 @@ TEST(GenerateRadial, WindowsAreSampledInsideTheFusedPhase) {
     const Simulation sim(loaded);
     EXPECT_TRUE(sim.windowsSampledInPhase()) << threads;
   }
+}
+
+// Rows recorded at every step, of signals that every chunk of two threads writes (inverters
+// spread over the bank, lines' and loads' currents, node voltages), and the state checks are
+// taken inside the solver's fused phases, and the rows are those of one thread, to the bit.
+TEST(GenerateRadial, RowsAreRecordedInsideTheFusedPhaseWithTheBitsOfOneThread) {
+  RadialOptions o;
+  o.inverters = 300;
+  o.t_end_s = 0.004;
+  Case c = generateRadial(o);
+  for (const char* p : {"inv:inv299:uo", "inv:inv150:if", "inv:inv77:vdc", "line:l20:i",
+                        "line:l59:i", "load:ld40:i", "bus:b50:v", "outer:inv260:P"})
+    c.add_probes(p);
+  std::vector<std::vector<double>> rows[2];
+  for (int threads : {1, 2}) {
+    const LoadedCase loaded = loadCaseText(
+        printCase(c, {}, "test"), "radial.pbtxt",
+        {"solver.threads=" + std::to_string(threads), "solver.record_every=1"}, "radial");
+    Simulation sim(loaded);
+    RunOptions ro;
+    ro.quiet = true;
+    ro.keep_in_memory = true;
+    sim.start(ro);
+    while (sim.advance(sim.lastStep())) {
+    }
+    ASSERT_EQ(sim.step(), sim.lastStep());
+    EXPECT_TRUE(sim.rowsRecordedInPhase()) << threads;
+    // The stops left: the interrupt poll's every 256 steps, the window's first and last steps,
+    // the last step, and the steps canFuse refuses (about 1 in 50 here: 1953 of 2000 fused on
+    // both thread counts). The state checks (every 16th step) taken at stops leave 1840, the
+    // rows (every step) far fewer.
+    const std::int64_t steps = sim.lastStep();
+    EXPECT_GE(sim.fusedSteps(), steps - steps / 32) << threads << " threads, " << steps;
+    const Recorder& r = *sim.recorder();
+    ASSERT_EQ(r.times().size(), static_cast<std::size_t>(steps + 1));
+    ASSERT_GE(r.channelCount(), 20u);
+    for (std::size_t k = 0; k < r.channelCount(); ++k) rows[threads - 1].push_back(r.samples(k));
+    EXPECT_EQ(sim.finish().exit_code, 0);
+  }
+  ASSERT_EQ(rows[0].size(), rows[1].size());
+  for (std::size_t k = 0; k < rows[0].size(); ++k)
+    for (std::size_t n = 0; n < rows[0][k].size(); ++n)
+      ASSERT_EQ(std::bit_cast<std::uint64_t>(rows[0][k][n]),
+                std::bit_cast<std::uint64_t>(rows[1][k][n]))
+          << "channel " << k << " row " << n;
+}
+
+// A state check inside the fused phase fails the run as one at a stop did: at a multiple of 16
+// steps (the clock there, not one step short), its rows those of the steps before, the same
+// inverter, quantity and value on one and two threads. (At 1.5 times the rated peak current the
+// generated feeder's first inverter over it is found at step 240; against the build whose checks
+// were stops, the summary and waveforms.csv are byte-identical: BENCHMARKS.md.)
+TEST(GenerateRadial, AStateCheckInsideTheFusedPhaseFailsTheRunAtItsStep) {
+  RadialOptions o;
+  o.inverters = 300;
+  o.t_end_s = 0.001;
+  Case c = generateRadial(o);
+  c.add_probes("inv:inv288:if");
+  Json divergence[2];
+  std::int64_t reached[2] = {0, 0};
+  std::vector<double> rows[2];
+  for (int threads : {1, 2}) {
+    const LoadedCase loaded = loadCaseText(printCase(c, {}, "test"), "radial.pbtxt",
+                                           {"solver.threads=" + std::to_string(threads),
+                                            "solver.record_every=1", "solver.voltage_limit_pu=1.5"},
+                                           "radial");
+    Simulation sim(loaded);
+    RunOptions ro;
+    ro.quiet = true;
+    ro.keep_in_memory = true;
+    sim.start(ro);
+    while (sim.advance(sim.lastStep())) {
+    }
+    const RunResult r = sim.finish();
+    EXPECT_EQ(r.exit_code, 1);
+    ASSERT_EQ(r.summary.at("status"), "diverged") << r.summary.dump();
+    divergence[threads - 1] = r.summary.at("divergence");
+    reached[threads - 1] = r.summary.at("steps").get<std::int64_t>();
+    EXPECT_EQ(sim.step(), reached[threads - 1]);
+    rows[threads - 1] = sim.recorder()->samples(0);
+  }
+  EXPECT_EQ(divergence[0], divergence[1]);
+  EXPECT_EQ(reached[0], reached[1]);
+  EXPECT_GT(reached[0], 0);
+  EXPECT_LT(reached[0], 500);
+  EXPECT_EQ(reached[0] % 16, 0) << reached[0];
+  EXPECT_DOUBLE_EQ(divergence[0].at("t_s").get<double>(), static_cast<double>(reached[0]) * o.dt_s);
+  ASSERT_EQ(rows[0].size(), static_cast<std::size_t>(reached[0]));  // steps 0 .. reached - 1
+  ASSERT_EQ(rows[1].size(), rows[0].size());
+  for (std::size_t n = 0; n < rows[0].size(); ++n)
+    ASSERT_EQ(std::bit_cast<std::uint64_t>(rows[0][n]), std::bit_cast<std::uint64_t>(rows[1][n]))
+        << n;
 }
 
 TEST(GenerateRadial, AveragedFidelitySamplesEveryStep) {

@@ -2,13 +2,18 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
+
+#include <algorithm>
 #include <bit>
 #include <charconv>
 #include <cmath>
+#include <csignal>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <random>
 #include <sstream>
@@ -254,6 +259,125 @@ TEST(Recorder, FailingRunKeepsRowsWrittenSoFar) {
   const auto lines = readLines(file.path());
   ASSERT_EQ(lines.size(), 4u);
   EXPECT_EQ(lines[3], "1,2");
+}
+
+// A row taken in parts (samplePart on each part, endSample) is the row sample() takes, to the
+// bit in the file and in memory, and part p reads only the channels given to it: while it
+// samples, every other part's sources hold garbage.
+TEST(Recorder, RowsTakenInPartsAreTheSampledRowsAndEachPartReadsOnlyItsChannels) {
+  TempCsv whole_file;
+  const std::string parts_path = whole_file.path() + ".parts.csv";
+  constexpr int kChannels = 7, kParts = 3;
+  const std::vector<int> owner = {2, 0, 1, 0, 2, 2, 1};  // channel k to part owner[k]
+  double v[kChannels] = {};
+  Recorder whole, parts;
+  for (int k = 0; k < kChannels; ++k) {
+    const std::string name = "c" + std::to_string(k) + "_V";
+    whole.addChannel(name, &v[k], 0.5 + k);
+    parts.addChannel(name, &v[k], 0.5 + k);
+  }
+  for (Recorder* r : {&whole, &parts}) {
+    r->setDecimation(2);
+    r->keepInMemory(40);
+  }
+  whole.openCsv(whole_file.path());
+  parts.openCsv(parts_path);
+  parts.setOwners(owner, kParts);
+  EXPECT_TRUE(parts.splits(1));
+  EXPECT_TRUE(parts.splits(kParts));
+  EXPECT_FALSE(parts.splits(2));
+  auto set = [&](std::int64_t n) {
+    for (int k = 0; k < kChannels; ++k) v[k] = std::sin(0.37 * static_cast<double>(n * (k + 1)));
+  };
+  std::mt19937 rng(5);
+  for (std::int64_t n = 0; n < 80; ++n) {
+    const double t = static_cast<double>(n) * 1e-5;
+    set(n);
+    whole.sample(n, t);
+    int order[kParts] = {0, 1, 2};
+    std::shuffle(order, order + kParts, rng);
+    for (int p : order) {
+      for (int k = 0; k < kChannels; ++k) v[k] = owner[k] == p ? v[k] : 1e300;
+      parts.samplePart(n, p, kParts);
+      set(n);
+    }
+    parts.endSample(n, t);
+  }
+  whole.close();
+  parts.close();
+  const auto a = readLines(whole_file.path()), b = readLines(parts_path);
+  std::filesystem::remove(parts_path);
+  ASSERT_EQ(a.size(), 41u);
+  EXPECT_EQ(a, b);
+  ASSERT_EQ(parts.times().size(), 40u);
+  for (int k = 0; k < kChannels; ++k)
+    for (std::size_t r = 0; r < 40; ++r)
+      ASSERT_TRUE(sameBits(whole.samples(k)[r], parts.samples(k)[r])) << k << " " << r;
+  // One part of one is the whole row.
+  double x = 3.0;
+  Recorder one;
+  one.addChannel("x_V", &x);
+  one.keepInMemory(1);
+  one.samplePart(0, 0, 1);
+  x = 4.0;
+  one.endSample(0, 0.0);
+  ASSERT_EQ(one.samples(0).size(), 1u);
+  EXPECT_EQ(one.samples(0)[0], 3.0);
+}
+
+// A write that fails inside endSample (the file may not grow past a limit: EFBIG) is not thrown
+// there, inside the solver's phase, but by the next sample(), flush() or close(), at a step
+// boundary; the rows after it are dropped and the file ends at a whole row.
+TEST(Recorder, AWriteFailureInEndSampleIsThrownAtTheNextStop) {
+  TempCsv file;
+  double v = 0.0;
+  Recorder rec;
+  rec.addChannel("v_V", &v);
+  rec.openCsv(file.path());
+  rlimit old{};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old), 0);
+  void (*old_handler)(int) = std::signal(SIGXFSZ, SIG_IGN);
+  rlimit small = old;
+  small.rlim_cur = 64 * 1024;
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  // Rows taken in parts only (no stop): the first write, when the 1 MiB buffer fills, is in an
+  // endSample, and fails part-way.
+  constexpr std::int64_t kRows = 100000;
+  EXPECT_NO_THROW({
+    for (std::int64_t n = 0; n < kRows; ++n) {
+      v = 1.0 / 3.0 + static_cast<double>(n);
+      rec.samplePart(n, 0, 1);
+      rec.endSample(n, static_cast<double>(n));
+    }
+  });
+  std::string thrown;
+  try {
+    rec.sample(kRows, 0.0);  // the next stop
+  } catch (const OutputError& e) {
+    thrown = e.what();
+  }
+  std::string at_close;
+  try {
+    rec.close();  // the text kept for a retry fails again
+  } catch (const OutputError& e) {
+    at_close = e.what();
+  }
+  ::setrlimit(RLIMIT_FSIZE, &old);
+  std::signal(SIGXFSZ, old_handler);
+  EXPECT_EQ(thrown.rfind("writing '" + file.path() + "' failed: File too large", 0), 0u) << thrown;
+  EXPECT_EQ(at_close.rfind("writing '" + file.path() + "' failed: File too large", 0), 0u)
+      << at_close;
+  std::ifstream in(file.path(), std::ios::binary);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_FALSE(text.empty());
+  EXPECT_EQ(text.back(), '\n');
+  EXPECT_LE(text.size(), 64u * 1024u);
+  const auto lines = readLines(file.path());
+  EXPECT_GT(lines.size(), 1000u);
+  for (std::size_t r = 1; r < lines.size(); ++r)  // every row whole, in order, from step 0
+    ASSERT_TRUE(sameBits(parse(splitCommas(lines[r])[0]), static_cast<double>(r - 1))) << lines[r];
+  // The error is thrown once; a later flush and close have nothing more to say.
+  EXPECT_NO_THROW(rec.flush());
 }
 
 TEST(Recorder, BadNamesAreRejected) {
