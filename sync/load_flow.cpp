@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <map>
 #include <memory>
+#include <vector>
 
 #include <Eigen/Dense>
 #include <Eigen/SparseLU>
@@ -46,13 +47,50 @@ struct Unit {
   int x_angle = -1, x_mag = -1;  // unknown indices
 };
 
+// A phasor system's sparse LU that keeps its analysis (the COLAMD ordering and elimination tree,
+// functions of the pattern only) while the pattern stays the same: the load flow builds the
+// network anew at each frequency it tries, with the same entries and new values. The same
+// factors, to the bit, as a fresh analyzePattern and factorize.
+class PhasorLu {
+ public:
+  // False if the matrix is singular.
+  bool factorize(const SpMat& a) {
+    const auto nnz = static_cast<std::size_t>(a.nonZeros());
+    const auto outer = static_cast<std::size_t>(a.outerSize()) + 1;
+    const bool same = analysed_ && a.rows() == rows_ && outer_.size() == outer &&
+                      inner_.size() == nnz &&
+                      std::equal(outer_.begin(), outer_.end(), a.outerIndexPtr()) &&
+                      std::equal(inner_.begin(), inner_.end(), a.innerIndexPtr());
+    if (!same) {
+      lu_.analyzePattern(a);
+      analysed_ = true;
+      rows_ = a.rows();
+      outer_.assign(a.outerIndexPtr(), a.outerIndexPtr() + outer);
+      inner_.assign(a.innerIndexPtr(), a.innerIndexPtr() + nnz);
+      ++analyses_;
+    }
+    lu_.factorize(a);
+    return lu_.info() == Eigen::Success;
+  }
+  const Eigen::SparseLU<SpMat>& lu() const { return lu_; }
+  int analyses() const { return analyses_; }
+
+ private:
+  Eigen::SparseLU<SpMat> lu_;
+  bool analysed_ = false;
+  Eigen::Index rows_ = 0;
+  std::vector<int> outer_, inner_;  // the analysed pattern (compressed)
+  int analyses_ = 0;
+};
+
 // The phasor system: the network's nodes, then 3 per eliminated filter node. Rows of the nodes
-// an inverter holds are replaced by identity rows (their voltage is given).
+// an inverter holds are replaced by identity rows (their voltage is given). Factorised by `lu`,
+// which it uses until `lu` factorises another system.
 class PhasorSystem {
  public:
   PhasorSystem(const net::Network& net, const inv::InverterBank* bank, const OuterLoops* outer,
-               std::vector<Unit>& units, double omega, double omega_eff, double t0)
-      : at_{nullptr, omega, omega_eff, t0, 0.0} {
+               std::vector<Unit>& units, double omega, double omega_eff, double t0, PhasorLu& lu)
+      : at_{nullptr, omega, omega_eff, t0, 0.0}, lu_(&lu) {
     int n = net.nodeCount();
     if (bank)
       for (int k = 0; k < bank->size(); ++k)
@@ -107,9 +145,7 @@ class PhasorSystem {
     SpMat a(n, n);
     a.setFromTriplets(t.begin(), t.end());
     a.makeCompressed();
-    lu_.analyzePattern(a);
-    lu_.factorize(a);
-    if (lu_.info() != Eigen::Success)
+    if (!lu.factorize(a))
       throw InputError(
           "steady-state initialisation: the phasor network is singular (an island with no "
           "source or inverter, or with no path to ground?)");
@@ -124,9 +160,9 @@ class PhasorSystem {
       if (fixed_[i] < 0 && grid) b[i] = rhs_[i];
     for (std::size_t k = 0; k < units.size(); ++k)
       for (int p = 0; p < 3; ++p) b[units[k].src[p]] = v_src[k] * kPhase[p];
-    return lu_.solve(b);
+    return lu_->lu().solve(b);
   }
-  Eigen::MatrixXcd solveBlock(const Eigen::MatrixXcd& b) const { return lu_.solve(b); }
+  Eigen::MatrixXcd solveBlock(const Eigen::MatrixXcd& b) const { return lu_->lu().solve(b); }
   // The currents each inverter injects into its source nodes for the node phasors x.
   std::array<Complex, 3> currents(const CVec& x, const Unit& u, bool grid) const {
     std::array<Complex, 3> out{};
@@ -159,7 +195,7 @@ class PhasorSystem {
   CVec rhs_;
   SpMat y_;
   mutable SpMat yt_;
-  Eigen::SparseLU<SpMat> lu_;
+  const PhasorLu* lu_;
 };
 
 // J_k = sum_p conj(a_p) I_kp: S_k = V_k conj(J_k) for a balanced source V_k.
@@ -301,22 +337,27 @@ struct Newton {
   bool sparse = false;  // LoadFlowMethod: no reduced network, the Newton matrix sparse
   bool w_free = false;
   int x_w = -1, nx = 0;
+  PhasorLu lu_w{}, lu_h{};  // the factors of sys and of the system at w + h, ordered once
   std::unique_ptr<PhasorSystem> sys{}, sys_h{};  // at w, and at w + h (sparse path)
   Reduced red{}, red_h{};                        // at w and at w + h (dense path)
   double w_built = -1.0, h = 0.0;
   bool need_derivative = false;  // the next build also solves at w + h
+  int systems = 0;               // phasor systems built
 
   double eff(double w) const { return dt > 0.0 ? net::warpedOmega(w, dt) : w; }
   void build(double w) {
     if (w != w_built) {
-      sys = std::make_unique<PhasorSystem>(net, bank, outer, units, w, eff(w), t0);
+      sys = std::make_unique<PhasorSystem>(net, bank, outer, units, w, eff(w), t0, lu_w);
+      ++systems;
       if (!sparse) red = reduce(*sys, units);
       w_built = w;
     }
     if (w_free && need_derivative) {
       need_derivative = false;
       h = 1e-6 * w;
-      auto at_h = std::make_unique<PhasorSystem>(net, bank, outer, units, w + h, eff(w + h), t0);
+      auto at_h =
+          std::make_unique<PhasorSystem>(net, bank, outer, units, w + h, eff(w + h), t0, lu_h);
+      ++systems;
       if (sparse)
         sys_h = std::move(at_h);
       else
@@ -646,6 +687,8 @@ LoadFlowResult loadFlowAtFactors(const net::Network& net, const inv::InverterBan
   r.omega_eff_rad_s = nw.eff(w);
   r.iterations = it;
   r.sparse = nw.sparse;
+  r.phasor_systems = nw.systems;
+  r.phasor_orderings = nw.lu_w.analyses() + nw.lu_h.analyses();
   r.max_mismatch = 0.0;
   for (int q = 0; q < nw.nx; ++q) r.max_mismatch = std::max(r.max_mismatch, std::abs(res[q]));
   r.v.assign(x.data(), x.data() + x.size());

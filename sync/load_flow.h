@@ -78,6 +78,10 @@ struct LoadFlowResult {
   std::vector<LoadFlowInverter> inverters;  // by bank index
   bool sparse = false;                      // the path that solved it (LoadFlowMethod)
   int iterations = 0;
+  // The phasor networks built (one per frequency tried, and per w + h of a fresh Jacobian with
+  // the frequency free) and the orderings of their sparse LU: one per pattern, kept while the
+  // frequency changes (the same factors as ordering each anew).
+  int phasor_systems = 0, phasor_orderings = 0;
   // Each Newton step's largest component (rad, V or rad/s) before the step limit, in order: the
   // convergence history.
   std::vector<double> step_norms;

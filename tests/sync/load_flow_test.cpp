@@ -455,6 +455,17 @@ TEST_P(Paths, SparseAgreesWithDenseOnARadialFeeder) {
   // the two paths' different roundings of J times 1e6 (measured: 4e-9 on the second step; 1e-15
   // on the first). A 10 % error in that column moves them by 1e-5 and 3e-3 (checked).
   EXPECT_EQ(s.iterations, d.iterations);
+  // Each frequency tried builds the phasor network anew, and its LU is ordered once per role: at
+  // w and at w + h where the frequency is free (the islanded droop feeder: a new w at every
+  // Newton step), at the one w that the grid source or the isochronous unit fixes otherwise.
+  const bool w_free = GetParam() == Feeder::kIslanded;
+  for (const LoadFlowResult* r : {&d, &s}) {
+    if (w_free)
+      EXPECT_GE(r->phasor_systems, r->iterations + 2) << r->sparse;  // start, steps, one w + h
+    else
+      EXPECT_EQ(r->phasor_systems, 1) << r->sparse;
+    EXPECT_EQ(r->phasor_orderings, w_free ? 2 : 1) << r->sparse;
+  }
   ASSERT_GE(d.step_norms.size(), 2u);
   ASSERT_EQ(s.step_norms.size(), d.step_norms.size());
   for (int i = 0; i < 2; ++i)
