@@ -141,6 +141,9 @@ std::string comtradeBase(const fs::path& dir) {
   std::ostringstream text;
   text << in.rdbuf();
   if (text.str().size() > (std::size_t{64} << 20)) return "";
+  // Without the field's name there is no COMTRADE record (a generated 10000-inverter case is
+  // 17 MB of text: parsing it took a third of a second of every --force run over its folder).
+  if (text.str().find("comtrade") == std::string::npos) return "";
   Case c;
   google::protobuf::TextFormat::Parser parser;
   struct Quiet : google::protobuf::io::ErrorCollector {
