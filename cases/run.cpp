@@ -238,7 +238,8 @@ class RunHook : public net::StepHook {
     }
     // A state out of bounds throws first, as at a stop (checkStates before the samples): the
     // row and the windows' sample of that step are not taken. The solver's clock is at m here
-    // (net::PhaseSampler), the exception reaches the caller as at a stop.
+    // (net::PhaseSampler): this exception, or the recorder's OutputError, reaches the caller as
+    // one from a stop at m did.
     void endSample(std::int64_t m) override {
       const double t = m_.solver->t_s();
       if (checks_ && m % kStateCheckSteps == 0) throwFound(t);

@@ -54,7 +54,6 @@ Recorder::Recorder(Recorder&& o) noexcept
       owner_parts_(o.owner_parts_),
       part_channels_(std::move(o.part_channels_)),
       part_begin_(std::move(o.part_begin_)),
-      deferred_error_(std::move(o.deferred_error_)),
       path_(std::move(o.path_)),
       fd_(std::exchange(o.fd_, -1)),
       guard_slot_(std::exchange(o.guard_slot_, -1)),
@@ -148,7 +147,6 @@ void Recorder::keepInMemory(std::int64_t expected_samples) {
 }
 
 void Recorder::sample(std::int64_t step, double t_s) {
-  throwDeferred();
   if (!due(step)) return;
   samplePart(step, 0, 1);
   writeRow(t_s);
@@ -184,16 +182,7 @@ void Recorder::samplePart(std::int64_t step, int part, int parts) {
 }
 
 void Recorder::endSample(std::int64_t step, double t_s) {
-  if (!due(step) || !deferred_error_.empty()) return;
-  try {
-    writeRow(t_s);
-  } catch (const OutputError& e) {
-    deferred_error_ = e.what();
-  }
-}
-
-void Recorder::throwDeferred() {
-  if (!deferred_error_.empty()) throw OutputError(std::exchange(deferred_error_, std::string()));
+  if (due(step)) writeRow(t_s);
 }
 
 void Recorder::writeRow(double t_s) {
@@ -257,23 +246,18 @@ void Recorder::writeBuffer() {
 }
 
 void Recorder::flush() {
-  throwDeferred();
   if (fd_ < 0) return;
   writeBuffer();
 }
 
 void Recorder::close() {
-  if (fd_ < 0) {
-    throwDeferred();
-    return;
-  }
-  // Release the file even if the last write fails, and report the first failure (a row's write
-  // in endSample first; the text it kept is tried again here).
-  std::string error = std::exchange(deferred_error_, std::string());
+  if (fd_ < 0) return;
+  // Release the file even if the last write fails, and report the first failure.
+  std::string error;
   try {
-    writeBuffer();
+    flush();
   } catch (const OutputError& e) {
-    if (error.empty()) error = e.what();
+    error = e.what();
   }
   used_ = 0;
   emergency::close(std::exchange(guard_slot_, -1));

@@ -49,16 +49,13 @@ class Recorder {
   // The same row in parts. setOwners (before the first sample) gives channel k to part owner[k]
   // of `parts`. At a step that sample() records, samplePart(step, p, parts) reads part p's
   // channels (all of them for parts == 1) into the row, concurrently for every part, then
-  // endSample(step, t_s) writes it, on one thread. An OutputError there is kept, the rows after it
-  // dropped, and thrown by the next sample(), flush() or close(), so that it reaches the caller at
-  // a step boundary.
+  // endSample(step, t_s) writes it, on one thread, and throws OutputError as sample() does.
   void setOwners(const std::vector<int>& owner, int parts);
   bool due(std::int64_t step) const { return step % decimation_ == 0; }
   bool splits(int parts) const { return parts == 1 || parts == owner_parts_; }
   void samplePart(std::int64_t step, int part, int parts);
   void endSample(std::int64_t step, double t_s);
-  // Pushes buffered CSV text to the file. Throws OutputError naming the path if a write fails
-  // (or a row's write in endSample failed).
+  // Pushes buffered CSV text to the file. Throws OutputError naming the path if a write fails.
   void flush();
   // Flushes and closes the CSV file; idempotent (the file is released even if the last write
   // fails, and that failure is thrown). In-memory samples stay available.
@@ -79,7 +76,6 @@ class Recorder {
  private:
   void writeBuffer();         // write(2) the pending text, throws OutputError on failure
   void writeRow(double t_s);  // row_ as one row; throws OutputError if a write fails
-  void throwDeferred();       // endSample's OutputError, if any
 
   std::vector<std::string> names_;
   std::unordered_map<std::string, std::size_t> index_;
@@ -92,7 +88,6 @@ class Recorder {
   // setOwners: part p's channels are part_channels_[part_begin_[p] .. part_begin_[p + 1]).
   int owner_parts_ = 1;
   std::vector<std::size_t> part_channels_, part_begin_;
-  std::string deferred_error_;  // endSample's OutputError, until thrown
 
   std::string path_;
   int fd_ = -1;

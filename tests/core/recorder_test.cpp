@@ -325,10 +325,10 @@ TEST(Recorder, RowsTakenInPartsAreTheSampledRowsAndEachPartReadsOnlyItsChannels)
   EXPECT_EQ(one.samples(0)[0], 3.0);
 }
 
-// A write that fails inside endSample (the file may not grow past a limit: EFBIG) is not thrown
-// there, inside the solver's phase, but by the next sample(), flush() or close(), at a step
-// boundary; the rows after it are dropped and the file ends at a whole row.
-TEST(Recorder, AWriteFailureInEndSampleIsThrownAtTheNextStop) {
+// A write that fails inside endSample (the file may not grow past a limit: EFBIG) throws there,
+// as in sample(), and the file ends at a whole row: the run fails at that row's step, as it did
+// when the row was taken at a stop.
+TEST(Recorder, AWriteFailureInEndSampleThrowsThereAndTheFileEndsAtAWholeRow) {
   TempCsv file;
   double v = 0.0;
   Recorder rec;
@@ -340,23 +340,20 @@ TEST(Recorder, AWriteFailureInEndSampleIsThrownAtTheNextStop) {
   rlimit small = old;
   small.rlim_cur = 64 * 1024;
   ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
-  // Rows taken in parts only (no stop): the first write, when the 1 MiB buffer fills, is in an
-  // endSample, and fails part-way.
-  constexpr std::int64_t kRows = 100000;
-  EXPECT_NO_THROW({
-    for (std::int64_t n = 0; n < kRows; ++n) {
-      v = 1.0 / 3.0 + static_cast<double>(n);
-      rec.samplePart(n, 0, 1);
+  // Rows taken in parts only: the first write, when the 1 MiB buffer fills, is in an endSample,
+  // and fails part-way.
+  std::int64_t failed_at = -1;
+  std::string thrown, at_close;
+  for (std::int64_t n = 0; n < 100000 && failed_at < 0; ++n) {
+    v = 1.0 / 3.0 + static_cast<double>(n);
+    rec.samplePart(n, 0, 1);
+    try {
       rec.endSample(n, static_cast<double>(n));
+    } catch (const OutputError& e) {
+      thrown = e.what();
+      failed_at = n;
     }
-  });
-  std::string thrown;
-  try {
-    rec.sample(kRows, 0.0);  // the next stop
-  } catch (const OutputError& e) {
-    thrown = e.what();
   }
-  std::string at_close;
   try {
     rec.close();  // the text kept for a retry fails again
   } catch (const OutputError& e) {
@@ -364,6 +361,7 @@ TEST(Recorder, AWriteFailureInEndSampleIsThrownAtTheNextStop) {
   }
   ::setrlimit(RLIMIT_FSIZE, &old);
   std::signal(SIGXFSZ, old_handler);
+  EXPECT_GT(failed_at, 1000);
   EXPECT_EQ(thrown.rfind("writing '" + file.path() + "' failed: File too large", 0), 0u) << thrown;
   EXPECT_EQ(at_close.rfind("writing '" + file.path() + "' failed: File too large", 0), 0u)
       << at_close;
@@ -376,8 +374,6 @@ TEST(Recorder, AWriteFailureInEndSampleIsThrownAtTheNextStop) {
   EXPECT_GT(lines.size(), 1000u);
   for (std::size_t r = 1; r < lines.size(); ++r)  // every row whole, in order, from step 0
     ASSERT_TRUE(sameBits(parse(splitCommas(lines[r])[0]), static_cast<double>(r - 1))) << lines[r];
-  // The error is thrown once; a later flush and close have nothing more to say.
-  EXPECT_NO_THROW(rec.flush());
 }
 
 TEST(Recorder, BadNamesAreRejected) {
