@@ -1,9 +1,10 @@
 // Inverters: the grid-forming units of the inverter bank (inverters/inverter_bank.h), each with
 // its filter, inner loop, modulation and dc link; an outer loop (cases/kinds/outer_loop.cpp) may
 // drive its reference. Probed as `inv:<name>:<signal>` (inverters/inverter.h signals).
-#include <memory>
-
 #include <algorithm>
+#include <cstdint>
+#include <memory>
+#include <vector>
 
 #include "cases/checker.h"
 #include "cases/health.h"
@@ -12,6 +13,8 @@
 #include "cases/metrics.h"
 #include "cases/model.h"
 #include "inverters/inverter.h"
+#include "network/executor.h"
+#include "network/solver.h"
 
 namespace mg::cases {
 
@@ -138,10 +141,37 @@ Json phasesJson(const metrics::InverterWindow& r) {
   return phases;
 }
 
-// Inverter `i`'s window; a unit with a droop or VSM outer loop joins the window's sharing.
+// Every reached window's inverter metrics, [window][tap] (empty for a window not reached),
+// computed on the solver's threads where its steps ran on more than one: each tap's are its own,
+// so the same bits on any (a window's u_o series make it 3 atan2 and hypot per inverter and
+// sample, seconds for 10000 inverters).
+std::vector<std::vector<metrics::InverterWindow>> inverterWindows(const Model& m,
+                                                                  std::int64_t reached) {
+  std::vector<std::vector<metrics::InverterWindow>> out(m.windows.size());
+  net::Executor* ex = m.solver->parallelExecutor();
+  for (std::size_t k = 0; k < m.windows.size(); ++k) {
+    const WindowPlan& w = m.windows[k];
+    if (w.tap.n1 > reached) continue;
+    auto& r = out[k];
+    r.resize(w.inverters.size());
+    auto taps = [&](int begin, int end) {
+      for (int j = begin; j < end; ++j)
+        r[static_cast<std::size_t>(j)] = inverterWindow(m, w, w.inverters[j]);
+    };
+    const int n = static_cast<int>(w.inverters.size());
+    if (ex != nullptr)
+      ex->parallelFor(n, taps);
+    else
+      taps(0, n);
+  }
+  return out;
+}
+
+// Inverter `i`'s window (its metrics r); a unit with a droop or VSM outer loop joins the window's
+// sharing.
 Json inverterWindowJson(const Model& m, int i, const WindowPlan& w,
-                        const WindowPlan::InverterTap& t, SharingByWindow& sharing) {
-  const metrics::InverterWindow r = inverterWindow(m, w, t);
+                        const WindowPlan::InverterTap& t, const metrics::InverterWindow& r,
+                        SharingByWindow& sharing) {
   Json wj = Json::object();
   wj["name"] = w.spec->name();
   wj["t0_s"] = w.spec->t0_s();
@@ -213,8 +243,25 @@ void tapInverter(const Model& m, WindowPlan& plan, int i, const WindowSpan& span
 }
 
 Json invertersJson(const Model& m, std::int64_t reached, SharingByWindow& sharing) {
+  const auto results = inverterWindows(m, reached);
+  // Each window's taps by inverter, in tap order (a stable counting sort): [window] the taps,
+  // and where inverter i's begin.
+  const int n = m.spec.inverters_size();
+  std::vector<std::vector<int>> order(m.windows.size()), begin(m.windows.size());
+  for (std::size_t k = 0; k < m.windows.size(); ++k) {
+    const auto& taps = m.windows[k].inverters;
+    auto& b = begin[k];
+    b.assign(static_cast<std::size_t>(n) + 1, 0);
+    for (const auto& t : taps) ++b[static_cast<std::size_t>(t.inv) + 1];
+    for (std::size_t i = 1; i < b.size(); ++i) b[i] += b[i - 1];
+    order[k].resize(taps.size());
+    std::vector<int> next(b.begin(), b.end() - 1);
+    for (std::size_t j = 0; j < taps.size(); ++j)
+      order[k][static_cast<std::size_t>(next[static_cast<std::size_t>(taps[j].inv)]++)] =
+          static_cast<int>(j);
+  }
   Json inverters = Json::array();
-  for (int i = 0; i < m.spec.inverters_size(); ++i) {
+  for (int i = 0; i < n; ++i) {
     const auto& p = m.bank->params(i);
     Json j = Json::object();
     j["name"] = p.name;
@@ -222,10 +269,14 @@ Json invertersJson(const Model& m, std::int64_t reached, SharingByWindow& sharin
     j["fidelity"] = inv::toString(p.fidelity);
     j["vdc_min_precision_V"] = numberOrNull(m.bank->predictedMinVdc(i));
     Json list = Json::array();
-    for (const auto& w : m.windows) {
+    for (std::size_t k = 0; k < m.windows.size(); ++k) {
+      const WindowPlan& w = m.windows[k];
       if (w.tap.n1 > reached) continue;
-      for (const auto& t : w.inverters)
-        if (t.inv == i) list.push_back(inverterWindowJson(m, i, w, t, sharing));
+      const auto at = static_cast<std::size_t>(i);
+      for (int q = begin[k][at]; q < begin[k][at + 1]; ++q) {
+        const auto j = static_cast<std::size_t>(order[k][static_cast<std::size_t>(q)]);
+        list.push_back(inverterWindowJson(m, i, w, w.inverters[j], results[k][j], sharing));
+      }
     }
     j["windows"] = std::move(list);
     inverters.push_back(std::move(j));
