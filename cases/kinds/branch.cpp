@@ -5,6 +5,9 @@
 // line.cpp, ...); this file keeps their series and writes summary.json's "faults" and "branches".
 #include <algorithm>
 #include <cmath>
+#include <string>
+#include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "cases/kinds.h"
@@ -133,24 +136,29 @@ Json branchWindowJson(const Model& m, const WindowPlan& w, const WindowPlan::Bra
 // The branches of kind `kind` (or of every kind but it, `others`), in the case's order.
 Json branchList(const Model& m, std::int64_t reached, const std::string& kind, bool others) {
   std::vector<std::pair<std::string, const char*>> names;  // in the order first tapped
+  std::unordered_map<std::string, std::size_t> index;      // name -> its place in names
   for (const auto& w : m.windows)
     for (const auto& t : w.branches)
-      if ((t.kind == kind) != others &&
-          std::find_if(names.begin(), names.end(),
-                       [&](const auto& n) { return n.first == t.name; }) == names.end())
+      if ((t.kind == kind) != others && index.emplace(t.name, names.size()).second)
         names.emplace_back(t.name, t.kind);
-  Json list = Json::array();
-  for (const auto& [name, k] : names) {
-    Json b = Json::object();
-    b["name"] = name;
-    if (others) b["kind"] = k;
-    Json windows = Json::array();
-    for (const auto& w : m.windows) {
-      if (w.tap.n1 > reached) continue;
-      for (const auto& t : w.branches)
-        if (t.name == name && t.kind == std::string(k))
-          windows.push_back(branchWindowJson(m, w, t));
+  // Each name's taps of its kind in the windows reached, in window and tap order.
+  std::vector<std::vector<std::pair<const WindowPlan*, const WindowPlan::BranchTap*>>> taps(
+      names.size());
+  for (const auto& w : m.windows) {
+    if (w.tap.n1 > reached) continue;
+    for (const auto& t : w.branches) {
+      const auto it = index.find(t.name);
+      if (it != index.end() && t.kind == std::string(names[it->second].second))
+        taps[it->second].emplace_back(&w, &t);
     }
+  }
+  Json list = Json::array();
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    Json b = Json::object();
+    b["name"] = names[i].first;
+    if (others) b["kind"] = names[i].second;
+    Json windows = Json::array();
+    for (const auto& [w, t] : taps[i]) windows.push_back(branchWindowJson(m, *w, *t));
     b["windows"] = std::move(windows);
     list.push_back(std::move(b));
   }

@@ -2,6 +2,8 @@
 #include <array>
 #include <cmath>
 #include <span>
+#include <utility>
+#include <vector>
 
 #include "cases/checker.h"
 #include "cases/kinds.h"
@@ -91,16 +93,20 @@ void tapBus(const Model& m, WindowPlan& plan, int b, const WindowSpan& span) {
 }
 
 Json busesJson(const Model& m, std::int64_t reached) {
+  // Each bus's taps in the windows reached, in window and tap order.
+  std::vector<std::vector<std::pair<const WindowPlan*, const WindowPlan::BusTap*>>> taps(
+      static_cast<std::size_t>(m.spec.buses_size()));
+  for (const auto& w : m.windows) {
+    if (w.tap.n1 > reached) continue;
+    for (const auto& t : w.buses) taps[static_cast<std::size_t>(t.bus)].emplace_back(&w, &t);
+  }
   Json buses = Json::array();
   for (int b = 0; b < m.spec.buses_size(); ++b) {
     Json bus = Json::object();
     bus["name"] = m.spec.buses(b).name();
     Json list = Json::array();
-    for (const auto& w : m.windows) {
-      if (w.tap.n1 > reached) continue;
-      for (const auto& t : w.buses)
-        if (t.bus == b) list.push_back(busWindowJson(m, w, t));
-    }
+    for (const auto& [w, t] : taps[static_cast<std::size_t>(b)])
+      list.push_back(busWindowJson(m, *w, *t));
     bus["windows"] = std::move(list);
     buses.push_back(std::move(bus));
   }
