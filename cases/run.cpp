@@ -226,10 +226,8 @@ class RunHook : public net::StepHook {
           if (w.tap.sampledAt(m)) return true;
       return false;
     }
-    bool splits(int chunks) const override {
-      return (chunks == 1 || chunks == m_.solver->threads()) &&
-             (!rows_ || recorder_.splits(chunks));
-    }
+    // The rows', checks' and windows' parts are all set for the solver's threads.
+    bool splits(int chunks) const override { return chunks == 1 || chunks == m_.solver->threads(); }
     void samplePart(std::int64_t m, int part, int parts) override {
       if (checks_ && m % kStateCheckSteps == 0) checkPart(part, parts);
       if (rows_) recorder_.samplePart(m, part, parts);

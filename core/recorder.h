@@ -52,7 +52,6 @@ class Recorder {
   // endSample(step, t_s) writes it, on one thread, and throws OutputError as sample() does.
   void setOwners(const std::vector<int>& owner, int parts);
   bool due(std::int64_t step) const { return step % decimation_ == 0; }
-  bool splits(int parts) const { return parts == 1 || parts == owner_parts_; }
   void samplePart(std::int64_t step, int part, int parts);
   void endSample(std::int64_t step, double t_s);
   // Pushes buffered CSV text to the file. Throws OutputError naming the path if a write fails.

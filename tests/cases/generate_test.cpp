@@ -19,6 +19,19 @@ namespace {
 
 std::string text(const RadialOptions& o) { return printCase(generateRadial(o), {}, "test"); }
 
+// The generated case `c` loaded as a user's file, on `threads` threads, with `overrides`.
+LoadedCase loadOn(const Case& c, int threads, std::vector<std::string> overrides = {}) {
+  overrides.push_back("solver.threads=" + std::to_string(threads));
+  return loadCaseText(printCase(c, {}, "test"), "radial.pbtxt", overrides, "radial");
+}
+
+RunOptions inMemory() {
+  RunOptions o;
+  o.quiet = true;
+  o.keep_in_memory = true;
+  return o;
+}
+
 TEST(GenerateRadial, SameSeedSameCaseOtherSeedOtherCase) {
   RadialOptions o;
   o.inverters = 23;
@@ -57,8 +70,7 @@ TEST(GenerateRadial, WindowsAreSampledInsideTheFusedPhase) {
   o.inverters = 300;
   o.t_end_s = 0.004;
   for (int threads : {1, 2}) {
-    const LoadedCase loaded = loadCaseText(printCase(generateRadial(o), {}, "test"), "radial.pbtxt",
-                                           {"solver.threads=" + std::to_string(threads)}, "radial");
+    const LoadedCase loaded = loadOn(generateRadial(o), threads);
     ASSERT_GT(loaded.spec.windows_size(), 0);
     const Simulation sim(loaded);
     EXPECT_TRUE(sim.windowsSampledInPhase()) << threads;
@@ -78,16 +90,8 @@ TEST(GenerateRadial, RowsAreRecordedInsideTheFusedPhaseWithTheBitsOfOneThread) {
     c.add_probes(p);
   std::vector<std::vector<double>> rows[2];
   for (int threads : {1, 2}) {
-    const LoadedCase loaded = loadCaseText(
-        printCase(c, {}, "test"), "radial.pbtxt",
-        {"solver.threads=" + std::to_string(threads), "solver.record_every=1"}, "radial");
-    Simulation sim(loaded);
-    RunOptions ro;
-    ro.quiet = true;
-    ro.keep_in_memory = true;
-    sim.start(ro);
-    while (sim.advance(sim.lastStep())) {
-    }
+    Simulation sim(loadOn(c, threads, {"solver.record_every=1"}));
+    EXPECT_EQ(sim.run(inMemory()).exit_code, 0);
     ASSERT_EQ(sim.step(), sim.lastStep());
     EXPECT_TRUE(sim.rowsRecordedInPhase()) << threads;
     // The stops left: the interrupt poll's every 256 steps, the window's first and last steps,
@@ -100,7 +104,6 @@ TEST(GenerateRadial, RowsAreRecordedInsideTheFusedPhaseWithTheBitsOfOneThread) {
     ASSERT_EQ(r.times().size(), static_cast<std::size_t>(steps + 1));
     ASSERT_GE(r.channelCount(), 20u);
     for (std::size_t k = 0; k < r.channelCount(); ++k) rows[threads - 1].push_back(r.samples(k));
-    EXPECT_EQ(sim.finish().exit_code, 0);
   }
   ASSERT_EQ(rows[0].size(), rows[1].size());
   for (std::size_t k = 0; k < rows[0].size(); ++k)
@@ -125,18 +128,8 @@ TEST(GenerateRadial, AStateCheckInsideTheFusedPhaseFailsTheRunAtItsStep) {
   std::int64_t reached[2] = {0, 0};
   std::vector<double> rows[2];
   for (int threads : {1, 2}) {
-    const LoadedCase loaded = loadCaseText(printCase(c, {}, "test"), "radial.pbtxt",
-                                           {"solver.threads=" + std::to_string(threads),
-                                            "solver.record_every=1", "solver.voltage_limit_pu=1.5"},
-                                           "radial");
-    Simulation sim(loaded);
-    RunOptions ro;
-    ro.quiet = true;
-    ro.keep_in_memory = true;
-    sim.start(ro);
-    while (sim.advance(sim.lastStep())) {
-    }
-    const RunResult r = sim.finish();
+    Simulation sim(loadOn(c, threads, {"solver.record_every=1", "solver.voltage_limit_pu=1.5"}));
+    const RunResult r = sim.run(inMemory());
     EXPECT_EQ(r.exit_code, 1);
     ASSERT_EQ(r.summary.at("status"), "diverged") << r.summary.dump();
     divergence[threads - 1] = r.summary.at("divergence");

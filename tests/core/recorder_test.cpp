@@ -283,9 +283,6 @@ TEST(Recorder, RowsTakenInPartsAreTheSampledRowsAndEachPartReadsOnlyItsChannels)
   whole.openCsv(whole_file.path());
   parts.openCsv(parts_path);
   parts.setOwners(owner, kParts);
-  EXPECT_TRUE(parts.splits(1));
-  EXPECT_TRUE(parts.splits(kParts));
-  EXPECT_FALSE(parts.splits(2));
   auto set = [&](std::int64_t n) {
     for (int k = 0; k < kChannels; ++k) v[k] = std::sin(0.37 * static_cast<double>(n * (k + 1)));
   };
