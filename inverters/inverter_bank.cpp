@@ -276,17 +276,18 @@ void InverterBank::layOutRhs() const {
     if (several(i)) rhs_order_[at[rhs_last_inv_[i]]++] = static_cast<int>(i);
 }
 
-// Which chunk of `chunks` sums each node: the one holding all its inverters, or -1 (the node
-// straddles a chunk boundary: stampRhs sums it). Recomputed only when the chunk count changes.
-void InverterBank::assignRhsOwners(int chunks) {
-  if (chunks == rhs_chunks_) return;
+// Which chunk of `chunks` (partition chunkBegin(.., lighter)) sums each node: the one holding all
+// its inverters, or -1 (the node straddles a chunk boundary: stampRhs sums it). Recomputed only
+// when the partition changes.
+void InverterBank::assignRhsOwners(int chunks, std::int64_t lighter) {
+  if (chunks == 1) lighter = 0;  // one partition
+  if (chunks == rhs_chunks_ && lighter == rhs_lighter_) return;
   rhs_chunks_ = chunks;
-  const std::int64_t n = size(), t = chunks;
-  auto chunkOf = [&](std::int64_t inv) {  // c with n c / t <= inv < n (c + 1) / t
-    std::int64_t c = inv * t / n;
-    while (c + 1 < t && n * (c + 1) / t <= inv) ++c;
-    while (c > 0 && n * c / t > inv) --c;
-    return static_cast<int>(c);
+  rhs_lighter_ = lighter;
+  auto chunkOf = [&](int inv) {  // c with chunkBegin(c) <= inv < chunkBegin(c + 1)
+    int c = 0;
+    while (c + 1 < chunks && chunkBegin(c + 1, chunks, lighter) <= inv) ++c;
+    return c;
   };
   for (std::size_t i = 0; i < rhs_node_.size(); ++i) {
     const int a = chunkOf(rhs_first_inv_[i]), b = chunkOf(rhs_last_inv_[i]);
@@ -940,7 +941,8 @@ void InverterBank::idealHalfStep(int b, int e, const net::StepContext& step) {
 
 void InverterBank::beginStep(const net::StepContext& step, const double* v) {
   ensureLanes();
-  assignRhsOwners(chunksFor(step, parallel_threshold_));
+  update_lighter_ = 0;  // the next update where this beginStep ran (each core's own inverters)
+  assignRhsOwners(chunksFor(step, parallel_threshold_), 0);
   forChunks(step, parallel_threshold_,
             [&](int begin, int end) { beginRange(begin, end, step.t0_s, step.t1_s); });
 }
@@ -949,14 +951,18 @@ void InverterBank::beginStep(const net::StepContext& step, const double* v) {
 // and the partition of updateChunk(c, chunks).
 void InverterBank::prepareBeginStepChunks(const net::StepContext& next, int chunks) {
   ensureLanes();
-  assignRhsOwners(chunks);
+  update_lighter_ = lead_lighter_;
+  assignRhsOwners(chunks, lead_lighter_);
+}
+
+void InverterBank::setLeadChunkWork(double ns) {
+  const double inverters = ns / kInverterWorkNs;
+  lead_lighter_ = inverters > 0.0 ? static_cast<int>(std::min(std::round(inverters), 1e9)) : 0;
 }
 
 void InverterBank::beginStepChunk(const net::StepContext& next, const double* v, int chunk,
                                   int chunks) {
-  const std::int64_t n = size();
-  const int b = static_cast<int>(n * chunk / chunks),
-            e = static_cast<int>(n * (chunk + 1) / chunks);
+  const int b = chunkBegin(chunk, chunks), e = chunkBegin(chunk + 1, chunks);
   if (b < e) beginRange(b, e, next.t0_s, next.t1_s);
 }
 
@@ -1101,7 +1107,7 @@ MG_TARGET_AVX2 void InverterBank::sampleAndControlAvx2(int k, double t_s) {
 void InverterBank::stampRhs(const net::StepContext& step, double* rhs) {
   if (step.method != net::Integration::kTrapezoidal) {
     // Damping half steps: the history terms of beginStep were for the trapezoidal rule.
-    assignRhsOwners(chunksFor(step, updateThreshold()));
+    assignRhsOwners(chunksFor(step, updateThreshold()), 0);
     forChunks(step, updateThreshold(), [&](int b, int e) {
       idealHalfStep(b, e, step);
       historyLanes<false>(b, e);
@@ -1129,10 +1135,9 @@ void InverterBank::update(const net::StepContext& step, const double* v) {
 
 void InverterBank::updateChunk(const net::StepContext& step, const double* v, int chunk,
                                int chunks) {
-  const int n = size();
   // (One chunk: no 64-bit divide, ~40 cycles, on the small-network path.)
-  const int b = chunks == 1 ? 0 : static_cast<int>(std::int64_t{n} * chunk / chunks);
-  const int e = chunks == 1 ? n : static_cast<int>(std::int64_t{n} * (chunk + 1) / chunks);
+  const int b = chunks == 1 ? 0 : chunkBegin(chunk, chunks, update_lighter_);
+  const int e = chunks == 1 ? size() : chunkBegin(chunk + 1, chunks, update_lighter_);
   if (b >= e) return;
   const bool trap = step.method == net::Integration::kTrapezoidal;
   trap ? updateRuns<true>(b, e, v, step) : updateRuns<false>(b, e, v, step);
@@ -1158,7 +1163,7 @@ int InverterBank::chunkWriting(const double* p, int chunks) const {
   const std::int64_t n = size();
   inv = std::min<int>(inv, static_cast<int>(n) - 1);  // a lane's padding: the last chunk's
   for (int c = 0; c < chunks; ++c)
-    if (inv < n * (c + 1) / chunks) return c;
+    if (inv < chunkBegin(c + 1, chunks)) return c;
   return chunks - 1;
 }
 

@@ -59,6 +59,7 @@
 // reference to i_peak (the textbook limit) with anti-windup.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -221,6 +222,26 @@ class InverterBank : public net::Element {
   void update(const net::StepContext& step, const double* v) override;
   bool chunkedUpdate() const override { return true; }
   bool parallelUpdate() const override { return size() >= updateThreshold(); }
+  // An inverter's update and beginStep per step [ns] (switching SSMC: about 24 of the 37 us of
+  // a BM_SwitchingRun/n:1000/threads:1 step; BENCHMARKS.md, sixth round).
+  static constexpr double kInverterWorkNs = 24.0;
+  double updateWork() const override { return kInverterWorkNs * size(); }
+  void setLeadChunkWork(double ns) override;
+  // The first inverter of chunk c of `chunks` (c = chunks: size()) when chunk 0 carries
+  // `lighter` inverters' worth of other work: of the total n + lighter, each chunk an equal
+  // share, chunk 0's less `lighter`. lighter = 0: forChunks' partition, equal chunks.
+  // chunkBegin(c, chunks): the fused phase's partition (beginStepChunk, chunkWriting, and
+  // updateChunk after prepareBeginStepChunks), chunk 0 lighter by leadChunkLighter() =
+  // setLeadChunkWork's ns / kInverterWorkNs, rounded. An update after beginStep() (the unfused
+  // step, no serial work beside it) takes equal chunks, as beginStep did.
+  int chunkBegin(int c, int chunks, std::int64_t lighter) const {
+    const std::int64_t n = size();
+    if (c <= 0) return 0;
+    if (c >= chunks) return static_cast<int>(n);
+    return static_cast<int>(std::clamp<std::int64_t>(c * (n + lighter) / chunks - lighter, 0, n));
+  }
+  int chunkBegin(int c, int chunks) const { return chunkBegin(c, chunks, lead_lighter_); }
+  int leadChunkLighter() const { return lead_lighter_; }
   void updateChunk(const net::StepContext& step, const double* v, int chunk, int chunks) override;
   int chunkWriting(const double* p, int chunks) const override;
   double storedEnergy() const override;
@@ -377,10 +398,9 @@ class InverterBank : public net::Element {
                : 1;
   }
   // Runs f(begin, end) over inverter ranges: split in static chunks over the solver's threads
-  // from min_inverters on (Executor::parallelFor: chunk c = [n c / T, n (c + 1) / T), the one
-  // updateChunk takes), else once over all. (Equal chunks: giving the calling thread, which also
-  // runs the serial work, 41 % of the inverters was not faster in a trial on the project
-  // machine, BM_SwitchingAllThreads.)
+  // from min_inverters on (Executor::parallelFor: chunk c = [n c / T, n (c + 1) / T), equal:
+  // beginStep outside a fused phase has no serial work beside it; BM_Switching/n:1000/threads:2
+  // was 4 % slower with chunk 0 lighter there), else once over all.
   void beginRange(int begin, int end, double t0, double t1);
   template <class F>
   void forChunks(const net::StepContext& step, int min_inverters, F&& f) {
@@ -450,13 +470,18 @@ class InverterBank : public net::Element {
   void layOutLanes() const;
   // The rhs by node (stampRhs): the chunk that computed a node's history terms sums them.
   void layOutRhs() const;
-  void assignRhsOwners(int chunks);
+  void assignRhsOwners(int chunks, std::int64_t lighter);
   double rhsSum(int node_slot) const;
   void sumRhs(int b, int e);
 
   net::Network& net_;
   double dt_s_;
   int parallel_threshold_ = kDefaultParallelThreshold;
+  int lead_lighter_ = 0;  // setLeadChunkWork's share taken from chunk 0 [inverters]
+  // updateChunk's partition: that of the last beginStep (0 after beginStep, lead_lighter_ after
+  // prepareBeginStepChunks), so that each thread updates the inverters whose lanes its beginStep
+  // wrote (a partition that moved them cost BM_Switching/n:1000/threads:2 its second thread).
+  int update_lighter_ = 0;
   LaneIsa isa_ = LaneIsa::kSse2;
   bool eliminate_ = true;
   mutable bool built_ = false;  // the matrix has been stamped: no more inverters
@@ -475,12 +500,14 @@ class InverterBank : public net::Element {
   // Rhs terms by node: rhs_node_[i] the network node, its terms rhs_term_[rhs_begin_[i] ..
   // rhs_begin_[i + 1]) (offsets into lanes_), its first and last inverter; rhs_order_ the slots
   // by last inverter (rhs_by_last_[k] .. rhs_by_last_[k + 1] for inverter k); rhs_owner_ the
-  // chunk of rhs_chunks_ that sums the node, -1 if it straddles two; rhs_sum_ the sums.
+  // chunk of rhs_chunks_ (the partition chunkBegin(.., rhs_lighter_)) that sums the node, -1 if
+  // it straddles two; rhs_sum_ the sums.
   mutable std::vector<int> rhs_node_, rhs_begin_, rhs_first_inv_, rhs_last_inv_;
   mutable std::vector<std::size_t> rhs_term_;
   mutable std::vector<int> rhs_order_, rhs_by_last_, rhs_owner_;
   mutable std::vector<double> rhs_sum_;
   mutable int rhs_chunks_ = 1;
+  mutable std::int64_t rhs_lighter_ = 0;
   std::vector<std::int64_t> transitions_, outside_samples_, limiter_transitions_;  // per lane
   // Per lane: 1 when the limiter overrode at the last step (int, not a char type, so that its
   // stores do not alias everything the step loop reads).

@@ -34,6 +34,9 @@ struct StepContext {
   double h_s = 0.0;
   Integration method = Integration::kTrapezoidal;
   Executor* executor = nullptr;
+  // An update inside a fused phase (Solver::fusedPhase) of this many chunks, the chunked
+  // element's lead chunk lighter by the serial updates (setLeadChunkWork); 0 elsewhere.
+  int phase_chunks = 0;
 };
 
 class Element {
@@ -84,6 +87,16 @@ class Element {
   // must not fork either.
   virtual bool chunkedUpdate() const { return false; }
   virtual bool parallelUpdate() const { return false; }
+  // The balance of a parallel update (and fused phase): chunk 0 runs on the calling thread,
+  // which also runs the serial elements' update(). updateWork() is an estimate of the element's
+  // update and beginStep per step [ns of one core of the project machine, BENCHMARKS.md]; the
+  // Solver (at construction) gives the chunked element with the most work the serial elements'
+  // sum through setLeadChunkWork(ns), and that element may give its chunk 0 that much less of
+  // its own items in the fused phase's partition (the updateChunk and beginStepChunk of a phase
+  // and chunkWriting alike; fixed from then on). Only speed depends on either: each item is
+  // computed the same way by whichever thread.
+  virtual double updateWork() const { return 0.0; }
+  virtual void setLeadChunkWork(double ns) {}
   virtual void updateChunk(const StepContext& step, const double* v, int chunk, int chunks) {
     if (chunk == 0) update(step, v);
   }

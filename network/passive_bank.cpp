@@ -1,6 +1,8 @@
 #include "network/passive_bank.h"
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <functional>
 #include <iterator>
 
@@ -158,6 +160,7 @@ LineProbe PassiveBank::probe(Item rl3) const {
 }
 
 void PassiveBank::stampMatrix(MatrixStamper& g) const {
+  if (rhs_items_ != order_.size()) layOutRhsAhead();  // every item is added by now
   for (const Item& it : order_) {
     const int n = it.index;
     switch (it.kind) {
@@ -237,6 +240,7 @@ void PassiveBank::stampPhasor(PhasorStamper& y, const PhasorSolution& at) const 
 // Each item's voltage and current at t0 and the trapezoidal history of the next interval, the
 // arithmetic of updateSlice.
 void PassiveBank::setSteadyState(const PhasorSolution& s) {
+  ahead_valid_ = false;
   const double w = s.omega_eff_rad_s;
   for (std::size_t n = 0; n < r_g_.size(); ++n) {
     r_v_[n] = s.voltage(r_f_[n]) - s.voltage(r_t_[n]);
@@ -280,15 +284,9 @@ void PassiveBank::setSteadyState(const PhasorSolution& s) {
   }
 }
 
-void PassiveBank::stampRhs(const StepContext& step, double* rhs) {
+// rhs[f] -= J, rhs[t] += J for every item with history, in item order by kind.
+void PassiveBank::scatterHistory(double* rhs) const {
   const unsigned kinds = kinds_;
-  if (step.method == Integration::kBackwardEuler) {
-    // A damping half step (rare): the history from the state alone.
-    companion::beHistoryRl(rlItems(), 0, rl_j_.size());
-    companion::beHistoryC(cItems(), 0, c_j_.size());
-    for (Rl3& b : rl3_) companion::beHistoryRl3(b.k_be, b.algebraic, b.i, b.j);
-    for (C3& b : c3_) companion::beHistoryC3(b.gc, b.v, b.j);
-  }
   // Resistors have no history.
   if (kinds & bit(Kind::kRl)) {
     for (std::size_t n = 0; n < rl_j_.size(); ++n) {
@@ -315,6 +313,62 @@ void PassiveBank::stampRhs(const StepContext& step, double* rhs) {
       }
     }
   }
+}
+
+// The nodes scatterHistory writes (ascending) and the buffer they are summed into ahead.
+void PassiveBank::layOutRhsAhead() const {
+  std::vector<NodeId> reached;
+  auto reach = [&](NodeId n) {
+    if (n >= 0) reached.push_back(n);
+  };
+  for (std::size_t n = 0; n < rl_j_.size(); ++n) reach(rl_f_[n]), reach(rl_t_[n]);
+  for (std::size_t n = 0; n < c_j_.size(); ++n) reach(c_f_[n]), reach(c_t_[n]);
+  for (const Rl3& b : rl3_)
+    for (int k = 0; k < 3 && !b.algebraic; ++k) reach(b.f[k]), reach(b.t[k]);
+  for (const C3& b : c3_)
+    for (int k = 0; k < 3; ++k) reach(b.f[k]), reach(b.shunt ? kGround : b.t[k]);
+  std::sort(reached.begin(), reached.end());
+  reached.erase(std::unique(reached.begin(), reached.end()), reached.end());
+  rhs_nodes_ = std::move(reached);
+  rhs_ahead_.assign(rhs_nodes_.empty() ? 0 : static_cast<std::size_t>(rhs_nodes_.back()) + 1, 0.0);
+  rhs_items_ = order_.size();
+}
+
+// The next interval's scatter summed from +0.0 on the updating thread (update()).
+void PassiveBank::sumRhsAhead() {
+  if (rhs_items_ != order_.size()) {  // an item added after stampMatrix laid them out
+    ahead_valid_ = false;
+    return;
+  }
+  double* ahead = rhs_ahead_.data();
+  for (NodeId n : rhs_nodes_) ahead[n] = 0.0;
+  scatterHistory(ahead);
+  ahead_valid_ = true;
+}
+
+void PassiveBank::stampRhs(const StepContext& step, double* rhs) {
+  if (step.method == Integration::kBackwardEuler) {
+    // A damping half step (rare): the history from the state alone.
+    companion::beHistoryRl(rlItems(), 0, rl_j_.size());
+    companion::beHistoryC(cItems(), 0, c_j_.size());
+    for (Rl3& b : rl3_) companion::beHistoryRl3(b.k_be, b.algebraic, b.i, b.j);
+    for (C3& b : c3_) companion::beHistoryC3(b.gc, b.v, b.j);
+    ahead_valid_ = false;
+  }
+  if (ahead_valid_) {
+    // Summed ahead from +0.0: the same sums as the scatter where every node it reaches still
+    // holds +0.0 (the bank stamps first; -0.0 would not do: -0.0 + -0.0 is -0.0).
+    bool zero = true;
+    for (NodeId n : rhs_nodes_) zero = zero && std::bit_cast<std::uint64_t>(rhs[n]) == 0;
+    if (zero) {
+      for (NodeId n : rhs_nodes_) rhs[n] = rhs_ahead_[static_cast<std::size_t>(n)];
+      ++ahead_stamps_;
+      return;
+    }
+    ahead_enabled_ = false;  // another element stamps first: scatter from now on
+    ahead_valid_ = false;
+  }
+  scatterHistory(rhs);
 }
 
 int PassiveBank::chunkWriting(const double* p, int chunks) const {
@@ -397,8 +451,15 @@ void PassiveBank::update(const StepContext& step, const double* v) {
   const int threads = step.executor != nullptr ? step.executor->threads() : 1;
   if (threads == 1 || size() < parallel_items_) {
     updateSlice(0, 1, v);
+    // Ahead only where it moves work off the serial part: beside other threads' chunks that
+    // were balanced for it (a fused phase; in an unfused update it only lengthens chunk 0).
+    if (step.phase_chunks > 1 && ahead_enabled_)
+      sumRhsAhead();
+    else
+      ahead_valid_ = false;
     return;
   }
+  ahead_valid_ = false;
   step.executor->parallelFor(threads, [&](int b, int e) {
     for (int c = b; c < e; ++c) updateSlice(c, threads, v);
   });
@@ -497,6 +558,7 @@ void PassiveBank::saveState(StateWriter& w) const {
 }
 
 void PassiveBank::restoreState(StateReader& r) {
+  ahead_valid_ = false;
   for (auto* a : {&r_v_, &r_i_, &rl_v_, &rl_i_, &rl_j_, &c_v_, &c_i_, &c_j_}) r.f64s(*a);
   r.expect(rl3_.size(), "three-phase R-L items");
   for (Rl3& x : rl3_) {

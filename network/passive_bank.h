@@ -24,6 +24,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <deque>
 #include <string>
 #include <utility>
@@ -103,9 +104,15 @@ class PassiveBank : public Element {
   void stampMatrix(MatrixStamper& g) const override;
   void stampRhs(const StepContext& step, double* rhs) override;
   void update(const StepContext& step, const double* v) override;
+  // An item's update and its rhs terms summed ahead per step [ns], an average over the kinds,
+  // calibrated on the feeder of BM_SwitchingRun/n:1000/threads:2 (1797 items: 2, 3 and 4 ns
+  // within noise, 3 the best; BENCHMARKS.md, sixth round).
+  static constexpr double kItemWorkNs = 3.0;
+  double updateWork() const override { return kItemWorkNs * size(); }
   bool chunkedUpdate() const override { return size() >= parallel_items_; }
   bool parallelUpdate() const override { return size() >= parallel_items_; }
   void updateChunk(const StepContext&, const double* v, int chunk, int chunks) override {
+    ahead_valid_ = false;
     updateSlice(chunk, chunks, v);
   }
   int chunkWriting(const double* p, int chunks) const override;
@@ -121,6 +128,8 @@ class PassiveBank : public Element {
   // that turns parallel after that would fork from inside the solver's update fork-join.
   void setParallelItems(int items) { parallel_items_ = items; }
   int size() const { return static_cast<int>(order_.size()); }
+  // The stampRhs calls that copied the rhs summed ahead (below) instead of scattering.
+  std::int64_t rhsAheadStamps() const { return ahead_stamps_; }
   int count(Kind k) const;
   // Branch current [A] (from f to t) and branch voltage [V] (v_f - v_t) at the last solve;
   // phase k of a three-phase item, k = 0 for a scalar one.
@@ -178,6 +187,22 @@ class PassiveBank : public Element {
   // chunkWriting's index of rl3_ by the address of its current (built on first use).
   mutable std::vector<std::pair<const double*, std::size_t>> rl3_by_address_;
   std::vector<C3> c3_;
+
+  // The rhs summed ahead (issue 16, the serial part of a step): a serial update() inside a
+  // fused phase of several chunks (on the solver's chunk 0) also sums the next interval's scatter
+  // into rhs_ahead_ (by node, from +0.0, rhs_nodes_ the nodes it reaches), and stampRhs copies it
+  // where every one of those nodes still holds +0.0 (the bank stamps them first: the same sums),
+  // else scatters as before (and stops summing ahead). Invalid after a chunked update, a
+  // backward-Euler half step, setSteadyState and restoreState.
+  void scatterHistory(double* rhs) const;
+  void layOutRhsAhead() const;  // by stampMatrix, once every item is added
+  void sumRhsAhead();
+  mutable std::vector<NodeId> rhs_nodes_;
+  mutable std::vector<double> rhs_ahead_;
+  mutable std::size_t rhs_items_ = ~std::size_t{0};  // the items rhs_nodes_ is laid out for
+  bool ahead_valid_ = false;
+  bool ahead_enabled_ = true;
+  std::int64_t ahead_stamps_ = 0;
 };
 
 }  // namespace mg::net

@@ -32,6 +32,14 @@ Solver::Solver(Network& network, const SolverOptions& options)
     (e->chunkedUpdate() ? chunked_updates_ : serial_updates_).push_back(e.get());
     parallel_update_ = parallel_update_ || (e->chunkedUpdate() && e->parallelUpdate());
   }
+  // Chunk 0 also runs the serial updates (updateAll, fusedPhase): the largest chunked element
+  // gives it that much less of its own work (element.h).
+  double serial_work = 0.0;
+  Element* largest = nullptr;
+  for (Element* e : serial_updates_) serial_work += e->updateWork();
+  for (Element* e : chunked_updates_)
+    if (largest == nullptr || e->updateWork() > largest->updateWork()) largest = e;
+  if (largest != nullptr) largest->setLeadChunkWork(serial_work);
   // Fused small-network step (small_step.h): the first offer that accepts the network.
   if (options_.fused_small_network)
     for (FusedStepFactory f : network_.fusedSteps())
@@ -224,10 +232,12 @@ bool Solver::fusedPhase(const StepContext& up, const StepContext& next, Executor
   const std::int64_t m = clock_.step + 1;  // the step whose state the updates complete
   for (Element* e : chunked_begins_) e->prepareBeginStepChunks(next, chunks);
   const double* v = x_.data();
+  StepContext in_phase = up;
+  in_phase.phase_chunks = chunks;
   auto chunk = [&](int c) {
-    for (Element* e : chunked_updates_) e->updateChunk(up, v, c, chunks);
+    for (Element* e : chunked_updates_) e->updateChunk(in_phase, v, c, chunks);
     if (c == 0)
-      for (Element* e : serial_updates_) e->update(up, v);
+      for (Element* e : serial_updates_) e->update(in_phase, v);
     if (sampler != nullptr) sampler->samplePart(m, c, chunks);
     for (Element* e : chunked_begins_) e->beginStepChunk(next, v, c, chunks);
   };

@@ -48,6 +48,10 @@ tests=(
   inverters.InverterBank.BitIdenticalOn300InvertersAndNoAllocationInParallel
   # The rhs by node: nodes summed by the thread owning them, straddling ones by stampRhs.
   inverters.InverterBank.RhsByNodeBitIdenticalWithBusesAcrossChunkBoundaries
+  # Fused runs with chunk 0 lighter (it also updates the passive bank), unfused steps between.
+  inverters.InverterBank.FusedRunsWithTheLeadChunkLighterBitIdenticalToOneThread
+  # The passive bank's next rhs summed ahead on the calling thread, copied after the join.
+  PassiveBank.RhsSummedAheadGivesTheScattersBits
   # The outer loops' units on the executor, then the bank, in the same steps; 2 threads.
   sync.OuterLoops.BitIdenticalForAnyThreadCount
   # A metric window's samples split over 3 threads (Tap::samplePart, Model::sampleWindows).

@@ -18,6 +18,7 @@
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "core/error.h"
+#include "network/passive_bank.h"
 #include "tests/inverters/rig.h"
 #include "tests/support/alloc_counter.h"
 
@@ -564,8 +565,21 @@ TEST(InverterBank, BitIdenticalOn300InvertersAndNoAllocationInParallel) {
 // buses), loops forced parallel, the first step's damping half steps (history recomputed in
 // stampRhs) included: every bus voltage and inverter signal bit for bit the same for 1, 2 and 3
 // threads.
+// A stop every `every` steps: the steps at a stop are not fused (beginStep whole, then a
+// plain update), the others are.
+struct EveryStep : net::StepHook {
+  explicit EveryStep(std::int64_t every) : every(every) {}
+  std::int64_t nextStop(std::int64_t n) override { return (n + every - 1) / every * every; }
+  bool at(std::int64_t) override { return true; }
+  std::int64_t every;
+};
+
+// The feeder of 35 mixed inverters on 5 buses stepped to 0.5 ms: step() after step(), or
+// (fused) Solver::runSteps with a stop every 7 steps; lead >= 0: the fused phase's chunk 0
+// lighter by that many inverters instead of the solver's choice.
 std::vector<double> runFeeder(int threads,
-                              const std::function<void(InverterBank&, net::Solver&)>& after = {}) {
+                              const std::function<void(InverterBank&, net::Solver&)>& after = {},
+                              bool fused = false, int lead = -1) {
   const double dt = 1e-6;
   net::Network net(dt);
   auto bank = std::make_unique<InverterBank>(net, dt);
@@ -592,7 +606,14 @@ std::vector<double> runFeeder(int threads,
   o.threads = threads;
   o.adaptive_threads = false;
   net::Solver solver(net, o);
-  solver.runUntil(0.0005);
+  if (lead >= 0) bk->setLeadChunkWork(lead * InverterBank::kInverterWorkNs);
+  if (fused) {
+    EveryStep stops(7);
+    solver.runSteps(solver.clock().stepsIn(0.0005), &stops);
+    EXPECT_GT(solver.fusedSteps(), 300);
+  } else {
+    solver.runUntil(0.0005);
+  }
   if (after) after(*bk, solver);
   std::vector<double> out;
   for (int b = 0; b < 5; ++b)
@@ -618,9 +639,27 @@ TEST(InverterBank, RhsByNodeBitIdenticalWithBusesAcrossChunkBoundaries) {
   }
 }
 
+// The fused phase's partition gives chunk 0 fewer inverters (it also updates the passive bank:
+// setLeadChunkWork), the unfused beginStep equal chunks, and the update follows the beginStep
+// before it; any mix of them gives the bits of one thread, fused or not.
+// Lighter by 8 (of 35, seven per bus), the fused phase's chunk boundaries (13 on two threads; 6
+// and 20 on three) cut other buses than the equal ones (17; 11 and 23): a bus node summed by
+// the wrong partition's owner would read a stale sum.
+TEST(InverterBank, FusedRunsWithTheLeadChunkLighterBitIdenticalToOneThread) {
+  const auto one = runFeeder(1);
+  for (int threads : {1, 2, 3}) {
+    for (int lead : {-1, 0, 8}) {
+      const auto other = runFeeder(threads, {}, true, lead);
+      ASSERT_EQ(one.size(), other.size());
+      for (std::size_t k = 0; k < one.size(); ++k)
+        ASSERT_EQ(one[k], other[k]) << threads << " threads, lead " << lead << ", value " << k;
+    }
+  }
+}
+
 // chunkWriting names the chunk whose updateChunk and beginStepChunk write an inverter's signals
-// (the solver's phase samplers rely on it): inverter i of n in chunk c when n c / 3 <= i <
-// n (c + 1) / 3, and running chunk c alone changes no signal it gives to another chunk.
+// (the solver's phase samplers rely on it): inverter i in chunk c when chunkBegin(c) <= i <
+// chunkBegin(c + 1), and running chunk c alone changes no signal it gives to another chunk.
 TEST(InverterBank, ChunkWritingNamesTheChunkThatWritesASignal) {
   runFeeder(1, [](InverterBank& bank, net::Solver& solver) {
     constexpr int kChunks = 3;
@@ -633,9 +672,21 @@ TEST(InverterBank, ChunkWritingNamesTheChunkThatWritesASignal) {
           signals.push_back(bank.signal(i, static_cast<Signal>(s), j));
           inverter.push_back(i);
         }
-    auto chunkOf = [&](int i) {  // n c / 3 <= i < n (c + 1) / 3
+    // The partition: chunk 0 lighter by the solver's serial work (the feeder's passive bank:
+    // 4 lines and 5 loads, 42 items of PassiveBank::kItemWorkNs), the others equal (35 + 5 = 40
+    // inverters' worth in three: 13 - 5, 13, 14).
+    const int lighter = static_cast<int>(
+        std::round(42 * net::PassiveBank::kItemWorkNs / InverterBank::kInverterWorkNs));
+    EXPECT_EQ(bank.leadChunkLighter(), lighter);
+    ASSERT_EQ(lighter, 5);
+    EXPECT_EQ(bank.chunkBegin(0, kChunks), 0);
+    EXPECT_EQ(bank.chunkBegin(1, kChunks), 8);
+    EXPECT_EQ(bank.chunkBegin(2, kChunks), 21);
+    EXPECT_EQ(bank.chunkBegin(3, kChunks), n);
+    EXPECT_EQ(bank.chunkBegin(1, kChunks, 0), n / kChunks);  // forChunks': equal
+    auto chunkOf = [&](int i) {  // chunkBegin(c) <= i < chunkBegin(c + 1)
       int c = 0;
-      while (i >= n * (c + 1) / kChunks) ++c;
+      while (i >= bank.chunkBegin(c + 1, kChunks)) ++c;
       return c;
     };
     for (std::size_t k = 0; k < signals.size(); ++k)

@@ -341,10 +341,13 @@ TEST(PassiveBank, OneElementPerNetwork) {
   EXPECT_EQ(net.passiveBank()->size(), 2 + 2 + 6);
 }
 
-std::unique_ptr<Network> feeder(int buses) {
+// A radial feeder fed by a source at b0, added before the lines and loads (the source's element
+// first) or after them (the bank first), with a fault applied at 1 ms and cleared at 1.5 ms.
+std::unique_ptr<Network> feeder(int buses, bool source_first = true) {
   auto net = std::make_unique<Network>(kDt);
   for (int k = 0; k < buses; ++k) net->addBus("b" + std::to_string(k));
-  net->addSource("grid", "b0", SourceParams{kVll, kF, 0.0, 0.01, 0.1e-3});
+  const SourceParams grid{kVll, kF, 0.0, 0.01, 0.1e-3};
+  if (source_first) net->addSource("grid", "b0", grid);
   const LineParams seg{0.004, 0.0075e-3, 0.015, 0.03e-3, 0.009e-6, 0.006e-6};
   for (int k = 1; k < buses; ++k) {
     net->addLine("l" + std::to_string(k), "b" + std::to_string(k - 1), "b" + std::to_string(k),
@@ -357,7 +360,72 @@ std::unique_ptr<Network> feeder(int buses) {
                                  FaultParams{FaultParams::Kind::kSlg, "a", 0.5, false});
   net->schedule(0.001, "fault", [f](double) { f->command(true); });
   net->schedule(0.0015, "clear", [f](double) { f->command(false); });
+  if (!source_first) net->addSource("grid", "b0", grid);
   return net;
+}
+
+// An element with chunked, empty update and beginStep: the solver's fused phases then have one
+// chunk per thread, beside which the serial bank updates.
+class Chunked : public Element {
+ public:
+  Chunked() : Element("chunked") {}
+  void stampMatrix(MatrixStamper&) const override {}
+  void beginStep(const StepContext&, const double*) override {}
+  void stampRhs(const StepContext&, double*) override {}
+  void update(const StepContext&, const double*) override {}
+  bool chunkedUpdate() const override { return true; }
+  bool parallelUpdate() const override { return true; }
+  bool chunkedBeginStep() const override { return true; }
+  void updateChunk(const StepContext&, const double*, int, int) override {}
+  void beginStepChunk(const StepContext&, const double*, int, int) override {}
+  void saveState(StateWriter&) const override {}
+  void restoreState(StateReader&) override {}
+};
+
+// A serial bank (below kParallelItems) updated in a fused phase beside other threads' chunks
+// sums its next rhs ahead; stampRhs copies the sums where the bank stamps its nodes first and
+// scatters where another element stamped one of them before it (the source at b0): the same
+// bits as step() after step() either way, across the fault's topology changes and damping half
+// steps (unfused, as are the steps before the events), for 1, 2 and 3 threads.
+TEST(PassiveBank, RhsSummedAheadGivesTheScattersBits) {
+  constexpr int kBuses = 40, kSteps = 400;
+  for (bool source_first : {true, false}) {
+    std::vector<double> want;
+    for (int threads : {1, 1, 2, 3}) {
+      const bool fused = !want.empty();
+      SCOPED_TRACE(testing::Message() << "source first " << source_first << ", threads " << threads
+                                      << (fused ? ", fused" : ""));
+      auto net = feeder(kBuses, source_first);
+      net->add(std::make_unique<Chunked>());
+      const PassiveBank& bank = *net->passiveBank();
+      ASSERT_LT(bank.size(), PassiveBank::kParallelItems);
+      EXPECT_EQ(net->elements()[0].get() == &bank, !source_first);
+      SolverOptions o;
+      o.threads = threads;
+      o.adaptive_threads = false;
+      Solver solver(*net, o);
+      std::vector<double> trace;  // every node's voltage every 50 steps
+      for (int k = 50; k <= kSteps; k += 50) {
+        if (fused) {
+          solver.runSteps(k);  // every step fused but the events' and each call's last
+        } else {
+          while (solver.clock().step < k) solver.step();
+        }
+        trace.insert(trace.end(), solver.voltages(), solver.voltages() + net->nodeCount());
+      }
+      EXPECT_EQ(solver.topologyChanges(), 2);
+      if (!fused) {
+        want = trace;
+        continue;
+      }
+      EXPECT_GT(solver.fusedSteps(), kSteps - 20);
+      EXPECT_EQ(trace, want);
+      if (threads == 1 || source_first)
+        EXPECT_EQ(bank.rhsAheadStamps(), 0);
+      else
+        EXPECT_GT(bank.rhsAheadStamps(), kSteps - 20);
+    }
+  }
 }
 
 TEST(PassiveBank, BitIdenticalForAnyThreadCount) {
@@ -424,6 +492,55 @@ TEST(PassiveBank, ChunkWritingNamesTheChunkThatUpdatesAnItem) {
   const double elsewhere = 0.0;
   EXPECT_EQ(bank.chunkWriting(&elsewhere, kChunks), Element::kNotMine);
   EXPECT_EQ(bank.chunkWriting(solver.voltages(), kChunks), Element::kNotMine);
+}
+
+// Sums taken ahead are dropped wherever the history changes after the update that took them:
+// a backward-Euler half step (stampRhs recomputes J), restoreState, a chunked update. A bank
+// that summed ahead (a fused phase's update) stamps the bits of one that did not, each time.
+TEST(PassiveBank, RhsSummedAheadIsDroppedWhereTheHistoryChanges) {
+  auto a = feeder(10, false), b = feeder(10, false);
+  Solver sa(*a), sb(*b);  // stampMatrix lays the sums out
+  for (int k = 0; k < 30; ++k) sa.step(), sb.step();
+  PassiveBank &pa = *a->passiveBank(), &pb = *b->passiveBank();
+  const int n = a->nodeCount();
+  const std::vector<double> v(sa.voltages(), sa.voltages() + n);
+  StateWriter saved;
+  pa.saveState(saved);
+  const StepContext trap{sa.t_s(), sa.t_s() + kDt, kDt, Integration::kTrapezoidal, nullptr};
+  StepContext in_phase = trap;
+  in_phase.phase_chunks = 2;
+  const StepContext half{sa.t_s(), sa.t_s() + kDt / 2, kDt / 2, Integration::kBackwardEuler,
+                         nullptr};
+  auto stamps = [&](const StepContext& ctx) {
+    std::vector<double> ra(n, 0.0), rb(n, 0.0);
+    pa.stampRhs(ctx, ra.data());
+    pb.stampRhs(ctx, rb.data());
+    EXPECT_EQ(ra, rb);
+  };
+  std::vector<double> moved(v);
+  for (double& x : moved) x = 1.5 * x + 3.0;  // a history unlike the one `saved` holds
+  auto update = [&](const std::vector<double>& at) {
+    pa.update(in_phase, at.data());
+    pb.update(trap, at.data());
+  };
+  const std::int64_t before = pa.rhsAheadStamps();
+  update(v);
+  stamps(trap);  // the sums themselves
+  EXPECT_EQ(pa.rhsAheadStamps(), before + 1);
+  update(v);
+  stamps(half);  // J recomputed by the half step
+  update(moved);
+  StateReader ra(saved.buffer().data(), saved.buffer().size());
+  StateReader rb(saved.buffer().data(), saved.buffer().size());
+  pa.restoreState(ra);
+  pb.restoreState(rb);
+  stamps(trap);  // J restored
+  update(moved);
+  pa.updateChunk(trap, v.data(), 0, 1);
+  pb.updateChunk(trap, v.data(), 0, 1);
+  stamps(trap);  // J of a chunked update
+  EXPECT_EQ(pa.rhsAheadStamps(), before + 1);
+  EXPECT_EQ(pb.rhsAheadStamps(), 0);
 }
 
 // The energy the bank reports is each item's 1/2 L i^2 and 1/2 C v^2, summed.
