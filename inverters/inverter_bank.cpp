@@ -1144,8 +1144,8 @@ void InverterBank::updateChunk(const net::StepContext& step, const double* v, in
 }
 
 // The lanes and the hot records are the per-inverter state updateChunk and beginStepChunk write
-// (inverter i in chunk c when n c / chunks <= i < n (c + 1) / chunks); the rest is written
-// between steps or never.
+// (inverter i in chunk c when chunkBegin(c) <= i < chunkBegin(c + 1), the fused phase's
+// partition); the rest is written between steps or never.
 int InverterBank::chunkWriting(const double* p, int chunks) const {
   const std::less_equal<const void*> le;
   const std::less<const void*> lt;
@@ -1162,8 +1162,11 @@ int InverterBank::chunkWriting(const double* p, int chunks) const {
   if (inv < 0) return kNotMine;
   const std::int64_t n = size();
   inv = std::min<int>(inv, static_cast<int>(n) - 1);  // a lane's padding: the last chunk's
+  // The fused phase's partition: lead_lighter_ where its beginStep is chunked (after
+  // prepareBeginStepChunks), else the equal one of the beginStep after the join.
+  const std::int64_t lighter = chunkedBeginStep() ? lead_lighter_ : 0;
   for (int c = 0; c < chunks; ++c)
-    if (inv < chunkBegin(c + 1, chunks)) return c;
+    if (inv < chunkBegin(c + 1, chunks, lighter)) return c;
   return chunks - 1;
 }
 

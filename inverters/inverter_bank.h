@@ -230,8 +230,9 @@ class InverterBank : public net::Element {
   // The first inverter of chunk c of `chunks` (c = chunks: size()) when chunk 0 carries
   // `lighter` inverters' worth of other work: of the total n + lighter, each chunk an equal
   // share, chunk 0's less `lighter`. lighter = 0: forChunks' partition, equal chunks.
-  // chunkBegin(c, chunks): the fused phase's partition (beginStepChunk, chunkWriting, and
-  // updateChunk after prepareBeginStepChunks), chunk 0 lighter by leadChunkLighter() =
+  // chunkBegin(c, chunks): the fused phase's partition where its beginStep is chunked
+  // (beginStepChunk, chunkWriting, and updateChunk after prepareBeginStepChunks; where it is not,
+  // equal chunks), chunk 0 lighter by leadChunkLighter() =
   // setLeadChunkWork's ns / kInverterWorkNs, rounded. An update after beginStep() (the unfused
   // step, no serial work beside it) takes equal chunks, as beginStep did.
   int chunkBegin(int c, int chunks, std::int64_t lighter) const {
