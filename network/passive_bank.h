@@ -112,7 +112,7 @@ class PassiveBank : public Element {
   bool chunkedUpdate() const override { return size() >= parallel_items_; }
   bool parallelUpdate() const override { return size() >= parallel_items_; }
   void updateChunk(const StepContext&, const double* v, int chunk, int chunks) override {
-    ahead_valid_ = false;
+    if (chunk == 0) ahead_valid_ = false;  // one chunk writes it (the chunks run concurrently)
     updateSlice(chunk, chunks, v);
   }
   int chunkWriting(const double* p, int chunks) const override;
